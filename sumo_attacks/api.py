@@ -1,0 +1,54 @@
+"""Library entry point: run one experiment from a flat settings mapping.
+
+The keys are the `run` command's option names (`scenario`, `powertrain`, `attack`, `targets`,
+`window`, `seed`), dotted scenario fields (`simulation.duration_s`) and attack parameters by
+bare name (`delay_s`). Sweeps expand into such mappings, one per run.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+from sumo_attacks.commands.options import parse_ring_targets, parse_window
+from sumo_attacks.errors import ConfigError
+
+RUN_OPTION_KEYS = ("scenario", "powertrain", "attack", "targets", "window", "seed", "backend")
+
+
+def scenario_overrides(settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The scenario-file overrides a settings mapping stands for."""
+    overrides: dict[str, Any] = {}
+    for key, value in settings.items():
+        if key in ("scenario", "backend"):
+            continue
+        if key == "powertrain":
+            overrides["fleet.powertrain"] = value
+        elif key == "attack":
+            overrides["attack.name"] = value
+        elif key == "targets":
+            overrides["attack.targets"] = parse_ring_targets(value) if isinstance(value, str) else value
+        elif key == "window":
+            overrides["attack.window_s"] = parse_window(value) if isinstance(value, str) else value
+        elif key == "seed":
+            overrides["simulation.seed"] = value
+        else:
+            overrides[key] = value
+    return overrides
+
+
+def load(settings: Mapping[str, Any]):
+    """The validated Scenario of a settings mapping (nothing is run)."""
+    from sumo_attacks.config import load_scenario
+
+    if "scenario" not in settings:
+        raise ConfigError("settings", "scenario", "missing (a bundled name such as paper-IV or a .toml path)")
+    return load_scenario(str(settings["scenario"]), scenario_overrides(settings))
+
+
+def run(settings: Mapping[str, Any], out_dir: Path):
+    """Run one experiment; returns the runner's RunResult."""
+    from sumo_attacks.runner import run_scenario
+
+    scenario = load(settings)
+    return run_scenario(scenario, Path(out_dir), backend=str(settings.get("backend", "libsumo")))

@@ -1,0 +1,39 @@
+"""`ba`: Blinding Attack (paper, Section Methodology, Eq. BA and Eq. (eq:BA))."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sumo_attacks.attacks.base import Attack, param, register
+from sumo_attacks.perception import History, Perceived, Perception
+
+
+@register
+@dataclass(frozen=True)
+class Blinding(Attack):
+    """a(t) = f(theta, v, s~, v_j - v_i), s~ = min(sum_{z=0..p} s_{i-z}, phi).
+
+    p vehicles ahead are hidden; j is the (p+1)-th vehicle ahead. The paper's sum adds the
+    gaps only; `include_lengths` also adds the hidden vehicles' lengths (the true distance).
+    """
+
+    name = "ba"
+    summary = "p vehicles ahead hidden: gap = capped sum of gaps, relative speed to the (p+1)-th"
+    equation = "a(t) = f(theta, v, min(sum_{z=0..p} s_{i-z}, phi), v_j - v_i)"
+
+    hidden: int = param(2, "vehicles", "p, the number of hidden vehicles ahead", minimum=0)
+    max_gap_m: float = param(50.0, "m", "phi, the cap on the perceived gap", minimum=0.0)
+    include_lengths: bool = param(False, "", "add the hidden vehicles' lengths to the perceived gap")
+
+    @property
+    def vehicles_ahead(self) -> int:
+        return self.hidden + 1
+
+    def perceive(self, now: Perception, history: History, onset: Perception) -> Perceived:
+        p = self.hidden
+        total_m = sum(now.gap_of(z) for z in range(p + 1))
+        if self.include_lengths:
+            total_m += sum(now.ahead(z).length_m for z in range(1, p + 1))
+        s_tilde = min(total_m, self.max_gap_m)
+        v_j = now.ahead(p + 1).speed_mps
+        return Perceived(speed_mps=now.speed_mps, gap_m=s_tilde, relative_speed_mps=v_j - now.speed_mps)

@@ -1,0 +1,28 @@
+"""The project's error types: bad input is a ConfigError, SUMO failing is a SimulationError."""
+
+from __future__ import annotations
+
+
+class SumoAttacksError(Exception):
+    """Base class of every error the CLI turns into a one-line message."""
+
+    exit_code = 1
+
+
+class ConfigError(SumoAttacksError, ValueError):
+    """Bad input: names the file (or option), the field and what was expected. Exit code 2."""
+
+    exit_code = 2
+
+    def __init__(self, source: str, field: str, problem: str):
+        self.source = source
+        self.field = field
+        self.problem = problem
+        where = f"{source}: {field}" if field else source
+        super().__init__(f"{where}: {problem}")
+
+
+class SimulationError(SumoAttacksError, RuntimeError):
+    """SUMO failed while running a simulation (crash, libsumo exception, bad net at load)."""
+
+    exit_code = 1

@@ -1,0 +1,109 @@
+"""What a vehicle perceives (true, from SUMO) and what its ACC is made to perceive (by an attack).
+
+`Perception` is the truth around one vehicle at one instant: its own state and the chain of
+vehicles ahead of it as SUMO reports them (leader, leader's leader, ...). `Perceived` is the
+IDM input (v, s, dv) after an attack has had its way. `History` keeps past perceptions of one
+vehicle so delay attacks can look back in time.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections import deque
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """One vehicle of a leader chain."""
+
+    vehicle_id: str
+    speed_mps: float
+    gap_m: float  # bumper-to-bumper gap to its own leader; math.inf when SUMO sees none ahead
+    length_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class Perception:
+    """The truth at `time_s`: chain[0] is the vehicle itself, chain[z] the z-th vehicle ahead."""
+
+    time_s: float
+    chain: tuple[VehicleState, ...]
+
+    @property
+    def speed_mps(self) -> float:
+        """v_i"""
+        return self.chain[0].speed_mps
+
+    @property
+    def gap_m(self) -> float:
+        """s_i"""
+        return self.chain[0].gap_m
+
+    @property
+    def leader_speed_mps(self) -> float:
+        """v_{i-1}; the vehicle's own speed on a free road (so dv = 0)."""
+        return self.ahead(1).speed_mps
+
+    def ahead(self, z: int) -> VehicleState:
+        """The z-th vehicle ahead, or the farthest one SUMO reported when the chain is shorter."""
+        return self.chain[min(z, len(self.chain) - 1)]
+
+    def gap_of(self, z: int) -> float:
+        """s_{i-z}: the gap in front of the z-th vehicle ahead (inf past the end of the chain)."""
+        return self.chain[z].gap_m if z < len(self.chain) else math.inf
+
+
+@dataclass(frozen=True, slots=True)
+class Perceived:
+    """The IDM input an attacked ACC computes with: own speed v, gap s and relative speed dv = v_l - v.
+
+    `forced_speed_mps`, when set, overrides the ACC output itself: the vehicle is commanded to
+    that speed (an attacker holding the actuator, e.g. FA in "hold" mode).
+    """
+
+    speed_mps: float
+    gap_m: float
+    relative_speed_mps: float
+    forced_speed_mps: float | None = None
+
+    @classmethod
+    def truth(cls, p: Perception) -> "Perceived":
+        return cls(p.speed_mps, p.gap_m, p.leader_speed_mps - p.speed_mps)
+
+
+class History:
+    """Past perceptions of one vehicle, oldest first, kept for `horizon_s` seconds."""
+
+    def __init__(self, horizon_s: float = math.inf):
+        self.horizon_s = horizon_s
+        self._times: deque[float] = deque()
+        self._items: deque[Perception] = deque()
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def append(self, p: Perception) -> None:
+        if self._times and p.time_s <= self._times[-1]:
+            raise ValueError(f"history must grow in time: {p.time_s} after {self._times[-1]}")
+        self._times.append(p.time_s)
+        self._items.append(p)
+        while self._times and self._times[0] < p.time_s - self.horizon_s - 1.0:
+            self._times.popleft()
+            self._items.popleft()
+
+    def at(self, time_s: float) -> Perception:
+        """The latest perception taken at or before `time_s` (the oldest one if none is that old).
+
+        SUMO's clock ticks in whole milliseconds, so with 0.033 s steps the paper's whole-second
+        instants floor(t - m) fall between samples: the one just before is taken.
+        """
+        if not self._items:
+            raise LookupError("no perception recorded yet")
+        i = bisect.bisect_right(self._times, time_s + 1e-9) - 1
+        return self._items[max(i, 0)]
+
+    @property
+    def latest(self) -> Perception:
+        return self._items[-1]
