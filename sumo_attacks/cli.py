@@ -43,8 +43,12 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in argv
     logging.basicConfig(level=logging.DEBUG if debug else logging.WARNING, format="%(levelname)s: %(message)s")
     parser = build_parser()
+    argv, sumo_args = split_sumo_args(argv)
     try:
         args = parser.parse_args(argv)
+        if sumo_args and not getattr(args, "accepts_sumo_args", False):
+            raise ConfigError("--", " ".join(sumo_args), f"options for SUMO after -- are only accepted by `{PROG} run --sumocfg`")
+        args.sumo_args = sumo_args
         return int(args.handler(args) or 0)
     except SumoAttacksError as exc:
         if debug:
@@ -54,6 +58,14 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"{PROG}: interrupted\n")
         return 130
+
+
+def split_sumo_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """Everything after the first bare `--` goes to SUMO unparsed (argparse would take it as positionals)."""
+    if "--" in argv:
+        i = argv.index("--")
+        return argv[:i], argv[i + 1:]
+    return argv, []
 
 
 def fail(option: str, problem: str, value: str = "") -> ConfigError:

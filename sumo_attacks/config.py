@@ -268,6 +268,9 @@ def validate(data: dict, source: str, overridden: set[str] | None = None) -> Sce
         phases.append(Phase(phase_name, start, end))
     if not phases:
         raise check.fail("phases", "expected at least one phase, e.g. during = [60.0, 90.0]")
+    # chronological, not table order: run.json stores tables with sorted keys, and a rerun from
+    # it must write metrics.csv rows in the same order
+    phases.sort(key=lambda ph: (ph.start_s, ph.end_s, ph.name))
 
     return Scenario(
         name=name,

@@ -13,10 +13,20 @@ over the step t -> t + dt. SUMO's own IDM works the same way (the speed of the n
 computed from the state at t), so this is one step of actuation latency, the same as SUMO's:
 with the `none` attack a controlled vehicle follows SUMO's own IDM trajectory to 1e-9 m/s
 (tests/test_controller_sumo.py).
+
+On a general network: targets may be chosen as they appear (`select`, e.g. a
+`sumo_attacks.targets.TargetSelector`); a target that departs during a window is taken over in
+the step it is first seen; one that leaves (arrives, teleports, is removed after a collision)
+is forgotten without being commanded again. The desired speed v_d is SUMO's own cap,
+min(vType maxSpeed, lane speed limit x the vehicle's speedFactor), read from the target's
+subscription (`session.speed_cap_mps`). With no leader within the look-ahead SUMO reports none,
+the gap is math.inf and the IDM law keeps only its free-road term a = alpha [1 - (v/v_d)^delta]
+(the free-road fallback; dv = 0).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -37,11 +47,14 @@ class AttackController:
     speed_mode: int = 0
     lookahead_m: float = 1000.0
     on_command: Callable[[str, Perception, Perceived, float], None] | None = None
+    select: Callable[[str, object], bool] | None = None  # (vehicle id, session) -> targeted? for vehicles not in `targets`
+    emergency_decel_for: Callable[[str], float] | None = None  # per-vehicle xi; default emergency_decel_mps2
 
     _present: set[str] = field(default_factory=set, init=False)
     _history: dict[str, History] = field(default_factory=dict, init=False)
     _onset: dict[str, Perception] = field(default_factory=dict, init=False)
     _params: dict[str, IdmParams] = field(default_factory=dict, init=False)
+    _watching: set[str] = field(default_factory=set, init=False)
     attacked_ever: set[str] = field(default_factory=set, init=False)
 
     def __post_init__(self) -> None:
@@ -50,7 +63,8 @@ class AttackController:
     def after_step(self, session) -> None:
         """Called once after every SUMO step, with SUMO's state at session.time_s."""
         for vid in session.departed_ids():
-            if vid in self._targets:
+            if vid in self._targets or (self.select is not None and self.select(vid, session)):
+                self._targets.add(vid)
                 self._present.add(vid)
         for vid in session.arrived_ids():
             if vid in self._present:
@@ -60,14 +74,21 @@ class AttackController:
         t = session.time_s
         recording = self.schedule.recording(t, self.attack.history_s)
         active = self.schedule.active(t)
-        if not (recording or active or self._onset):
+        if not (recording or active or self._onset or self._watching):
             return
         dt = session.step_length_s
         for vid in sorted(self._present):
             if not (recording or active):
                 self._release(vid, session)
+                if vid in self._watching:  # between windows: stop reading it until the next one
+                    self._watching.discard(vid)
+                    session.forget(vid)
                 continue
+            self._watching.add(vid)
             now = session.perceive(vid, self.attack.vehicles_ahead, self.lookahead_m)
+            if now is None:  # left the simulation within this step (not yet in the arrived list)
+                self._drop(vid, session)
+                continue
             history = self._history.get(vid)
             if history is None:
                 history = self._history[vid] = History(self.attack.history_s)
@@ -90,8 +111,13 @@ class AttackController:
             params = self._params.get(vid)
             if params is None:
                 params = self._params[vid] = self.idm_for(vid)
+            cap_of = getattr(session, "speed_cap_mps", None)
+            cap = cap_of(vid) if cap_of is not None else None
+            if cap is not None and cap < params.desired_speed_mps:
+                params = dataclasses.replace(params, desired_speed_mps=cap)
+            xi = self.emergency_decel_for(vid) if self.emergency_decel_for is not None else self.emergency_decel_mps2
             raw = idm_acceleration_mps2(params, perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps)
-            accel = clamp(raw, -self.emergency_decel_mps2, params.accel_mps2)
+            accel = clamp(raw, -xi, params.accel_mps2)
             speed = max(0.0, now.speed_mps + accel * dt)
         if not math.isfinite(speed):
             raise ArithmeticError(f"attack {self.attack.name} gave vehicle {vid} a non-finite speed at t={now.time_s}")
@@ -104,9 +130,11 @@ class AttackController:
             session.release(vid)
             del self._onset[vid]
 
+
     def _drop(self, vid: str, session) -> None:
         """The vehicle left the simulation (arrived, removed): forget it without commanding it."""
         self._present.discard(vid)
+        self._watching.discard(vid)
         self._onset.pop(vid, None)
         self._history.pop(vid, None)
         session.forget(vid)

@@ -24,32 +24,63 @@ class FcdSample:
     lane: str
 
 
-def iter_fcd(path: Path) -> Iterator[FcdSample]:
-    """Every vehicle sample of an FCD file, in file order, without loading the file."""
-    time_s = None
-    for element in iter_elements(Path(path), ("timestep", "vehicle")):
-        if element.tag == "timestep":
+def _vehicles_with_time(path: Path) -> Iterator[tuple[float, object]]:
+    """(timestep time, <vehicle> element) in file order; the element is valid until the next item.
+
+    The parent's time is parsed once per timestep, not once per vehicle (a 120 s ring run has
+    ten vehicles in each of 3,636 timesteps).
+    """
+    path = Path(path)
+    last_parent = None
+    time_s = 0.0
+    for element in iter_elements(path, ("timestep", "vehicle")):
+        if element.tag != "vehicle":
             continue
         parent = element.getparent()
-        if parent is not None and parent.tag == "timestep":
+        if parent is not last_parent:
+            if parent is None or parent.tag != "timestep":
+                raise ConfigError(str(path), "vehicle", "vehicle sample outside a <timestep>")
+            last_parent = parent
             time_s = _float(parent.get("time"), path, "timestep.time")
-        if time_s is None:
-            raise ConfigError(str(path), "vehicle", "vehicle sample outside a <timestep>")
-        attrib = element.attrib
-        gap = attrib.get("leaderGap")
-        gap_m = float(gap) if gap not in (None, "") else None
-        if gap_m is not None and gap_m < 0 and attrib.get("leaderID", "") == "":
-            gap_m = None  # SUMO writes leaderGap -1 when it found no leader
-        pos = attrib.get("pos")
+        yield time_s, element
+
+
+def _gap_m(get) -> float | None:
+    gap = get("leaderGap")
+    if gap is None or gap == "":
+        return None
+    gap_m = float(gap)
+    if gap_m < 0 and not get("leaderID"):
+        return None  # SUMO writes leaderGap -1 when it found no leader
+    return gap_m
+
+
+def iter_fcd(path: Path) -> Iterator[FcdSample]:
+    """Every vehicle sample of an FCD file, in file order, without loading the file."""
+    for time_s, element in _vehicles_with_time(path):
+        get = element.get
+        pos = get("pos")
         yield FcdSample(
             time_s=time_s,
-            vehicle_id=attrib.get("id", ""),
-            vehicle_type=attrib.get("type", ""),
-            speed_mps=_float(attrib.get("speed"), path, "vehicle.speed"),
-            gap_m=gap_m,
+            vehicle_id=get("id", ""),
+            vehicle_type=get("type", ""),
+            speed_mps=_float(get("speed"), path, "vehicle.speed"),
+            gap_m=_gap_m(get),
             pos_m=float(pos) if pos is not None else None,
-            lane=attrib.get("lane", ""),
+            lane=get("lane", ""),
         )
+
+
+def iter_speed_gap(path: Path) -> Iterator[tuple[float, str, float, float | None]]:
+    """(time_s, vehicle_id, speed_mps, gap_m) of every sample: what the metrics need, as plain tuples."""
+    for time_s, element in _vehicles_with_time(path):
+        get = element.get
+        speed = get("speed")
+        try:
+            speed_mps = float(speed)
+        except (TypeError, ValueError):
+            speed_mps = _float(speed, path, "vehicle.speed")
+        yield time_s, get("id", ""), speed_mps, _gap_m(get)
 
 
 @dataclass(frozen=True, slots=True)

@@ -81,18 +81,32 @@ class PhaseAccumulator:
         self._speed: list[dict[str, _Running]] = [{} for _ in self.phases]
         self._gap: list[dict[str, _Running]] = [{} for _ in self.phases]
         self._thw: list[dict[str, _Running]] = [{} for _ in self.phases]
+        # (start, end, speed, gap, thw) per phase: the hot loop reads plain floats and dicts
+        self._slots = [
+            (p.start_s, p.end_s, self._speed[i], self._gap[i], self._thw[i]) for i, p in enumerate(self.phases)
+        ]
 
     def add(self, time_s: float, vehicle_id: str, speed_mps: float, gap_m: float | None) -> None:
         if self.vehicles is not None and vehicle_id not in self.vehicles:
             return
-        for i, phase in enumerate(self.phases):
-            if not phase.contains(time_s):
+        has_gap = gap_m is not None and math.isfinite(gap_m)
+        for start_s, end_s, speeds, gaps, thws in self._slots:
+            if not start_s <= time_s < end_s:  # half-open, as Phase.contains
                 continue
-            self._speed[i].setdefault(vehicle_id, _Running()).add(speed_mps)
-            if gap_m is not None and math.isfinite(gap_m):
-                self._gap[i].setdefault(vehicle_id, _Running()).add(gap_m)
+            running = speeds.get(vehicle_id)
+            if running is None:
+                running = speeds[vehicle_id] = _Running()
+            running.add(speed_mps)
+            if has_gap:
+                running = gaps.get(vehicle_id)
+                if running is None:
+                    running = gaps[vehicle_id] = _Running()
+                running.add(gap_m)
                 if speed_mps > MIN_SPEED_FOR_THW_MPS:
-                    self._thw[i].setdefault(vehicle_id, _Running()).add(gap_m / speed_mps)
+                    running = thws.get(vehicle_id)
+                    if running is None:
+                        running = thws[vehicle_id] = _Running()
+                    running.add(gap_m / speed_mps)
 
     def result(self, first_collision_s: float | None = None) -> list[PhaseMetrics]:
         out = []
@@ -126,9 +140,10 @@ def metrics_from_fcd(
     first_collision_s: float | None = None,
 ) -> list[PhaseMetrics]:
     """Per-phase metrics of an FCD file, streamed. Needs `speed`, and `leaderGap` for s and THW."""
-    from sumo_attacks.fcd import iter_fcd
+    from sumo_attacks.fcd import iter_speed_gap
 
     acc = PhaseAccumulator(phases, vehicles)
-    for sample in iter_fcd(fcd_path):
-        acc.add(sample.time_s, sample.vehicle_id, sample.speed_mps, sample.gap_m)
+    add = acc.add
+    for time_s, vehicle_id, speed_mps, gap_m in iter_speed_gap(fcd_path):
+        add(time_s, vehicle_id, speed_mps, gap_m)
     return acc.result(first_collision_s)

@@ -9,6 +9,7 @@ vehicle so delay attacks can look back in time.
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -107,3 +108,8 @@ class History:
     @property
     def latest(self) -> Perception:
         return self._items[-1]
+
+    def since(self, time_s: float):
+        """The perceptions taken after `time_s`, oldest first (an iterator)."""
+        i = bisect.bisect_right(self._times, time_s + 1e-9)
+        return itertools.islice(self._items, i, None)

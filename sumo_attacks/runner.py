@@ -28,7 +28,7 @@ from sumo_attacks.outputs import collisions_csv, json_text, metrics_csv, move_at
 from sumo_attacks.schedule import Schedule
 from sumo_attacks.session import SumoSession
 
-OUTPUT_FILES = ("fcd.xml", "collisions.csv", "metrics.csv", "run.json")
+OUTPUT_FILES = ("fcd.xml", "collisions.csv", "metrics.csv", "run.json", "sumo.log")
 
 
 class StepController(Protocol):
@@ -58,7 +58,12 @@ def sumo_arguments(scenario: Scenario, net: Path, routes: Path, work: Path, writ
         "--collision.action", "warn",
         "--collision.mingap-factor", "0",
         "--collision-output", str(work / "collisions.xml"),
+        # every message, warning and error into sumo.log (kept in the output folder); warnings
+        # (collisions, emergency braking) off the terminal: --no-warnings only detaches them
+        # from stderr, --error-log on the same file re-attaches them to the log
         "--log", str(work / "sumo.log"),
+        "--error-log", str(work / "sumo.log"),
+        "--no-warnings", "true",
         "--no-step-log", "true",
         "--duration-log.disable", "true",
     ]
@@ -97,8 +102,15 @@ def run_scenario(
     gui: bool = False,
     control_baseline: bool = False,
     extra_controllers: Sequence[StepController] = (),
+    devices=None,
 ) -> RunResult:
-    """Run a ring scenario and write fcd.xml, collisions.csv, metrics.csv and run.json into out_dir."""
+    """Run a ring scenario and write fcd.xml, collisions.csv, metrics.csv and run.json into out_dir.
+
+    `devices` (a `sumo_attacks.devices.Devices`) adds SUMO's SSM and emission devices and their
+    columns to metrics.csv. An extra controller with `attach(controller)` is handed the attack
+    controller (None for the baseline) before the run, and one with `finish(out_dir, first_collision_s)`
+    writes its own outputs after it (sumo_attacks/detection.py).
+    """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError("--out", str(out_dir), "exists and is not a folder")
@@ -108,10 +120,16 @@ def run_scenario(
     try:
         net = ring_net_for(scenario.ring, work)
         routes = write_ring_routes(scenario, work / "ring.rou.xml")
+        if devices is not None:
+            devices.prepare_routes(routes)
         controller = attack_controller(scenario, control_baseline)
+        for c in extra_controllers:
+            if hasattr(c, "attach"):
+                c.attach(controller)
         controllers: list[StepController] = ([controller] if controller else []) + list(extra_controllers)
         session = SumoSession(backend=backend, gui=gui)
-        session.start(sumo_arguments(scenario, net, routes, work, write_fcd=True))
+        device_args = devices.sumo_args(work) if devices is not None else []
+        session.start(sumo_arguments(scenario, net, routes, work, write_fcd=True) + device_args)
         try:
             sumo_version = session.version
             end = scenario.simulation.duration_s - 1e-9
@@ -125,6 +143,7 @@ def run_scenario(
         collisions = read_collisions(work / "collisions.xml")
         first = collisions[0].time_s if collisions else None
         metrics = metrics_from_fcd(work / "fcd.xml", scenario.phases, first_collision_s=first)
+        device_rows, energy_rows = devices.phase_columns(work, scenario, step_length_s) if devices is not None else (None, [])
         wall = time.perf_counter() - started
         attack = build_attack(scenario.attack.name, scenario.attack.params_dict)
         summary = {
@@ -145,16 +164,29 @@ def run_scenario(
             "collisions": len(collisions),
             "wall_time_s": round(wall, 3),
         }
-        _publish(out_dir, work, collisions, metrics, summary)
+        if devices is not None:
+            summary["devices"] = devices.describe()
+            devices.publish(out_dir, work, energy_rows)
+        for c in extra_controllers:
+            if hasattr(c, "finish"):
+                c.finish(out_dir, first)
+        _publish(out_dir, work, collisions, metrics, summary, device_rows)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return RunResult(out_dir, metrics, collisions, first, scenario.attack.targets, wall, summary)
 
 
-def _publish(out_dir: Path, work: Path, collisions, metrics, summary: dict) -> None:
+def _publish(out_dir: Path, work: Path, collisions, metrics, summary: dict, device_rows=None) -> None:
     """Move the finished outputs into place; run.json goes last and marks the run complete."""
     (out_dir / "run.json").unlink(missing_ok=True)
     move_atomic(work / "fcd.xml", out_dir / "fcd.xml")
+    if (work / "sumo.log").is_file():
+        move_atomic(work / "sumo.log", out_dir / "sumo.log")
     write_text_atomic(out_dir / "collisions.csv", collisions_csv(collisions))
-    write_text_atomic(out_dir / "metrics.csv", metrics_csv(metrics))
+    if device_rows is None:
+        write_text_atomic(out_dir / "metrics.csv", metrics_csv(metrics))
+    else:
+        from sumo_attacks.devices import metrics_csv_with_devices
+
+        write_text_atomic(out_dir / "metrics.csv", metrics_csv_with_devices(metrics, device_rows))
     write_text_atomic(out_dir / "run.json", json_text(summary))

@@ -33,6 +33,11 @@ class SumoSession:
         self._min_gap_m: dict[str, float] = {}
         self._length_m: dict[str, float] = {}
         self._errors: tuple[type[BaseException], ...] = ()
+        self._speed_factor: dict[str, float] = {}
+        # subscriptions: vehicle id -> the variables subscribed for it (merged by SUMO)
+        self._subscribed: dict[str, frozenset[int]] = {}
+        self._watched: set[str] = set()  # vehicles the controller perceives (kept until forget)
+        self._used: set[str] = set()  # chain vehicles read since the last step
 
     # lifecycle -------------------------------------------------------------------------------
     def start(self, sumo_args: list[str]) -> None:
@@ -69,6 +74,7 @@ class SumoSession:
 
     # clock ------------------------------------------------------------------------------------
     def step(self) -> None:
+        self._drop_unused_subscriptions()
         try:
             self._api.simulationStep()
         except Exception as exc:
@@ -129,22 +135,99 @@ class SumoSession:
         SUMO's getLeader reports the gap minus the follower's minGap; it is added back here.
         """
         found = self._api.vehicle.getLeader(vehicle_id, lookahead_m)
+        return self._leader_from(vehicle_id, found)
+
+    def _leader_from(self, vehicle_id: str, found) -> tuple[str, float] | None:
         if not found or not found[0]:
             return None
         min_gap, _ = self._static(vehicle_id)
         return found[0], found[1] + min_gap
 
-    def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception:
-        """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO reports it."""
+    # subscriptions ----------------------------------------------------------------------------
+    # The controller reads only the attacked vehicles and the vehicles of their leader chains,
+    # through TraCI subscriptions: SUMO fills the results once per step (no per-vehicle polling
+    # of the fleet), and a new subscription returns its values at once, so a vehicle can join a
+    # chain in the step it is first seen. SUMO merges subscriptions of the same vehicle.
+
+    def _subscribe(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
+        have = self._subscribed.get(vehicle_id, frozenset())
+        if variables <= have:
+            return
+        tc = _constants()
+        wanted = have | variables
+        params = {}
+        if tc.VAR_LEADER in wanted:
+            params[tc.VAR_LEADER] = lookahead_m if self.backend == "libsumo" else ("d", lookahead_m)
+        self._api.vehicle.subscribe(vehicle_id, sorted(wanted), parameters=params)
+        self._subscribed[vehicle_id] = wanted
+
+    def _unsubscribe(self, vehicle_id: str) -> None:
+        if self._subscribed.pop(vehicle_id, None) is None:
+            return
+        try:
+            self._api.vehicle.unsubscribe(vehicle_id)
+        except self._errors:  # the vehicle has already left: SUMO dropped its subscription
+            pass
+
+    def _drop_unused_subscriptions(self) -> None:
+        if not self._subscribed:
+            return
+        for vid in [v for v in self._subscribed if v not in self._used and v not in self._watched]:
+            self._unsubscribe(vid)
+        self._used = set()
+
+    def _results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
+        self._subscribe(vehicle_id, variables, lookahead_m)
+        self._used.add(vehicle_id)
+        results = self._api.vehicle.getSubscriptionResults(vehicle_id)
+        return results if results else None
+
+    def watch(self, vehicle_id: str, lookahead_m: float) -> None:
+        """Subscribe one attacked vehicle: its speed, its lane's allowed speed and its leader."""
+        tc = _constants()
+        self._watched.add(vehicle_id)
+        self._subscribe(vehicle_id, frozenset((tc.VAR_SPEED, tc.VAR_ALLOWED_SPEED, tc.VAR_LEADER)), lookahead_m)
+
+    def speed_cap_mps(self, vehicle_id: str) -> float | None:
+        """The lane's speed limit for this vehicle times its speedFactor (SUMO's cap on its desired
+        speed), from the subscription of a watched vehicle; None when it is not watched or gone."""
+        results = self._api.vehicle.getSubscriptionResults(vehicle_id) if vehicle_id in self._watched else None
+        allowed = results.get(_constants().VAR_ALLOWED_SPEED) if results else None
+        if allowed is None:
+            return None
+        factor = self._speed_factor.get(vehicle_id)
+        if factor is None:
+            factor = self._speed_factor[vehicle_id] = self._api.vehicle.getSpeedFactor(vehicle_id)
+        return allowed * factor
+
+    def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
+        """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO reports it.
+
+        Read from subscriptions (the vehicle is watched from its first perception on, the chain
+        vehicles while they are in a chain). chain[z] for z < vehicles_ahead carries its true gap;
+        the deepest one, chain[vehicles_ahead], only its speed (its gap is math.inf: no attack
+        reads it, and searching its leader would cost a lookup per step). None when the vehicle
+        is no longer in the simulation.
+        """
+        tc = _constants()
+        self.watch(vehicle_id, lookahead_m)
+        with_leader = frozenset((tc.VAR_SPEED, tc.VAR_LEADER))
+        speed_only = frozenset((tc.VAR_SPEED,))
         chain = []
         current = vehicle_id
         seen = {vehicle_id}
-        for _ in range(vehicles_ahead + 1):
-            found = self.leader(current, lookahead_m)
+        for depth in range(vehicles_ahead + 1):
+            last = depth == vehicles_ahead
+            results = self._results(current, speed_only if last else with_leader, lookahead_m)
+            if results is None:
+                if depth == 0:
+                    return None  # the attacked vehicle left (arrived, teleported away, removed)
+                break  # a chain vehicle left within this step: the chain ends before it
+            found = None if last else self._leader_from(current, results.get(tc.VAR_LEADER))
             _, length = self._static(current)
-            gap = found[1] if found else math.inf
-            chain.append(VehicleState(current, self._api.vehicle.getSpeed(current), gap, length))
-            if found is None or found[0] in seen:
+            gap = found[1] if found else math.inf  # the deepest vehicle's gap is not searched: inf
+            chain.append(VehicleState(current, results[tc.VAR_SPEED], gap, length))
+            if last or found is None or found[0] in seen:
                 break  # no leader, or the chain went once around a loop
             current = found[0]
             seen.add(current)
@@ -167,8 +250,18 @@ class SumoSession:
         self._api.vehicle.setSpeedMode(vehicle_id, DEFAULT_SPEED_MODE)
 
     def forget(self, vehicle_id: str) -> None:
+        """Drop what is kept about a vehicle (it left, or the controller no longer reads it)."""
         self._min_gap_m.pop(vehicle_id, None)
         self._length_m.pop(vehicle_id, None)
+        self._speed_factor.pop(vehicle_id, None)
+        self._watched.discard(vehicle_id)
+        self._unsubscribe(vehicle_id)
+
+
+def _constants():
+    import traci.constants
+
+    return traci.constants
 
 
 def _float_or(text: str, default: float) -> float:

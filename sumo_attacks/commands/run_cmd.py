@@ -1,4 +1,6 @@
-"""`sumo-attacks run SCENARIO ...`: one simulation, its outputs in --out."""
+"""`sumo-attacks run SCENARIO ...` or `sumo-attacks run --sumocfg FILE ... [-- SUMO_OPTIONS]`: one
+simulation, its outputs in --out. With --sumocfg the user's own SUMO configuration runs unchanged
+(docs/porting.md); everything after a bare `--` is passed to SUMO."""
 
 from __future__ import annotations
 
@@ -6,21 +8,32 @@ import argparse
 from pathlib import Path
 
 from sumo_attacks.commands.options import parse_ring_targets, parse_sets, parse_window
+from sumo_attacks.errors import ConfigError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("run", help="run one scenario (a bundled name such as paper-IV, or a .toml file)")
-    p.add_argument("scenario", metavar="SCENARIO", help="paper-I .. paper-IV, or a path to a scenario file")
+    p = sub.add_parser("run", help="run one scenario (a bundled name such as paper-IV, or a .toml file) or your own .sumocfg",
+                       epilog="Options after a bare `--` go to SUMO unchanged (with --sumocfg), e.g. `-- --end 600`.")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?", help="paper-I .. paper-IV, or a path to a scenario file (omit with --sumocfg)")
+    p.add_argument("--sumocfg", type=Path, metavar="FILE", help="run your own SUMO configuration instead of a scenario")
     p.add_argument("--powertrain", choices=("ev", "ice"), help="powertrain of the ACC vehicles (default: the file's)")
     p.add_argument("--attack", metavar="NAME", help="attack to inject (see `sumo-attacks attacks`); default: the file's")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="sets", default=[],
                    help="attack parameter by bare name (delay_s=6) or scenario field (simulation.seed=3); repeatable")
-    p.add_argument("--targets", metavar="SPEC", help="attacked vehicles, e.g. ids:1,5,6")
-    p.add_argument("--window", metavar="START:END", help="attack window in seconds, e.g. 60:90")
+    p.add_argument("--targets", metavar="SPEC",
+                   help="attacked vehicles: ids:1,5,6 (ring); with --sumocfg also type:TYPEID, fraction:0.05, fraction:0.1,type:T")
+    p.add_argument("--window", metavar="START:END[,START:END]", help="attack window(s) in seconds, e.g. 60:90 or 60:90,120:150")
+    p.add_argument("--intermittent", metavar="ON:PERIOD", help="(--sumocfg) on for ON s at the start of every PERIOD s within --window")
+    p.add_argument("--random-onset", metavar="DURATION", help="(--sumocfg) one DURATION s window at a seeded random start within --window")
+    p.add_argument("--no-fcd", action="store_true", help="(--sumocfg) write no FCD (and no metrics.csv): fastest")
+    p.add_argument("--fcd-scope", choices=("all", "attacked"), default="all",
+                   help="(--sumocfg) FCD of all vehicles, or of the targeted ones and the vehicles within 100 m of them")
+    p.add_argument("--lookahead", type=float, default=1000.0, metavar="M", help="(--sumocfg) leader search distance in m")
+    p.add_argument("--gui", action="store_true", help="watch the run in sumo-gui (implies --backend traci)")
     p.add_argument("--seed", type=int, metavar="N", help="SUMO's random seed")
     p.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo", help="how to talk to SUMO")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
-    p.set_defaults(handler=handle)
+    p.set_defaults(handler=handle, accepts_sumo_args=True)
 
 
 def overrides_from(args: argparse.Namespace) -> dict:
@@ -42,9 +55,52 @@ def handle(args: argparse.Namespace) -> int:
     from sumo_attacks.config import load_scenario
     from sumo_attacks.runner import run_scenario
 
+    if args.sumocfg is not None:
+        return handle_sumocfg(args)
+    if args.scenario is None:
+        raise ConfigError("run", "SCENARIO", "give a scenario (paper-I .. paper-IV or a .toml file) or --sumocfg FILE")
+    for flag, used in (("--intermittent", args.intermittent), ("--random-onset", args.random_onset), ("--no-fcd", args.no_fcd),
+                       ("--fcd-scope", args.fcd_scope != "all"), ("--", bool(getattr(args, "sumo_args", None)))):
+        if used:
+            raise ConfigError(flag, "", "only with --sumocfg (the ring scenarios take their settings from the scenario file)")
+    backend = "traci" if args.gui else args.backend
     scenario = load_scenario(args.scenario, overrides_from(args))
-    result = run_scenario(scenario, args.out, backend=args.backend)
+    result = run_scenario(scenario, args.out, backend=backend, gui=args.gui)
     first = "none" if result.first_collision_s is None else f"{result.first_collision_s:.3f} s"
     print(f"{scenario.name} [{scenario.fleet.powertrain}, attack {scenario.attack.name}]: "
+          f"first collision {first}; outputs in {result.out_dir}")
+    return 0
+
+
+def handle_sumocfg(args: argparse.Namespace) -> int:
+    from sumo_attacks.schedule import parse_schedule
+    from sumo_attacks.sumocfg_runner import run_sumocfg
+    from sumo_attacks.targets import parse_targets
+
+    if args.scenario is not None:
+        raise ConfigError("run", args.scenario, "give either SCENARIO or --sumocfg FILE, not both")
+    if not args.sumocfg.is_file():
+        raise ConfigError(str(args.sumocfg), "", "sumocfg file not found")
+    if args.powertrain:
+        raise ConfigError("--powertrain", args.powertrain, "only for the ring scenarios (your vTypes come from your files)")
+    if not args.targets:
+        raise ConfigError("--targets", "", "required with --sumocfg, e.g. --targets fraction:0.05")
+    if not args.window:
+        raise ConfigError("--window", "", "required with --sumocfg, e.g. --window 60:90")
+    params = parse_sets(args.sets)
+    dotted = [k for k in params if "." in k]
+    if dotted:
+        raise ConfigError("--set", dotted[0], "with --sumocfg, --set takes attack parameters only (SUMO options go after --)")
+    seed = args.seed
+    spec = parse_targets(args.targets, seed or 0)
+    schedule = parse_schedule(args.window, args.intermittent, args.random_onset, seed or 0)
+    backend = "traci" if args.gui else args.backend
+    result = run_sumocfg(
+        args.sumocfg, args.out, attack=args.attack or "none", params=params, targets=spec, schedule=schedule, seed=seed,
+        backend=backend, gui=args.gui, fcd_scope="none" if args.no_fcd else args.fcd_scope,
+        sumo_args=list(getattr(args, "sumo_args", []) or []), lookahead_m=args.lookahead,
+    )
+    first = "none" if result.first_collision_s is None else f"{result.first_collision_s:.3f} s"
+    print(f"{args.sumocfg} [attack {args.attack or 'none'}, {len(result.attacked)} vehicles attacked, windows {schedule.text()}]: "
           f"first collision {first}; outputs in {result.out_dir}")
     return 0

@@ -1,0 +1,42 @@
+"""`sumo-attacks reproduce --out DIR [--workers N]`: every experiment of the paper, its tables and figures."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reproduce", help="run every experiment of the paper in parallel; write report.md, CSVs and figures")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (runs/, figures/, report.md, *.csv)")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the usable cores)")
+    p.add_argument("--only", metavar="FAMILY[,FAMILY...]",
+                   help="run only these experiment families, e.g. baseline,ba (default: all)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(handler=handle)
+
+
+def handle(args: argparse.Namespace) -> int:
+    from sumo_attacks.errors import ConfigError
+    from sumo_attacks.experiments import family, paper_experiments, reproduce, select
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", str(args.workers), "expected at least 1")
+    experiments = paper_experiments()
+    if args.only:
+        keys = [k.strip() for k in args.only.split(",") if k.strip()]
+        for k in keys:
+            try:
+                family(k)
+            except ConfigError as exc:
+                raise ConfigError("--only", k, exc.problem) from None
+        experiments = select(experiments, keys)
+    result = reproduce(args.out, workers=args.workers, experiments=experiments,
+                       figures=not args.no_figures, progress=not args.no_progress)
+    failed = result.failed
+    print(f"{len(result.records)} runs ({len(failed)} failed), {len(result.figures)} figures, "
+          f"{result.wall_time_s:.1f} s; report in {result.report}")
+    for r in failed:
+        print(f"failed: {r.id}: {r.error}")
+    return 1 if failed else 0

@@ -1,0 +1,134 @@
+"""The detector contract and the registry every detector module registers itself in.
+
+A detector watches what one vehicle receives about its leader, next to what is true around it,
+and raises an alarm. A `Detector` is a frozen dataclass of parameters (units in the names, like
+the attacks); `monitor(vehicle_id)` gives the small stateful watcher of one vehicle, whose
+`update(observation)` returns whether the alarm is on after that observation. Detectors are
+pure: they never touch SUMO, and a stream of observations is all they need.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass
+from typing import Any, ClassVar, Iterable, Protocol
+
+from sumo_attacks.errors import ConfigError
+from sumo_attacks.idm import IdmParams
+from sumo_attacks.perception import Perceived, Perception
+
+_REGISTRY: dict[str, type["Detector"]] = {}
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """One instant of one vehicle: the truth around it and the leader data it received.
+
+    `received` is the ACC input after any attack (an unattacked vehicle receives the truth);
+    `idm` is the vehicle's own IDM parameters (for model-based detectors).
+    """
+
+    time_s: float
+    vehicle_id: str
+    truth: Perception
+    received: Perceived
+    idm: IdmParams | None = None
+
+    @property
+    def received_leader_speed_mps(self) -> float:
+        return self.received.speed_mps + self.received.relative_speed_mps
+
+
+class Monitor(Protocol):
+    reason: str  # why the alarm is on (empty when off)
+
+    def update(self, obs: Observation) -> bool: ...
+
+
+@dataclass(frozen=True)
+class Detector:
+    """Base of every detector. Subclasses set `name`, `summary` and implement `monitor`."""
+
+    name: ClassVar[str] = ""
+    summary: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            minimum = f.metadata.get("minimum")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ConfigError("detector", f"{self.name}.{f.name}", f"expected a finite number, got {value!r}")
+            if minimum is not None and value < minimum:
+                raise ConfigError("detector", f"{self.name}.{f.name}", f"expected a value >= {minimum:g}, got {value!r}")
+
+    def monitor(self, vehicle_id: str) -> Monitor:
+        raise NotImplementedError
+
+
+def register(cls: type[Detector]) -> type[Detector]:
+    """Class decorator: add a detector to the registry; a second one of the same name is refused."""
+    if not cls.name:
+        raise TypeError(f"{cls.__name__} has no name")
+    if cls.name in _REGISTRY:
+        raise ValueError(f"a detector named {cls.name!r} is already registered ({_REGISTRY[cls.name].__name__})")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def registered() -> dict[str, type[Detector]]:
+    return dict(sorted(_REGISTRY.items()))
+
+
+def build_detector(name: str, params: dict[str, Any] | None = None) -> Detector:
+    """A detector from its registered name and parameters by bare name."""
+    registry = registered()
+    if name not in registry:
+        raise ConfigError("detector", "detector", f"unknown detector {name!r} (registered: {', '.join(registry)})")
+    cls = registry[name]
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in (params or {}).items():
+        if key not in fields:
+            raise ConfigError("detector", f"{name}.{key}", f"unknown parameter (its parameters: {', '.join(sorted(fields))})")
+        kind = hints[key]
+        if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = float(value)
+        elif kind is int and isinstance(value, int) and not isinstance(value, bool):
+            pass
+        else:
+            raise ConfigError("detector", f"{name}.{key}", f"expected {kind.__name__}, got {type(value).__name__} {value!r}")
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """An alarm raised at `time_s` (the rising edge), cleared at `cleared_s` (None: still on)."""
+
+    vehicle_id: str
+    detector: str
+    time_s: float
+    cleared_s: float | None
+    reason: str
+
+
+def alarms(detector: Detector, stream: Iterable[Observation]) -> list[Alarm]:
+    """Run a detector over a stream of observations of any vehicles; the alarms, in time order."""
+    monitors: dict[str, Monitor] = {}
+    open_: dict[str, tuple[float, str]] = {}
+    out: list[Alarm] = []
+    for obs in stream:
+        m = monitors.get(obs.vehicle_id)
+        if m is None:
+            m = monitors[obs.vehicle_id] = detector.monitor(obs.vehicle_id)
+        on = m.update(obs)
+        if on and obs.vehicle_id not in open_:
+            open_[obs.vehicle_id] = (obs.time_s, m.reason)
+        elif not on and obs.vehicle_id in open_:
+            start, reason = open_.pop(obs.vehicle_id)
+            out.append(Alarm(obs.vehicle_id, detector.name, start, obs.time_s, reason))
+    out += [Alarm(vid, detector.name, start, None, reason) for vid, (start, reason) in open_.items()]
+    return sorted(out, key=lambda a: (a.time_s, a.vehicle_id))

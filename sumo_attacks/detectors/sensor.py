@@ -1,0 +1,38 @@
+"""The on-board sensor a detector trusts: the vehicle's own ranging (radar/lidar) of its true leader.
+
+Readings are the truth plus seeded Gaussian noise, fixed by (seed, vehicle, instant) so a run
+is reproducible; beyond `range_m` the sensor sees nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sumo_attacks.attacks._v2x import standard_normal
+from sumo_attacks.perception import Perception
+
+
+@dataclass(frozen=True, slots=True)
+class Reading:
+    speed_mps: float  # own speed (odometry)
+    gap_m: float | None  # ranged gap to the true leader; None when out of range
+    leader_speed_mps: float | None
+
+
+@dataclass(frozen=True)
+class OnboardSensor:
+    gap_noise_m: float = 0.5  # [m] standard deviation of the ranged gap
+    speed_noise_mps: float = 0.3  # [m/s] standard deviation of the ranged leader speed (Doppler)
+    own_speed_noise_mps: float = 0.05  # [m/s] standard deviation of the odometry
+    range_m: float = 150.0  # [m] beyond this the sensor reports no leader
+    seed: int = 0
+
+    def read(self, truth: Perception) -> Reading:
+        vid, t = truth.chain[0].vehicle_id, truth.time_s
+        own = max(0.0, truth.speed_mps + self.own_speed_noise_mps * standard_normal(self.seed, vid, t, "odo"))
+        if not math.isfinite(truth.gap_m) or truth.gap_m > self.range_m:
+            return Reading(own, None, None)
+        gap = truth.gap_m + self.gap_noise_m * standard_normal(self.seed, vid, t, "range")
+        leader = max(0.0, truth.leader_speed_mps + self.speed_noise_mps * standard_normal(self.seed, vid, t, "doppler"))
+        return Reading(own, gap, leader)

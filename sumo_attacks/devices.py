@@ -1,0 +1,275 @@
+"""SUMO's own measuring devices for a run: surrogate safety (SSM device) and energy (emission models).
+
+- SSM: every vehicle gets SUMO's SSM device (TTC, DRAC, PET). Thresholds are set so that every
+  encounter within `ssm_range_m` is logged with its per-step trajectory, and the per-phase
+  minimum TTC / maximum DRAC are taken over the pairs that involve an attacked vehicle: the
+  attacked vehicle behind its leader and its follower behind it (PET stays undefined on a
+  single-lane ring: there is no crossing conflict).
+- Energy: every vehicle gets SUMO's emission device and `--emission-output`. EV-ACC uses SUMO's
+  electric-vehicle model (emission class Energy/..., the model the battery device uses;
+  electricity in Wh/s, negative when recuperating), ICE-ACC and HDV the HBEFA4 petrol class
+  (fuel in mg/s, converted with PETROL_DENSITY_G_PER_L). The ring is four straight 75 m edges,
+  and SUMO's electric model charges a radial-drag term on the change of heading, which at the
+  corners of that square makes spikes worth ~5x the whole driving energy; the paper's ring is a
+  car-following idealisation without curvature, so `radialDragCoefficient` is set to 0 for
+  electric vTypes (RADIAL_DRAG_COEFFICIENT).
+
+Nothing here changes the vehicles' motion: the devices only measure (tests/test_devices_sumo.py
+checks that the FCD is identical with and without them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from sumo_attacks.config import Phase, Scenario
+from sumo_attacks.outputs import csv_text, write_text_atomic
+from sumo_attacks.vehicle_types import HUMAN_TYPE
+from sumo_attacks.xmlsafe import iter_elements, parse
+
+PETROL_DENSITY_G_PER_L = 745.0  # [g/l] EN 228 petrol, 720..775 kg/m^3
+RADIAL_DRAG_COEFFICIENT = 0.0  # [-] SUMO's default is 0.1; see the module docstring
+ELECTRIC_CLASS_PREFIXES = ("Energy", "MMPEVEM")
+SSM_FILE = "ssm.xml"
+EMISSION_FILE = "emissions.xml"
+ENERGY_FILE = "energy.csv"
+
+#: the columns appended to metrics.csv, after the existing ones
+DEVICE_COLUMNS = (
+    "min_ttc_s",  # minimum TTC, attacked vehicles behind their leaders and their followers behind them
+    "max_drac_mps2",  # maximum DRAC, same pairs
+    "min_ttc_fleet_s",  # minimum TTC over every following pair
+    "acc_kwh_per_100km",  # EV-ACC fleet: electricity per distance (empty without EVs)
+    "acc_l_per_100km",  # ICE-ACC fleet: petrol per distance (empty without ICE-ACC)
+    "hdv_l_per_100km",  # HDV fleet: petrol per distance
+)
+ENERGY_COLUMNS = ("phase", "vehicle_id", "vehicle_type", "distance_m", "electricity_kwh", "regenerated_kwh", "fuel_l", "kwh_per_100km", "l_per_100km")
+
+# SUMO's SSM encounter types of two vehicles following each other on one lane
+_FOLLOWING_TYPES = {"1", "2", "3"}
+
+
+@dataclass(frozen=True)
+class Devices:
+    """Which devices a run carries; pass one to `run_scenario(..., devices=Devices())`."""
+
+    ssm: bool = True
+    energy: bool = True
+    ssm_range_m: float = 100.0  # [m] how far the SSM device looks for encounters
+    keep_files: bool = False  # also publish ssm.xml / emissions.xml (several MB each)
+
+    def describe(self) -> dict:
+        return {"ssm": self.ssm, "energy": self.energy, "ssm_range_m": self.ssm_range_m}
+
+    # before the run --------------------------------------------------------------------------
+    def prepare_routes(self, routes: Path) -> None:
+        """Add the energy-model parameters to the electric vTypes of a routes file (in place)."""
+        if not self.energy:
+            return
+        tree = parse(routes)
+        changed = False
+        for vtype in tree.getroot().iter("vType"):
+            if not vtype.get("emissionClass", "").startswith(ELECTRIC_CLASS_PREFIXES):
+                continue
+            if any(p.get("key") == "radialDragCoefficient" for p in vtype.iter("param")):
+                continue
+            param = vtype.makeelement("param", {"key": "radialDragCoefficient", "value": repr(RADIAL_DRAG_COEFFICIENT)})
+            vtype.append(param)
+            changed = True
+        if changed:
+            tree.write(str(routes), encoding="utf-8", xml_declaration=False)
+
+    def sumo_args(self, work: Path) -> list[str]:
+        args: list[str] = []
+        if self.ssm:
+            args += [
+                "--device.ssm.probability", "1",
+                "--device.ssm.deterministic", "true",
+                "--device.ssm.measures", "TTC DRAC PET",
+                # log every encounter: TTC below 1e6 s, DRAC above 0, PET below 1e6 s
+                "--device.ssm.thresholds", "1000000 0 1000000",
+                "--device.ssm.trajectories", "true",
+                "--device.ssm.range", f"{self.ssm_range_m:g}",
+                "--device.ssm.file", str(work / SSM_FILE),
+            ]
+        if self.energy:
+            args += [
+                "--device.emissions.probability", "1",
+                "--device.emissions.deterministic", "true",
+                "--emission-output", str(work / EMISSION_FILE),
+                "--emission-output.attributes", "type,eclass,fuel,electricity,speed",
+            ]
+        return args
+
+    # after the run ---------------------------------------------------------------------------
+    def phase_columns(self, work: Path, scenario: Scenario, step_length_s: float) -> tuple[list[dict], list[dict]]:
+        """(one dict of DEVICE_COLUMNS per phase, the per-vehicle energy rows)."""
+        phases = scenario.phases
+        rows = [{c: math.nan for c in DEVICE_COLUMNS} for _ in phases]
+        energy_rows: list[dict] = []
+        if self.ssm:
+            for row, ssm in zip(rows, ssm_per_phase(work / SSM_FILE, phases, scenario.attack.targets)):
+                row.update(ssm)
+        if self.energy:
+            per_vehicle = energy_per_vehicle(work / EMISSION_FILE, phases, step_length_s)
+            energy_rows = [r.row() for r in per_vehicle]
+            for i, phase in enumerate(phases):
+                mine = [r for r in per_vehicle if r.phase == phase.name]
+                rows[i]["acc_kwh_per_100km"] = _per_100km((r for r in mine if r.electric and r.vehicle_type != HUMAN_TYPE), "kwh")
+                rows[i]["acc_l_per_100km"] = _per_100km((r for r in mine if not r.electric and r.vehicle_type != HUMAN_TYPE), "l")
+                rows[i]["hdv_l_per_100km"] = _per_100km((r for r in mine if not r.electric and r.vehicle_type == HUMAN_TYPE), "l")
+        return rows, energy_rows
+
+    def publish(self, out_dir: Path, work: Path, energy_rows: list[dict]) -> None:
+        if self.energy:
+            write_text_atomic(out_dir / ENERGY_FILE, csv_text(ENERGY_COLUMNS, energy_rows))
+        if self.keep_files:
+            from sumo_attacks.outputs import move_atomic
+
+            for name in (SSM_FILE, EMISSION_FILE):
+                if (work / name).is_file():
+                    move_atomic(work / name, out_dir / name)
+
+
+# --------------------------------------------------------------------------- SSM
+
+
+def _floats(text: str | None) -> list[float]:
+    return [math.nan if v == "NA" else float(v) for v in (text or "").split()]
+
+
+def ssm_per_phase(path: Path, phases: Sequence[Phase], attacked: Iterable[str]) -> list[dict]:
+    """Per phase: min TTC and max DRAC of the pairs with an attacked vehicle, and the fleet min TTC."""
+    attacked = set(attacked)
+    min_ttc = [math.inf] * len(phases)
+    max_drac = [-math.inf] * len(phases)
+    fleet_ttc = [math.inf] * len(phases)
+    for conflict in iter_elements(Path(path), ("conflict",)):
+        involved = conflict.get("ego") in attacked or conflict.get("foe") in attacked
+        spans = {child.tag: child.get("values") for child in conflict}
+        times = _floats(spans.get("timeSpan"))
+        types = (spans.get("typeSpan") or "").split()
+        ttcs = _floats(spans.get("TTCSpan"))
+        dracs = _floats(spans.get("DRACSpan"))
+        for k, t in enumerate(times):
+            if k >= len(types) or types[k] not in _FOLLOWING_TYPES:
+                continue
+            ttc = ttcs[k] if k < len(ttcs) else math.nan
+            drac = dracs[k] if k < len(dracs) else math.nan
+            for i, phase in enumerate(phases):
+                if not phase.contains(t):
+                    continue
+                if not math.isnan(ttc):
+                    fleet_ttc[i] = min(fleet_ttc[i], ttc)
+                    if involved:
+                        min_ttc[i] = min(min_ttc[i], ttc)
+                if involved and not math.isnan(drac):
+                    max_drac[i] = max(max_drac[i], drac)
+    return [
+        {
+            "min_ttc_s": _finite_or_nan(min_ttc[i]),
+            "max_drac_mps2": _finite_or_nan(max_drac[i]),
+            "min_ttc_fleet_s": _finite_or_nan(fleet_ttc[i]),
+        }
+        for i in range(len(phases))
+    ]
+
+
+def _finite_or_nan(x: float) -> float:
+    return x if math.isfinite(x) else math.nan
+
+
+# --------------------------------------------------------------------------- energy
+
+
+@dataclass
+class VehicleEnergy:
+    phase: str
+    vehicle_id: str
+    vehicle_type: str
+    electric: bool
+    distance_m: float = 0.0
+    electricity_wh: float = 0.0  # net: consumed minus recuperated
+    regenerated_wh: float = 0.0
+    fuel_mg: float = 0.0
+
+    @property
+    def fuel_l(self) -> float:
+        return self.fuel_mg / 1000.0 / PETROL_DENSITY_G_PER_L
+
+    def row(self) -> dict:
+        km = self.distance_m / 1000.0
+        return {
+            "phase": self.phase,
+            "vehicle_id": self.vehicle_id,
+            "vehicle_type": self.vehicle_type,
+            "distance_m": self.distance_m,
+            "electricity_kwh": self.electricity_wh / 1000.0,
+            "regenerated_kwh": self.regenerated_wh / 1000.0,
+            "fuel_l": self.fuel_l,
+            "kwh_per_100km": self.electricity_wh / 1000.0 / km * 100.0 if self.electric and km > 0 else math.nan,
+            "l_per_100km": self.fuel_l / km * 100.0 if not self.electric and km > 0 else math.nan,
+        }
+
+
+def energy_per_vehicle(path: Path, phases: Sequence[Phase], step_length_s: float) -> list[VehicleEnergy]:
+    """Per phase and vehicle: distance, net electricity, recuperation and fuel, from emission output.
+
+    SUMO writes rates (Wh/s, mg/s) for the step that ends at each timestep; a step contributes
+    rate x step length, and its distance is the new speed x step length (SUMO's Euler update).
+    """
+    acc: dict[tuple[int, str], VehicleEnergy] = {}
+    time_s = None
+    for element in iter_elements(Path(path), ("timestep", "vehicle")):
+        if element.tag == "timestep":
+            continue
+        parent = element.getparent()
+        if parent is not None and parent.tag == "timestep":
+            time_s = float(parent.get("time"))
+        if time_s is None or time_s <= 0.0:
+            continue  # t = 0: vehicles inserted, nothing driven yet
+        a = element.attrib
+        vid = a.get("id", "")
+        electric = a.get("eclass", "").startswith(ELECTRIC_CLASS_PREFIXES)
+        speed = float(a.get("speed", "0"))
+        electricity = float(a.get("electricity", "0"))
+        fuel = float(a.get("fuel", "0"))
+        for i, phase in enumerate(phases):
+            if not phase.contains(time_s):
+                continue
+            rec = acc.get((i, vid))
+            if rec is None:
+                rec = acc[(i, vid)] = VehicleEnergy(phase.name, vid, a.get("type", ""), electric)
+            rec.distance_m += speed * step_length_s
+            rec.electricity_wh += electricity * step_length_s
+            rec.regenerated_wh += max(0.0, -electricity) * step_length_s
+            rec.fuel_mg += fuel * step_length_s
+    order = {p.name: i for i, p in enumerate(phases)}
+    return sorted(acc.values(), key=lambda r: (order[r.phase], _vehicle_key(r.vehicle_id)))
+
+
+def _vehicle_key(vid: str) -> tuple:
+    return (0, int(vid), "") if vid.isdigit() else (1, 0, vid)
+
+
+def _per_100km(records: Iterable[VehicleEnergy], unit: str) -> float:
+    records = list(records)
+    km = sum(r.distance_m for r in records) / 1000.0
+    if not records or km <= 0.0:
+        return math.nan
+    total = sum(r.electricity_wh / 1000.0 for r in records) if unit == "kwh" else sum(r.fuel_l for r in records)
+    return total / km * 100.0
+
+
+# --------------------------------------------------------------------------- metrics.csv
+
+
+def metrics_csv_with_devices(metrics, device_rows: list[dict]) -> str:
+    """metrics.csv with the existing columns first, unchanged, then DEVICE_COLUMNS."""
+    from sumo_attacks.outputs import METRICS_COLUMNS
+
+    rows = [{**m.row(), **extra} for m, extra in zip(metrics, device_rows)]
+    return csv_text(METRICS_COLUMNS + DEVICE_COLUMNS, rows)

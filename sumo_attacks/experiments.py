@@ -1,0 +1,274 @@
+"""The paper's experiment list, and running it in parallel (one SUMO per worker process).
+
+An Experiment is one run: a family (the attack with its parameters, e.g. "dpda-6s"), a paper
+scenario ("I".."IV") and a powertrain. `paper_experiments()` is the paper's list plus the
+alternative readings the report compares against (`ALTERNATIVES`). `run_experiments` runs any
+list through `sumo_attacks.api.run`, each into DIR/runs/<id>/, on a process pool: libsumo holds
+one simulation per process, so parallelism is processes, started by 'forkserver' (or 'spawn')
+and never by fork, which would copy a live libsumo.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+from sumo_attacks.errors import ConfigError
+
+SCENARIOS = ("I", "II", "III", "IV")
+POWERTRAINS = ("ev", "ice")
+
+
+@dataclass(frozen=True)
+class Family:
+    """An attack with fixed parameters, as the paper (or an alternative reading) runs it."""
+
+    key: str  # "dpda-6s", "fa-hold": used in run ids and file names
+    attack: str  # registered attack name
+    params: tuple[tuple[str, Any], ...] = ()
+    label: str = ""  # as the report prints it: "DPDA (6 s)"
+    paper: bool = True  # False for an alternative reading the paper did not run
+    reading: str = ""  # for alternatives: what is read differently, in one line
+
+    @property
+    def params_dict(self) -> dict[str, Any]:
+        return dict(self.params)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    family: Family
+    scenario: str  # "I".."IV"
+    powertrain: str  # "ev" | "ice"
+
+    @property
+    def id(self) -> str:
+        return f"{self.family.key}_{self.scenario}_{self.powertrain}"
+
+    def settings(self) -> dict[str, Any]:
+        """The flat settings `sumo_attacks.api.run` takes."""
+        return {
+            "scenario": f"paper-{self.scenario}",
+            "powertrain": self.powertrain,
+            "attack": self.family.attack,
+            **self.family.params_dict,
+        }
+
+
+BASELINE = Family("baseline", "none", (), "Baseline (no attack)")
+PAPER_FAMILIES = (
+    BASELINE,
+    Family("dpda-6s", "dpda", (("delay_s", 6.0),), "DPDA (6 s)"),
+    Family("dpda-8s", "dpda", (("delay_s", 8.0),), "DPDA (8 s)"),
+    Family("dpda-9s", "dpda", (("delay_s", 9.0),), "DPDA (9 s)"),
+    Family("pa", "pa", (("source_offset", 1),), "PA"),
+    Family("fa", "fa", (("mode", "equation"),), "FA"),
+    Family("ba", "ba", (("hidden", 2), ("max_gap_m", 50.0)), "BA"),
+    Family("ava", "ava", (("k", 0.002), ("omega_radps", 1.0), ("form", "1+ksin")), "AVA"),
+    Family("ma-9s", "ma", (("delay_s", 9.0), ("source_offset", 1)), "MA (9 s)"),
+)
+ALTERNATIVES = (
+    Family("fa-hold", "fa", (("mode", "hold"),), "FA (hold)", paper=False,
+           reading="FA as the prose describes it: the vehicle physically holds v(t~) (mode=hold)"),
+    Family("pa-j2", "pa", (("source_offset", 2),), "PA (j = i-2)", paper=False,
+           reading="PA source read from the example M~(3,1): j two vehicles ahead (source_offset=2)"),
+    Family("ma-9s-j2", "ma", (("delay_s", 9.0), ("source_offset", 2)), "MA (9 s, j = i-2)", paper=False,
+           reading="MA with the PA source of M~(3,1): j two vehicles ahead (source_offset=2)"),
+)
+
+#: the family of each attack that the paper's six-attack table reports
+TABLE_FAMILY = {"dpda": "dpda-6s", "pa": "pa", "fa": "fa", "ba": "ba", "ava": "ava", "ma": "ma-9s"}
+#: the alternative reading of each paper family, where the code has one
+ALTERNATIVE_OF = {"fa": "fa-hold", "pa": "pa-j2", "ma-9s": "ma-9s-j2"}
+
+
+def families(include_alternatives: bool = True) -> tuple[Family, ...]:
+    return PAPER_FAMILIES + (ALTERNATIVES if include_alternatives else ())
+
+
+def family(key: str) -> Family:
+    for f in families():
+        if f.key == key:
+            return f
+    raise ConfigError("experiments", "family", f"unknown experiment family {key!r} (known: {', '.join(f.key for f in families())})")
+
+
+def paper_experiments(include_alternatives: bool = True) -> list[Experiment]:
+    """Every run of the paper (baseline, DPDA 6/8/9 s, PA, FA, BA, AVA, MA 9 s in 4 scenarios x
+    2 powertrains), then the alternative readings."""
+    return [
+        Experiment(f, scenario, powertrain)
+        for f in families(include_alternatives)
+        for scenario in SCENARIOS
+        for powertrain in POWERTRAINS
+    ]
+
+
+def select(experiments: Sequence[Experiment], families_: Iterable[str] | None = None,
+           scenarios: Iterable[str] | None = None) -> list[Experiment]:
+    """A subset by family key and scenario (None keeps all)."""
+    fam = set(families_) if families_ is not None else None
+    scen = set(scenarios) if scenarios is not None else None
+    return [e for e in experiments if (fam is None or e.family.key in fam) and (scen is None or e.scenario in scen)]
+
+
+# --------------------------------------------------------------------------- running
+
+@dataclass(frozen=True)
+class RunRecord:
+    """What a worker reports back (small and picklable; the files are in run_dir)."""
+
+    id: str
+    run_dir: str
+    first_collision_s: float | None
+    wall_time_s: float
+    error: str | None = None
+
+
+def _run_one(experiment: Experiment, run_dir: str) -> RunRecord:
+    from sumo_attacks import api
+
+    started = time.perf_counter()
+    try:
+        result = api.run(experiment.settings(), Path(run_dir))
+    except Exception as exc:  # reported per run; the reproduction goes on and names the failure
+        return RunRecord(experiment.id, run_dir, None, time.perf_counter() - started, f"{type(exc).__name__}: {exc}")
+    return RunRecord(experiment.id, run_dir, result.first_collision_s, time.perf_counter() - started)
+
+
+def _context():
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["sumo_attacks.runner", "sumo_attacks.api", "sumo_attacks.figures"])
+    return ctx
+
+
+def default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_experiments(
+    experiments: Sequence[Experiment],
+    out_dir: Path,
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+    on_done: Callable[[RunRecord], None] | None = None,
+    pool: ProcessPoolExecutor | None = None,
+) -> list[RunRecord]:
+    """Run every experiment into out_dir/runs/<id>/; returns the records in the given order.
+
+    workers=1 runs in this process (no pool); otherwise a pool of `workers` processes (or the
+    `pool` given, which stays open for the caller).
+    """
+    from tqdm import tqdm
+
+    ids = [e.id for e in experiments]
+    if len(set(ids)) != len(ids):
+        raise ConfigError("experiments", "id", "duplicate experiment ids")
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise ConfigError("--workers", str(workers), "expected at least 1")
+    runs = Path(out_dir) / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    records: dict[str, RunRecord] = {}
+    bar = tqdm(total=len(experiments), desc="reproduce", unit="run", file=sys.stderr, disable=not progress,
+               dynamic_ncols=True)
+    try:
+        if pool is not None:
+            _collect(pool, experiments, runs, records, bar, on_done)
+        elif workers == 1 or len(experiments) <= 1:
+            for e in experiments:
+                rec = _run_one(e, str(runs / e.id))
+                records[e.id] = rec
+                bar.update(1)
+                if on_done:
+                    on_done(rec)
+        else:
+            with make_pool(min(workers, len(experiments))) as own:
+                _collect(own, experiments, runs, records, bar, on_done)
+    finally:
+        bar.close()
+    return [records[i] for i in ids]
+
+
+def make_pool(workers: int) -> ProcessPoolExecutor:
+    """A process pool safe for libsumo: every worker a fresh process (forkserver or spawn)."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=_context())
+
+
+def _collect(pool, experiments, runs: Path, records: dict, bar, on_done) -> None:
+    # longest-first would not help: every run simulates the same 120 s
+    futures = [pool.submit(_run_one, e, str(runs / e.id)) for e in experiments]
+    for fut in as_completed(futures):
+        rec = fut.result()
+        records[rec.id] = rec
+        bar.update(1)
+        if on_done:
+            on_done(rec)
+
+
+# --------------------------------------------------------------------------- the whole reproduction
+
+@dataclass(frozen=True)
+class Reproduction:
+    out_dir: Path
+    records: list[RunRecord]
+    figures: list[str]
+    report: Path
+    wall_time_s: float
+
+    @property
+    def failed(self) -> list[RunRecord]:
+        return [r for r in self.records if r.error]
+
+
+def reproduce(
+    out_dir: Path,
+    *,
+    workers: int | None = None,
+    experiments: Sequence[Experiment] | None = None,
+    figures: bool = True,
+    progress: bool = True,
+) -> Reproduction:
+    """Run the experiments (default: all of `paper_experiments()`), draw the figures whose runs
+    exist, and write DIR/report.md with every table as DIR/<table>.csv."""
+    from sumo_attacks import figures as figs
+    from sumo_attacks import report
+
+    started = time.perf_counter()
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError("--out", str(out_dir), "exists and is not a folder")
+    experiments = list(paper_experiments() if experiments is None else experiments)
+    if not experiments:
+        raise ConfigError("experiments", "", "nothing to run")
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise ConfigError("--workers", str(workers), "expected at least 1")
+    drawn: list[str] = []
+    if workers == 1:
+        records = run_experiments(experiments, out_dir, workers=1, progress=progress)
+        ok = {r.id for r in records if not r.error}
+        if figures:
+            drawn = [figs.plot_job(j) for j in figs.figure_jobs(out_dir, ok)]
+    else:
+        with make_pool(min(workers, len(experiments))) as pool:
+            records = run_experiments(experiments, out_dir, progress=progress, pool=pool)
+            ok = {r.id for r in records if not r.error}
+            if figures:
+                drawn = list(pool.map(figs.plot_job, figs.figure_jobs(out_dir, ok)))
+    outcomes = report.load_outcomes(out_dir, experiments, {r.id: r.error for r in records if r.error})
+    wall = time.perf_counter() - started
+    written = report.write_report(out_dir, outcomes, drawn, wall)
+    return Reproduction(out_dir, records, drawn, written["report"], wall)

@@ -1,0 +1,197 @@
+"""A run killed mid-way (SIGKILL) leaves no output that looks complete, and does not spoil the
+finished run already in the same folder.
+
+Two ways of killing: from outside at a moment while SUMO steps (`sumo-attacks run` as a
+subprocess, SIGKILL to its process group), and from inside at each rename that publishes an
+output (a wrapper kills its own process just before the k-th rename into the out folder), so
+every point of the publication sequence is hit deterministically.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.sumo
+
+ROOT = Path(__file__).resolve().parents[1]
+PREVIOUS = ["run", "paper-IV"]  # the baseline, 120 s
+SHORT = ["run", "paper-IV", "--attack", "dpda", "--set", "delay_s=6",
+         "--set", "simulation.duration_s=100", "--set", "phases.post=[90.0, 100.0]"]
+LONG = ["run", "paper-IV", "--attack", "dpda", "--set", "delay_s=6", "--set", "simulation.duration_s=3000"]
+RESULT_FILES = ("fcd.xml", "collisions.csv", "metrics.csv", "run.json")
+
+KILL_AT_RENAME = textwrap.dedent(
+    """
+    import os, signal, sys
+    from pathlib import Path
+    out, k = Path(sys.argv[1]).resolve(), int(sys.argv[2])
+    count = 0
+    real_replace = os.replace
+    def replace(src, dst, *args, **kwargs):
+        global count
+        if Path(dst).resolve().parent == out:
+            count += 1
+            if count == k:
+                os.kill(os.getpid(), signal.SIGKILL)
+        return real_replace(src, dst, *args, **kwargs)
+    os.replace = replace
+    from sumo_attacks.cli import main
+    code = main(sys.argv[3:])
+    sys.stderr.write(f"renames-into-out={count}\\n")
+    sys.exit(code)
+    """
+)
+
+
+def _cli(argv: list[str], **kwargs) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "sumo_attacks", *argv], cwd=ROOT, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, **kwargs)
+
+
+def _finished_run(argv: list[str], out: Path) -> dict[str, bytes]:
+    proc = _cli([*argv, "--out", str(out)])
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    return _results(out)
+
+
+def _results(folder: Path) -> dict[str, bytes]:
+    """The visible files of an out folder (temporaries start with a dot)."""
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file() and not p.name.startswith(".")}
+
+
+@pytest.fixture(scope="module")
+def references(tmp_path_factory) -> dict[str, dict[str, bytes]]:
+    base = tmp_path_factory.mktemp("atomic-ref")
+    refs = {"previous": _finished_run(PREVIOUS, base / "previous"), "short": _finished_run(SHORT, base / "short")}
+    assert refs["previous"]["metrics.csv"] != refs["short"]["metrics.csv"]  # the two runs are distinguishable
+    return refs
+
+
+_COMMENT = re.compile(rb"<!--.*?-->", re.S)
+
+
+def _same(name: str, a: bytes | None, b: bytes | None) -> bool:
+    """Equal contents; fcd.xml up to SUMO's header comment (it names the date and the paths)."""
+    if a is None or b is None:
+        return a is b
+    if name == "fcd.xml":
+        return _COMMENT.sub(b"", a) == _COMMENT.sub(b"", b)
+    return a == b
+
+
+def _assert_nothing_new_looks_complete(out: Path, previous: dict[str, bytes], new: dict[str, bytes] | None) -> None:
+    """run.json only beside the files of its own run; every visible file is whole (old or new)."""
+    now = _results(out)
+    if "run.json" in now:
+        same_as = previous if now["run.json"] == previous.get("run.json") else None
+        assert same_as is not None, "a run.json that belongs to no finished run"
+        for name in RESULT_FILES:
+            assert now.get(name) == same_as[name], f"run.json of the previous run beside another {name}"
+    for name in ("metrics.csv", "collisions.csv", "fcd.xml"):
+        if name in now:
+            whole = [previous.get(name)] + ([new.get(name)] if new else [])
+            if new is None and name == "fcd.xml":
+                continue  # an unfinished long run has no reference; its fcd.xml must not be visible (below)
+            assert any(_same(name, now[name], w) for w in whole), f"{name} is neither the previous run's nor the new run's (truncated?)"
+
+
+def _wait_until_stepping(out: Path, proc: subprocess.Popen, min_bytes: int, timeout_s: float = 60.0) -> None:
+    """Wait until SUMO has written min_bytes of FCD into the run's temporary folder."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.stderr.read()
+        sizes = [f.stat().st_size for f in out.glob(".run-*/fcd.xml")]
+        if sizes and max(sizes) >= min_bytes:
+            return
+        time.sleep(0.05)
+    raise AssertionError("the run never started stepping")
+
+
+@pytest.mark.parametrize("backend,min_bytes", [("libsumo", 200_000), ("libsumo", 3_000_000), ("traci", 500_000)])
+def test_sigkill_while_stepping_keeps_the_previous_run(references, tmp_path, backend, min_bytes):
+    out = tmp_path / "out"
+    _finished_run(PREVIOUS, out)
+    previous = _results(out)
+    for name in ("metrics.csv", "collisions.csv", "fcd.xml"):
+        assert _same(name, previous[name], references["previous"][name])
+    proc = _cli([*LONG, "--backend", backend, "--out", str(out)])
+    try:
+        _wait_until_stepping(out, proc, min_bytes)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    # the previous finished run is there, byte for byte, and nothing of the killed run is visible
+    assert _results(out) == previous
+    _assert_nothing_new_looks_complete(out, previous, None)
+
+
+def test_sigkill_in_an_empty_folder_leaves_no_result(tmp_path):
+    out = tmp_path / "fresh"
+    proc = _cli([*LONG, "--out", str(out)])
+    try:
+        _wait_until_stepping(out, proc, 200_000)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=30)
+    assert _results(out) == {}
+    # only the hidden temporary folder remains; a later run into the same folder still works
+    assert all(p.name.startswith(".") for p in out.iterdir())
+    proc = _cli([*SHORT, "--out", str(out)])
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert set(RESULT_FILES) <= set(_results(out))
+
+
+def _kill_at_rename(k: int, out: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", KILL_AT_RENAME, str(out), str(k), *SHORT, "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+
+
+def test_sigkill_at_every_publishing_rename(references, tmp_path):
+    """Killed before each rename into the out folder: no mixed set of files looks finished."""
+    counting = tmp_path / "count"
+    done = _kill_at_rename(0, counting)
+    assert done.returncode == 0, done.stderr
+    renames = int(done.stderr.strip().splitlines()[-1].split("=")[1])
+    assert renames >= len(RESULT_FILES)  # each result is published by a rename
+    for name in ("metrics.csv", "collisions.csv", "fcd.xml"):
+        assert _same(name, _results(counting)[name], references["short"][name])
+    for k in range(1, renames + 1):
+        out = tmp_path / f"k{k}"
+        _finished_run(PREVIOUS, out)
+        previous = _results(out)
+        killed = _kill_at_rename(k, out)
+        assert killed.returncode == -signal.SIGKILL, (k, killed.stderr)
+        now = _results(out)
+        # the killed run never looks finished ...
+        assert now.get("run.json") in (None, previous["run.json"]), k
+        _assert_nothing_new_looks_complete(out, previous, references["short"])
+        # ... and no visible CSV is cut short
+        for name in ("metrics.csv", "collisions.csv"):
+            if name in now:
+                assert now[name].endswith(b"\n") and now[name].startswith(previous[name].split(b"\n")[0])
+        shutil.rmtree(out)
+
+
+@pytest.mark.xfail(strict=True, reason="known gap: runner._publish unlinks the previous run.json first and then "
+                   "replaces the files one by one, so a kill while publishing loses the previous run (it is "
+                   "marked unfinished, never mixed); fixing it needs a change in runner.py")
+def test_previous_run_survives_a_kill_while_publishing(tmp_path):
+    out = tmp_path / "out"
+    _finished_run(PREVIOUS, out)
+    previous = _results(out)
+    killed = _kill_at_rename(1, out)
+    assert killed.returncode == -signal.SIGKILL
+    assert _results(out) == previous

@@ -1,0 +1,79 @@
+"""The attack controller with the `none` attack reproduces SUMO's own IDM: same latency, same law."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import pytest
+
+from sumo_attacks.config import load_scenario
+from sumo_attacks.fcd import iter_fcd
+from sumo_attacks.runner import run_scenario
+
+pytestmark = pytest.mark.sumo
+
+
+class SpeedRecorder:
+    """An extra controller that reads (never commands) the full-precision speed of some vehicles."""
+
+    def __init__(self, vehicle_ids):
+        self.vehicle_ids = tuple(vehicle_ids)
+        self.speeds: dict[str, list[tuple[float, float]]] = defaultdict(list)
+
+    def after_step(self, session) -> None:
+        t = session.time_s
+        for vid in self.vehicle_ids:
+            self.speeds[vid].append((t, session.speed_mps(vid)))
+
+
+def _fcd_speeds(path, vehicles):
+    out = defaultdict(dict)
+    for s in iter_fcd(path):
+        if s.vehicle_id in vehicles:
+            out[s.vehicle_id][round(s.time_s, 3)] = s.speed_mps
+    return out
+
+
+@pytest.mark.parametrize("powertrain", ["ev", "ice"])
+def test_controlled_baseline_equals_uncontrolled(tmp_path, powertrain):
+    scenario = load_scenario("paper-IV", {"fleet.powertrain": powertrain})
+    targets = scenario.attack.targets
+    assert targets == ("1", "5", "6")
+    runs = {}
+    for controlled in (False, True):
+        recorder = SpeedRecorder(targets)
+        out = tmp_path / f"controlled-{controlled}"
+        result = run_scenario(scenario, out, control_baseline=controlled, extra_controllers=[recorder])
+        assert result.first_collision_s is None
+        runs[controlled] = (recorder.speeds, _fcd_speeds(out / "fcd.xml", targets))
+
+    (free_live, free_fcd), (ctl_live, ctl_fcd) = runs[False], runs[True]
+    start, end = scenario.attack.window_s
+    for vid in targets:
+        assert len(free_live[vid]) == len(ctl_live[vid]) > 3000
+        in_window = [(a, b) for a, b in zip(free_live[vid], ctl_live[vid]) if start <= a[0] < end]
+        assert len(in_window) > 800  # the controller did drive the vehicle for the whole window
+        worst = max(abs(a[1] - b[1]) for a, b in zip(free_live[vid], ctl_live[vid]))
+        assert worst <= 1e-6, f"vehicle {vid}: controlled speed differs by {worst:g} m/s"
+        assert free_fcd[vid].keys() == ctl_fcd[vid].keys()
+        worst_fcd = max(abs(free_fcd[vid][t] - ctl_fcd[vid][t]) for t in free_fcd[vid])
+        assert worst_fcd <= 1e-6
+        # the vehicle moves during the window: the comparison is not between two standstills
+        assert min(v for t, v in ctl_live[vid] if start <= t < end) > 5.0
+
+
+def test_controller_really_takes_over(tmp_path, monkeypatch):
+    """With control_baseline the targets, and only they, are commanded, and only inside the window."""
+    from sumo_attacks import runner
+
+    scenario = load_scenario("paper-IV")
+    assert runner.attack_controller(scenario, control_baseline=False) is None
+    controller = runner.attack_controller(scenario, control_baseline=True)
+    assert controller is not None
+    commanded = []
+    controller.on_command = lambda vid, truth, perceived, accel: commanded.append((vid, truth.time_s))
+    monkeypatch.setattr(runner, "attack_controller", lambda sc, control_baseline=False: controller)
+    run_scenario(scenario, tmp_path / "o")
+    times = sorted({t for _, t in commanded})
+    assert {vid for vid, _ in commanded} == {"1", "5", "6"}
+    assert 60.0 <= times[0] < 60.0 + 0.034 and 90.0 - 0.034 <= times[-1] < 90.0

@@ -1,0 +1,141 @@
+"""The detectors on synthetic car-following data: quiet on clean noisy data, firing on falsification."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import pytest
+
+from sumo_attacks.attacks import build_attack
+from sumo_attacks.detectors import Observation, alarms, build_detector, registered
+from sumo_attacks.errors import ConfigError
+from sumo_attacks.idm import IdmParams, clamp, idm_acceleration_mps2
+from sumo_attacks.perception import History, Perceived, Perception, VehicleState
+
+EV = IdmParams(accel_mps2=2.01, decel_mps2=8.97, delta=4.02, min_gap_m=2.02, tau_s=1.63, desired_speed_mps=33.34)
+DT = 0.033
+ONSET_S = 20.0
+
+
+def follow(duration_s: float = 60.0, attack=None, onset_s: float = ONSET_S, vid: str = "6") -> list[Observation]:
+    """A follower on its IDM behind a leader whose speed oscillates; SUMO's Euler update.
+
+    From onset_s the follower's ACC computes with what `attack` makes it perceive (closed loop).
+    """
+    v, gap, vl = 10.0, 25.0, 12.0
+    history = History(attack.history_s if attack else 0.0)
+    onset = None
+    out = []
+    for k in range(1, int(duration_s / DT)):
+        t = round(k * DT, 3)
+        truth = Perception(t, (VehicleState(vid, v, gap, 5.0), VehicleState("5", vl, 30.0, 5.0), VehicleState("4", vl, 30.0, 5.0)))
+        history.append(truth)
+        rx = Perceived.truth(truth)
+        if attack is not None and t >= onset_s:
+            onset = onset or truth
+            rx = attack.perceive(truth, history, onset)
+        out.append(Observation(t, vid, truth, rx, EV))
+        a = clamp(idm_acceleration_mps2(EV, rx.speed_mps, rx.gap_m, rx.relative_speed_mps), -9.0, EV.accel_mps2)
+        v = max(0.0, v + a * DT)
+        vl = max(0.0, 12.0 + 3.0 * math.sin(0.25 * (t + DT)))
+        gap += (vl - v) * DT
+    return out
+
+
+def first_alarm_s(name: str, stream, **params) -> float | None:
+    found = alarms(build_detector(name, params), stream)
+    return found[0].time_s if found else None
+
+
+DETECTORS = ("consistency", "plausibility", "residual")
+
+
+def test_registered():
+    assert set(DETECTORS) <= set(registered())
+
+
+@pytest.mark.parametrize("name", DETECTORS)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_quiet_on_clean_noisy_data(name, seed):
+    params = {} if name == "plausibility" else {"seed": seed}
+    assert alarms(build_detector(name, params), follow(90.0)) == []
+
+
+@pytest.mark.parametrize("name", DETECTORS)
+def test_fires_on_gap_offset_after_onset(name):
+    t = first_alarm_s(name, follow(attack=build_attack("offset", {"gap_offset_m": 15.0})))
+    assert t is not None and ONSET_S <= t < ONSET_S + 5.0
+
+
+def test_consistency_fires_on_constant_speed_and_names_it():
+    stream = follow(attack=build_attack("constant", {"falsify": "speed", "leader_speed_mps": 20.0}))
+    found = alarms(build_detector("consistency"), stream)
+    assert found and found[0].time_s >= ONSET_S and found[0].reason == "leader speed"
+
+
+def test_consistency_fires_on_frozen_own_speed():
+    stream = follow(attack=build_attack("fa"))
+    t = first_alarm_s("consistency", stream)
+    assert t is not None and t >= ONSET_S
+
+
+def test_consistency_threshold_below_noise_fires_on_clean():
+    assert first_alarm_s("consistency", follow(), gap_threshold_m=0.2, trigger_samples=1) is not None
+
+
+def test_consistency_clears_after_attack_ends():
+    att = build_attack("intermittent", {"inner": "offset", "inner_params": "gap_offset_m=15", "on_s": 5.0, "off_s": 20.0})
+    found = alarms(build_detector("consistency"), follow(60.0, attack=att))
+    assert len(found) == 2  # bursts at 20 s and 45 s, cleared in between
+    assert found[0].cleared_s is not None and found[0].cleared_s < 45.0 <= found[1].time_s
+
+
+def test_plausibility_fires_on_eventual_stop_and_random():
+    stop = alarms(build_detector("plausibility"), follow(attack=build_attack("eventual_stop")))
+    assert stop and stop[0].time_s >= ONSET_S and stop[0].reason == "acceleration"
+    rnd = alarms(build_detector("plausibility"), follow(attack=build_attack("random")))
+    assert rnd and rnd[0].time_s >= ONSET_S
+
+
+def test_plausibility_freshness_on_held_inputs():
+    found = alarms(build_detector("plausibility"), follow(attack=build_attack("dos", {"hold": "input"})))
+    assert found and found[0].time_s >= ONSET_S and any(a.reason == "freshness" for a in found)
+
+
+def test_plausibility_sudden_appearance():
+    p = Perception(0.0, (VehicleState("1", 10.0, 4.0, 5.0), VehicleState("2", 10.0, 30.0, 5.0)))
+    obs = Observation(0.033, "1", p, Perceived.truth(p))
+    assert alarms(build_detector("plausibility"), [obs])[0].reason == "sudden appearance"
+
+
+def test_residual_fires_on_small_persistent_speed_offset_consistency_misses():
+    att = build_attack("offset", {"gap_offset_m": 0.0, "speed_offset_mps": 1.0})
+    stream = follow(attack=att)
+    assert first_alarm_s("consistency", stream) is None  # 1 m/s is within its 1.5 m/s tolerance
+    t = first_alarm_s("residual", stream)
+    assert t is not None and t >= ONSET_S
+
+
+def test_residual_needs_idm_parameters():
+    stream = [Observation(o.time_s, o.vehicle_id, o.truth, o.received, None) for o in follow(30.0, attack=build_attack("offset"))]
+    assert alarms(build_detector("residual"), stream) == []
+
+
+def test_build_detector_rejects_bad_input():
+    with pytest.raises(ConfigError):
+        build_detector("nope")
+    with pytest.raises(ConfigError):
+        build_detector("consistency", {"nope": 1})
+    with pytest.raises(ConfigError):
+        build_detector("consistency", {"gap_threshold_m": -1.0})
+    with pytest.raises(ConfigError):
+        build_detector("consistency", {"trigger_samples": "3"})
+
+
+def test_registry_refuses_duplicates():
+    from sumo_attacks.detectors.base import register
+    from sumo_attacks.detectors.consistency import SensorConsistency
+
+    with pytest.raises(ValueError):
+        register(SensorConsistency)

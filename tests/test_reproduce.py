@@ -1,0 +1,205 @@
+"""The reproduction: report builders on small synthetic results (pure), and one reduced real run."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks import paper
+from sumo_attacks.experiments import (
+    ALTERNATIVES, PAPER_FAMILIES, POWERTRAINS, SCENARIOS, Experiment, family, paper_experiments, reproduce, select,
+)
+from sumo_attacks.report import (
+    MISSING, Outcome, Results, attack_performance_rows, build_tables, cell, claims, comparison_marks,
+    render_markdown, risk_class, risk_rows, write_report,
+)
+
+PHASE_END = {"pre": 60.0, "during": 90.0, "post": 120.0}
+LEVEL = {"ev": {"v_avg_mps": 15.0, "vsd_mean_mps": 0.2, "ssd_mean_m": 0.5, "thw_mean_s": 1.6},
+         "ice": {"v_avg_mps": 11.0, "vsd_mean_mps": 1.0, "ssd_mean_m": 3.0, "thw_mean_s": 2.2}}
+
+
+def outcome(key: str, scenario: str, powertrain: str, collision_s: float | None = None, scale: float = 1.0) -> Outcome:
+    exp = Experiment(family(key), scenario, powertrain)
+    metrics = {}
+    for ph in PHASE_END:
+        for m, v in LEVEL[powertrain].items():
+            if key == "baseline":
+                v = paper.baseline(scenario, powertrain, ph, m)
+            metrics[(ph, m)] = v * scale
+    valid = {ph: collision_s is None or end <= collision_s for ph, end in PHASE_END.items()}
+    return Outcome(exp, collision_s, metrics, valid, ("6", "5") if collision_s else None)
+
+
+def synthetic(collisions: dict[tuple[str, str, str], float], families=None) -> Results:
+    keys = families or [f.key for f in PAPER_FAMILIES + ALTERNATIVES]
+    return Results(outcome(k, s, pt, collisions.get((k, s, pt))) for k in keys for s in SCENARIOS for pt in POWERTRAINS)
+
+
+def paper_like() -> dict:
+    """Collisions as the paper reports them (DPDA and FA in IV, BA everywhere)."""
+    c = {}
+    for pt in POWERTRAINS:
+        for k in ("dpda-6s", "dpda-8s", "dpda-9s", "fa"):
+            c[(k, "IV", pt)] = 80.0
+        for s in SCENARIOS:
+            c[("ba", s, pt)] = 70.0 if pt == "ev" else 88.0
+    return c
+
+
+def by_id(cs):
+    return {c.id: c for c in cs}
+
+
+# --------------------------------------------------------------------------- rules
+
+@pytest.mark.parametrize(("collided", "expected"), [
+    ({"I": False, "II": False, "III": False, "IV": False}, "low"),
+    ({"I": False, "II": False, "III": False, "IV": True}, "variable"),
+    ({"I": True, "II": False, "III": True, "IV": False}, "variable"),
+    ({"I": True, "II": True, "III": True, "IV": True}, "high"),
+    ({"I": True, "II": None, "III": True, "IV": True}, None),
+])
+def test_risk_class_rules(collided, expected):
+    assert risk_class(collided) == expected
+
+
+def test_risk_rows_per_powertrain_and_dpda_union_over_delays():
+    c = paper_like()
+    c[("dpda-8s", "II", "ice")] = 85.0  # one delay, one scenario, one powertrain
+    c[("pa", "IV", "ev")] = 68.0
+    rows = {r["families"]: r for r in risk_rows(synthetic(c))}
+    dpda = rows["dpda-6s+dpda-8s+dpda-9s"]
+    assert (dpda["ev_collided"], dpda["ice_collided"]) == ("IV", "II,IV")
+    assert dpda["ev_class"] == dpda["ice_class"] == "variable"
+    assert (rows["pa"]["ev_class"], rows["pa"]["ice_class"]) == ("variable", "low")
+    assert rows["ba"]["ev_class"] == rows["ba"]["ice_class"] == "high"
+    assert rows["ava"]["ev_class"] == "low"
+    assert rows["fa-hold"]["ev_class"] == "low"  # alternatives get their own rows
+
+
+def test_invalid_phases_render_as_dashes_and_valid_ones_as_numbers():
+    assert cell(None) == MISSING and cell(1.234) == "1.23"
+    o = outcome("fa", "IV", "ice", collision_s=75.8)
+    assert o.value("pre", "v_avg_mps") == 11.0
+    assert o.value("during", "v_avg_mps") is None and o.value("post", "thw_mean_s") is None
+    late = outcome("ba", "I", "ice", collision_s=90.02)  # after the during phase ends: during stays valid
+    assert late.value("during", "v_avg_mps") == 11.0 and late.value("post", "v_avg_mps") is None
+    results = synthetic(paper_like())
+    rows = attack_performance_rows(results)
+    fa_ice = {(r["phase"], r["metric"]): r["ours"] for r in rows if r["attack"] == "fa" and r["powertrain"] == "ice"}
+    assert fa_ice[("pre", "v_avg_mps")] == 11.0 and fa_ice[("during", "v_avg_mps")] is None
+    md = render_markdown(results, build_tables(results))
+    fa_line = next(line for line in md.splitlines() if line.startswith("| FA | IV | V_avg"))
+    assert fa_line.count("---") == 4 * 2  # during and post, EV and ICE, ours and the paper's
+    assert "11.00 (11.08)" in fa_line
+    pa_line = next(line for line in md.splitlines() if line.startswith("| PA | IV | V_avg"))
+    assert "---" not in pa_line
+
+
+def test_comparison_marks_follow_the_metrics():
+    marks = comparison_marks(synthetic(paper_like()), ("pa",))
+    assert marks["higher_average_speed"] == ("yes", "no")  # EV 15 m/s vs ICE 11 m/s
+    assert marks["greater_velocity_stability"] == ("yes", "no")  # lower VSD
+    assert marks["more_cohesive_platoon"] == ("yes", "no")  # lower THW
+    assert marks["shorter_time_to_collision"] == ("no-collision", "no-collision")
+    ba = comparison_marks(synthetic(paper_like()), ("ba",))
+    assert ba["shorter_time_to_collision"] == ("yes", "no")  # EV 70 s before ICE 88 s
+    assert ba["post_attack_recovery"] == ("not-evaluable", "not-evaluable")  # collided everywhere
+
+
+# --------------------------------------------------------------------------- claim verdicts
+
+def test_claims_all_reproduced_when_the_runs_behave_like_the_paper():
+    c = paper_like()
+    for pt in POWERTRAINS:  # the paper's DPDA: 8 and 9 s collide earlier than 6 s
+        c[("dpda-8s", "IV", pt)] = 78.0
+        c[("dpda-9s", "IV", pt)] = 77.0
+    c[("dpda-6s", "IV", "ev")], c[("dpda-6s", "IV", "ice")] = 85.73, 80.23
+    c[("fa", "IV", "ev")], c[("fa", "IV", "ice")] = 80.23, 75.8
+    cs = by_id(claims(synthetic(c)))
+    for cid in ("dpda-iv", "dpda-others", "dpda-6s-order", "dpda-monotone", "pa-none", "fa-iv", "fa-order",
+                "ba-all", "ba-order", "ava-none", "ma-none", "ma-less-severe", "risk-pa", "risk-fa", "risk-ba",
+                "risk-dpda", "risk-ma", "risk-ava", "baseline-level"):
+        assert cs[cid].reproduced is True, (cid, cs[cid].measured)
+
+
+def test_pa_claim_names_the_source_reading_and_shows_the_alternative():
+    c = paper_like()
+    c[("pa", "IV", "ev")] = 68.41
+    cs = by_id(claims(synthetic(c)))
+    pa = cs["pa-none"]
+    assert pa.reproduced is False
+    assert "68.41" in pa.measured
+    assert "source_offset" in pa.hinges_on
+    assert "no collision" in pa.alternative and "j = i-2" in pa.alternative
+    assert cs["risk-pa"].reproduced is False and "EV low" in cs["risk-pa"].alternative
+
+
+def test_fa_claim_shows_the_hold_reading_outcome():
+    c = paper_like()
+    for pt in POWERTRAINS:
+        del c[("fa", "IV", pt)]
+    c[("fa-hold", "IV", "ice")] = 82.3
+    cs = by_id(claims(synthetic(c)))
+    assert cs["fa-iv"].reproduced is False
+    assert "mode=hold" in cs["fa-iv"].hinges_on
+    assert "IV/ICE 82.30 s" in cs["fa-iv"].alternative
+    assert cs["fa-order"].reproduced is None  # no FA collision to order
+
+
+def test_baseline_claim_fails_when_the_levels_are_off():
+    res = Results([outcome("baseline", s, pt, scale=1.1) for s in SCENARIOS for pt in POWERTRAINS])
+    cs = by_id(claims(res))
+    assert cs["baseline-level"].reproduced is False and "10.0%" in cs["baseline-level"].measured
+    assert "dpda-iv" not in cs  # no DPDA runs: no DPDA claims
+
+
+def test_write_report_writes_every_table(tmp_path):
+    written = write_report(tmp_path, list(synthetic(paper_like()).outcomes))
+    for name in ("baseline", "dpda_collisions", "attack_performance", "collision_times", "risk_classification",
+                 "ev_ice_comparison", "claims"):
+        assert (tmp_path / f"{name}.csv").is_file(), name
+    rows = list(csv.DictReader(open(tmp_path / "attack_performance.csv")))
+    fa = [r for r in rows if r["attack"] == "fa" and r["phase"] == "during"]
+    assert fa and all(r["ours"] == MISSING for r in fa)
+    assert "## The paper's claims" in written["report"].read_text()
+
+
+# --------------------------------------------------------------------------- reduced real reproduction
+
+def _metrics(run_dir: Path) -> dict:
+    return {r["phase"]: r for r in csv.DictReader(open(run_dir / "metrics.csv"))}
+
+
+@pytest.mark.sumo
+def test_reduced_reproduction_agrees_with_its_runs(tmp_path):
+    experiments = select(paper_experiments(), ["baseline", "ba"], ["I"])
+    assert len(experiments) == 4
+    result = reproduce(tmp_path, workers=2, experiments=experiments, progress=False)
+    assert not result.failed
+    assert (tmp_path / "report.md").is_file()
+    assert [Path(f).name for f in result.figures] == ["ba_I.png"]
+    png = tmp_path / "figures" / "ba_I.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    # the CSV tables carry the runs' own numbers
+    base = [r for r in csv.DictReader(open(tmp_path / "baseline.csv")) if r["scenario"] == "I"]
+    assert len(base) == 2 * 3 * 4
+    for r in base:
+        m = _metrics(tmp_path / "runs" / f"baseline_I_{r['powertrain']}")[r["phase"]]
+        assert float(r["ours"]) == pytest.approx(float(m[r["metric"]]), abs=1e-6)
+        assert float(r["paper"]) == paper.baseline("I", r["powertrain"], r["phase"], r["metric"])
+    times = {(r["family"], r["powertrain"]): r for r in csv.DictReader(open(tmp_path / "collision_times.csv"))}
+    for pt in POWERTRAINS:
+        ba = times[("ba", pt)]
+        first = list(csv.DictReader(open(tmp_path / "runs" / f"ba_I_{pt}" / "collisions.csv")))[0]
+        assert float(ba["first_collision_s"]) == pytest.approx(float(first["time_s"]))
+        assert times[("baseline", pt)]["first_collision_s"] == ""
+        assert _metrics(tmp_path / "runs" / f"ba_I_{pt}")["post"]["valid"] == "false"
+    md = (tmp_path / "report.md").read_text()
+    ev_t = float(times[("ba", "ev")]["first_collision_s"])
+    assert f"{ev_t:.2f} s (paper 63.03 s)" in md
+    assert "ba-order" in md and not math.isnan(ev_t)

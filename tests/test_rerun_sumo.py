@@ -1,0 +1,148 @@
+"""Reproducibility: the same configuration and seed give byte-identical metrics.csv and
+collisions.csv, on libsumo and on traci, and `sumo-attacks rerun DIR` checks it from run.json."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks.cli import main
+
+pytestmark = pytest.mark.sumo
+
+#: a short attacked run that collides (so collisions.csv has rows to compare)
+RUN_ARGS = [
+    "run", "paper-IV", "--attack", "dpda", "--set", "delay_s=6",
+    "--set", "simulation.duration_s=100", "--set", "phases.post=[90.0, 100.0]",
+]
+COMPARED = ("metrics.csv", "collisions.csv")
+
+
+def _run(out: Path, *extra: str) -> None:
+    assert main([*RUN_ARGS, *extra, "--out", str(out)]) == 0
+    assert (out / "run.json").is_file()
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def original(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("rerun") / "original"
+    _run(out)
+    rows = (out / "collisions.csv").read_text().splitlines()
+    assert len(rows) >= 2, "the attacked run should collide, so collisions.csv is compared on real rows"
+    return out
+
+
+@pytest.mark.parametrize("backend", ["libsumo", "traci"])
+def test_same_config_and_seed_give_identical_outputs(original, tmp_path, backend):
+    again = tmp_path / f"again-{backend}"
+    _run(again, "--backend", backend)
+    for name in COMPARED:
+        assert (again / name).read_bytes() == (original / name).read_bytes(), name
+    assert json.loads((again / "run.json").read_text())["backend"] == backend
+
+
+def test_another_seed_is_recorded_and_changes_nothing_else(original, tmp_path):
+    """run.json records the seed the run used (the rerun takes it from there)."""
+    other = tmp_path / "seed7"
+    _run(other, "--seed", "7")
+    record = json.loads((other / "run.json").read_text())
+    assert record["seed"] == 7 and record["config"]["simulation"]["seed"] == 7
+    assert json.loads((original / "run.json").read_text())["seed"] == 42
+
+
+def test_run_json_holds_everything_a_rerun_needs(original):
+    from sumo_attacks.config import from_dict
+    from sumo_attacks.config import load_scenario
+
+    record = json.loads((original / "run.json").read_text())
+    rebuilt = from_dict(record["config"])
+    direct = load_scenario("paper-IV", {"attack.name": "dpda", "delay_s": 6, "simulation.duration_s": 100,
+                                        "phases.post": [90.0, 100.0]})
+    for part in ("ring", "fleet", "attack", "simulation", "phases"):
+        assert getattr(rebuilt, part) == getattr(direct, part), part
+    assert record["backend"] in ("libsumo", "traci")
+
+
+@pytest.mark.parametrize("backend", [None, "traci"])
+def test_rerun_command_reproduces_into_a_fresh_folder(original, tmp_path, capsys, backend):
+    run_dir = tmp_path / "run"
+    shutil.copytree(original, run_dir)
+    before = _snapshot(run_dir)
+    argv = ["rerun", str(run_dir)] + (["--backend", backend] if backend else [])
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "identical" in out
+    fresh = run_dir.with_name("run.rerun")
+    assert str(fresh) in out
+    for name in COMPARED:
+        assert (fresh / name).read_bytes() == before[name]
+    assert _snapshot(run_dir) == before  # the original is never touched
+    # a second rerun does not overwrite the first one's folder
+    first_rerun = _snapshot(fresh)
+    assert main(["rerun", str(run_dir)]) == 0
+    assert run_dir.with_name("run.rerun-2").is_dir()
+    assert _snapshot(fresh) == first_rerun
+
+
+@pytest.mark.parametrize("name", COMPARED)
+def test_rerun_names_the_differing_file(original, tmp_path, capsys, name):
+    run_dir = tmp_path / "run"
+    shutil.copytree(original, run_dir)
+    target = run_dir / name
+    target.write_bytes(target.read_bytes().replace(b"\n", b"\r\n", 1))  # one byte of difference
+    code = main(["rerun", str(run_dir), "--out", str(tmp_path / "fresh")])
+    err = capsys.readouterr().err
+    assert code not in (0, 2)
+    lines = [line for line in err.splitlines() if line.startswith("sumo-attacks:")]
+    assert len(lines) == 1
+    assert name in lines[0]
+    other = [n for n in COMPARED if n != name][0]
+    assert other not in lines[0]
+    assert "Traceback" not in err
+
+
+def test_rerun_of_an_unfinished_run_is_a_clear_error(tmp_path, capsys):
+    (tmp_path / "half").mkdir()
+    (tmp_path / "half" / "metrics.csv").write_text("phase\n")
+    assert main(["rerun", str(tmp_path / "half")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "run.json" in err[0] and "Traceback" not in err[0]
+
+
+def test_rerun_revalidates_the_recorded_config(original, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    shutil.copytree(original, run_dir)
+    record = json.loads((run_dir / "run.json").read_text())
+    record["config"]["simulation"]["step_length_s"] = -1
+    (run_dir / "run.json").write_text(json.dumps(record))
+    assert main(["rerun", str(run_dir)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "run.json" in err[0] and "simulation.step_length_s" in err[0]
+    assert not run_dir.with_name("run.rerun").exists()  # refused before SUMO started
+
+
+def test_rerun_refuses_a_seed_that_disagrees_with_the_config(original, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    shutil.copytree(original, run_dir)
+    record = json.loads((run_dir / "run.json").read_text())
+    record["seed"] = record["seed"] + 1
+    (run_dir / "run.json").write_text(json.dumps(record))
+    assert main(["rerun", str(run_dir)]) == 2
+    assert "seed" in capsys.readouterr().err
+
+
+def test_rerun_refuses_a_non_empty_out_folder(original, tmp_path, capsys):
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "keep.txt").write_text("mine")
+    assert main(["rerun", str(original), "--out", str(taken)]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert (taken / "keep.txt").read_text() == "mine"

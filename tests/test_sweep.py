@@ -1,0 +1,289 @@
+"""Sweep files without SUMO: expansion, validation errors, run ids, sampling, penetration draws, Wilson CI."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks.cli import main
+from sumo_attacks.errors import ConfigError
+from sumo_attacks.results import results_frame
+from sumo_attacks.sweep import (
+    SampleParam,
+    SampleSpec,
+    draw_fleet,
+    load_sweep,
+    parse_sweep,
+    resolve_settings,
+    run_id,
+    wilson_interval,
+)
+
+SHORT = 'simulation.duration_s = 20.0\nwindow = "5:10"\nphases.pre = [0.0, 5.0]\nphases.during = [5.0, 10.0]\nphases.post = [10.0, 20.0]\n'
+
+
+def write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def sweep_error(tmp_path: Path, text: str) -> ConfigError:
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_sweep(path).runs()
+    assert info.value.source == str(path)
+    return info.value
+
+
+# --------------------------------------------------------------------------- expansion
+
+
+def test_grid_is_the_product_on_top_of_base(tmp_path):
+    path = write(tmp_path, f'[base]\nscenario = "paper-I"\nattack = "dpda"\n{SHORT}[grid]\ndelay_s = [1.0, 2.0, 3.0]\npowertrain = ["ev", "ice"]\n')
+    runs = load_sweep(path).runs()
+    assert len(runs) == 6
+    combos = {(r.settings["delay_s"], r.settings["powertrain"]) for r in runs}
+    assert combos == {(d, p) for d in (1.0, 2.0, 3.0) for p in ("ev", "ice")}
+    assert all(r.settings["attack"] == "dpda" and r.settings["simulation.duration_s"] == 20.0 for r in runs)
+    assert runs[0].swept == ("powertrain", "delay_s")  # readable order: powertrain before the rest
+    assert len({r.run_id for r in runs}) == 6
+
+
+def test_sample_points_cross_the_grid(tmp_path):
+    path = write(
+        tmp_path,
+        f'[base]\nscenario = "paper-I"\nattack = "dpda"\n{SHORT}[grid]\npowertrain = ["ev", "ice"]\n'
+        "[sample]\nn = 4\nseed = 9\n[sample.params]\ndelay_s = { low = 0.0, high = 10.0 }\n",
+    )
+    runs = load_sweep(path).runs()
+    assert len(runs) == 8
+    delays_ev = sorted(r.settings["delay_s"] for r in runs if r.settings["powertrain"] == "ev")
+    delays_ice = sorted(r.settings["delay_s"] for r in runs if r.settings["powertrain"] == "ice")
+    assert delays_ev == delays_ice and len(set(delays_ev)) == 4
+    assert all(0.0 <= d <= 10.0 for d in delays_ev)
+
+
+def test_unquoted_dotted_keys_are_scenario_fields(tmp_path):
+    path = write(tmp_path, '[base]\nscenario = "paper-I"\nsimulation.duration_s = 20.0\nwindow = "5:10"\n'
+                 "phases.pre = [0.0, 5.0]\nphases.during = [5.0, 10.0]\nphases.post = [10.0, 20.0]\n[grid]\nsimulation.seed = [1, 2]\n")
+    runs = load_sweep(path).runs()
+    assert [r.settings["simulation.seed"] for r in runs] == [1, 2]
+    assert runs[0].settings["simulation.duration_s"] == 20.0
+
+
+def test_bundled_studies_expand_to_their_sizes():
+    dpda = load_sweep("dpda-delay")
+    runs = dpda.expand()
+    assert len(runs) == 21 * 4 * 2
+    assert sorted({r.settings["delay_s"] for r in runs}) == [0.5 * i for i in range(21)]
+    pen = load_sweep("penetration").expand()
+    seeds = {r.settings["seed"] for r in pen}
+    assert len(seeds) >= 20
+    assert sorted({r.settings["acc_penetration_pct"] for r in pen}) == list(range(10, 101, 10))
+
+
+# --------------------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize(
+    "text, field, words",
+    [
+        ('[base]\nscenario = "paper-I"\n[grids]\n', "grids", "unknown table"),
+        ('[base]\nscenario = "paper-I"\n[grid]\ndelay_sx = [1.0]\n', "grid.delay_sx", "unknown setting"),
+        ('[base]\nscenario = "paper-I"\n[grid]\ndelay_s = 3.0\n', "grid.delay_s", "non-empty list"),
+        ('[base]\nscenario = "paper-I"\n[grid]\ndelay_s = []\n', "grid.delay_s", "non-empty list"),
+        ('[base]\nscenario = "paper-I"\nattack = "dpda"\n[grid]\ndelay_s = [1.0, 1]\n', "grid.delay_s", "listed twice"),
+        ('[base]\nscenario = "paper-I"\ndelay_s = 1.0\n[grid]\ndelay_s = [1.0]\n', "grid.delay_s", "also set in [base]"),
+        ('[base]\nattack = "dpda"\n', "base.scenario", "missing"),
+        ('[base]\nscenario = "paper-I"\n[sample]\nn = 0\nseed = 1\n[sample.params]\ndelay_s = { low = 0.0, high = 1.0 }\n', "sample.n", ">= 1"),
+        ('[base]\nscenario = "paper-I"\n[sample]\nn = 2\nseed = 1\n[sample.params]\ndelay_s = { low = 5.0, high = 1.0 }\n', "sample.params.delay_s", "low <= high"),
+        ('[base]\nscenario = "paper-I"\n[sample]\nn = 2\nseed = 1\n[sample.params]\ndelay_s = { low = 0.0 }\n', "sample.params.delay_s.high", "finite number"),
+        ('[base]\nscenario = "paper-I"\n[output]\nfcd = "zip"\n', "output.fcd", "keep, gzip, drop"),
+        ('[base]\nscenario = "paper-I"\nacc_penetration_pct = 150\n', "base.acc_penetration_pct", "(0, 100]"),
+        ('[base]\nscenario = "paper-I"\nattacked_count = 1\nattacked_fraction = 0.5\n', "base.attacked_fraction", "not both"),
+        ('[base]\nscenario = "paper-I"\nattacked_count = 1\n[grid]\ntargets = [[1]]\n', "base.attacked_count", "targets"),
+    ],
+)
+def test_sweep_file_errors_name_file_and_field(tmp_path, text, field, words):
+    err = sweep_error(tmp_path, text)
+    assert err.field == field
+    assert words in err.problem
+
+
+def test_a_bad_value_for_one_run_is_found_before_anything_runs(tmp_path):
+    # the window of the second grid value ends after the 120 s simulation: found in validation
+    err = sweep_error(tmp_path, '[base]\nscenario = "paper-I"\n[grid]\nwindow = ["60:90", "60:130"]\n')
+    assert err.field == "grid.window"
+    assert "after the simulation" in err.problem and "run " in err.problem
+
+
+def test_an_attack_parameter_wrong_for_the_attack_names_the_grid_field(tmp_path):
+    err = sweep_error(tmp_path, '[base]\nscenario = "paper-I"\ndelay_s = 2.0\n[grid]\nattack = ["dpda", "pa"]\n')
+    assert err.field == "base.delay_s"
+    assert "pa" in err.problem
+
+
+def test_sumocfg_key_gives_a_clear_error_when_unsupported(tmp_path, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "sumo_attacks.sumocfg_runner" else real(name, *a))
+    import sumo_attacks.sweep as sweep_mod
+
+    if getattr(sweep_mod, "SUMOCFG_WIRED", False):
+        pytest.skip("sumocfg sweeps are wired")
+    err = sweep_error(tmp_path, '[base]\nsumocfg = "city.sumocfg"\n')
+    assert err.field == "base.sumocfg"
+    assert "sumocfg sweeps need" in err.problem
+
+
+def test_cli_reports_a_bad_sweep_in_one_line(tmp_path, capsys):
+    path = write(tmp_path, '[base]\nscenario = "paper-I"\n[grid]\ndelay_sx = [1.0]\n')
+    code = main(["sweep", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err.count("\n") == 0
+    assert err.startswith("sumo-attacks: error: ") and str(path) in err and "grid.delay_sx" in err
+    assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- run ids
+
+
+def test_run_ids_are_stable_and_readable():
+    settings = {"scenario": "paper-IV", "attack": "dpda", "delay_s": 6.5, "powertrain": "ev"}
+    rid = run_id(settings, ("scenario", "powertrain", "delay_s"))
+    assert rid == run_id(dict(reversed(list(settings.items()))), ("scenario", "powertrain", "delay_s"))
+    assert rid.startswith("paper-IV_ev_delay_s-6.5__")
+    assert len(rid.rsplit("__", 1)[1]) == 10
+    # 6 and 6.0 are the same run; a changed base value is a different run even if not swept
+    assert run_id({**settings, "delay_s": 6}, ()) == run_id({**settings, "delay_s": 6.0}, ())
+    assert run_id(settings, ()) != run_id({**settings, "simulation.seed": 3}, ())
+
+
+def test_run_ids_are_distinct_over_a_grid(tmp_path):
+    path = write(tmp_path, '[base]\nscenario = "paper-I"\nattack = "dpda"\n[grid]\ndelay_s = [0.5, 1.0, 1.5, 2.0]\nseed = [1, 2, 3]\n')
+    ids = [r.run_id for r in load_sweep(path).expand()]
+    assert len(set(ids)) == 12
+    assert ids == [r.run_id for r in load_sweep(path).expand()]
+    assert all("/" not in i and " " not in i for i in ids)
+
+
+def test_scenario_paths_are_shortened_in_ids(tmp_path, scenario_file):
+    path = scenario_file("paper-I", filename="my-ring.toml")
+    rid = run_id({"scenario": str(path), "seed": 1}, ("scenario", "seed"))
+    assert rid.startswith("my-ring_seed-1__")
+
+
+# --------------------------------------------------------------------------- sampling
+
+
+def test_sample_is_reproducible_with_its_seed():
+    params = (SampleParam("delay_s", low=0.0, high=10.0), SampleParam("seed", low=1, high=50, integer=True),
+              SampleParam("attack", choices=("dpda", "pa")))
+    a = SampleSpec(n=30, seed=4, params=params).points()
+    b = SampleSpec(n=30, seed=4, params=tuple(reversed(params))).points()
+    c = SampleSpec(n=30, seed=5, params=params).points()
+    assert a == b
+    assert a != c
+    assert all(0.0 <= p["delay_s"] <= 10.0 for p in a)
+    assert all(isinstance(p["seed"], int) and 1 <= p["seed"] <= 50 for p in a)
+    assert {p["attack"] for p in a} == {"dpda", "pa"}
+
+
+def test_integer_ranges_from_integer_bounds(tmp_path):
+    data = {"base": {"scenario": "paper-I"}, "sample": {"n": 5, "seed": 1, "params": {"seed": {"low": 1, "high": 3}}}}
+    sweep = parse_sweep(data, "inline")
+    assert all(isinstance(r.settings["seed"], int) for r in sweep.expand())
+
+
+# --------------------------------------------------------------------------- penetration
+
+
+@pytest.mark.parametrize("pct", [10, 25, 50, 73, 100])
+def test_penetration_draw_is_reproducible_and_within_bounds(pct):
+    n = 10
+    expected_acc = max(1, math.floor(pct / 100 * n + 0.5))
+    for seed in range(40):
+        acc, attacked = draw_fleet(n, seed, acc_penetration_pct=pct, attacked_fraction=0.5)
+        assert (acc, attacked) == draw_fleet(n, seed, acc_penetration_pct=pct, attacked_fraction=0.5)
+        assert len(acc) == expected_acc and len(set(acc)) == len(acc)
+        assert all(1 <= v <= n for v in acc)
+        assert set(attacked) <= set(acc)
+        assert len(attacked) == max(1, math.floor(0.5 * len(acc) + 0.5))
+
+
+def test_penetration_draws_vary_with_the_seed():
+    draws = {tuple(draw_fleet(10, seed, acc_penetration_pct=30, attacked_count=1)[0]) for seed in range(30)}
+    assert len(draws) > 10
+
+
+def test_attacked_count_is_capped_by_the_acc_vehicles():
+    acc, attacked = draw_fleet(10, 1, acc_penetration_pct=20, attacked_count=5)
+    assert len(acc) == 2 and attacked == acc
+
+
+def test_resolve_settings_fills_fleet_and_targets():
+    settings = {"scenario": "paper-IV", "attack": "dpda", "seed": 7, "acc_penetration_pct": 40, "attacked_count": 2}
+    resolved = resolve_settings(settings)
+    assert not any(k in resolved for k in ("acc_penetration_pct", "attacked_count"))
+    assert len(resolved["fleet.acc_vehicles"]) == 4
+    assert len(resolved["targets"]) == 2 and set(resolved["targets"]) <= set(resolved["fleet.acc_vehicles"])
+    assert resolved == resolve_settings(settings)
+    # attacked vehicles among the scenario's own ACC vehicles when no penetration is given
+    own = resolve_settings({"scenario": "paper-IV", "seed": 3, "attacked_count": 2})
+    assert own["fleet.acc_vehicles"] == [1, 3, 5, 6, 7] and set(own["targets"]) <= {1, 3, 5, 6, 7}
+
+
+# --------------------------------------------------------------------------- statistics and tables
+
+
+def test_wilson_interval_against_hand_computed_values():
+    z2 = 1.959963984540054 ** 2
+    low, high = wilson_interval(0, 20)
+    assert low == 0.0 and high == pytest.approx(z2 / (20 + z2), abs=1e-12)
+    low, high = wilson_interval(20, 20)
+    assert low == pytest.approx(20 / (20 + z2), abs=1e-12) and high == 1.0
+    low, high = wilson_interval(5, 10)
+    assert (low, high) == pytest.approx((0.236593, 0.763407), abs=1e-6)
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)
+
+
+def test_results_frame_types():
+    rows = [
+        {"run_id": "b", "status": "ok", "error": None, "delay_s": 1, "targets": "1,5", "collided": True, "first_collision_s": 80.0},
+        {"run_id": "a", "status": "failed", "error": "SimulationError: x", "delay_s": 2.5, "targets": "1", "collided": None,
+         "first_collision_s": math.nan},
+    ]
+    frame = results_frame(rows)
+    assert list(frame["run_id"]) == ["a", "b"]
+    assert str(frame["collided"].dtype) == "boolean" and frame["collided"].isna().tolist() == [True, False]
+    assert str(frame["delay_s"].dtype) == "float64"
+    assert str(frame["targets"].dtype) == "string"
+
+
+def test_collision_probability_and_onset_tables():
+    import pandas as pd
+
+    from sumo_attacks.plots import collision_onset, collision_probability
+
+    frame = pd.DataFrame(
+        {
+            "status": ["ok"] * 6 + ["failed"],
+            "scenario": ["I", "I", "I", "II", "II", "II", "II"],
+            "delay_s": [1.0, 2.0, 3.0, 1.0, 2.0, 3.0, 0.5],
+            "collided": pd.array([False, True, True, False, False, False, None], dtype="boolean"),
+        }
+    )
+    onset = collision_onset(frame, "delay_s", ["scenario"]).set_index("scenario")
+    assert onset.loc["I", "onset_delay_s"] == 2.0 and bool(onset.loc["I", "collides_beyond"])
+    assert math.isnan(onset.loc["II", "onset_delay_s"])
+    prob = collision_probability(frame, ["scenario"]).set_index("scenario")
+    assert prob.loc["I", "k"] == 2 and prob.loc["I", "n"] == 3  # the failed run is left out
+    assert prob.loc["II", "n"] == 3 and prob.loc["II", "p"] == 0.0
+    assert prob.loc["I", "p_low"] < 2 / 3 < prob.loc["I", "p_high"]

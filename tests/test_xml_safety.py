@@ -1,0 +1,340 @@
+"""Hostile XML: every XML reader of the project refuses external entities and entity bombs.
+
+Each hostile file is fed to every reader (sumo_attacks.xmlsafe, fcd, metrics, and every tool
+under tools/ that reads XML, and the sumocfg reader once there is one). Each must refuse with a
+one-line ConfigError naming the file, must not read the file the entity names (its secret
+content appears nowhere), must not fetch a URL, and must not expand a bomb (it stays fast).
+"""
+
+from __future__ import annotations
+
+import http.server
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks import fcd, metrics, xmlsafe
+from sumo_attacks.config import Phase
+from sumo_attacks.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+TOOLS = ROOT / "tools"
+SECRET = "TOPSECRET-7f3a91"
+MAX_SECONDS = 5.0  # a refused file is refused in milliseconds; an expanded bomb takes far longer
+
+FCD_BODY = (
+    '<fcd-export>\n  <timestep time="0.00">\n'
+    '    <vehicle id="{ref}" type="t" speed="1.0" pos="2.0" lane="e0_0" leaderID="2" leaderGap="3.0"/>\n'
+    '    <vehicle id="2" type="t" speed="1.0" pos="8.0" lane="e0_0" leaderID="" leaderGap="-1"/>\n'
+    '  </timestep>\n  <timestep time="1.00">\n'
+    '    <vehicle id="a" type="t" speed="1.0" pos="3.0" lane="e0_0">{ref}</vehicle>\n'
+    '  </timestep>\n'
+    '  <collision time="1.00" collider="{ref}" victim="b" type="collision" lane="e0_0" pos="1"/>\n'
+    "</fcd-export>\n"
+)
+
+
+def _bomb_dtd(levels: int = 10) -> str:
+    rows = ['  <!ENTITY lol0 "lollollollollollollollollollol">']
+    for i in range(1, levels):
+        rows.append(f'  <!ENTITY lol{i} "' + f"&lol{i - 1};" * 10 + '">')
+    return "\n".join(rows)
+
+
+def hostile_files(folder: Path, url: str) -> dict[str, Path]:
+    """name -> a hostile XML file, all shaped as SUMO FCD/collision output."""
+    secret = folder / "secret.txt"
+    secret.write_text(SECRET + "\n", encoding="utf-8")
+    secret_dtd = folder / "secret.dtd"
+    secret_dtd.write_text(f'<!ENTITY leak "{SECRET}">\n', encoding="utf-8")
+    uri = secret.as_uri()
+    docs = {
+        "xxe_attribute": (f'<!DOCTYPE fcd-export [ <!ENTITY x SYSTEM "{uri}"> ]>', "&x;"),
+        "xxe_passwd": ('<!DOCTYPE fcd-export [ <!ENTITY x SYSTEM "file:///etc/passwd"> ]>', "&x;"),
+        "xxe_parameter": (f'<!DOCTYPE fcd-export [ <!ENTITY % p SYSTEM "{secret_dtd.as_uri()}"> %p; ]>', "&leak;"),
+        "external_dtd": (f'<!DOCTYPE fcd-export SYSTEM "{secret_dtd.as_uri()}">', "&leak;"),
+        "xxe_network": (f'<!DOCTYPE fcd-export [ <!ENTITY x SYSTEM "{url}/entity"> ]>', "&x;"),
+        "network_dtd": (f'<!DOCTYPE fcd-export SYSTEM "{url}/dtd">', "x"),
+        "billion_laughs": ("<!DOCTYPE fcd-export [\n" + _bomb_dtd(10) + "\n]>", "&lol9;"),
+        "small_bomb": ("<!DOCTYPE fcd-export [\n" + _bomb_dtd(3) + "\n]>", "&lol2;"),
+    }
+    out = {}
+    for name, (doctype, ref) in docs.items():
+        path = folder / f"{name}.xml"
+        body = FCD_BODY.replace("{ref}", ref)
+        path.write_text(f'<?xml version="1.0" encoding="UTF-8"?>\n{doctype}\n{body}', encoding="utf-8")
+        out[name] = path
+    return out
+
+
+class _Recorder(http.server.BaseHTTPRequestHandler):
+    hits: list[str] = []
+
+    def do_GET(self):  # noqa: N802 - the stdlib's name
+        _Recorder.hits.append(self.path)
+        body = f'<!ENTITY leak "{SECRET}">'.encode()
+        self.send_response(200)
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        self.wfile.write(body)
+
+    def log_message(self, *args):  # keep pytest's output clean
+        pass
+
+
+@pytest.fixture(scope="module")
+def loopback_url():
+    """A tiny HTTP server on 127.0.0.1 that records every request (there must be none)."""
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Recorder)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}"
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+@pytest.fixture(scope="module")
+def hostile(tmp_path_factory, loopback_url):
+    return hostile_files(tmp_path_factory.mktemp("hostile"), loopback_url)
+
+
+HOSTILE_NAMES = (
+    "xxe_attribute", "xxe_passwd", "xxe_parameter", "external_dtd", "xxe_network", "network_dtd",
+    "billion_laughs", "small_bomb",
+)
+
+READERS = {
+    "xmlsafe.iter_elements": lambda p: list(xmlsafe.iter_elements(p, ("vehicle",))),
+    "xmlsafe.iter_elements(no match)": lambda p: list(xmlsafe.iter_elements(p, ("nothing-matches",))),
+    "xmlsafe.parse": xmlsafe.parse,
+    "fcd.iter_fcd": lambda p: list(fcd.iter_fcd(p)),
+    "fcd.read_collisions": fcd.read_collisions,
+    "metrics_from_fcd": lambda p: metrics.metrics_from_fcd(p, [Phase("all", 0.0, 10.0)]),
+}
+
+
+def _passwd_line() -> str | None:
+    try:
+        first = Path("/etc/passwd").read_text(encoding="utf-8").splitlines()[0]
+    except (OSError, IndexError):
+        return None
+    return first or None
+
+
+def _assert_no_leak(text: str) -> None:
+    assert SECRET not in text
+    assert "lollollol" not in text  # no expanded bomb text
+    passwd = _passwd_line()
+    if passwd:
+        assert passwd not in text
+
+
+@pytest.mark.parametrize("reader", sorted(READERS))
+@pytest.mark.parametrize("name", HOSTILE_NAMES)
+def test_readers_refuse_hostile_xml(hostile, reader, name):
+    _Recorder.hits.clear()
+    path = hostile[name]
+    started = time.perf_counter()
+    with pytest.raises(ConfigError) as info:
+        READERS[reader](path)
+    elapsed = time.perf_counter() - started
+    message = str(info.value)
+    assert elapsed < MAX_SECONDS
+    assert "\n" not in message
+    assert message.startswith(str(path))
+    _assert_no_leak(message)
+    assert _Recorder.hits == []  # nothing was fetched over the network
+
+
+def test_well_formed_fcd_without_doctype_still_reads(tmp_path):
+    """The guard refuses DTDs, not SUMO's ordinary outputs (the check could be too strict)."""
+    path = tmp_path / "fcd.xml"
+    path.write_text('<?xml version="1.0"?>\n' + FCD_BODY.replace("{ref}", "1"), encoding="utf-8")
+    samples = list(fcd.iter_fcd(path))
+    assert [s.vehicle_id for s in samples] == ["1", "2", "a"]
+    assert samples[0].gap_m == 3.0 and samples[1].gap_m is None
+    assert [(c.collider, c.victim) for c in fcd.read_collisions(path)] == [("1", "b")]
+
+
+# --------------------------------------------------------------------------- tools and the CLI
+
+
+def _tool_scripts() -> list[Path]:
+    return sorted(p for p in TOOLS.glob("*.py") if not p.name.startswith("_")) if TOOLS.is_dir() else []
+
+
+def _reads_xml(script: Path) -> bool:
+    text = script.read_text(encoding="utf-8", errors="replace")
+    return any(word in text for word in ("xml", "fcd", "iter_fcd", "metrics_from_fcd", "etree"))
+
+
+def _run_tool(argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, *argv], cwd=cwd, capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL
+    )
+
+
+def test_every_xml_tool_is_covered():
+    """A new XML-reading tool under tools/ must get a hostile-input case here."""
+    covered = {"fcd_metrics.py"}
+    # tools that read no XML a user hands them (only what their own in-process runs write)
+    exempt = {"bench_baseline.py"}
+    missing = [p.name for p in _tool_scripts() if _reads_xml(p) and p.name not in covered | exempt]
+    assert missing == [], f"tools reading XML without a hostile-XML test: {missing}"
+
+
+def _fcd_metrics_argv(script: Path, fcd_path: Path, out: Path) -> list[str]:
+    """The fcd_metrics tool's command line, read from its --help (its options are its author's)."""
+    help_text = _run_tool([str(script), "--help"], ROOT).stdout
+    argv = [str(script)]
+    if "--fcd" in help_text:
+        argv += ["--fcd", str(fcd_path)]
+    else:
+        argv.append(str(fcd_path))
+    if "--phases" in help_text:
+        argv += ["--phases", "all=0:10"]
+    if "--out" in help_text:
+        argv += ["--out", str(out)]
+    return argv
+
+
+@pytest.mark.parametrize("name", HOSTILE_NAMES)
+def test_fcd_metrics_tool_refuses_hostile_xml(hostile, name, tmp_path):
+    script = TOOLS / "fcd_metrics.py"
+    if not script.is_file():
+        pytest.skip("tools/fcd_metrics.py does not exist yet")
+    _Recorder.hits.clear()
+    started = time.perf_counter()
+    proc = _run_tool(_fcd_metrics_argv(script, hostile[name], tmp_path / "out.csv"), tmp_path)
+    elapsed = time.perf_counter() - started
+    output = proc.stdout + proc.stderr
+    assert proc.returncode != 0, output
+    assert "Traceback" not in output
+    errors = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(errors) == 1, proc.stderr
+    assert hostile[name].name in errors[0]
+    _assert_no_leak(output)
+    for produced in tmp_path.iterdir():
+        _assert_no_leak(produced.read_text(encoding="utf-8", errors="replace"))
+    assert elapsed < MAX_SECONDS + 10  # a Python start-up plus a refusal
+    assert _Recorder.hits == []
+
+
+def _sumocfg_readers():
+    """The project's sumocfg reader(s), once issue 4 adds them (module, function name)."""
+    found = []
+    for module_name in ("sumo_attacks.sumocfg", "sumo_attacks.scenario_sumocfg"):
+        try:
+            module = __import__(module_name, fromlist=["*"])
+        except ImportError:
+            continue
+        for fn_name in ("read_sumocfg", "load_sumocfg", "parse_sumocfg", "read", "load"):
+            fn = getattr(module, fn_name, None)
+            if callable(fn):
+                found.append((module_name, fn_name, fn))
+    return found
+
+
+def _hostile_sumocfg(folder: Path, kind: str) -> Path:
+    secret = folder / "secret.txt"
+    secret.write_text(SECRET + "\n", encoding="utf-8")
+    if kind == "xxe":
+        doctype, ref = f'<!DOCTYPE configuration [ <!ENTITY x SYSTEM "{secret.as_uri()}"> ]>', "&x;"
+    else:
+        doctype, ref = "<!DOCTYPE configuration [\n" + _bomb_dtd(10) + "\n]>", "&lol9;"
+    path = folder / f"{kind}.sumocfg"
+    path.write_text(
+        f'<?xml version="1.0"?>\n{doctype}\n<configuration>\n  <input>\n'
+        f'    <net-file value="{ref}"/>\n    <route-files value="r.rou.xml"/>\n  </input>\n</configuration>\n',
+        encoding="utf-8",
+    )
+    return path
+
+
+@pytest.mark.parametrize("kind", ["xxe", "bomb"])
+def test_sumocfg_reader_refuses_hostile_xml(tmp_path, kind):
+    readers = _sumocfg_readers()
+    if not readers:
+        pytest.skip("no sumocfg reader in the package yet (issue 4)")
+    path = _hostile_sumocfg(tmp_path, kind)
+    for module_name, fn_name, fn in readers:
+        started = time.perf_counter()
+        with pytest.raises(ConfigError) as info:
+            fn(path)
+        assert time.perf_counter() - started < MAX_SECONDS, f"{module_name}.{fn_name}"
+        message = str(info.value)
+        assert "\n" not in message and str(path) in message
+        _assert_no_leak(message)
+
+
+@pytest.mark.parametrize("kind", ["xxe_attribute", "billion_laughs", "xxe_parameter"])
+@pytest.mark.parametrize("slot", ["route-files", "additional-files"])
+def test_sumocfg_reader_refuses_hostile_route_and_additional_files(hostile, tmp_path, kind, slot):
+    """A harmless .sumocfg that names a hostile route or additional file: the demand reader refuses it."""
+    readers = _sumocfg_readers()
+    if not readers:
+        pytest.skip("no sumocfg reader in the package yet (issue 4)")
+    evil = tmp_path / f"evil-{kind}.xml"
+    evil.write_text(hostile[kind].read_text(encoding="utf-8").replace("fcd-export", "routes"), encoding="utf-8")
+    (tmp_path / "net.net.xml").write_text("<net/>\n", encoding="utf-8")
+    (tmp_path / "ok.rou.xml").write_text("<routes/>\n", encoding="utf-8")
+    routes = evil.name if slot == "route-files" else "ok.rou.xml"
+    extra = f'    <additional-files value="{evil.name}"/>\n' if slot == "additional-files" else ""
+    cfg = tmp_path / "plain.sumocfg"
+    cfg.write_text(
+        '<configuration>\n  <input>\n    <net-file value="net.net.xml"/>\n'
+        f'    <route-files value="{routes}"/>\n{extra}  </input>\n</configuration>\n',
+        encoding="utf-8",
+    )
+    for module_name, fn_name, fn in readers:
+        started = time.perf_counter()
+        with pytest.raises(ConfigError) as info:
+            fn(cfg)
+        assert time.perf_counter() - started < MAX_SECONDS, f"{module_name}.{fn_name}"
+        message = str(info.value)
+        assert "\n" not in message and evil.name in message
+        _assert_no_leak(message)
+
+
+@pytest.mark.parametrize("kind", ["xxe", "bomb"])
+def test_cli_sumocfg_refuses_hostile_xml(tmp_path, kind, capsys):
+    from sumo_attacks.cli import main
+
+    try:
+        main(["run", "--help"])
+    except SystemExit:
+        pass
+    if "--sumocfg" not in capsys.readouterr().out:
+        pytest.skip("`run --sumocfg` does not exist yet (issue 4)")
+    path = _hostile_sumocfg(tmp_path, kind)
+    started = time.perf_counter()
+    code = main(["run", "--sumocfg", str(path), "--attack", "dpda", "--targets", "fraction:0.5",
+                 "--window", "10:20", "--out", str(tmp_path / "out")])
+    captured = capsys.readouterr()
+    assert time.perf_counter() - started < MAX_SECONDS
+    assert code == 2
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("sumo-attacks: error: ") and path.name in lines[0]
+    _assert_no_leak(captured.out + captured.err)
+    assert not (tmp_path / "out" / "run.json").exists()
+
+
+def test_runner_never_parses_user_xml_with_an_unsafe_parser():
+    """Every XML the package reads goes through xmlsafe: no other module parses XML itself."""
+    package = ROOT / "sumo_attacks"
+    offenders = []
+    for source in package.rglob("*.py"):
+        if source.name == "xmlsafe.py":
+            continue
+        text = source.read_text(encoding="utf-8").replace("xml.sax.saxutils", "")  # escaping, not parsing
+        for needle in ("etree.parse(", "etree.iterparse(", "etree.fromstring(", "etree.XML(", "minidom", "xml.sax",
+                       "ElementTree.parse(", "ET.parse(", "sumolib.xml", "sumolib.net.readNet"):
+            if needle in text:
+                offenders.append(f"{source.relative_to(ROOT)}: {needle}")
+    assert offenders == []
