@@ -45,7 +45,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv, sumo_args = split_sumo_args(argv)
     try:
-        args = parser.parse_args(argv)
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # usage errors (already printed as one line), --help, --version
+            return exc.code if isinstance(exc.code, int) else 2
         if sumo_args and not getattr(args, "accepts_sumo_args", False):
             raise ConfigError("--", " ".join(sumo_args), f"options for SUMO after -- are only accepted by `{PROG} run --sumocfg`")
         args.sumo_args = sumo_args

@@ -20,6 +20,8 @@ from sumo_attacks.tomlio import load_toml, load_toml_text
 
 POWERTRAINS = ("ev", "ice")
 SUMO_TIME_RESOLUTION_S = 0.001  # SUMO keeps time in whole milliseconds
+#: longest simulation accepted (~116 days): keeps SUMO's --end and the ring routes' repeat count in range
+MAX_DURATION_S = 1e7
 
 
 @dataclass(frozen=True)
@@ -203,6 +205,8 @@ def validate(data: dict, source: str, overridden: set[str] | None = None) -> Sce
 
     sc, rg, fl, at, sm = (data[s] for s in ("scenario", "ring", "fleet", "attack", "simulation"))
     name = check.string(sc["name"], "scenario.name")
+    if not name.strip():
+        raise check.fail("scenario.name", "expected a non-empty name")
     description = check.string(sc["description"], "scenario.description")
 
     ring = RingSpec(
@@ -212,6 +216,8 @@ def validate(data: dict, source: str, overridden: set[str] | None = None) -> Sce
     )
 
     duration = check.number(sm["duration_s"], "simulation.duration_s", positive=True)
+    if duration > MAX_DURATION_S:
+        raise check.fail("simulation.duration_s", f"expected at most {MAX_DURATION_S:g} s, got {duration:g}")
     step = check.number(sm["step_length_s"], "simulation.step_length_s", positive=True)
     if abs(step / SUMO_TIME_RESOLUTION_S - round(step / SUMO_TIME_RESOLUTION_S)) > 1e-6:
         raise check.fail("simulation.step_length_s", f"expected whole milliseconds (SUMO's time resolution), got {step!r}")
@@ -251,10 +257,17 @@ def validate(data: dict, source: str, overridden: set[str] | None = None) -> Sce
     from sumo_attacks.attacks import build_attack
 
     try:
-        build_attack(attack_name, params)
+        built = build_attack(attack_name, params)
     except ConfigError as exc:
         field_name = "attack.name" if exc.field == "attack" else f"attack.params.{exc.field}"
         raise check.fail(field_name, exc.problem) from None
+    if built.vehicles_ahead > n:
+        # on the ring a leader chain deeper than the fleet goes round the loop (and costs every step)
+        from sumo_attacks.attacks import parameters
+
+        counted = [p["name"] for p in parameters(type(built)) if p["unit"] == "vehicles"]
+        field_name = f"attack.params.{counted[0]}" if len(counted) == 1 else "attack.params"
+        raise check.fail(field_name, f"attack {attack_name!r} would read {built.vehicles_ahead} vehicles ahead; the fleet has {n}")
     attack = AttackSpec(
         name=attack_name,
         targets=tuple(str(k) for k in targets),
@@ -330,6 +343,8 @@ def apply_overrides(data: dict, overrides: dict[str, Any]) -> tuple[dict, set[st
     paths = set()
     for key, value in overrides.items():
         parts = key.split(".")
+        if not all(part.strip() for part in parts):
+            raise ConfigError("--set", key, "expected KEY=VALUE with a key such as delay_s or simulation.seed")
         if len(parts) == 1:
             parts = ["attack", "params", key]
         table = out

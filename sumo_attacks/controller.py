@@ -47,6 +47,9 @@ class AttackController:
     speed_mode: int = 0
     lookahead_m: float = 1000.0
     on_command: Callable[[str, Perception, Perceived, float], None] | None = None
+    # mitigation (sumo_attacks/mitigation.py): (vid, truth, received) -> None (act on the received
+    # data) or an object with `.perceived` and `.time_gap_factor` to act on instead; default off
+    policy: Callable[[str, Perception, Perceived], object | None] | None = None
     select: Callable[[str, object], bool] | None = None  # (vehicle id, session) -> targeted? for vehicles not in `targets`
     emergency_decel_for: Callable[[str], float] | None = None  # per-vehicle xi; default emergency_decel_mps2
 
@@ -103,7 +106,10 @@ class AttackController:
             self._command(vid, now, history, session, dt)
 
     def _command(self, vid: str, now: Perception, history: History, session, dt: float) -> None:
-        perceived = self.attack.perceive(now, history, self._onset[vid])
+        perceived = received = self.attack.perceive(now, history, self._onset[vid])
+        fallback = self.policy(vid, now, received) if self.policy is not None else None
+        if fallback is not None:
+            perceived = fallback.perceived
         if perceived.forced_speed_mps is not None:
             accel = (perceived.forced_speed_mps - now.speed_mps) / dt
             speed = max(0.0, perceived.forced_speed_mps)
@@ -115,6 +121,8 @@ class AttackController:
             cap = cap_of(vid) if cap_of is not None else None
             if cap is not None and cap < params.desired_speed_mps:
                 params = dataclasses.replace(params, desired_speed_mps=cap)
+            if fallback is not None:
+                params = dataclasses.replace(params, tau_s=params.tau_s * fallback.time_gap_factor)
             xi = self.emergency_decel_for(vid) if self.emergency_decel_for is not None else self.emergency_decel_mps2
             raw = idm_acceleration_mps2(params, perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps)
             accel = clamp(raw, -xi, params.accel_mps2)
@@ -123,7 +131,7 @@ class AttackController:
             raise ArithmeticError(f"attack {self.attack.name} gave vehicle {vid} a non-finite speed at t={now.time_s}")
         session.command_speed(vid, speed)
         if self.on_command is not None:
-            self.on_command(vid, now, perceived, accel)
+            self.on_command(vid, now, received, accel)
 
     def _release(self, vid: str, session) -> None:
         if vid in self._onset:

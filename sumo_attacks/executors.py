@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
+import threading
+import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -21,7 +24,6 @@ from sumo_attacks.results import RunTask, execute_run, row_from_run_dir, write_f
 log = logging.getLogger(__name__)
 
 EXECUTORS = ("local", "dask")
-MAX_ATTEMPTS = 2  # a run in flight when its worker process died is retried once, then failed
 RunFn = Callable[[RunTask], dict]
 
 
@@ -31,8 +33,31 @@ def mp_context():
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
-def _died(task: RunTask, detail: str) -> dict:
-    folder = write_failed_run(task, f"WorkerDied: {detail}")
+PARENT_POLL_S = 1.0
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Worker initializer: end this worker when the sweep process is gone (killed with SIGKILL).
+
+    ProcessPoolExecutor's workers would otherwise wait on their task queue for ever.
+    """
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            try:
+                os.kill(parent_pid, 0)
+            except ProcessLookupError:
+                os._exit(3)
+            except PermissionError:  # the pid now belongs to another user's process: ours is gone
+                os._exit(3)
+
+    threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
+
+
+def _failed(task: RunTask, error: str) -> dict:
+    """Record a run the worker could not report on itself (its process died, or the task broke)."""
+    folder = write_failed_run(task, error)
     return row_from_run_dir(folder)
 
 
@@ -55,16 +80,24 @@ class LocalExecutor:
 
     def map_unordered(self, tasks: Sequence[RunTask]) -> Iterator[dict]:
         pending = deque(tasks)
-        attempts: dict[str, int] = {}
+        # runs in flight when a worker process died: which one killed it is unknown, so each is
+        # run again alone; one that kills its worker alone is recorded as failed
+        suspects: deque[RunTask] = deque()
         ctx = mp_context()
-        while pending:
-            pool = ProcessPoolExecutor(max_workers=min(self.workers, len(pending)), mp_context=ctx)
+        while pending or suspects:
+            solo = bool(suspects)
+            queue = suspects if solo else pending
+            limit = 1 if solo else self.workers
+            pool = ProcessPoolExecutor(
+                max_workers=min(limit, len(queue)), mp_context=ctx,
+                initializer=_exit_with_parent, initargs=(os.getpid(),),
+            )
             in_flight: dict = {}
             victims: list[RunTask] = []
             try:
-                while (pending or in_flight) and not victims:
-                    while pending and len(in_flight) < self.workers:
-                        task = pending.popleft()
+                while (queue or in_flight) and not victims:
+                    while queue and len(in_flight) < limit:
+                        task = queue.popleft()
                         in_flight[pool.submit(self.run_fn, task)] = task
                     done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
                     for future in done:
@@ -74,18 +107,16 @@ class LocalExecutor:
                         except BrokenProcessPool:
                             victims.append(task)
                         except Exception as exc:  # noqa: BLE001 - the task function itself broke
-                            yield _died(task, f"{type(exc).__name__}: {exc}")
-                # a dead worker breaks the whole pool: every run in flight is lost with it
-                victims.extend(in_flight.values())
+                            yield _failed(task, f"{type(exc).__name__}: {exc}")
+                victims.extend(in_flight.values())  # a dead worker breaks the pool: all in flight are lost
             finally:
                 pool.shutdown(wait=True, cancel_futures=True)
-            for task in reversed(victims):
-                attempts[task.run_id] = attempts.get(task.run_id, 0) + 1
-                if attempts[task.run_id] >= MAX_ATTEMPTS:
-                    log.warning("run %s failed: a worker process died while running it, twice", task.run_id)
-                    yield _died(task, "a worker process died while running it (SUMO crashed?), twice")
-                else:
-                    pending.appendleft(task)
+            if solo:
+                for task in victims:
+                    log.warning("run %s failed: its worker process died while running it alone", task.run_id)
+                    yield _failed(task, "WorkerDied: the worker process died while running it (SUMO crashed?)")
+            else:
+                suspects.extend(victims)
 
 
 class DaskExecutor:
@@ -153,7 +184,7 @@ class DaskExecutor:
                 try:
                     yield future.result()
                 except Exception as exc:  # noqa: BLE001 - KilledWorker, a lost worker, ...
-                    yield _died(task, f"{type(exc).__name__}: {exc}")
+                    yield _failed(task, f"{type(exc).__name__}: {exc}")
                 future.release()
         finally:
             for future in futures:

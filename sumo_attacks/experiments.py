@@ -10,16 +10,20 @@ and never by fork, which would copy a live libsumo.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from sumo_attacks.errors import ConfigError
+from sumo_attacks.errors import ConfigError, SimulationError
+
+log = logging.getLogger(__name__)
 
 SCENARIOS = ("I", "II", "III", "IV")
 POWERTRAINS = ("ev", "ice")
@@ -129,24 +133,40 @@ class RunRecord:
     first_collision_s: float | None
     wall_time_s: float
     error: str | None = None
+    cpu_s: float = 0.0  # CPU time of the worker for this run (SUMO runs in-process through libsumo)
 
 
 def _run_one(experiment: Experiment, run_dir: str) -> RunRecord:
     from sumo_attacks import api
 
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     try:
         result = api.run(experiment.settings(), Path(run_dir))
     except Exception as exc:  # reported per run; the reproduction goes on and names the failure
-        return RunRecord(experiment.id, run_dir, None, time.perf_counter() - started, f"{type(exc).__name__}: {exc}")
-    return RunRecord(experiment.id, run_dir, result.first_collision_s, time.perf_counter() - started)
+        return RunRecord(experiment.id, run_dir, None, time.perf_counter() - started, f"{type(exc).__name__}: {exc}",
+                         time.process_time() - cpu)
+    return RunRecord(experiment.id, run_dir, result.first_collision_s, time.perf_counter() - started, None,
+                     time.process_time() - cpu)
+
+
+def _plot_timed(job: tuple) -> tuple[str | None, float]:
+    """(figure path, CPU s); path None when the figure failed (logged, the report goes on)."""
+    from sumo_attacks.figures import plot_job
+
+    cpu = time.process_time()
+    try:
+        path = plot_job(job)
+    except Exception as exc:
+        log.warning("figure %s failed: %s: %s", Path(job[2]).name, type(exc).__name__, exc)
+        path = None
+    return path, time.process_time() - cpu
 
 
 def _context():
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload(["sumo_attacks.runner", "sumo_attacks.api", "sumo_attacks.figures"])
+        ctx.set_forkserver_preload(["sumo_attacks.runner", "sumo_attacks.api", "sumo_attacks.figures", "matplotlib.pyplot"])
     return ctx
 
 
@@ -211,7 +231,10 @@ def _collect(pool, experiments, runs: Path, records: dict, bar, on_done) -> None
     # longest-first would not help: every run simulates the same 120 s
     futures = [pool.submit(_run_one, e, str(runs / e.id)) for e in experiments]
     for fut in as_completed(futures):
-        rec = fut.result()
+        try:
+            rec = fut.result()
+        except BrokenProcessPool as exc:  # a worker died (SUMO crashed hard): nothing else can finish
+            raise SimulationError(f"a worker process died while running the experiments ({exc})") from None
         records[rec.id] = rec
         bar.update(1)
         if on_done:
@@ -227,6 +250,7 @@ class Reproduction:
     figures: list[str]
     report: Path
     wall_time_s: float
+    cpu_s: float  # CPU time of all runs and figures, in whichever process they ran
 
     @property
     def failed(self) -> list[RunRecord]:
@@ -256,19 +280,52 @@ def reproduce(
     workers = default_workers() if workers is None else workers
     if workers < 1:
         raise ConfigError("--workers", str(workers), "expected at least 1")
-    drawn: list[str] = []
+    finished: dict[str, float] = {}  # figure path -> CPU s
     if workers == 1:
         records = run_experiments(experiments, out_dir, workers=1, progress=progress)
         ok = {r.id for r in records if not r.error}
         if figures:
-            drawn = [figs.plot_job(j) for j in figs.figure_jobs(out_dir, ok)]
+            finished = dict(_plot_timed(j) for j in figs.figure_jobs(out_dir, ok))
     else:
+        wanted = [(key, scenario) for key, scenario in figs.FIGURES
+                  if all(f"{key}_{scenario}_{pt}" in {e.id for e in experiments} for pt in POWERTRAINS)] if figures else []
+        done: set[str] = set()
+        pending: list = []
+
+        def draw_when_ready(rec: RunRecord) -> None:
+            # a figure is queued as soon as both of its runs are done, so no worker idles at the end
+            if not rec.error:
+                done.add(rec.id)
+            for key, scenario in list(wanted):
+                jobs = figs.figure_jobs(out_dir, done, ((key, scenario),))
+                if jobs:
+                    wanted.remove((key, scenario))
+                    pending.append(pool.submit(_plot_timed, jobs[0]))
+
         with make_pool(min(workers, len(experiments))) as pool:
-            records = run_experiments(experiments, out_dir, progress=progress, pool=pool)
-            ok = {r.id for r in records if not r.error}
-            if figures:
-                drawn = list(pool.map(figs.plot_job, figs.figure_jobs(out_dir, ok)))
+            records = run_experiments(experiments, out_dir, progress=progress, pool=pool, on_done=draw_when_ready)
+            finished = dict(f.result() for f in pending)
+    finished = {f: c for f, c in finished.items() if f is not None}
+    order = {figs.figure_name(k, s): i for i, (k, s) in enumerate(figs.FIGURES)}
+    drawn = sorted(finished, key=lambda f: order.get(Path(f).name, len(order)))
     outcomes = report.load_outcomes(out_dir, experiments, {r.id: r.error for r in records if r.error})
+    cpu_s = sum(r.cpu_s for r in records) + sum(finished.values())
     wall = time.perf_counter() - started
     written = report.write_report(out_dir, outcomes, drawn, wall)
-    return Reproduction(out_dir, records, drawn, written["report"], wall)
+    _write_timing(out_dir, workers, wall, records, finished)
+    return Reproduction(out_dir, records, drawn, written["report"], wall, cpu_s)
+
+
+def _write_timing(out_dir: Path, workers: int, wall_s: float, records: Sequence[RunRecord], figures_cpu: dict[str, float]) -> None:
+    """DIR/reproduce.json: where the time went (wall and CPU per run and per figure)."""
+    from sumo_attacks.outputs import json_text, write_text_atomic
+
+    data = {
+        "workers": workers,
+        "wall_time_s": round(wall_s, 3),
+        "cpu_s": round(sum(r.cpu_s for r in records) + sum(figures_cpu.values()), 3),
+        "runs": {r.id: {"wall_s": round(r.wall_time_s, 3), "cpu_s": round(r.cpu_s, 3),
+                        "first_collision_s": r.first_collision_s, "error": r.error} for r in records},
+        "figures": {Path(f).name: {"cpu_s": round(c, 3)} for f, c in figures_cpu.items()},
+    }
+    write_text_atomic(Path(out_dir) / "reproduce.json", json_text(data))

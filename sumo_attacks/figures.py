@@ -1,7 +1,8 @@
 """The paper's 2x2 figures (EV spacing, EV speed, ICE spacing, ICE speed) from the runs' fcd.xml.
 
-One line per vehicle, the attacked vehicles highlighted, the attack window shaded and the first
-collision marked. Matplotlib runs on the Agg backend (files only, no display).
+One line per vehicle, the attacked vehicles highlighted (in the baseline: the scenario's target
+positions, dashed), ACC and human-driven vehicles in two greys, the attack window shaded and the
+first collision marked. Matplotlib runs on the Agg backend (files only, no display).
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ FIGURES = (
 )
 
 ATTACKED_COLORS = ("#d62728", "#ff7f0e", "#9467bd", "#8c564b")
-OTHER_COLOR = "#9a9a9a"
+ACC_COLOR = "#5a5a5a"  # ACC vehicles not attacked
+HDV_COLOR = "#b4b4b4"  # human-driven vehicles
 
 
 @dataclass
@@ -39,6 +41,8 @@ class Series:
     gaps: dict[str, list[float]]
     speeds: dict[str, list[float]]
     attacked: tuple[str, ...]
+    types: dict[str, str]  # vehicle id -> vType id
+    under_attack: bool  # False for the baseline: `attacked` are then the scenario's target positions
     window_s: tuple[float, float] | None
     first_collision_s: float | None
     first_collider: str | None
@@ -53,7 +57,10 @@ def read_series(run_dir: Path) -> Series:
     times: dict[str, list[float]] = {}
     gaps: dict[str, list[float]] = {}
     speeds: dict[str, list[float]] = {}
+    types: dict[str, str] = {}
     for s in iter_fcd(run_dir / "fcd.xml"):
+        if s.vehicle_id not in types:
+            types[s.vehicle_id] = s.vehicle_type
         times.setdefault(s.vehicle_id, []).append(s.time_s)
         speeds.setdefault(s.vehicle_id, []).append(s.speed_mps)
         gaps.setdefault(s.vehicle_id, []).append(float("nan") if s.gap_m is None else s.gap_m)
@@ -63,26 +70,35 @@ def read_series(run_dir: Path) -> Series:
         collider = lines[1].split(",")[1]
     attack = summary.get("attack", {}).get("name", "none")
     window = tuple(summary["window_s"]) if attack != "none" and summary.get("window_s") else None
-    attacked = tuple(summary.get("attacked", ())) if attack != "none" else ()
-    return Series(times, gaps, speeds, attacked, window, summary.get("first_collision_s"), collider)
+    attacked = tuple(summary.get("attacked", ()))
+    return Series(times, gaps, speeds, attacked, types, attack != "none", window, summary.get("first_collision_s"), collider)
 
 
 def _vehicle_order(ids) -> list[str]:
     return sorted(ids, key=lambda v: (0, int(v)) if v.isdigit() else (1, v))
 
 
+#: plot every PLOT_EVERY-th sample (30 Hz FCD -> 10 Hz lines: the same curves, a third of the drawing)
+PLOT_EVERY = 3
+
+
 def _panel(ax, series: Series, values: dict[str, list[float]], ylabel: str, title: str) -> None:
     if series.window_s:
         ax.axvspan(*series.window_s, color="#f2c6c6", alpha=0.45, lw=0, label="attack window")
     k = 0
+    role = "attacked" if series.under_attack else "target, no attack"
     for vid in _vehicle_order(values):
+        t, y = series.times[vid][::PLOT_EVERY], values[vid][::PLOT_EVERY]
         if vid in series.attacked:
             color = ATTACKED_COLORS[k % len(ATTACKED_COLORS)]
             k += 1
-            ax.plot(series.times[vid], values[vid], color=color, lw=1.6, label=f"veh {vid} (attacked)", zorder=3)
+            ax.plot(t, y, color=color, lw=1.6, ls="-" if series.under_attack else "--", label=f"veh {vid} ({role})", zorder=3)
+        elif "ACC" in series.types.get(vid, "").upper():
+            ax.plot(t, y, color=ACC_COLOR, lw=0.8, zorder=2)
         else:
-            ax.plot(series.times[vid], values[vid], color=OTHER_COLOR, lw=0.7, zorder=2)
-    ax.plot([], [], color=OTHER_COLOR, lw=0.7, label="other vehicles")
+            ax.plot(t, y, color=HDV_COLOR, lw=0.7, zorder=1)
+    ax.plot([], [], color=ACC_COLOR, lw=0.8, label="other ACC vehicles")
+    ax.plot([], [], color=HDV_COLOR, lw=0.7, label="human-driven vehicles")
     if series.first_collision_s is not None:
         t = series.first_collision_s
         ax.axvline(t, color="black", ls="--", lw=1.0, zorder=4)
@@ -106,14 +122,14 @@ def plot_figure(ev_dir: Path, ice_dir: Path, out_path: Path, title: str) -> Path
     import matplotlib.pyplot as plt
 
     runs = {"ev": read_series(ev_dir), "ice": read_series(ice_dir)}
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True)
+    fig, axes = plt.subplots(2, 2, figsize=(13, 7.5), sharex=True)
     names = {"ev": "EV", "ice": "ICE vehicle"}
     letters = iter("abcd")
     for row, pt in enumerate(POWERTRAINS):
         s = runs[pt]
         _panel(axes[row][0], s, s.gaps, "spacing (m)", f"({next(letters)}) {names[pt]} spacing")
         _panel(axes[row][1], s, s.speeds, "speed (m/s)", f"({next(letters)}) {names[pt]} speed")
-        axes[row][1].legend(fontsize=7, loc="lower right")
+        axes[row][1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     for ax in axes[0]:
         ax.set_xlabel("")
     fig.suptitle(title, fontsize=12)

@@ -396,8 +396,17 @@ def claims(results: Results) -> list[Claim]:
                 if len(vals) == 4 and None not in vals.values():
                     order_ok.append(min(vals, key=vals.get) == "I" and max(vals, key=vals.get) == "IV")
                     measured.append(f"{pt.upper()} {m}: lowest {min(vals, key=vals.get)}, highest {max(vals, key=vals.get)}")
+        settled = []
+        for s in ("I", "III"):
+            for pt in POWERTRAINS:
+                o = results.get(BASELINE.key, s, pt)
+                v = o.value("during", "vsd_mean_mps") if o else None
+                if v is not None:
+                    settled.append(f"{s}/{pt.upper()} {v:.2f} (paper {paper.baseline(s, pt, 'during', 'vsd_mean_mps'):.2f})")
         out.append(Claim("baseline-order", "Baseline: Scenario I has the lowest and Scenario IV the highest pre-phase VSD and SSD",
-                         bool(order_ok) and all(order_ok), "; ".join(measured)))
+                         bool(order_ok) and all(order_ok), "; ".join(measured),
+                         hinges_on="the simulator, not a parameter: how quickly the start-up oscillation of the standing "
+                         "start dies out; during-phase VSD here " + ", ".join(settled)))
 
     if all(has(k) for k in DPDA_FAMILIES.values()):
         iv = _all(_collided(results, k, "IV", pt) for k in DPDA_FAMILIES.values() for pt in POWERTRAINS)
@@ -422,7 +431,9 @@ def claims(results: Results) -> list[Claim]:
             t = [results.get(k, "IV", pt).first_collision_s if results.get(k, "IV", pt) else None for k in DPDA_FAMILIES.values()]
             meas.append(f"{pt.upper()} 6/8/9 s: " + "/".join(_fmt_time(x) for x in t))
             mono.append(None not in t and t[1] < t[0] and t[2] < t[0])
-        out.append(Claim("dpda-monotone", "DPDA: 8 s and 9 s delays collide earlier than 6 s in Scenario IV", all(mono), "; ".join(meas)))
+        out.append(Claim("dpda-monotone", "DPDA: 8 s and 9 s delays collide earlier than 6 s in Scenario IV", all(mono), "; ".join(meas),
+                         hinges_on="no interpretation choice (DPDA's equation is unambiguous): the simulated dynamics, "
+                         "as for dpda-others"))
 
     def no_collision_claim(cid: str, key: str, text: str, hinges: str = "") -> None:
         if not has(key):
@@ -658,6 +669,13 @@ def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Se
         "The runs are in `runs/<id>/` (fcd.xml, metrics.csv, collisions.csv, run.json); every table is also a CSV beside this file.",
         "",
     ]
+    fam_rows = []
+    for key in results.family_keys():
+        f = family(key)
+        params = ", ".join(f"{k}={v!r}" for k, v in f.params) or "-"
+        fam_rows.append([f"`{key}`", f.label, f"`{f.attack}`", params, "paper" if f.paper else f"alternative: {f.reading}"])
+    parts += ["## Experiments", "", "Each family runs in Scenarios I-IV with EV-ACC and ICE-ACC fleets; attack window 60-90 s.", "",
+              md_table(["Family", "Label", "Attack", "Parameters", "Source"], fam_rows), ""]
     failed = [o for o in results.outcomes if o.error]
     if failed:
         parts += ["## Failed runs", ""] + [f"- {o.experiment.id}: {o.error}" for o in failed] + [""]

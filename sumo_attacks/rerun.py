@@ -1,8 +1,12 @@
 """Rerun a finished run from its run.json and compare the outputs byte for byte.
 
 run.json holds the fully resolved scenario (`config`, validated again by `config.from_dict`),
-the backend and the seed; that is all a rerun needs. The rerun goes into a fresh folder, never
-over the original, and `metrics.csv` and `collisions.csv` must come out byte-identical.
+the backend and the seed; that is all a rerun needs. A `--sumocfg` run's run.json holds the
+.sumocfg path, the attack and its parameters, the target spec, the resolved windows, the seed, the
+FCD scope and the options passed on to SUMO; it is rerun from those (the user's SUMO files are
+read again: they must not have changed). The rerun goes into a fresh folder, never over the
+original, and `metrics.csv` and `collisions.csv` must come out byte-identical (a file the
+original run did not write, e.g. metrics.csv of a run without FCD, is not compared).
 """
 
 from __future__ import annotations
@@ -48,7 +52,10 @@ def read_record(run_dir: Path) -> dict:
         raise ConfigError(str(path), "", f"not valid JSON ({exc})") from None
     if not isinstance(record, dict):
         raise ConfigError(str(path), "", "expected a JSON object")
-    if not isinstance(record.get("config"), dict):
+    status = record.get("status", "ok")
+    if status != "ok":
+        raise ConfigError(str(path), "status", f"the run did not succeed ({status!r}): there are no outputs to compare")
+    if not isinstance(record.get("config"), dict) and not isinstance(record.get("sumocfg"), str):
         raise ConfigError(str(path), "config", "missing or not an object (the resolved scenario)")
     backend = record.get("backend", "libsumo")
     if backend not in BACKENDS:
@@ -79,13 +86,46 @@ def fresh_folder(run_dir: Path) -> Path:
 
 
 def differing_files(a: Path, b: Path, names: tuple[str, ...] = COMPARED_FILES) -> tuple[str, ...]:
-    """The names whose bytes differ between folders a and b (a file missing on either side differs)."""
+    """The names whose bytes differ between folders a and b (a file missing on one side differs)."""
     out = []
     for name in names:
         fa, fb = Path(a) / name, Path(b) / name
+        if not fa.is_file() and not fb.is_file():
+            continue
         if not (fa.is_file() and fb.is_file()) or fa.read_bytes() != fb.read_bytes():
             out.append(name)
     return tuple(out)
+
+
+def _rerun_sumocfg(record: dict, source: str, out_dir: Path, backend: str):
+    """Run a `--sumocfg` run again from what its run.json recorded."""
+    from sumo_attacks.schedule import Schedule
+    from sumo_attacks.sumocfg_runner import run_sumocfg
+
+    attack = record.get("attack")
+    windows = record.get("windows_s")
+    if not isinstance(attack, dict) or not isinstance(attack.get("name"), str):
+        raise ConfigError(source, "attack", "missing or not an object with a name")
+    if not isinstance(windows, list) or not windows or not all(isinstance(w, list) and len(w) == 2 for w in windows):
+        raise ConfigError(source, "windows_s", "missing or not a list of [start_s, end_s]")
+    if not isinstance(record.get("targets"), str):
+        raise ConfigError(source, "targets", "missing or not a target spec")
+    seed = record.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise ConfigError(source, "seed", f"expected a whole number or null, got {seed!r}")
+    return run_sumocfg(
+        Path(record["sumocfg"]),
+        out_dir,
+        attack=attack["name"],
+        params=dict(attack.get("params") or {}),
+        targets=record["targets"],
+        schedule=Schedule(tuple((float(a), float(b)) for a, b in windows)),
+        seed=seed,
+        backend=backend,
+        fcd_scope=str(record.get("fcd_scope", "all")),
+        sumo_args=[str(a) for a in record.get("extra_sumo_args", [])],
+        lookahead_m=float(record.get("lookahead_m", 1000.0)),
+    )
 
 
 def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None) -> RerunReport:
@@ -95,7 +135,7 @@ def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None
     run_dir = Path(run_dir)
     record = read_record(run_dir)
     source = str(run_dir / "run.json")
-    scenario = scenario_of(record, source)
+    scenario = scenario_of(record, source) if isinstance(record.get("config"), dict) else None
     backend = backend or record.get("backend", "libsumo")
     if backend not in BACKENDS:
         raise ConfigError("--backend", str(backend), f"expected one of {', '.join(BACKENDS)}")
@@ -106,7 +146,10 @@ def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None
         raise ConfigError("--out", str(out_dir), "exists and is not an empty folder (a rerun goes into a fresh one)")
     if out_dir.resolve() == run_dir.resolve():
         raise ConfigError("--out", str(out_dir), "is the original run's folder")
-    result = run_scenario(scenario, out_dir, backend=backend)
+    if scenario is not None:
+        result = run_scenario(scenario, out_dir, backend=backend)
+    else:
+        result = _rerun_sumocfg(record, source, out_dir, backend)
     return RerunReport(
         original=run_dir,
         rerun=result.out_dir,

@@ -101,6 +101,7 @@ def _sweep_block(task: RunTask, resolved: Mapping[str, Any] | None) -> dict:
         "resolved": dict(resolved) if resolved is not None else None,
         "worker_pid": os.getpid(),
         "worker_peak_rss_mb": round(_peak_rss_mb(), 1),
+        "worker_cpu_s": round(sum(os.times()[:2]), 3),  # the worker process's CPU time so far
         **task.extra,
     }
 
@@ -256,10 +257,12 @@ def row_from_run_dir(folder: Path) -> dict:
         row["collisions"] = int(data.get("collisions", 0))
         row["wall_time_s"] = data.get("wall_time_s")
         for m in _read_metrics(folder):
-            phase = m["phase"]
+            # sumocfg runs have a group column: "all" vehicles (plain names) and "targeted" ones
+            group = m.get("group") or "all"
+            prefix = f"{m['phase']}_" if group == "all" else f"{group}_{m['phase']}_"
             for metric in PHASE_METRICS:
                 if metric in m:
-                    row[f"{phase}_{metric}"] = (m[metric] == "true") if metric == "valid" else _number(m[metric])
+                    row[prefix + metric] = (m[metric] == "true") if metric == "valid" else _number(m[metric])
     else:
         row["first_collision_s"] = math.nan
         row["collided"] = None

@@ -48,7 +48,7 @@ METRICS_COLUMNS = ("group", "phase", "start_s", "end_s", "v_avg_mps", "vsd_mean_
 
 @dataclass(frozen=True)
 class SumocfgResult(RunResult):
-    targeted_metrics: list = field(default_factory=list)  # PhaseMetrics over the attacked vehicles
+    targeted_metrics: list = field(default_factory=list)  # PhaseMetrics over the targeted vehicles
 
 
 class _WindowsPhase:
@@ -207,7 +207,9 @@ def run_sumocfg(
         all_metrics: list[PhaseMetrics] = []
         targeted: list[PhaseMetrics] = []
         if fcd_scope != "none":
-            all_metrics, targeted = _metrics(work / "fcd.xml", phases, attacked, first, fcd_scope == "all")
+            # over the targeted vehicles (the spec's draw, the same with and without an attack, so an
+            # attacked run and its baseline compare like with like); `attacked` is a subset of them
+            all_metrics, targeted = _metrics(work / "fcd.xml", phases, selector.matched, first, fcd_scope == "all")
         wall = time.perf_counter() - started
         summary = {
             "package": "sumo-attacks",

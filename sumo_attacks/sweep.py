@@ -27,7 +27,9 @@ from sumo_attacks.tomlio import load_toml
 
 PENETRATION_KEYS = ("acc_penetration_pct", "attacked_count", "attacked_fraction")
 SUMOCFG_KEY = "sumocfg"
-SETTINGS_KEYS = RUN_OPTION_KEYS + (SUMOCFG_KEY,) + PENETRATION_KEYS
+# settings of a run on a user's .sumocfg besides sumocfg, attack, targets, window, seed, backend
+SUMOCFG_ONLY_KEYS = ("intermittent", "random_onset", "fcd_scope", "lookahead_m", "sumo_args")
+SETTINGS_KEYS = RUN_OPTION_KEYS + (SUMOCFG_KEY,) + PENETRATION_KEYS + SUMOCFG_ONLY_KEYS
 TABLES = ("sweep", "base", "grid", "sample", "output")
 FCD_MODES = ("keep", "gzip", "drop")
 RUN_ID_HASH_CHARS = 10  # hex digits of sha256 in a run id: 40 bits, collisions negligible per sweep
@@ -134,15 +136,17 @@ class Sweep:
         try:
             resolved = resolve_settings(run.settings, self.source, self.field_of)
             if SUMOCFG_KEY in resolved:
-                sumocfg_support(self.source, self.field_of(SUMOCFG_KEY)).check(resolved)
+                check_sumocfg(resolved, self.source, self.field_of)
             else:
                 api.load(resolved)
         except ConfigError as exc:
             if exc.source == self.source:
                 raise
-            candidates = [k for k in (_setting_of(exc.field), exc.field) if k and k in self.origin]
+            option = exc.source[2:].replace("-", "_") if exc.source.startswith("--") else None
+            candidates = [k for k in (option, _setting_of(exc.field), exc.field) if k and k in self.origin]
             where = self.field_of(candidates[0]) if candidates else (exc.field or "base.scenario")
-            problem = f"{exc.problem} (run {run.run_id}; from {exc.source}: {exc.field})" if exc.field else f"{exc.problem} (run {run.run_id}; from {exc.source})"
+            origin = exc.source.replace(" (overridden on the command line)", "")
+            problem = f"{exc.problem} (run {run.run_id}; from {origin}: {exc.field})" if exc.field else f"{exc.problem} (run {run.run_id}; from {origin})"
             raise ConfigError(self.source, where, problem) from None
 
     def field_of(self, key: str) -> str:
@@ -286,26 +290,82 @@ def resolve_settings(settings: Mapping[str, Any], source: str = "sweep", field_o
 
 # --------------------------------------------------------------------------- sumocfg
 
-
-class _SumocfgSupport:
-    def __init__(self, source: str, field_name: str):
-        self.source = source
-        self.field_name = field_name
-
-    def check(self, settings: Mapping[str, Any]) -> None:
-        import importlib.util
-
-        if importlib.util.find_spec("sumo_attacks.sumocfg_runner") is None:
-            raise ConfigError(
-                self.source,
-                self.field_name,
-                "sumocfg sweeps need sumo_attacks.sumocfg_runner (the --sumocfg runs), which this installation does not have",
-            )
-        raise ConfigError(self.source, self.field_name, "sumocfg sweeps are not wired to sumo_attacks.sumocfg_runner yet")
+SUMOCFG_NEEDS = "sumocfg sweeps need sumo_attacks.sumocfg_runner (the --sumocfg runs), which this installation does not have"
 
 
-def sumocfg_support(source: str, field_name: str) -> _SumocfgSupport:
-    return _SumocfgSupport(source, field_name)
+def _sumocfg_runner():
+    import importlib
+    import importlib.util
+
+    if importlib.util.find_spec("sumo_attacks.sumocfg_runner") is None:
+        return None
+    return importlib.import_module("sumo_attacks.sumocfg_runner")
+
+
+def sumocfg_call(settings: Mapping[str, Any], source: str = "sweep", field_of=None):
+    """(sumocfg path, keyword arguments of sumocfg_runner.run_sumocfg) for a sumocfg run's settings."""
+    from sumo_attacks.schedule import parse_schedule
+    from sumo_attacks.targets import parse_targets
+
+    field_of = field_of or (lambda key: key)
+    for key in settings:
+        if "." in key:
+            raise ConfigError(source, field_of(key), "scenario fields do not apply to a sumocfg run (SUMO options go in sumo_args)")
+        if key in ("scenario", "powertrain"):
+            raise ConfigError(source, field_of(key), "only for the ring scenarios, not with sumocfg")
+    for key in ("targets", "window"):
+        if key not in settings:
+            raise ConfigError(source, field_of(key), f"required with sumocfg (e.g. {'fraction:0.05' if key == 'targets' else '60:90'})")
+    path = Path(str(settings[SUMOCFG_KEY]))
+    if not path.is_file():
+        raise ConfigError(source, field_of(SUMOCFG_KEY), f"sumocfg file not found: {path}")
+    window = settings["window"]
+    window = f"{window[0]}:{window[1]}" if isinstance(window, list) and len(window) == 2 else str(window)
+    seed = settings.get("seed")
+    known = set(RUN_OPTION_KEYS) | {SUMOCFG_KEY} | set(SUMOCFG_ONLY_KEYS)
+    params = {k: v for k, v in settings.items() if k not in known}
+    sumo_args = settings.get("sumo_args", [])
+    if not isinstance(sumo_args, list) or not all(isinstance(a, str) for a in sumo_args):
+        raise ConfigError(source, field_of("sumo_args"), f"expected a list of SUMO options as strings, got {sumo_args!r}")
+    kwargs = {
+        "attack": str(settings.get("attack", "none")),
+        "params": params,
+        "targets": parse_targets(str(settings["targets"]), seed or 0),
+        "schedule": parse_schedule(window, settings.get("intermittent"), settings.get("random_onset"), seed or 0),
+        "seed": seed,
+        "backend": str(settings.get("backend", "libsumo")),
+        "fcd_scope": str(settings.get("fcd_scope", "all")),
+        "sumo_args": sumo_args,
+        "lookahead_m": float(settings.get("lookahead_m", 1000.0)),
+    }
+    return path, kwargs
+
+
+def check_sumocfg(settings: Mapping[str, Any], source: str = "sweep", field_of=None) -> None:
+    """The checks `run_sumocfg` makes before starting SUMO, without starting it."""
+    field_of = field_of or (lambda key: key)
+    if _sumocfg_runner() is None:
+        raise ConfigError(source, field_of(SUMOCFG_KEY), SUMOCFG_NEEDS)
+    from sumo_attacks.attacks import build_attack
+    from sumo_attacks.schedule import check_within
+    from sumo_attacks.sumocfg import read_sumocfg
+
+    path, kw = sumocfg_call(settings, source, field_of)
+    cfg = read_sumocfg(path, kw["sumo_args"])
+    spec = kw["targets"]
+    determinable = bool(cfg.known_ids.vehicles or cfg.known_ids.flows)
+    spec.validate(cfg.type_ids, cfg.known_ids if determinable else None, str(path))
+    check_within(kw["schedule"], cfg.begin_s, cfg.end_s, str(path))
+    build_attack(kw["attack"], kw["params"])
+
+
+def run_sumocfg(settings: Mapping[str, Any], out_dir: Path):
+    """One run of a user's .sumocfg (the `sumocfg` key of a sweep) into out_dir."""
+    runner = _sumocfg_runner()
+    if runner is None:
+        raise ConfigError("sweep", SUMOCFG_KEY, SUMOCFG_NEEDS)
+    path, kwargs = sumocfg_call(settings)
+    return runner.run_sumocfg(path, out_dir, **kwargs)
 
 
 # --------------------------------------------------------------------------- loading
@@ -630,6 +690,7 @@ def run_sweep(
         counts = {"ok": 0, "failed": 0}
         bar = _progress(len(runs), len(finished), progress)
         last_write = time.monotonic()
+        previous_sigterm = _sigterm_as_interrupt()
         try:
             if tasks:
                 with engine:
@@ -642,12 +703,34 @@ def run_sweep(
                             results.write_results(list(rows.values()), out_dir, meta)
                             last_write = time.monotonic()
         finally:
+            _restore_sigterm(previous_sigterm)
             bar.close()
             # from the folders on disk: what is published is what counts, even after an interrupt
             path = results.write_results(results.collect_rows(out_dir, [r.run_id for r in runs]), out_dir, meta)
     if progress:
         sys.stderr.flush()
     return SweepOutcome(out_dir, len(runs), counts["ok"], counts["failed"], len(finished), path, time.perf_counter() - started)
+
+
+def _sigterm_as_interrupt():
+    """`kill PID` stops a sweep like Ctrl-C: workers shut down, results.parquet written."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGTERM, interrupt)
+
+
+def _restore_sigterm(previous) -> None:
+    import signal
+
+    if previous is not None:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _progress(total: int, initial: int, enabled: bool):
@@ -659,7 +742,3 @@ def _progress(total: int, initial: int, enabled: bool):
     bar.set_postfix(ok=0, failed=0, skipped=initial, refresh=False)
     return bar
 
-
-def run_sumocfg(settings: Mapping[str, Any], out_dir: Path):
-    """One run of a user's .sumocfg (the `sumocfg` key of a sweep)."""
-    sumocfg_support("sweep", "sumocfg").check(settings)

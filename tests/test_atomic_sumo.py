@@ -9,6 +9,7 @@ every point of the publication sequence is hit deterministically.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -195,3 +196,146 @@ def test_previous_run_survives_a_kill_while_publishing(tmp_path):
     killed = _kill_at_rename(1, out)
     assert killed.returncode == -signal.SIGKILL
     assert _results(out) == previous
+
+
+# --------------------------------------------------------------------------- sweeps
+
+SWEEP_TOML = """
+[base]
+scenario = "paper-IV"
+attack = "dpda"
+simulation.duration_s = 200.0
+
+[grid]
+delay_s = [4.0, 6.0, 8.0]
+
+[output]
+fcd = "drop"
+"""
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below pid (ours: the sweep's forkserver and its workers), from /proc."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    out, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            out.append(child)
+            todo.append(child)
+    return out
+
+
+def _sweep(study: Path, out: Path, *extra: str) -> subprocess.Popen:
+    return _cli(["sweep", str(study), "--out", str(out), "--workers", "1", "--no-progress", *extra])
+
+
+def _finished_runs(out: Path) -> dict[str, dict[str, bytes]]:
+    runs = out / "runs"
+    if not runs.is_dir():
+        return {}
+    return {p.name: _results(p) for p in sorted(runs.iterdir()) if p.is_dir() and not p.name.startswith(".")}
+
+
+def _assert_every_visible_run_is_finished(out: Path) -> None:
+    for name, files in _finished_runs(out).items():
+        assert "run.json" in files, f"{name} is visible without run.json"
+        record = json.loads(files["run.json"])
+        assert record["status"] == "ok", name
+        metrics = files["metrics.csv"].decode().splitlines()
+        assert metrics[0].startswith("phase,") and len(metrics) == 4, name  # header + pre, during, post
+        assert files["collisions.csv"].startswith(b"time_s,collider,victim,kind\n")
+
+
+@pytest.fixture(scope="module")
+def sweep_reference(tmp_path_factory):
+    pytest.importorskip("sumo_attacks.sweep")
+    base = tmp_path_factory.mktemp("sweep-ref")
+    study = base / "study.toml"
+    study.write_text(SWEEP_TOML, encoding="utf-8")
+    proc = _sweep(study, base / "out")
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    runs = _finished_runs(base / "out")
+    assert len(runs) == 3
+    return study, runs
+
+
+def _wait_for(predicate, proc: subprocess.Popen, timeout_s: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.05)
+    raise AssertionError("timed out waiting for the sweep")
+
+
+def test_sigkill_of_a_sweep_leaves_only_finished_runs_and_resume_completes_it(sweep_reference, tmp_path):
+    study, reference = sweep_reference
+    out = tmp_path / "out"
+    proc = _sweep(study, out)
+    try:
+        # one run finished and the next one under way in its hidden .part folder
+        _wait_for(lambda: len(_finished_runs(out)) >= 1 and any((out / "runs").glob(".*.part-*")), proc)
+        time.sleep(0.3)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    done = _finished_runs(out)
+    assert 1 <= len(done) < 3
+    _assert_every_visible_run_is_finished(out)
+    for name, files in done.items():
+        assert files["metrics.csv"] == reference[name]["metrics.csv"]
+    before = {name: files["run.json"] for name, files in done.items()}
+
+    resumed = _sweep(study, out, "--resume")
+    _, err = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, err
+    after = _finished_runs(out)
+    assert sorted(after) == sorted(reference)
+    _assert_every_visible_run_is_finished(out)
+    for name in before:
+        assert after[name]["run.json"] == before[name]  # a finished run is never touched again
+    for name in reference:
+        for file in ("metrics.csv", "collisions.csv"):
+            assert after[name][file] == reference[name][file], (name, file)
+    assert not list((out / "runs").glob(".*.part-*"))  # leftovers of the killed run are gone
+
+
+def test_sigkill_of_one_sweep_worker_is_isolated(sweep_reference, tmp_path):
+    """A worker dies mid-run (as if SUMO crashed the process): the sweep goes on, the run is retried."""
+    study, reference = sweep_reference
+    out = tmp_path / "out"
+    proc = _sweep(study, out)
+    try:
+        _wait_for(lambda: len(_finished_runs(out)) >= 1 and any((out / "runs").glob(".*.part-*")), proc)
+        workers = _descendants(proc.pid)
+        assert workers, "no worker processes found"
+        # the leaves of the tree are the workers (the forkserver is their parent)
+        leaves = [p for p in workers if not _descendants(p)]
+        os.kill(leaves[-1], signal.SIGKILL)
+        _, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate(timeout=30)
+    assert proc.returncode in (0, 1), err
+    assert "Traceback" not in err
+    _assert_every_visible_run_is_finished(out)
+    runs = _finished_runs(out)
+    assert sorted(runs) == sorted(reference)
+    for name in reference:
+        assert runs[name]["metrics.csv"] == reference[name]["metrics.csv"], name
+    # the dead worker's hidden .part folder may stay behind; --resume removes it and reruns nothing
+    resumed = _sweep(study, out, "--resume")
+    _, err = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, err
+    assert not list((out / "runs").glob(".*.part-*"))
+    assert {n: f["run.json"] for n, f in _finished_runs(out).items()} == {n: f["run.json"] for n, f in runs.items()}

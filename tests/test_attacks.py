@@ -310,6 +310,10 @@ def test_contract_bad_parameters_are_config_errors(name):
         if minimum is not None:
             with pytest.raises(ConfigError):
                 build_attack(name, {f.name: kind(minimum - 1)})
+        maximum = f.metadata.get("maximum")
+        if maximum is not None:
+            with pytest.raises(ConfigError):
+                build_attack(name, {f.name: kind(maximum + 1)})
         if f.metadata.get("choices"):
             with pytest.raises(ConfigError):
                 build_attack(name, {f.name: "not-a-choice"})

@@ -109,12 +109,19 @@ def test_plausibility_sudden_appearance():
     assert alarms(build_detector("plausibility"), [obs])[0].reason == "sudden appearance"
 
 
-def test_residual_fires_on_small_persistent_speed_offset_consistency_misses():
-    att = build_attack("offset", {"gap_offset_m": 0.0, "speed_offset_mps": 1.0})
+def test_residual_fires_on_small_persistent_offsets_consistency_misses():
+    att = build_attack("offset", {"gap_offset_m": 2.0, "speed_offset_mps": 1.0})
     stream = follow(attack=att)
-    assert first_alarm_s("consistency", stream) is None  # 1 m/s is within its 1.5 m/s tolerance
+    assert first_alarm_s("consistency", stream) is None  # within its 3 m and 1.5 m/s tolerances
     t = first_alarm_s("residual", stream)
-    assert t is not None and t >= ONSET_S
+    assert t is not None and ONSET_S <= t < ONSET_S + 5.0
+
+
+def test_residual_clears_soon_after_the_attack():
+    att = build_attack("intermittent", {"inner": "offset", "inner_params": "gap_offset_m=15", "on_s": 5.0, "off_s": 30.0})
+    found = alarms(build_detector("residual"), follow(60.0, attack=att))
+    assert found and found[0].time_s >= ONSET_S
+    assert found[0].cleared_s is not None and found[0].cleared_s < ONSET_S + 5.0 + 3.0
 
 
 def test_residual_needs_idm_parameters():

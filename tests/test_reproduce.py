@@ -169,6 +169,40 @@ def test_write_report_writes_every_table(tmp_path):
     assert "## The paper's claims" in written["report"].read_text()
 
 
+@pytest.mark.parametrize(("extra", "words"), [
+    (["--workers", "0"], ("--workers", "at least 1")),
+    (["--only", "baseline,teleport"], ("--only", "teleport", "unknown experiment family")),
+    (["--workers", "two"], ("--workers", "invalid int")),
+])
+def test_reproduce_bad_input_is_one_line_and_exit_2(capsys, tmp_path, extra, words):
+    from sumo_attacks.cli import main
+
+    out = tmp_path / "out"
+    code = main(["reproduce", "--out", str(out), "--no-progress", *extra])
+    err = capsys.readouterr().err
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sumo-attacks") and "Traceback" not in err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    assert not (out / "runs").exists()
+
+
+def test_experiment_list_is_the_papers():
+    exps = paper_experiments(include_alternatives=False)
+    assert len(exps) == 9 * 4 * 2  # baseline, DPDA x 3, PA, FA, BA, AVA, MA; 4 scenarios x 2 powertrains
+    assert len({e.id for e in exps}) == len(exps)
+    dpda = sorted({e.family.params_dict["delay_s"] for e in exps if e.family.attack == "dpda"})
+    assert dpda == [6.0, 8.0, 9.0]
+    ma = {e.family.params_dict["delay_s"] for e in exps if e.family.attack == "ma"}
+    assert ma == {9.0}
+    assert {e.family.attack for e in exps} == {"none", "dpda", "pa", "fa", "ba", "ava", "ma"}
+    alts = {e.family.key for e in paper_experiments()} - {e.family.key for e in exps}
+    assert "fa-hold" in alts
+    hold = next(e for e in paper_experiments() if e.family.key == "fa-hold")
+    assert hold.settings() == {"scenario": f"paper-{hold.scenario}", "powertrain": hold.powertrain, "attack": "fa", "mode": "hold"}
+
+
 # --------------------------------------------------------------------------- reduced real reproduction
 
 def _metrics(run_dir: Path) -> dict:
@@ -203,3 +237,9 @@ def test_reduced_reproduction_agrees_with_its_runs(tmp_path):
     ev_t = float(times[("ba", "ev")]["first_collision_s"])
     assert f"{ev_t:.2f} s (paper 63.03 s)" in md
     assert "ba-order" in md and not math.isnan(ev_t)
+    import json
+
+    timing = json.loads((tmp_path / "reproduce.json").read_text())
+    assert sorted(timing["runs"]) == sorted(e.id for e in experiments)
+    assert all(r["cpu_s"] > 0 for r in timing["runs"].values()) and list(timing["figures"]) == ["ba_I.png"]
+    assert result.cpu_s == pytest.approx(timing["cpu_s"], abs=0.01)

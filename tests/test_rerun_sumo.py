@@ -146,3 +146,75 @@ def test_rerun_refuses_a_non_empty_out_folder(original, tmp_path, capsys):
     assert main(["rerun", str(original), "--out", str(taken)]) == 2
     assert "--out" in capsys.readouterr().err
     assert (taken / "keep.txt").read_text() == "mine"
+
+
+def test_rerun_refuses_a_failed_run(original, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    shutil.copytree(original, run_dir)
+    record = json.loads((run_dir / "run.json").read_text())
+    record["status"] = "failed"
+    (run_dir / "run.json").write_text(json.dumps(record))
+    assert main(["rerun", str(run_dir)]) == 2
+    err = capsys.readouterr().err
+    assert "status" in err and "did not succeed" in err
+
+
+# --------------------------------------------------------------------------- --sumocfg runs and sweep runs
+
+
+@pytest.fixture(scope="module")
+def ring_sumocfg(tmp_path_factory) -> Path:
+    """The paper's ring as a user's own .sumocfg (bundled net, the ring's routes), 100 s."""
+    from sumo_attacks.config import load_scenario
+    from sumo_attacks.demand import ring_routes_xml
+    from sumo_attacks.resources import bundled_network_path
+
+    folder = tmp_path_factory.mktemp("sumocfg")
+    scenario = load_scenario("paper-IV", {"simulation.duration_s": 100, "phases.post": [90.0, 100.0]})
+    (folder / "ring.rou.xml").write_text(ring_routes_xml(scenario), encoding="utf-8")
+    shutil.copyfile(bundled_network_path("ring300.net.xml"), folder / "ring300.net.xml")
+    cfg = folder / "ring.sumocfg"
+    cfg.write_text(
+        '<configuration>\n  <input>\n    <net-file value="ring300.net.xml"/>\n    <route-files value="ring.rou.xml"/>\n'
+        '  </input>\n  <time><end value="100"/><step-length value="0.033"/></time>\n'
+        '  <processing><collision.action value="warn"/><collision.mingap-factor value="0"/>'
+        '<default.speeddev value="0"/></processing>\n</configuration>\n',
+        encoding="utf-8",
+    )
+    return cfg
+
+
+@pytest.mark.parametrize("backend", ["libsumo", "traci"])
+def test_rerun_of_a_sumocfg_run(ring_sumocfg, tmp_path, capsys, backend):
+    out = tmp_path / "cfg-run"
+    assert main(["run", "--sumocfg", str(ring_sumocfg), "--attack", "dpda", "--set", "delay_s=6",
+                 "--targets", "ids:5,6", "--window", "60:90", "--out", str(out)]) == 0
+    assert len((out / "collisions.csv").read_text().splitlines()) >= 2  # it collides: real rows to compare
+    capsys.readouterr()
+    assert main(["rerun", str(out), "--backend", backend, "--out", str(tmp_path / "again")]) == 0
+    assert "identical" in capsys.readouterr().out
+    for name in COMPARED:
+        assert (tmp_path / "again" / name).read_bytes() == (out / name).read_bytes()
+    # and a changed recorded parameter is noticed
+    record = json.loads((out / "run.json").read_text())
+    record["attack"]["params"]["delay_s"] = 2.0
+    (out / "run.json").write_text(json.dumps(record))
+    assert main(["rerun", str(out), "--out", str(tmp_path / "third")]) == 1
+    assert "differs in" in capsys.readouterr().err
+
+
+def test_rerun_of_a_sweep_run(tmp_path, capsys):
+    try:
+        import sumo_attacks.sweep  # noqa: F401
+    except ImportError:
+        pytest.skip("no sweeps yet")
+    study = tmp_path / "study.toml"
+    study.write_text('[base]\nscenario = "paper-IV"\nattack = "dpda"\nsimulation.duration_s = 100.0\n'
+                     'phases.post = [90.0, 100.0]\n\n[grid]\ndelay_s = [6.0]\n\n[output]\nfcd = "drop"\n', encoding="utf-8")
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    (run_dir,) = [p for p in (out / "runs").iterdir() if not p.name.startswith(".")]
+    capsys.readouterr()
+    assert main(["rerun", str(run_dir), "--out", str(tmp_path / "again")]) == 0
+    for name in COMPARED:
+        assert (tmp_path / "again" / name).read_bytes() == (run_dir / name).read_bytes()

@@ -131,13 +131,17 @@ def test_sumocfg_key_gives_a_clear_error_when_unsupported(tmp_path, monkeypatch)
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "sumo_attacks.sumocfg_runner" else real(name, *a))
-    import sumo_attacks.sweep as sweep_mod
-
-    if getattr(sweep_mod, "SUMOCFG_WIRED", False):
-        pytest.skip("sumocfg sweeps are wired")
     err = sweep_error(tmp_path, '[base]\nsumocfg = "city.sumocfg"\n')
     assert err.field == "base.sumocfg"
     assert "sumocfg sweeps need" in err.problem
+
+
+def test_sumocfg_runs_refuse_ring_only_settings(tmp_path):
+    (tmp_path / "city.sumocfg").write_text("<configuration/>", encoding="utf-8")
+    err = sweep_error(tmp_path, '[base]\nsumocfg = "city.sumocfg"\ntargets = "ids:a"\nwindow = "1:2"\n[grid]\npowertrain = ["ev"]\n')
+    assert err.field == "grid.powertrain" and "ring" in err.problem
+    err = sweep_error(tmp_path, '[base]\nsumocfg = "city.sumocfg"\nwindow = "1:2"\n')
+    assert err.field == "base.targets" and "required" in err.problem
 
 
 def test_cli_reports_a_bad_sweep_in_one_line(tmp_path, capsys):
@@ -287,3 +291,76 @@ def test_collision_probability_and_onset_tables():
     assert prob.loc["I", "k"] == 2 and prob.loc["I", "n"] == 3  # the failed run is left out
     assert prob.loc["II", "n"] == 3 and prob.loc["II", "p"] == 0.0
     assert prob.loc["I", "p_low"] < 2 / 3 < prob.loc["I", "p_high"]
+
+
+# --------------------------------------------------------------------------- results file and plots
+
+
+def synthetic_rows() -> list[dict]:
+    """A made-up penetration study: collisions become likelier with penetration, more for ICE."""
+    rows = []
+    for attack in ("dpda", "pa"):
+        for powertrain in ("ev", "ice"):
+            for pct in (10, 50, 100):
+                for seed in range(1, 6):
+                    collided = seed <= pct // 25 + (1 if powertrain == "ice" else 0)
+                    rows.append({
+                        "run_id": f"{attack}_{powertrain}_{pct}_{seed}", "status": "ok", "error": None, "attack": attack,
+                        "powertrain": powertrain, "acc_penetration_pct": pct, "seed": seed, "collided": collided,
+                        "first_collision_s": 70.0 if collided else math.nan, "during_v_avg_mps": 15.0 - pct / 100,
+                    })
+    rows.append({"run_id": "zz_failed", "status": "failed", "error": "SimulationError: boom", "attack": "dpda",
+                 "powertrain": "ev", "acc_penetration_pct": 10, "seed": 9, "collided": None, "first_collision_s": math.nan})
+    return rows
+
+
+def test_results_parquet_round_trip(tmp_path):
+    from sumo_attacks.results import read_results, write_results
+
+    path = write_results(synthetic_rows(), tmp_path, {"swept": ["attack", "powertrain", "acc_penetration_pct", "seed"]})
+    assert path == tmp_path / "results.parquet"
+    assert [p.name for p in tmp_path.iterdir()] == ["results.parquet"]  # no temporary file left
+    frame, meta = read_results(tmp_path)
+    assert len(frame) == 61 and meta["swept"][0] == "attack"
+    assert str(frame["collided"].dtype) == "boolean"
+    assert frame.loc[frame["run_id"] == "zz_failed", "error"].item() == "SimulationError: boom"
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--kind", "curve", "--x", "acc_penetration_pct", "--y", "powertrain", "--facet", "attack"],
+        ["--kind", "heatmap", "--x", "acc_penetration_pct", "--y", "attack", "--y", "powertrain"],
+        ["--kind", "onset", "--x", "acc_penetration_pct", "--y", "attack"],
+        ["--kind", "curve", "--value", "during_v_avg_mps", "--where", "attack=pa"],
+    ],
+)
+def test_plot_command_writes_a_png(tmp_path, capsys, args):
+    from sumo_attacks.results import write_results
+
+    write_results(synthetic_rows(), tmp_path, {"swept": ["attack", "powertrain", "acc_penetration_pct", "seed"]})
+    out = tmp_path / "fig.png"
+    assert main(["plot", str(tmp_path / "results.parquet"), "--out", str(out), *args]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_plot_curve_table_has_wilson_intervals(tmp_path, capsys):
+    from sumo_attacks.results import write_results
+
+    write_results(synthetic_rows(), tmp_path, {"swept": ["attack", "powertrain", "acc_penetration_pct", "seed"]})
+    main(["plot", str(tmp_path), "--kind", "curve", "--x", "acc_penetration_pct", "--y", "powertrain",
+          "--where", "attack=dpda", "--out", str(tmp_path / "c.png")])
+    text = capsys.readouterr().out
+    # ice at 100 %: seeds 1..5 all collide (5 of 5) -> Wilson lower bound 5 / (5 + z^2)
+    low = 5 / (5 + 1.959963984540054 ** 2)
+    assert f"{low:.6f}"[:6] in text
+
+
+def test_plot_errors_are_one_line(tmp_path, capsys):
+    from sumo_attacks.results import write_results
+
+    write_results(synthetic_rows(), tmp_path, {})
+    assert main(["plot", str(tmp_path), "--kind", "curve", "--x", "nope", "--out", str(tmp_path / "c.png")]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert main(["plot", str(tmp_path / "missing.parquet"), "--kind", "curve", "--out", str(tmp_path / "c.png")]) == 2

@@ -183,9 +183,9 @@ def _run_tool(argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
 def test_every_xml_tool_is_covered():
     """A new XML-reading tool under tools/ must get a hostile-input case here."""
     covered = {"fcd_metrics.py"}
-    # tools that read no XML a user hands them (only what their own in-process runs write)
-    exempt = {"bench_baseline.py"}
-    missing = [p.name for p in _tool_scripts() if _reads_xml(p) and p.name not in covered | exempt]
+    # benchmarks read no XML a user hands them, only what their own runs generate and write
+    missing = [p.name for p in _tool_scripts()
+               if _reads_xml(p) and p.name not in covered and not p.name.startswith("bench_")]
     assert missing == [], f"tools reading XML without a hostile-XML test: {missing}"
 
 

@@ -6,7 +6,8 @@
 Runs the installed command as a fresh process (Python start-up, the worker pool, every run, the
 figures and the report all included) and prints its wall time, then where the time went: the
 runs' own wall times from their run.json, and one FCD read and one figure timed in-process.
-The load average before the run is printed too: the machine may be shared.
+The load average before the run and the workers' CPU time (from DIR/reproduce.json) are printed
+too: on a shared machine the wall time grows with the other load, the CPU time hardly does.
 """
 
 from __future__ import annotations
@@ -50,8 +51,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"reproduce failed (exit {proc.returncode}) after {wall:.1f} s")
         return 1
     runs = sorted((out / "runs").glob("*/run.json"))
-    run_walls = [json.loads(p.read_text())["wall_time_s"] for p in runs]
-    workers = args.workers or len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    timing = json.loads((out / "reproduce.json").read_text())
+    run_walls = [r["wall_s"] for r in timing["runs"].values()]
+    run_cpu = sum(r["cpu_s"] for r in timing["runs"].values())
+    fig_cpu = sum(f["cpu_s"] for f in timing["figures"].values())
+    if args.workers:
+        workers = args.workers
+    else:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
     from sumo_attacks.fcd import iter_fcd
     from sumo_attacks.figures import figure_jobs, plot_figure
@@ -70,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"command: {' '.join(cmd)}")
     print(f"load average before: {load:.2f} on {os.cpu_count()} cores, {workers} workers")
     print(f"reproduce wall time: {wall:.1f} s  ({proc.stdout.strip()})")
+    print(f"CPU time in the workers: runs {run_cpu:.1f} s + figures {fig_cpu:.1f} s = {run_cpu + fig_cpu:.1f} s, "
+          f"{(run_cpu + fig_cpu) / workers:.1f} s per worker (about the wall time on an otherwise idle machine, "
+          f"plus start-up)")
     print(f"runs: {len(run_walls)}, per run {statistics.median(run_walls):.2f} s median, "
           f"{max(run_walls):.2f} s max, {sum(run_walls):.1f} s summed ({sum(run_walls) / workers:.1f} s per worker)")
     print(f"one FCD read ({n} samples): {fcd_s:.2f} s; one 2x2 figure (two FCD reads + drawing): {fig_s:.2f} s; "

@@ -20,9 +20,24 @@ from sumo_attacks.perception import History, Perceived, Perception
 _REGISTRY: dict[str, type["Attack"]] = {}
 
 
-def param(default: Any, unit: str, doc: str, *, choices: tuple | None = None, minimum: float | None = None):
+#: upper bound of every parameter counted in vehicles (a leader chain that deep is read each step)
+MAX_VEHICLES_PARAM = 1000
+
+
+def param(
+    default: Any,
+    unit: str,
+    doc: str,
+    *,
+    choices: tuple | None = None,
+    minimum: float | None = None,
+    maximum: float | None = None,
+):
     """A dataclass field describing one attack parameter."""
-    return dataclasses.field(default=default, metadata={"unit": unit, "doc": doc, "choices": choices, "minimum": minimum})
+    metadata = {"unit": unit, "doc": doc, "choices": choices, "minimum": minimum}
+    if maximum is not None:
+        metadata["maximum"] = maximum
+    return dataclasses.field(default=default, metadata=metadata)
 
 
 @dataclass(frozen=True)
@@ -44,6 +59,11 @@ class Attack:
                 raise ConfigError("attack", f.name, f"expected a finite number, got {value!r}")
             if minimum is not None and value < minimum:
                 raise ConfigError("attack", f.name, f"expected a value >= {minimum:g}, got {value!r}")
+            maximum = f.metadata.get("maximum")
+            if maximum is None and f.metadata.get("unit") == "vehicles" and isinstance(value, int):
+                maximum = MAX_VEHICLES_PARAM
+            if maximum is not None and isinstance(value, (int, float)) and value > maximum:
+                raise ConfigError("attack", f.name, f"expected a value <= {maximum:g}, got {value!r}")
 
     # what the controller must collect for this attack --------------------------------------
     @property

@@ -1,4 +1,7 @@
-"""`constant`: constant falsification of the leader's reported position and/or speed."""
+"""`constant`: constant falsification of the leader's reported position and/or speed.
+
+Beyond the paper: VeReMi's constant position / constant speed attack; Eq. in the class docstring.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +15,9 @@ from sumo_attacks.perception import History, Perceived, Perception
 @register
 @dataclass(frozen=True)
 class ConstantFalsification(Attack):
-    """s~ = c_s (position), v~_l = c_v (speed): the misbehavior-detection literature's constant attack.
+    """a(t) = f(theta, v, c_s, c_v - v) with s~ = c_s (position) and/or v~_l = c_v (speed).
+
+    s~ = c_s (position), v~_l = c_v (speed): the misbehavior-detection literature's constant attack.
 
     VeReMi's type 1 "constant position" and VeReMi extension's "constant speed" (van der Heijden
     et al. 2018; Kamel et al. 2020), projected on car-following: on a single lane the leader's

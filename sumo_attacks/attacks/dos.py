@@ -1,4 +1,7 @@
-"""`dos`: the leader's messages are dropped after the onset; the last received one is held (DoS)."""
+"""`dos`: the leader's messages are dropped after the onset; the last received one is held (DoS).
+
+Beyond the paper: denial of service with the last message held; Eq. in the class docstring.
+"""
 
 from __future__ import annotations
 
@@ -13,7 +16,9 @@ from sumo_attacks.perception import History, Perceived, Perception
 @register
 @dataclass(frozen=True)
 class DenialOfService(Attack):
-    """Messages after t~ are lost (each with probability q, seeded); the ACC holds the last one, at t_r.
+    """a(t) = f(theta, v, s~, v_l(t_r) - v) with s~ from the last received message below.
+
+    Messages after t~ are lost (each with probability q, seeded); the ACC holds the last one, at t_r.
 
     The jamming / denial-of-service attack of the V2X misbehavior literature (VeReMi extension's
     DoS family, Kamel et al. 2020; packet loss in platoons). `hold` says what the ACC does with

@@ -1,4 +1,7 @@
-"""`eventual_stop`: the leader's messages report that it stops (or brakes to a stop)."""
+"""`eventual_stop`: the leader's messages report that it stops (or brakes to a stop).
+
+Beyond the paper: VeReMi's eventual stop attack; Eq. in the class docstring.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +15,9 @@ from sumo_attacks.perception import History, Perceived, Perception
 @register
 @dataclass(frozen=True)
 class EventualStop(Attack):
-    """From the onset t~ the leader reports x~_l(t) = x_l(t~) + X(t - t~), v~_l = max(0, v_l(t~) - b (t - t~)).
+    """a(t) = f(theta, v, s~, v~_l - v) with the fake stopping leader below.
+
+    From the onset t~ the leader reports x~_l(t) = x_l(t~) + X(t - t~), v~_l = max(0, v_l(t~) - b (t - t~)).
 
     VeReMi's type 16 "eventual stop" (van der Heijden et al. 2018): the sender behaves normally,
     then transmits a stopped position with speed 0 (b = 0, X = 0). With b > 0 the fake leader

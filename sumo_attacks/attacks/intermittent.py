@@ -1,4 +1,7 @@
-"""`intermittent`: any registered attack switched on and off periodically within the window."""
+"""`intermittent`: any registered attack switched on and off periodically within the window.
+
+Beyond the paper: the on-off variant of any attack; Eq. in the class docstring.
+"""
 
 from __future__ import annotations
 
@@ -38,7 +41,9 @@ def _literal(raw: str) -> Any:
 @register
 @dataclass(frozen=True)
 class Intermittent(Attack):
-    """The inner attack during the first on_s of every (on_s + off_s) after the onset, the truth otherwise.
+    """a(t) = inner(t) during the on-periods, a(t) = f(theta, v, s, dv) in the off-periods.
+
+    The inner attack during the first on_s of every (on_s + off_s) after the onset, the truth otherwise.
 
     The on-off attack of the trust-management and misbehavior-detection literature: misbehave
     in bursts, behave in between, to evade detectors that need a persistent inconsistency. Each on-period is a fresh onset for the inner attack (FA freezes

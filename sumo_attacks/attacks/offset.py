@@ -1,4 +1,7 @@
-"""`offset`: constant-offset falsification of the leader's reported position and speed."""
+"""`offset`: constant-offset falsification of the leader's reported position and speed.
+
+Beyond the paper: VeReMi's constant position / speed offset attack; Eq. in the class docstring.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +15,9 @@ from sumo_attacks.perception import History, Perceived, Perception
 @register
 @dataclass(frozen=True)
 class OffsetFalsification(Attack):
-    """s~ = s + d_s, v~_l = v_l + d_v: the literature's constant offset attack.
+    """a(t) = f(theta, v, s + d_s, v_l + d_v - v).
+
+    s~ = s + d_s, v~_l = v_l + d_v: the literature's constant offset attack.
 
     VeReMi's type 2 "constant position offset" and VeReMi extension's "constant speed offset"
     (van der Heijden et al. 2018; Kamel et al. 2020). A positive gap offset makes the leader

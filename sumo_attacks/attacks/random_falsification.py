@@ -1,4 +1,7 @@
-"""`random`: random falsification of the leader's reported position and/or speed, seeded."""
+"""`random`: random falsification of the leader's reported position and/or speed, seeded.
+
+Beyond the paper: VeReMi's random position / speed (offset) attacks; Eq. in the class docstring.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +15,9 @@ from sumo_attacks.perception import History, Perceived, Perception
 @register
 @dataclass(frozen=True)
 class RandomFalsification(Attack):
-    """Every message: s~ ~ U[0, S], v~_l ~ U[0, V] (absolute) or s + U[-ds, ds], v_l + U[-dv, dv] (offset).
+    """a(t) = f(theta, v, s~, v~_l - v) with s~, v~_l drawn anew in every message.
+
+    Every message: s~ ~ U[0, S], v~_l ~ U[0, V] (absolute) or s + U[-ds, ds], v_l + U[-dv, dv] (offset).
 
     VeReMi's types 4 "random position" and 8 "random position offset" and VeReMi extension's
     "random speed" / "random speed offset" (van der Heijden et al. 2018; Kamel et al. 2020).

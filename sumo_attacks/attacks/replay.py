@@ -1,4 +1,7 @@
-"""`replay`: the leader's messages of replay_s seconds ago are replayed in place of the current ones."""
+"""`replay`: the leader's messages of replay_s seconds ago are replayed in place of the current ones.
+
+Beyond the paper: the VeReMi extension's data replay attack; Eq. in the class docstring.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +15,9 @@ from sumo_attacks.perception import History, Perceived, Perception
 @register
 @dataclass(frozen=True)
 class Replay(Attack):
-    """x~_l(t) = x_l(t - r), v~_l(t) = v_l(t - r): the old message, taken as current.
+    """a(t) = f(theta, v, s(t - r) - int_{t-r}^{t} v, v_l(t - r) - v).
+
+    x~_l(t) = x_l(t - r), v~_l(t) = v_l(t - r): the old message, taken as current.
 
     VeReMi extension's "data replay" (Kamel et al. 2020). Unlike DPDA (the whole perception
     delayed), the victim's own position is current, so the derived gap is

@@ -10,3 +10,6 @@ COMMANDS.append(reproduce_cmd)
 from sumo_attacks.commands import plot_cmd, sweep_cmd  # noqa: E402  (issue 5: sweeps)
 
 COMMANDS.extend([sweep_cmd, plot_cmd])
+from sumo_attacks.commands import beyond_cmd  # noqa: E402  (issue 7: docs/beyond.md)
+
+COMMANDS.append(beyond_cmd)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 from sumo_attacks.config import parse_value
 from sumo_attacks.errors import ConfigError
@@ -19,8 +20,16 @@ def parse_sets(items: list[str] | None) -> dict:
     return out
 
 
+#: a plain decimal number as written on a command line (float() would also take "1_0", "١" or "nan")
+_DECIMAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*", re.ASCII)
+#: a vehicle number of the ring (int() would also take "1_0", "+1" or "١")
+_VEHICLE_NUMBER = re.compile(r"\s*\d+\s*", re.ASCII)
+
+
 def parse_window(text: str) -> list[float]:
     start, sep, end = text.partition(":")
+    if not (_DECIMAL.fullmatch(start) and _DECIMAL.fullmatch(end)):
+        raise ConfigError("--window", text, "expected START:END in seconds, e.g. 60:90")
     try:
         window = [float(start), float(end)]
     except ValueError:
@@ -38,6 +47,8 @@ def parse_ring_targets(text: str) -> list[int]:
     out = []
     for item in rest.split(","):
         try:
+            if not _VEHICLE_NUMBER.fullmatch(item):
+                raise ValueError(item)
             out.append(int(item))
         except ValueError:
             raise ConfigError("--targets", text, f"vehicle id {item!r} is not a vehicle number of the ring") from None

@@ -1,0 +1,49 @@
+"""`sumo-attacks beyond --out DIR`: the paper's runs and the V2X attacks with SSM, energy, detection and mitigation."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("beyond", help="runs with SUMO's SSM/emission devices, detectors and mitigation; write beyond.md, CSVs and a figure")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (runs/, mitigated/, figures/, beyond.md, *.csv)")
+    p.add_argument("--workers", type=int, default=2, metavar="N", help="worker processes (default: 2)")
+    p.add_argument("--only", metavar="FAMILY[,FAMILY...]", help="only these families, e.g. baseline,ba,eventual-stop (default: all)")
+    p.add_argument("--scenarios", metavar="S[,S...]", default="I,II,III,IV", help="paper scenarios (default: I,II,III,IV)")
+    p.add_argument("--no-mitigation", action="store_true", help="skip the mitigated twins")
+    p.add_argument("--report-only", action="store_true", help="only (re)write the report from the runs in DIR")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(handler=handle)
+
+
+def handle(args: argparse.Namespace) -> int:
+    from sumo_attacks.beyond_experiments import beyond_experiments, beyond_families, run_beyond
+    from sumo_attacks.errors import ConfigError
+    from sumo_attacks.experiments import SCENARIOS
+    from sumo_attacks.report_beyond import write_beyond_report
+
+    if args.workers < 1:
+        raise ConfigError("--workers", str(args.workers), "expected at least 1")
+    known = {f.key for f in beyond_families()}
+    families = None
+    if args.only:
+        families = [k.strip() for k in args.only.split(",") if k.strip()]
+        for k in families:
+            if k not in known:
+                raise ConfigError("--only", k, f"unknown family (known: {', '.join(sorted(known))})")
+    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    for s in scenarios:
+        if s not in SCENARIOS:
+            raise ConfigError("--scenarios", s, f"expected one of {', '.join(SCENARIOS)}")
+    failed = []
+    if not args.report_only:
+        records = run_beyond(args.out, beyond_experiments(families, scenarios), workers=args.workers,
+                             mitigation=not args.no_mitigation, progress=not args.no_progress)
+        failed = [r for r in records if r.error]
+        for r in failed:
+            print(f"failed: {'mitigated/' if r.mitigated else ''}{r.id}: {r.error}")
+    written = write_beyond_report(args.out)
+    print(f"report in {written['report']}")
+    return 1 if failed else 0

@@ -1,0 +1,367 @@
+"""The beyond-the-paper sections of the reproduction report, from run folders.
+
+Given DIR with runs/<id>/ (devices + detection) and mitigated/<id>/ (see
+sumo_attacks/beyond_experiments.py), these functions build the tables and the figure:
+
+- `ssm_rows`: the paper's "shorter time to collision" column from SUMO's SSM device: per attack
+  and scenario, the minimum TTC of the attacked vehicles and their followers in the attack
+  window, EV vs ICE, and which powertrain comes closer to a collision;
+- `energy_rows`: the energy cost of each attack, EV (kWh/100 km) vs ICE (l/100 km), of the ACC
+  vehicles in the attack window, relative to the same scenario's baseline;
+- `detection_rows` and `plot_detection_vs_collision`: per attack and detector, the detection
+  latency after the onset next to the time from onset to the first collision, with the true
+  and false positive rates (the baseline runs give the false-positive rate);
+- `mitigation_rows`: collisions with and without mitigation and the cost in V_avg.
+
+`write_beyond_report(DIR)` writes DIR/beyond.md, one CSV per table and DIR/figures/detection_vs_collision.png;
+`render_sections(DIR)` returns the markdown for the main report to append.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from sumo_attacks.outputs import csv_text, write_text_atomic
+
+ATTACK_PHASE = "during"
+FIGURE_NAME = "detection_vs_collision.png"
+
+
+def _read_csv(path: Path) -> list[dict]:
+    if not path.is_file():
+        return []
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _num(text: str | None) -> float:
+    try:
+        return float(text) if text not in (None, "") else math.nan
+    except ValueError:
+        return math.nan
+
+
+@dataclass
+class Run:
+    id: str
+    family: str
+    scenario: str
+    powertrain: str
+    metrics: dict[str, dict] = field(default_factory=dict)
+    detection: dict[str, dict] = field(default_factory=dict)
+    first_collision_s: float | None = None
+    collisions: int = 0
+
+    def metric(self, phase: str, column: str) -> float:
+        return _num(self.metrics.get(phase, {}).get(column))
+
+    def valid(self, phase: str) -> bool:
+        return self.metrics.get(phase, {}).get("valid") == "true"
+
+
+def read_runs(folder: Path) -> dict[str, Run]:
+    """Every finished run (with run.json) under folder, by id `<family>_<scenario>_<powertrain>`."""
+    out: dict[str, Run] = {}
+    folder = Path(folder)
+    if not folder.is_dir():
+        return out
+    for run_dir in sorted(p for p in folder.iterdir() if (p / "run.json").is_file()):
+        parts = run_dir.name.rsplit("_", 2)
+        if len(parts) != 3:
+            continue
+        run = Run(run_dir.name, *parts)
+        run.metrics = {r["phase"]: r for r in _read_csv(run_dir / "metrics.csv")}
+        run.detection = {r["detector"]: r for r in _read_csv(run_dir / "detection_summary.csv")}
+        collisions = _read_csv(run_dir / "collisions.csv")
+        run.collisions = len(collisions)
+        run.first_collision_s = min((_num(c["time_s"]) for c in collisions), default=None)
+        out[run.id] = run
+    return out
+
+
+def _families(runs: dict[str, Run]) -> list[str]:
+    seen: list[str] = []
+    for r in runs.values():
+        if r.family not in seen:
+            seen.append(r.family)
+    from sumo_attacks.beyond_experiments import beyond_families
+
+    order = {f.key: i for i, f in enumerate(beyond_families())}
+    return sorted(seen, key=lambda k: (order.get(k, len(order)), k))
+
+
+def _get(runs, family, scenario, pt) -> Run | None:
+    return runs.get(f"{family}_{scenario}_{pt}")
+
+
+def _scenarios(runs) -> list[str]:
+    return sorted({r.scenario for r in runs.values()}, key=lambda s: ("I", "II", "III", "IV").index(s) if s in ("I", "II", "III", "IV") else 9)
+
+
+# --------------------------------------------------------------------------- SSM
+
+
+def ssm_rows(runs: dict[str, Run]) -> list[dict]:
+    """Per attack family and scenario: min TTC in the attack window, EV vs ICE."""
+    rows = []
+    for fam in _families(runs):
+        if fam == "baseline":
+            continue
+        for s in _scenarios(runs):
+            ev, ice = _get(runs, fam, s, "ev"), _get(runs, fam, s, "ice")
+            if ev is None and ice is None:
+                continue
+            te = ev.metric(ATTACK_PHASE, "min_ttc_s") if ev else math.nan
+            ti = ice.metric(ATTACK_PHASE, "min_ttc_s") if ice else math.nan
+            ce = ev.first_collision_s if ev and ev.first_collision_s is not None else math.inf
+            ci = ice.first_collision_s if ice and ice.first_collision_s is not None else math.inf
+            # closer to a collision: the earlier collision, else the smaller minimum TTC
+            if math.isnan(te) or math.isnan(ti):
+                shorter = ""
+            elif (ce, te) < (ci, ti):
+                shorter = "ev"
+            elif (ci, ti) < (ce, te):
+                shorter = "ice"
+            else:
+                shorter = "tie"
+            rows.append({"family": fam, "scenario": s, "ev_min_ttc_s": te, "ice_min_ttc_s": ti,
+                         "ev_first_collision_s": ce if math.isfinite(ce) else math.nan,
+                         "ice_first_collision_s": ci if math.isfinite(ci) else math.nan,
+                         "ev_max_drac_mps2": ev.metric(ATTACK_PHASE, "max_drac_mps2") if ev else math.nan,
+                         "ice_max_drac_mps2": ice.metric(ATTACK_PHASE, "max_drac_mps2") if ice else math.nan,
+                         "shorter_ttc": shorter})
+    return rows
+
+
+def ssm_attack_rows(rows: Sequence[dict]) -> list[dict]:
+    """Per attack: the lowest min TTC over the scenarios, EV vs ICE (the paper's column)."""
+    out = []
+    for fam in dict.fromkeys(r["family"] for r in rows):
+        mine = [r for r in rows if r["family"] == fam]
+        te = min((r["ev_min_ttc_s"] for r in mine if not math.isnan(r["ev_min_ttc_s"])), default=math.nan)
+        ti = min((r["ice_min_ttc_s"] for r in mine if not math.isnan(r["ice_min_ttc_s"])), default=math.nan)
+        ev_wins = sum(r["shorter_ttc"] == "ev" for r in mine)
+        ice_wins = sum(r["shorter_ttc"] == "ice" for r in mine)
+        shorter = "ev" if ev_wins > ice_wins else "ice" if ice_wins > ev_wins else ("tie" if mine else "")
+        out.append({"family": fam, "ev_min_ttc_s": te, "ice_min_ttc_s": ti, "shorter_ttc": shorter,
+                    "scenarios_ev_shorter": ev_wins, "scenarios_ice_shorter": ice_wins})
+    return out
+
+
+# --------------------------------------------------------------------------- energy
+
+
+def energy_rows(runs: dict[str, Run]) -> list[dict]:
+    """Per attack, scenario and powertrain: ACC and HDV energy in the attack window vs the baseline."""
+    rows = []
+    for fam in _families(runs):
+        if fam == "baseline":
+            continue
+        for s in _scenarios(runs):
+            for pt in ("ev", "ice"):
+                run, base = _get(runs, fam, s, pt), _get(runs, "baseline", s, pt)
+                if run is None:
+                    continue
+                column = "acc_kwh_per_100km" if pt == "ev" else "acc_l_per_100km"
+                valid = run.valid(ATTACK_PHASE)
+                value = run.metric(ATTACK_PHASE, column)
+                ref = base.metric(ATTACK_PHASE, column) if base else math.nan
+                hdv, hdv_ref = run.metric(ATTACK_PHASE, "hdv_l_per_100km"), base.metric(ATTACK_PHASE, "hdv_l_per_100km") if base else math.nan
+                rows.append({
+                    "family": fam, "scenario": s, "powertrain": pt, "unit": "kWh/100km" if pt == "ev" else "l/100km",
+                    "valid": valid, "acc": value, "acc_baseline": ref, "acc_change_pct": _pct(value, ref) if valid else math.nan,
+                    "hdv_l_per_100km": hdv, "hdv_change_pct": _pct(hdv, hdv_ref) if valid else math.nan,
+                })
+    return rows
+
+
+def _pct(value: float, ref: float) -> float:
+    if math.isnan(value) or math.isnan(ref) or ref == 0:
+        return math.nan
+    return (value - ref) / abs(ref) * 100.0
+
+
+# --------------------------------------------------------------------------- detection
+
+
+def detection_rows(runs: dict[str, Run]) -> list[dict]:
+    rows = []
+    for r in runs.values():
+        for det, d in sorted(r.detection.items()):
+            rows.append({
+                "family": r.family, "scenario": r.scenario, "powertrain": r.powertrain, "detector": det,
+                "detected": f"{d['detected']}/{d['attacked']}", "tpr": _num(d["tpr"]),
+                "false_positives": f"{d['false_positives']}/{d['negatives']}", "fpr": _num(d["fpr"]),
+                "latency_s": _num(d["latency_s"]), "collision_after_onset_s": _num(d["collision_after_onset_s"]),
+                "lead_s": _num(d["lead_s"]),
+            })
+    order = {f: i for i, f in enumerate(_families(runs))}
+    return sorted(rows, key=lambda x: (order[x["family"]], x["scenario"], x["powertrain"], x["detector"]))
+
+
+def detection_attack_rows(rows: Sequence[dict]) -> list[dict]:
+    """Per attack family and detector, over its scenarios and powertrains."""
+    out = []
+    keys = list(dict.fromkeys((r["family"], r["detector"]) for r in rows))
+    for fam, det in keys:
+        mine = [r for r in rows if r["family"] == fam and r["detector"] == det]
+        lat = [r["latency_s"] for r in mine if not math.isnan(r["latency_s"])]
+        tprs = [r["tpr"] for r in mine if not math.isnan(r["tpr"])]
+        fprs = [r["fpr"] for r in mine if not math.isnan(r["fpr"])]
+        crashed = [r for r in mine if not math.isnan(r["collision_after_onset_s"])]
+        before = [r for r in crashed if not math.isnan(r["lead_s"]) and r["lead_s"] > 0]
+        out.append({
+            "family": fam, "detector": det, "runs": len(mine),
+            "mean_tpr": sum(tprs) / len(tprs) if tprs else math.nan,
+            "mean_fpr": sum(fprs) / len(fprs) if fprs else math.nan,
+            "median_latency_s": _median(lat),
+            "collided_runs": len(crashed), "detected_before_collision": len(before),
+        })
+    return out
+
+
+def _median(xs: Sequence[float]) -> float:
+    xs = sorted(xs)
+    if not xs:
+        return math.nan
+    n = len(xs)
+    return xs[n // 2] if n % 2 else (xs[n // 2 - 1] + xs[n // 2]) / 2
+
+
+def plot_detection_vs_collision(rows: Sequence[dict], out_path: Path) -> Path | None:
+    """One line per run that collided: a bar from the onset to the first collision, a marker per detector's latency."""
+    crashed = [r for r in rows if not math.isnan(r["collision_after_onset_s"])]
+    runs = list(dict.fromkeys((r["family"], r["scenario"], r["powertrain"]) for r in crashed))
+    if not runs:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    detectors = sorted({r["detector"] for r in rows})
+    markers = dict(zip(detectors, ("o", "s", "^", "D", "v")))
+    fig, ax = plt.subplots(figsize=(8, max(3.0, 0.28 * len(runs) + 1.2)))
+    for y, key in enumerate(runs):
+        mine = [r for r in crashed if (r["family"], r["scenario"], r["powertrain"]) == key]
+        ax.barh(y, mine[0]["collision_after_onset_s"], color="0.85", edgecolor="0.5")
+        for r in mine:
+            if not math.isnan(r["latency_s"]):
+                ax.plot(r["latency_s"], y, markers[r["detector"]], color="C%d" % detectors.index(r["detector"]),
+                        label=r["detector"] if y == 0 else None)
+    ax.set_yticks(range(len(runs)))
+    ax.set_yticklabels([f"{f} {s} {p.upper()}" for f, s, p in runs], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("time after the attack onset [s] (bar: first collision; markers: detection)")
+    handles = [plt.Line2D([], [], marker=markers[d], linestyle="", color="C%d" % i, label=d) for i, d in enumerate(detectors)]
+    ax.legend(handles=handles, loc="lower right", fontsize=8)
+    ax.set_title("Detection time vs time to collision")
+    fig.tight_layout()
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path, dpi=120)
+    plt.close(fig)
+    return out_path
+
+
+# --------------------------------------------------------------------------- mitigation
+
+
+def mitigation_rows(runs: dict[str, Run], mitigated: dict[str, Run]) -> list[dict]:
+    rows = []
+    for rid, m in mitigated.items():
+        run, base = runs.get(rid), _get(runs, "baseline", m.scenario, m.powertrain)
+        if run is None:
+            continue
+        v_off = run.metric(ATTACK_PHASE, "v_avg_mps") if run.valid(ATTACK_PHASE) else math.nan
+        v_on = m.metric(ATTACK_PHASE, "v_avg_mps") if m.valid(ATTACK_PHASE) else math.nan
+        v_base = base.metric(ATTACK_PHASE, "v_avg_mps") if base else math.nan
+        rows.append({
+            "family": m.family, "scenario": m.scenario, "powertrain": m.powertrain,
+            "collisions_off": run.collisions, "first_collision_off_s": run.first_collision_s if run.first_collision_s is not None else math.nan,
+            "collisions_on": m.collisions, "first_collision_on_s": m.first_collision_s if m.first_collision_s is not None else math.nan,
+            "avoided": run.collisions > 0 and m.collisions == 0,
+            "v_avg_baseline_mps": v_base, "v_avg_off_mps": v_off, "v_avg_on_mps": v_on,
+            "v_avg_cost_pct": -_pct(v_on, v_base),  # > 0: mitigated traffic slower than the baseline
+        })
+    order = {f: i for i, f in enumerate(_families(runs))}
+    return sorted(rows, key=lambda x: (order.get(x["family"], 99), x["scenario"], x["powertrain"]))
+
+
+# --------------------------------------------------------------------------- rendering
+
+
+def _cell(x, digits: int = 2) -> str:
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, float):
+        return "---" if math.isnan(x) else f"{x:.{digits}f}"
+    return str(x)
+
+
+def _md(columns: Sequence[str], rows: Iterable[dict], digits: int = 2) -> str:
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(_cell(r[c], digits) for c in columns) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def build(folder: Path) -> dict[str, list[dict]]:
+    runs = read_runs(Path(folder) / "runs")
+    mitigated = read_runs(Path(folder) / "mitigated")
+    ssm = ssm_rows(runs)
+    det = detection_rows(runs)
+    return {
+        "beyond_ssm": ssm,
+        "beyond_ssm_attacks": ssm_attack_rows(ssm),
+        "beyond_energy": energy_rows(runs),
+        "beyond_detection": det,
+        "beyond_detection_attacks": detection_attack_rows(det),
+        "beyond_mitigation": mitigation_rows(runs, mitigated),
+    }
+
+
+def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, figure: str | None = None) -> str:
+    t = tables or build(folder)
+    parts = ["## Surrogate safety from SUMO's SSM device", "",
+             f"Lowest minimum TTC [s] over the scenarios of the attacked vehicles behind their leaders and their followers behind them in the attack window ({ATTACK_PHASE} phase; 0 = a collision); "
+             "`shorter` is the powertrain that comes closer to a collision in more scenarios (the earlier collision, else the smaller minimum TTC), the paper's \"shorter time to collision\" column.", "",
+             _md(("family", "ev_min_ttc_s", "ice_min_ttc_s", "shorter_ttc", "scenarios_ev_shorter", "scenarios_ice_shorter"), t["beyond_ssm_attacks"]), "",
+             "## Energy cost of each attack (SUMO's electric model and HBEFA4 petrol)", "",
+             "ACC vehicles in the attack window: EV in kWh/100 km, ICE in l/100 km, and the change against the same scenario's baseline; "
+             "`---`: the phase ends after a collision.", "",
+             _md(("family", "scenario", "powertrain", "unit", "acc", "acc_baseline", "acc_change_pct", "hdv_change_pct"), t["beyond_energy"]), "",
+             "## Detection", "",
+             "Per attack and detector over its scenarios and powertrains: mean true/false positive rates over the vehicles, median latency "
+             "after the onset, and in how many of the runs that collided the detector fired before the collision. Baseline rows give the false-positive rate on clean data.", "",
+             _md(("family", "detector", "runs", "mean_tpr", "mean_fpr", "median_latency_s", "collided_runs", "detected_before_collision"), t["beyond_detection_attacks"]), ""]
+    if figure:
+        parts += [f"![detection vs collision]({figure})", ""]
+    parts += ["## Mitigation (sensor-only IDM fallback on the consistency detector's alarm)", "",
+              "Collisions without and with mitigation, and the attack-window V_avg with mitigation against the baseline (cost in %).", "",
+              _md(("family", "scenario", "powertrain", "collisions_off", "collisions_on", "avoided", "v_avg_baseline_mps", "v_avg_on_mps", "v_avg_cost_pct"), t["beyond_mitigation"]), ""]
+    rows = t["beyond_mitigation"]
+    if rows:
+        avoided = sum(r["avoided"] for r in rows)
+        collided = sum(r["collisions_off"] > 0 for r in rows)
+        parts += [f"Mitigation avoided the collisions of {avoided} of the {collided} runs that collided without it.", ""]
+    return "\n".join(parts)
+
+
+def write_beyond_report(folder: Path) -> dict[str, Path]:
+    """DIR/beyond.md, DIR/<table>.csv and DIR/figures/detection_vs_collision.png."""
+    folder = Path(folder)
+    tables = build(folder)
+    written: dict[str, Path] = {}
+    for name, rows in tables.items():
+        if rows:
+            written[name] = write_text_atomic(folder / f"{name}.csv", csv_text(tuple(rows[0]), rows))
+    fig = plot_detection_vs_collision(tables["beyond_detection"], folder / "figures" / FIGURE_NAME)
+    if fig:
+        written["figure"] = fig
+    text = "# Beyond the paper: SSM, energy, detection, mitigation\n\n" + render_sections(folder, tables, f"figures/{FIGURE_NAME}" if fig else None)
+    written["report"] = write_text_atomic(folder / "beyond.md", text)
+    return written

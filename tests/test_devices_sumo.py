@@ -1,0 +1,83 @@
+"""SUMO's SSM and emission devices on the ring: columns present, plausible, and motion unchanged."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks.config import load_scenario
+from sumo_attacks.devices import DEVICE_COLUMNS, ENERGY_FILE, Devices
+from sumo_attacks.outputs import METRICS_COLUMNS
+from sumo_attacks.runner import run_scenario
+
+pytestmark = pytest.mark.sumo
+
+SHORT = {"simulation.duration_s": 80.0, "phases.pre": [30.0, 60.0], "phases.during": [60.0, 75.0], "phases.post": [75.0, 80.0], "attack.window_s": [60.0, 75.0]}
+
+
+def rows(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def ev_stop(tmp_path_factory):
+    """Scenario I, EV, the leader reports a stop to vehicle 1 at 60 s: vehicle 1 brakes hard."""
+    out = tmp_path_factory.mktemp("ev_stop")
+    scenario = load_scenario("paper-I", {**SHORT, "attack.name": "eventual_stop", "fleet.powertrain": "ev"})
+    run_scenario(scenario, out, devices=Devices())
+    return out
+
+
+def test_columns_follow_the_existing_ones(ev_stop):
+    with open(ev_stop / "metrics.csv") as fh:
+        header = fh.readline().strip().split(",")
+    assert tuple(header) == METRICS_COLUMNS + DEVICE_COLUMNS
+
+
+def test_ssm_ttc_drops_and_drac_rises_under_attack(ev_stop):
+    m = {r["phase"]: r for r in rows(ev_stop / "metrics.csv")}
+    pre_ttc, during_ttc = float(m["pre"]["min_ttc_s"]), float(m["during"]["min_ttc_s"])
+    assert 0.0 < during_ttc < 10.0 < pre_ttc  # the follower closes in on the braking vehicle 1
+    assert float(m["during"]["max_drac_mps2"]) > float(m["pre"]["max_drac_mps2"]) + 0.1
+    assert float(m["during"]["min_ttc_fleet_s"]) <= during_ttc
+
+
+def test_energy_positive_in_cruise_and_regeneration_under_braking(ev_stop):
+    m = {r["phase"]: r for r in rows(ev_stop / "metrics.csv")}
+    pre = float(m["pre"]["acc_kwh_per_100km"])
+    assert 3.0 < pre < 40.0  # an EV on a flat road near 15 m/s
+    assert 2.0 < float(m["pre"]["hdv_l_per_100km"]) < 20.0  # petrol HDVs
+    assert m["pre"]["acc_l_per_100km"] == ""  # no ICE-ACC in an EV run
+    energy = [r for r in rows(ev_stop / ENERGY_FILE) if r["vehicle_id"] == "1"]
+    by_phase = {r["phase"]: r for r in energy}
+    assert float(by_phase["pre"]["regenerated_kwh"]) < 1e-4  # steady cruise: nothing to recuperate
+    braking = by_phase["during"]
+    assert float(braking["regenerated_kwh"]) > 0.01  # vehicle 1 brakes to a stop
+    # recuperation lowers the net energy of the braking phase below the pre-phase rate
+    assert float(braking["kwh_per_100km"]) < float(by_phase["pre"]["kwh_per_100km"])
+
+
+def test_ice_fleet_fuel_columns(tmp_path):
+    scenario = load_scenario("paper-I", {**SHORT, "fleet.powertrain": "ice"})
+    run_scenario(scenario, tmp_path, devices=Devices(ssm=False))
+    m = {r["phase"]: r for r in rows(tmp_path / "metrics.csv")}
+    assert m["pre"]["acc_kwh_per_100km"] == "" and m["pre"]["min_ttc_s"] == ""
+    assert 2.0 < float(m["pre"]["acc_l_per_100km"]) < 20.0
+
+
+def test_devices_do_not_change_the_motion(tmp_path):
+    scenario = load_scenario("paper-I", {**SHORT, "attack.name": "ba"})
+    run_scenario(scenario, tmp_path / "plain")
+    run_scenario(scenario, tmp_path / "devices", devices=Devices())
+    body = lambda p: [line for line in p.read_text().splitlines() if not line.lstrip().startswith(("<!--", "<?xml")) and "generated on" not in line]
+    plain, with_devices = body(tmp_path / "plain" / "fcd.xml"), body(tmp_path / "devices" / "fcd.xml")
+    fcd = lambda lines: [l for l in lines if "<timestep" in l or "<vehicle" in l]
+    assert fcd(plain) == fcd(with_devices) and len(fcd(plain)) > 1000
+    base = [r for r in rows(tmp_path / "plain" / "metrics.csv")]
+    dev = [{k: r[k] for k in METRICS_COLUMNS} for r in rows(tmp_path / "devices" / "metrics.csv")]
+    assert base == dev
+    assert (tmp_path / "plain" / "collisions.csv").read_text() == (tmp_path / "devices" / "collisions.csv").read_text()

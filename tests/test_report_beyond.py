@@ -1,0 +1,84 @@
+"""The beyond-the-paper report sections from hand-made run folders (no SUMO)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks.report_beyond import (
+    build, detection_attack_rows, energy_rows, mitigation_rows, read_runs, ssm_attack_rows, ssm_rows, write_beyond_report,
+)
+
+METRICS = "phase,start_s,end_s,v_avg_mps,vsd_mean_mps,ssd_mean_m,thw_mean_s,valid,min_ttc_s,max_drac_mps2,min_ttc_fleet_s,acc_kwh_per_100km,acc_l_per_100km,hdv_l_per_100km\n"
+SUMMARY = "detector,onset_s,attacked,detected,tpr,negatives,false_positives,fpr,detection_s,latency_s,first_collision_s,collision_after_onset_s,lead_s\n"
+
+
+def run(root: Path, rid: str, *, v: float, ttc: float, energy: float, valid: bool = True, collision: float | None = None,
+        detection: float | None = None) -> None:
+    d = root / rid
+    d.mkdir(parents=True)
+    ev = rid.endswith("_ev")
+    e_ev, e_ice = (f"{energy}", "") if ev else ("", f"{energy}")
+    (d / "metrics.csv").write_text(METRICS + f"during,60,90,{v},0,0,0,{'true' if valid else 'false'},{ttc},1.0,{ttc},{e_ev},{e_ice},6.0\n")
+    (d / "collisions.csv").write_text("time_s,collider,victim,kind\n" + (f"{collision},2,1,collision\n" if collision else ""))
+    attacked = 0 if rid.startswith("baseline") else 1
+    if detection is not None:
+        lead = (collision - detection) if collision else ""
+        coll = collision if collision else ""
+        after = (collision - 60.0) if collision else ""
+        (d / "detection_summary.csv").write_text(
+            SUMMARY + f"consistency,60,{attacked},{attacked},{attacked or ''},1,0,0.0,{detection},{detection - 60.0},{coll},{after},{lead}\n")
+    (d / "run.json").write_text("{}\n")
+
+
+@pytest.fixture
+def folder(tmp_path):
+    runs, mit = tmp_path / "runs", tmp_path / "mitigated"
+    run(runs, "baseline_I_ev", v=15.0, ttc=50.0, energy=10.0, detection=60.0)
+    run(runs, "baseline_I_ice", v=14.0, ttc=60.0, energy=6.0, detection=60.0)
+    run(runs, "ba_I_ev", v=17.0, ttc=0.0, energy=16.0, valid=False, collision=69.0, detection=60.1)
+    run(runs, "ba_I_ice", v=15.0, ttc=1.5, energy=6.6, detection=60.2)
+    run(mit, "ba_I_ev", v=14.0, ttc=3.0, energy=11.0)
+    run(mit, "ba_I_ice", v=13.3, ttc=4.0, energy=6.1)
+    return tmp_path
+
+
+def test_read_runs_parses_ids_and_collisions(folder):
+    runs = read_runs(folder / "runs")
+    assert set(runs) == {"baseline_I_ev", "baseline_I_ice", "ba_I_ev", "ba_I_ice"}
+    assert runs["ba_I_ev"].family == "ba" and runs["ba_I_ev"].scenario == "I" and runs["ba_I_ev"].first_collision_s == 69.0
+    assert runs["ba_I_ice"].first_collision_s is None
+
+
+def test_ssm_shorter_is_the_powertrain_that_collides(folder):
+    rows = ssm_rows(read_runs(folder / "runs"))
+    assert [(r["family"], r["shorter_ttc"]) for r in rows] == [("ba", "ev")]
+    assert ssm_attack_rows(rows)[0]["scenarios_ev_shorter"] == 1
+
+
+def test_energy_change_against_baseline_and_invalid_phase(folder):
+    rows = {r["powertrain"]: r for r in energy_rows(read_runs(folder / "runs"))}
+    assert rows["ice"]["acc_change_pct"] == pytest.approx(10.0)
+    assert math.isnan(rows["ev"]["acc_change_pct"])  # the EV run collided inside the window
+
+
+def test_mitigation_avoided_and_cost(folder):
+    rows = {r["powertrain"]: r for r in mitigation_rows(read_runs(folder / "runs"), read_runs(folder / "mitigated"))}
+    assert rows["ev"]["avoided"] is True and rows["ice"]["avoided"] is False
+    assert rows["ev"]["v_avg_cost_pct"] == pytest.approx((15.0 - 14.0) / 15.0 * 100.0)
+
+
+def test_detection_rates_and_lead(folder):
+    tables = build(folder)
+    by_family = {r["family"]: r for r in detection_attack_rows(tables["beyond_detection"])}
+    assert by_family["ba"]["collided_runs"] == 1 and by_family["ba"]["detected_before_collision"] == 1
+    assert by_family["baseline"]["mean_fpr"] == 0.0
+
+
+def test_write_beyond_report(folder):
+    written = write_beyond_report(folder)
+    text = written["report"].read_text()
+    assert "Mitigation avoided the collisions of 1 of the 1 runs" in text
+    assert written["figure"].is_file() and written["figure"].stat().st_size > 1000
