@@ -90,6 +90,8 @@ class AttackController:
             self._watching.add(vid)
             now = session.perceive(vid, self.attack.vehicles_ahead, self.lookahead_m)
             if now is None:  # left the simulation within this step (not yet in the arrived list)
+                if vid in self._onset and hasattr(session, "release_if_present"):
+                    session.release_if_present(vid)  # e.g. teleporting: hand it back should it reappear
                 self._drop(vid, session)
                 continue
             history = self._history.get(vid)

@@ -178,8 +178,9 @@ def plot_curve(frame, x: str, value: str, out: Path, groups: Sequence[str] = (),
         for key, line in series:
             key = key if isinstance(key, tuple) else (key,)
             line = line.sort_values(x)
-            ax.plot(line[x], line["mean"], marker="o", ms=3, label=_label(key, groups) or value)
-            ax.fill_between(line[x], line["low"], line["high"], alpha=0.2)
+            err = [line["mean"] - line["low"], line["high"] - line["mean"]]
+            drawn = ax.errorbar(line[x], line["mean"], yerr=err, marker="o", ms=3, capsize=3, label=_label(key, groups) or value)
+            ax.fill_between(line[x], line["low"], line["high"], alpha=0.15, color=drawn[0].get_color())
         ax.set_xlabel(x)
         ax.set_ylabel(label)
         if value == "collided":

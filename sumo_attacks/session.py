@@ -49,8 +49,16 @@ class SumoSession:
         )
         binary = checkBinary("sumo-gui" if self.gui else "sumo")
         try:
-            self._api.start([binary, *sumo_args])
+            if self.backend == "traci":
+                self._api = _connect_traci(self._api, [binary, *sumo_args])
+            else:
+                self._api.start([binary, *sumo_args])
         except Exception as exc:  # libsumo raises its own error type when the net or routes are bad
+            if self.backend == "libsumo":
+                try:
+                    self._api.close()
+                except Exception:
+                    pass
             self._api = None
             raise SimulationError(f"SUMO could not start: {_first_line(exc)}") from exc
 
@@ -249,6 +257,14 @@ class SumoSession:
         self._api.vehicle.setSpeed(vehicle_id, -1)
         self._api.vehicle.setSpeedMode(vehicle_id, DEFAULT_SPEED_MODE)
 
+    def release_if_present(self, vehicle_id: str) -> bool:
+        """release() a vehicle that may have left the simulation; False when it had."""
+        try:
+            self.release(vehicle_id)
+            return True
+        except self._errors:
+            return False
+
     def forget(self, vehicle_id: str) -> None:
         """Drop what is kept about a vehicle (it left, or the controller no longer reads it)."""
         self._min_gap_m.pop(vehicle_id, None)
@@ -262,6 +278,30 @@ def _constants():
     import traci.constants
 
     return traci.constants
+
+
+def _connect_traci(traci_module, cmd: list[str]):
+    """A private traci connection (not traci's global default one) to a fresh sumo process.
+
+    traci.start would register a process-wide "default" connection and poll for it once a
+    second, printing "Retrying"; this connects every 20 ms, quietly, and a failed start leaves
+    nothing registered that would block the next one.
+    """
+    import contextlib
+    import io
+    import subprocess
+
+    from sumolib.miscutils import getFreeSocketPort
+
+    port = getFreeSocketPort()
+    proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.DEVNULL)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            return traci_module.connect(port, numRetries=1500, proc=proc, waitBetweenRetries=0.02)
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
 
 
 def _float_or(text: str, default: float) -> float:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import logging
 import math
 import random
 import re
@@ -25,6 +26,8 @@ from sumo_attacks.api import RUN_OPTION_KEYS
 from sumo_attacks.errors import ConfigError
 from sumo_attacks.tomlio import load_toml
 
+log = logging.getLogger(__name__)
+
 PENETRATION_KEYS = ("acc_penetration_pct", "attacked_count", "attacked_fraction")
 SUMOCFG_KEY = "sumocfg"
 # settings of a run on a user's .sumocfg besides sumocfg, attack, targets, window, seed, backend
@@ -34,7 +37,8 @@ TABLES = ("sweep", "base", "grid", "sample", "output")
 FCD_MODES = ("keep", "gzip", "drop")
 RUN_ID_HASH_CHARS = 10  # hex digits of sha256 in a run id: 40 bits, collisions negligible per sweep
 RUN_ID_READABLE_CHARS = 80
-# swept keys shown first in a run id, in this order; the rest follow in file order
+# swept keys shown first in a run id, in this order; the rest follow by name (not file order,
+# so reordering a sweep file keeps its run ids)
 _ID_PRIORITY = ("scenario", SUMOCFG_KEY, "powertrain", "attack")
 # settings whose value is an id list or interval: a grid entry is then a list of such values
 _LIST_VALUED = ("targets", "window", "fleet.acc_vehicles", "attack.targets", "attack.window_s")
@@ -104,7 +108,7 @@ class Sweep:
     @property
     def swept(self) -> tuple[str, ...]:
         keys = [k for k, _ in self.grid] + ([p.name for p in self.sample.params] if self.sample else [])
-        return tuple(sorted(keys, key=lambda k: (_ID_PRIORITY.index(k) if k in _ID_PRIORITY else len(_ID_PRIORITY), keys.index(k))))
+        return tuple(sorted(keys, key=lambda k: (_ID_PRIORITY.index(k) if k in _ID_PRIORITY else len(_ID_PRIORITY), k)))
 
     def expand(self) -> list[RunSpec]:
         """Every run: the grid's product crossed with the sample's points, on top of [base]."""
@@ -112,21 +116,24 @@ class Sweep:
         combos = list(itertools.product(*(values for _, values in self.grid))) if self.grid else [()]
         points = self.sample.points() if self.sample else [{}]
         swept = self.swept
-        runs = []
+        runs: dict[str, RunSpec] = {}
+        repeats = 0
         for combo in combos:
             for point in points:
                 settings = {**self.base, **dict(zip(names, combo)), **point}
-                runs.append(RunSpec(run_id(settings, swept), settings, swept))
-        return runs
+                rid = run_id(settings, swept)
+                if rid in runs:  # only a sample can repeat a run (grid values are distinct)
+                    repeats += 1
+                    continue
+                runs[rid] = RunSpec(rid, settings, swept)
+        if repeats:
+            log.warning("%s: %d sampled points repeat an earlier run; each run is done once", self.source, repeats)
+        return list(runs.values())
 
     def runs(self) -> list[RunSpec]:
         """The expanded runs, each validated (scenario loaded and checked; nothing is run)."""
         runs = self.expand()
-        seen: dict[str, RunSpec] = {}
         for run in runs:
-            if run.run_id in seen:
-                raise ConfigError(self.source, "grid", f"two runs have the same settings ({run.run_id}); remove the duplicate values")
-            seen[run.run_id] = run
             self._check_run(run)
         return runs
 
@@ -144,9 +151,14 @@ class Sweep:
                 raise
             option = exc.source[2:].replace("-", "_") if exc.source.startswith("--") else None
             candidates = [k for k in (option, _setting_of(exc.field), exc.field) if k and k in self.origin]
-            where = self.field_of(candidates[0]) if candidates else (exc.field or "base.scenario")
             origin = exc.source.replace(" (overridden on the command line)", "")
-            problem = f"{exc.problem} (run {run.run_id}; from {origin}: {exc.field})" if exc.field else f"{exc.problem} (run {run.run_id}; from {origin})"
+            inner = f"{origin}: {exc.field}" if exc.field else origin
+            if candidates:
+                where = self.field_of(candidates[0])
+                problem = f"{exc.problem} (run {run.run_id}; from {inner})"
+            else:  # the scenario (or sumocfg) file itself is at fault
+                where = self.field_of(SUMOCFG_KEY if SUMOCFG_KEY in self.origin else "scenario")
+                problem = f"{inner}: {exc.problem} (run {run.run_id})"
             raise ConfigError(self.source, where, problem) from None
 
     def field_of(self, key: str) -> str:
@@ -738,7 +750,7 @@ def _progress(total: int, initial: int, enabled: bool):
 
     from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", dynamic_ncols=True, disable=not enabled, desc="sweep")
+    bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", dynamic_ncols=True, mininterval=0.5, disable=not enabled, desc="sweep")
     bar.set_postfix(ok=0, failed=0, skipped=initial, refresh=False)
     return bar
 

@@ -316,11 +316,11 @@ def test_sigkill_of_one_sweep_worker_is_isolated(sweep_reference, tmp_path):
     proc = _sweep(study, out)
     try:
         _wait_for(lambda: len(_finished_runs(out)) >= 1 and any((out / "runs").glob(".*.part-*")), proc)
-        workers = _descendants(proc.pid)
-        assert workers, "no worker processes found"
-        # the leaves of the tree are the workers (the forkserver is their parent)
-        leaves = [p for p in workers if not _descendants(p)]
-        os.kill(leaves[-1], signal.SIGKILL)
+        finished_before = _finished_runs(out)
+        # the worker ran the finished run (one worker) and is now inside the next one
+        (victim,) = {json.loads(f["run.json"])["sweep"]["worker_pid"] for f in finished_before.values()}
+        assert victim in _descendants(proc.pid)
+        os.kill(victim, signal.SIGKILL)
         _, err = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
@@ -333,6 +333,8 @@ def test_sigkill_of_one_sweep_worker_is_isolated(sweep_reference, tmp_path):
     assert sorted(runs) == sorted(reference)
     for name in reference:
         assert runs[name]["metrics.csv"] == reference[name]["metrics.csv"], name
+    later = [n for n in runs if n not in finished_before]
+    assert later and all(json.loads(runs[n]["run.json"])["sweep"]["worker_pid"] != victim for n in later)
     # the dead worker's hidden .part folder may stay behind; --resume removes it and reruns nothing
     resumed = _sweep(study, out, "--resume")
     _, err = resumed.communicate(timeout=300)

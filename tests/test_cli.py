@@ -68,12 +68,10 @@ def test_bad_set_syntax(capsys, out_dir):
 
 
 def test_argparse_errors_are_one_line_too(capsys, out_dir):
-    # argparse usage errors leave main() through SystemExit(2) rather than a return value
-    with pytest.raises(SystemExit) as info:
-        main(["run", "paper-I", "--powertrain", "diesel", "--out", str(out_dir)])
-    captured = capsys.readouterr()
-    err = captured.err
-    assert info.value.code == 2
+    # argparse usage errors come back from main() as exit code 2, like every other bad input
+    code = main(["run", "paper-I", "--powertrain", "diesel", "--out", str(out_dir)])
+    err = capsys.readouterr().err
+    assert code == 2
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert err.startswith("sumo-attacks run: error: ") and "--powertrain" in err
 

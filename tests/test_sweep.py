@@ -364,3 +364,23 @@ def test_plot_errors_are_one_line(tmp_path, capsys):
     assert main(["plot", str(tmp_path), "--kind", "curve", "--x", "nope", "--out", str(tmp_path / "c.png")]) == 2
     assert "nope" in capsys.readouterr().err
     assert main(["plot", str(tmp_path / "missing.parquet"), "--kind", "curve", "--out", str(tmp_path / "c.png")]) == 2
+
+
+def test_repeated_sample_points_run_once(tmp_path):
+    data = {"base": {"scenario": "paper-I", "attack": "dpda"},
+            "sample": {"n": 20, "seed": 2, "params": {"delay_s": {"choices": [1.0, 2.0, 3.0]}}}}
+    runs = parse_sweep(data, "inline").runs()
+    assert sorted(r.settings["delay_s"] for r in runs) == [1.0, 2.0, 3.0]
+
+
+def test_a_broken_scenario_file_is_named_with_the_sweep_field(tmp_path):
+    (tmp_path / "broken.toml").write_text('[scenario]\nname = "x"\n', encoding="utf-8")
+    err = sweep_error(tmp_path, '[base]\nattack = "dpda"\n[grid]\nscenario = ["paper-I", "broken.toml"]\n')
+    assert err.field == "grid.scenario"
+    assert str(tmp_path / "broken.toml") in err.problem and "fleet" in err.problem
+
+
+def test_reordering_a_sweep_file_keeps_its_run_ids(tmp_path):
+    a = write(tmp_path, '[base]\nscenario = "paper-I"\nattack = "dpda"\n[grid]\ndelay_s = [1.0, 2.0]\nseed = [1, 2]\n', "a.toml")
+    b = write(tmp_path, '[grid]\nseed = [1, 2]\ndelay_s = [1.0, 2.0]\n[base]\nattack = "dpda"\nscenario = "paper-I"\n', "b.toml")
+    assert sorted(r.run_id for r in load_sweep(a).expand()) == sorted(r.run_id for r in load_sweep(b).expand())
