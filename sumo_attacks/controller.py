@@ -58,6 +58,7 @@ class AttackController:
     _onset: dict[str, Perception] = field(default_factory=dict, init=False)
     _params: dict[str, IdmParams] = field(default_factory=dict, init=False)
     _watching: set[str] = field(default_factory=set, init=False)
+    _capped: dict[str, tuple[float, IdmParams]] = field(default_factory=dict, init=False)
     attacked_ever: set[str] = field(default_factory=set, init=False)
 
     def __post_init__(self) -> None:
@@ -122,7 +123,10 @@ class AttackController:
             cap_of = getattr(session, "speed_cap_mps", None)
             cap = cap_of(vid) if cap_of is not None else None
             if cap is not None and cap < params.desired_speed_mps:
-                params = dataclasses.replace(params, desired_speed_mps=cap)
+                capped = self._capped.get(vid)
+                if capped is None or capped[0] != cap:
+                    capped = self._capped[vid] = (cap, dataclasses.replace(params, desired_speed_mps=cap))
+                params = capped[1]
             if fallback is not None:
                 params = dataclasses.replace(params, tau_s=params.tau_s * fallback.time_gap_factor)
             xi = self.emergency_decel_for(vid) if self.emergency_decel_for is not None else self.emergency_decel_mps2
@@ -145,6 +149,7 @@ class AttackController:
         """The vehicle left the simulation (arrived, removed): forget it without commanding it."""
         self._present.discard(vid)
         self._watching.discard(vid)
+        self._capped.pop(vid, None)
         self._onset.pop(vid, None)
         self._history.pop(vid, None)
         session.forget(vid)

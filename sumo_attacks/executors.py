@@ -140,9 +140,17 @@ class DaskExecutor:
         self.run_fn = run_fn
         self._cluster = None
         self._client = None
+        self._logger_level = logging.NOTSET
 
     def __enter__(self) -> "DaskExecutor":
         from distributed import Client, LocalCluster
+
+        # distributed logs every worker start and stop at INFO; keep the terminal for the progress
+        # bar unless the root logger asks for more (--debug)
+        quiet = logging.getLogger().getEffectiveLevel() > logging.INFO
+        self._logger_level = logging.getLogger("distributed").level
+        if quiet:
+            logging.getLogger("distributed").setLevel(logging.WARNING)
 
         if self.scheduler:
             try:
@@ -161,10 +169,14 @@ class DaskExecutor:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._client is not None:
-            self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+        try:
+            if self._client is not None:
+                self._client.close()
+            if self._cluster is not None:
+                self._cluster.close()
+        finally:
+            self._client = self._cluster = None
+            logging.getLogger("distributed").setLevel(self._logger_level)
 
     def map_unordered(self, tasks: Sequence[RunTask]) -> Iterator[dict]:
         from distributed import as_completed

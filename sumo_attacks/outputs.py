@@ -16,6 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from sumo_attacks.errors import ConfigError
 from sumo_attacks.fcd import Collision
 from sumo_attacks.metrics import PhaseMetrics
 
@@ -90,3 +91,15 @@ def _json_default(value: object):
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def prepare_out_dir(out_dir: Path, option: str = "--out") -> Path:
+    """Check and create an output folder before anything runs."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError(option, str(out_dir), "exists and is not a folder")
+    if ":" in str(out_dir.resolve()):
+        # SUMO reads an output path of the form host:port as a socket to write to
+        raise ConfigError(option, str(out_dir), "contains ':', which SUMO reads as host:port; choose a folder without ':'")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return out_dir

@@ -20,11 +20,11 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Iterable, Sequence
 
 from sumo_attacks import paper
 from sumo_attacks.experiments import (
-    ALTERNATIVE_OF, BASELINE, POWERTRAINS, SCENARIOS, TABLE_FAMILY, Experiment, Family, families, family,
+    ALTERNATIVE_OF, BASELINE, POWERTRAINS, SCENARIOS, TABLE_FAMILY, Experiment, family,
 )
 from sumo_attacks.outputs import csv_text, write_text_atomic
 

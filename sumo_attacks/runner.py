@@ -24,7 +24,7 @@ from sumo_attacks.errors import ConfigError
 from sumo_attacks.fcd import FCD_ATTRIBUTES, Collision, read_collisions
 from sumo_attacks.metrics import PhaseMetrics, metrics_from_fcd
 from sumo_attacks.network import ring_net_for
-from sumo_attacks.outputs import collisions_csv, json_text, metrics_csv, move_atomic, write_text_atomic
+from sumo_attacks.outputs import prepare_out_dir, collisions_csv, json_text, metrics_csv, move_atomic, write_text_atomic
 from sumo_attacks.schedule import Schedule
 from sumo_attacks.session import SumoSession
 
@@ -111,10 +111,7 @@ def run_scenario(
     controller (None for the baseline) before the run, and one with `finish(out_dir, first_collision_s)`
     writes its own outputs after it (sumo_attacks/detection.py).
     """
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError("--out", str(out_dir), "exists and is not a folder")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = prepare_out_dir(out_dir)
     work = Path(tempfile.mkdtemp(prefix=".run-", dir=out_dir))
     started = time.perf_counter()
     try:

@@ -34,6 +34,8 @@ class SumoSession:
         self._length_m: dict[str, float] = {}
         self._errors: tuple[type[BaseException], ...] = ()
         self._speed_factor: dict[str, float] = {}
+        self._now_s: float | None = None
+        self._step_length_s: float | None = None
         # subscriptions: vehicle id -> the variables subscribed for it (merged by SUMO)
         self._subscribed: dict[str, frozenset[int]] = {}
         self._watched: set[str] = set()  # vehicles the controller perceives (kept until forget)
@@ -63,6 +65,7 @@ class SumoSession:
             raise SimulationError(f"SUMO could not start: {_first_line(exc)}") from exc
 
     def close(self) -> None:
+        self._now_s = self._step_length_s = None
         if self._api is not None:
             try:
                 self._api.close()
@@ -83,6 +86,7 @@ class SumoSession:
     # clock ------------------------------------------------------------------------------------
     def step(self) -> None:
         self._drop_unused_subscriptions()
+        self._now_s = None
         try:
             self._api.simulationStep()
         except Exception as exc:
@@ -90,11 +94,15 @@ class SumoSession:
 
     @property
     def time_s(self) -> float:
-        return self._api.simulation.getTime()
+        if self._now_s is None:  # read once per step: the controller asks for it per vehicle
+            self._now_s = self._api.simulation.getTime()
+        return self._now_s
 
     @property
     def step_length_s(self) -> float:
-        return self._api.simulation.getDeltaT()
+        if self._step_length_s is None:
+            self._step_length_s = self._api.simulation.getDeltaT()
+        return self._step_length_s
 
     def expected_vehicles(self) -> int:
         return self._api.simulation.getMinExpectedNumber()

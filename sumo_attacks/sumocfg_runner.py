@@ -31,7 +31,7 @@ from sumo_attacks.errors import ConfigError
 from sumo_attacks.fcd import FCD_ATTRIBUTES, read_collisions
 from sumo_attacks.idm import IdmParams
 from sumo_attacks.metrics import PhaseAccumulator, PhaseMetrics
-from sumo_attacks.outputs import collisions_csv, csv_text, json_text, move_atomic, write_text_atomic
+from sumo_attacks.outputs import prepare_out_dir, collisions_csv, csv_text, json_text, move_atomic, write_text_atomic
 from sumo_attacks.runner import RunResult
 from sumo_attacks.schedule import Schedule, check_within
 from sumo_attacks.session import SumoSession
@@ -41,8 +41,6 @@ from sumo_attacks.targets import TargetSelector, TargetSpec, parse_targets
 log = logging.getLogger(__name__)
 
 FCD_SCOPES = ("all", "attacked", "none")
-#: --fcd-scope attacked: SUMO also records the vehicles within this radius of an equipped one
-NEIGHBOUR_RADIUS_M = 100.0
 METRICS_COLUMNS = ("group", "phase", "start_s", "end_s", "v_avg_mps", "vsd_mean_mps", "ssd_mean_m", "thw_mean_s", "vehicles", "valid")
 
 
@@ -83,7 +81,7 @@ def _extra_option(args: Sequence[str], name: str) -> str | None:
 
 
 def sumo_arguments(cfg: SumoConfig, work: Path, *, fcd_scope: str, fcd_ids: list[str] | None, lookahead_m: float,
-                   seed: int | None, collision_file: Path | None, extra: Sequence[str]) -> list[str]:
+                   seed: int | None, collision_file: Path | None, extra: Sequence[str], fcd_radius_m: float = 0.0) -> list[str]:
     args = ["-c", str(cfg.path)]
     if collision_file is None:
         args += ["--collision-output", str(work / "collisions.xml")]
@@ -96,10 +94,11 @@ def sumo_arguments(cfg: SumoConfig, work: Path, *, fcd_scope: str, fcd_ids: list
             "--fcd-output.max-leader-distance", f"{lookahead_m:g}",
         ]
         if fcd_scope == "attacked":
-            # SUMO-native filtering: only the named vehicles carry the fcd device; the radius
-            # adds the vehicles around them (leaders, followers, neighbours on other lanes)
-            args += ["--device.fcd.explicit", ",".join(fcd_ids or []) or "__none__",
-                     "--device.fcd.radius", f"{NEIGHBOUR_RADIUS_M:g}"]
+            # SUMO-native filtering: only the named vehicles carry the fcd device (each row also
+            # carries its leader's id, gap and speed); a radius adds every vehicle around them
+            args += ["--device.fcd.explicit", ",".join(fcd_ids or []) or "__none__"]
+            if fcd_radius_m > 0:
+                args += ["--device.fcd.radius", f"{fcd_radius_m:g}"]
     if seed is not None:
         args += ["--seed", str(seed)]
     return args + list(extra)
@@ -117,6 +116,7 @@ def run_sumocfg(
     backend: str = "libsumo",
     gui: bool = False,
     fcd_scope: str = "all",
+    fcd_radius_m: float = 0.0,
     sumo_args: Sequence[str] = (),
     lookahead_m: float = 1000.0,
     speed_mode: int = 0,
@@ -125,6 +125,8 @@ def run_sumocfg(
     """Run the user's configuration with the attack on the targets during the schedule's windows."""
     if fcd_scope not in FCD_SCOPES:
         raise ConfigError("--fcd-scope", fcd_scope, f"expected one of {', '.join(FCD_SCOPES)}")
+    if not (math.isfinite(fcd_radius_m) and fcd_radius_m >= 0):
+        raise ConfigError("--fcd-radius", f"{fcd_radius_m:g}", "expected a distance >= 0 in m")
     sumo_args = list(sumo_args)
     cfg = read_sumocfg(Path(sumocfg), sumo_args)
     source = str(sumocfg)
@@ -137,10 +139,7 @@ def run_sumocfg(
     check_within(schedule, cfg.begin_s, cfg.end_s, end_source)
     attack_obj = build_attack(attack, dict(params or {}))
 
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError("--out", str(out_dir), "exists and is not a folder")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = prepare_out_dir(out_dir)
     work = Path(tempfile.mkdtemp(prefix=".run-", dir=out_dir))
     started = time.perf_counter()
     try:
@@ -155,7 +154,7 @@ def run_sumocfg(
                 log.warning("--fcd-scope attacked: the vehicles of %s cannot be listed in advance; writing FCD for all", source)
                 fcd_scope = "all"
         args = sumo_arguments(cfg, work, fcd_scope=fcd_scope, fcd_ids=fcd_ids, lookahead_m=lookahead_m, seed=seed,
-                              collision_file=collision_file, extra=sumo_args)
+                              collision_file=collision_file, extra=sumo_args, fcd_radius_m=fcd_radius_m)
         selector = TargetSelector(spec)
         session = SumoSession(backend=backend, gui=gui)
         params_cache: dict[str, dict] = {}
@@ -229,6 +228,7 @@ def run_sumocfg(
             "attacked": list(attacked),
             "windows_s": [list(w) for w in schedule.windows],
             "fcd_scope": fcd_scope,
+            "fcd_radius_m": fcd_radius_m if fcd_scope == "attacked" else None,
             "first_collision_s": first,
             "collisions": len(collisions),
             "wall_time_s": round(wall, 3),

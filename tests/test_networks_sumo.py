@@ -161,6 +161,9 @@ def test_fcd_scope_attacked_keeps_the_targets_metrics(highway, tmp_path):
     assert set(few.attacked) <= ids_few < ids_full
     assert [m.row() for m in full.targeted_metrics] == [m.row() for m in few.targeted_metrics]
     assert few.metrics == []  # no all-vehicle metrics from a partial FCD
+    near = _run(highway, tmp_path / "near", fcd_scope="attacked", fcd_radius_m=50.0, **kw)
+    ids_near = {s.vehicle_id for s in iter_fcd(near.out_dir / "fcd.xml")}
+    assert ids_few < ids_near <= ids_full  # the radius adds the vehicles around the targets
 
 
 def test_grid_attack_changes_trajectories_and_intermittent_windows(grid, tmp_path):

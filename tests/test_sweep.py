@@ -384,3 +384,12 @@ def test_reordering_a_sweep_file_keeps_its_run_ids(tmp_path):
     a = write(tmp_path, '[base]\nscenario = "paper-I"\nattack = "dpda"\n[grid]\ndelay_s = [1.0, 2.0]\nseed = [1, 2]\n', "a.toml")
     b = write(tmp_path, '[grid]\nseed = [1, 2]\ndelay_s = [1.0, 2.0]\n[base]\nattack = "dpda"\nscenario = "paper-I"\n', "b.toml")
     assert sorted(r.run_id for r in load_sweep(a).expand()) == sorted(r.run_id for r in load_sweep(b).expand())
+
+
+def test_dry_run_lists_the_runs_and_runs_nothing(tmp_path, capsys):
+    path = write(tmp_path, '[base]\nscenario = "paper-I"\nattack = "dpda"\n[grid]\ndelay_s = [1.0, 2.0, 3.0]\n')
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[:3] == [r.run_id for r in load_sweep(path).expand()]
+    assert "3 runs" in lines[-1]
+    assert not (tmp_path / "out").exists()

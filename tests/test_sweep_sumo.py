@@ -199,3 +199,32 @@ def test_dask_existing_scheduler(tmp_path):
         outcome = run_sweep(sweep, tmp_path / "remote", executor="dask", scheduler=cluster.scheduler_address, progress=False)
     assert (outcome.ok, outcome.failed) == (2, 0)
     pd.testing.assert_frame_equal(_comparable(read_results(tmp_path / "local")[0]), _comparable(read_results(tmp_path / "remote")[0]))
+
+
+def test_sweep_command_shows_progress_on_stderr(tmp_path, capsys):
+    from sumo_attacks.cli import main
+
+    path = write(tmp_path, GRID.replace('powertrain = ["ev", "ice"]', 'powertrain = ["ev"]'))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "2"]) == 0
+    captured = capsys.readouterr()
+    assert "2 runs (2 ok, 0 failed, 0 already done)" in captured.out
+    assert "2/2" in captured.err and "ok=2" in captured.err and "failed=0" in captured.err and "run/s" in captured.err
+
+
+@pytest.mark.parametrize("mode", ["gzip", "drop"])
+def test_output_fcd_modes(tmp_path, mode):
+    import gzip
+
+    path = write(tmp_path, GRID.replace('powertrain = ["ev", "ice"]', 'powertrain = ["ev"]').replace("[0.5, 3.0]", "[3.0]")
+                 + f'[output]\nfcd = "{mode}"\n')
+    run_sweep(load_sweep(path), tmp_path / "out", workers=1, progress=False)
+    (folder,) = (tmp_path / "out" / "runs").iterdir()
+    names = {p.name for p in folder.iterdir()}
+    assert "fcd.xml" not in names and {"metrics.csv", "run.json"} <= names
+    if mode == "gzip":
+        with gzip.open(folder / "fcd.xml.gz", "rt", encoding="utf-8") as fh:
+            assert "<fcd-export" in fh.read(4096)
+    else:
+        assert "fcd.xml.gz" not in names
+    frame, _ = read_results(tmp_path / "out")
+    assert frame["during_v_avg_mps"].notna().all()  # metrics come from the FCD before it is dropped

@@ -6,7 +6,10 @@ Generates a grid network (netgenerate) with random trips (SUMO's randomTrips.py)
   plug-in    sumo-attacks run --sumocfg scenario.sumocfg --attack ba --targets fraction:0.05 ...
 and prints the wall times and their ratio (target: at most 1.2x).
 
-    python tools/bench_scale.py [--grid 10] [--vehicles 3000] [--end 900] [--fcd none|all|attacked] [--repeat 3]
+    python tools/bench_scale.py [--grid 10] [--vehicles 3000] [--end 900] [--fcd none|all|attacked] [--fcd-radius M] [--repeat 3]
+
+With --fcd all, bare sumo writes the same FCD; with --fcd attacked bare sumo writes none (the
+figure is then the price of the plug-in and of its partial FCD together).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ def get_options(args=None) -> argparse.Namespace:
     p.add_argument("--end", type=float, default=900.0, help="simulated seconds")
     p.add_argument("--step-length", type=float, default=0.1)
     p.add_argument("--fcd", choices=("none", "all", "attacked"), default="none", help="FCD written by both runs")
+    p.add_argument("--fcd-radius", type=float, default=0.0, help="with --fcd attacked: neighbours within this radius too")
     p.add_argument("--fraction", type=float, default=0.05)
     p.add_argument("--attack", default="ba")
     p.add_argument("--repeat", type=int, default=3)
@@ -99,13 +103,16 @@ def main(o: argparse.Namespace) -> int:
     plugin = [str(Path(sys.executable).with_name("sumo-attacks")), "run", "--sumocfg", str(cfg), "--attack", o.attack,
               "--targets", f"fraction:{o.fraction:g}", "--window", f"60:{o.end - 60:g}", "--seed", "1", "--out", str(out)]
     plugin += ["--no-fcd"] if o.fcd == "none" else ["--fcd-scope", o.fcd]
+    if o.fcd == "attacked" and o.fcd_radius:
+        plugin += ["--fcd-radius", f"{o.fcd_radius:g}"]
     t_bare = timed(bare, o.repeat)
     t_plugin = timed(plugin, o.repeat)
     import json
 
     summary = json.loads((out / "run.json").read_text())
     print(f"network: {o.grid}x{o.grid} grid, {n} vehicles in the route file, {o.end:g} s at {o.step_length:g} s steps ({folder})")
-    print(f"attacked: {len(summary['attacked'])} vehicles ({o.fraction:.0%} draw), attack {o.attack}, FCD {o.fcd}")
+    radius = f", radius {o.fcd_radius:g} m" if o.fcd == "attacked" else ""
+    print(f"attacked: {len(summary['attacked'])} vehicles ({o.fraction:.0%} draw), attack {o.attack}, FCD {o.fcd}{radius}")
     print(f"bare sumo:  {t_bare:8.2f} s   ({' '.join(bare[1:3])} ...)")
     print(f"plug-in:    {t_plugin:8.2f} s   (sumo-attacks run --sumocfg ... --targets fraction:{o.fraction:g})")
     print(f"ratio:      {t_plugin / t_bare:8.3f} x   (best of {o.repeat}; target <= 1.2)")

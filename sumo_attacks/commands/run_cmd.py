@@ -27,7 +27,9 @@ def register(sub) -> None:
     p.add_argument("--random-onset", metavar="DURATION", help="(--sumocfg) one DURATION s window at a seeded random start within --window")
     p.add_argument("--no-fcd", action="store_true", help="(--sumocfg) write no FCD (and no metrics.csv): fastest")
     p.add_argument("--fcd-scope", choices=("all", "attacked"), default="all",
-                   help="(--sumocfg) FCD of all vehicles, or of the targeted ones and the vehicles within 100 m of them")
+                   help="(--sumocfg) FCD of all vehicles, or of the targeted ones only (see --fcd-radius)")
+    p.add_argument("--fcd-radius", type=float, default=0.0, metavar="M",
+                   help="(--sumocfg, --fcd-scope attacked) also record every vehicle within M m of a targeted one")
     p.add_argument("--lookahead", type=float, default=1000.0, metavar="M", help="(--sumocfg) leader search distance in m")
     p.add_argument("--gui", action="store_true", help="watch the run in sumo-gui (implies --backend traci)")
     p.add_argument("--seed", type=int, metavar="N", help="SUMO's random seed")
@@ -60,7 +62,7 @@ def handle(args: argparse.Namespace) -> int:
     if args.scenario is None:
         raise ConfigError("run", "SCENARIO", "give a scenario (paper-I .. paper-IV or a .toml file) or --sumocfg FILE")
     for flag, used in (("--intermittent", args.intermittent), ("--random-onset", args.random_onset), ("--no-fcd", args.no_fcd),
-                       ("--fcd-scope", args.fcd_scope != "all"), ("--", bool(getattr(args, "sumo_args", None)))):
+                       ("--fcd-scope", args.fcd_scope != "all"), ("--fcd-radius", args.fcd_radius != 0.0), ("--", bool(getattr(args, "sumo_args", None)))):
         if used:
             raise ConfigError(flag, "", "only with --sumocfg (the ring scenarios take their settings from the scenario file)")
     backend = "traci" if args.gui else args.backend
@@ -97,7 +99,7 @@ def handle_sumocfg(args: argparse.Namespace) -> int:
     backend = "traci" if args.gui else args.backend
     result = run_sumocfg(
         args.sumocfg, args.out, attack=args.attack or "none", params=params, targets=spec, schedule=schedule, seed=seed,
-        backend=backend, gui=args.gui, fcd_scope="none" if args.no_fcd else args.fcd_scope,
+        backend=backend, gui=args.gui, fcd_scope="none" if args.no_fcd else args.fcd_scope, fcd_radius_m=args.fcd_radius,
         sumo_args=list(getattr(args, "sumo_args", []) or []), lookahead_m=args.lookahead,
     )
     first = "none" if result.first_collision_s is None else f"{result.first_collision_s:.3f} s"
