@@ -45,18 +45,44 @@ def beyond_experiments(families: Sequence[str] | None = None, scenarios: Sequenc
     return [Experiment(f, s, p) for f in chosen for s in scenarios for p in powertrains]
 
 
-def run_beyond_one(settings: Mapping[str, Any], out_dir: Path, *, mitigate: bool = False, devices: bool = True):
-    """One run from flat settings (as `api.run`) with devices and detection, optionally mitigated."""
+#: flat-settings keys (as in a sweep's [base] or an api.run mapping) that switch these on
+BEYOND_KEYS = ("devices", "detection", "mitigation")
+
+
+def split_settings(settings: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, bool]]:
+    """(the settings without BEYOND_KEYS, {key: bool} of those given); a non-boolean is refused."""
+    from sumo_attacks.errors import ConfigError
+
+    rest, flags = {}, {}
+    for key, value in settings.items():
+        if key in BEYOND_KEYS:
+            if not isinstance(value, bool):
+                raise ConfigError("settings", key, f"expected true or false, got {value!r}")
+            flags[key] = value
+        else:
+            rest[key] = value
+    return rest, flags
+
+
+def run_beyond_one(settings: Mapping[str, Any], out_dir: Path, *, mitigate: bool | None = None, devices: bool | None = None,
+                   detection: bool | None = None):
+    """One run from flat settings (as `api.run`), with SUMO's devices, the detectors and optionally
+    the mitigation. Arguments left None take the settings' `devices` / `detection` / `mitigation`
+    keys, and default to devices on, detection on, mitigation off."""
     from sumo_attacks import api
     from sumo_attacks.detection import detection_observer
     from sumo_attacks.devices import Devices
     from sumo_attacks.mitigation import mitigation_for
     from sumo_attacks.runner import run_scenario
 
-    scenario = api.load(settings)
-    observer = mitigation_for(scenario) if mitigate else detection_observer(scenario)
-    return run_scenario(scenario, Path(out_dir), backend=str(settings.get("backend", "libsumo")),
-                        extra_controllers=[observer], devices=Devices() if devices else None)
+    rest, flags = split_settings(settings)
+    mitigate = flags.get("mitigation", False) if mitigate is None else mitigate
+    devices = flags.get("devices", True) if devices is None else devices
+    detection = flags.get("detection", True) if detection is None else detection
+    scenario = api.load(rest)
+    extra = [mitigation_for(scenario)] if mitigate else [detection_observer(scenario)] if detection else []
+    return run_scenario(scenario, Path(out_dir), backend=str(rest.get("backend", "libsumo")),
+                        extra_controllers=extra, devices=Devices() if devices else None)
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ positive an unattacked watched vehicle with an alarm before the first collision 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -183,6 +184,10 @@ class DetectionObserver:
                 "lead_s": collision - detection,  # > 0: the detector fired this long before the crash
             })
         return out
+
+    def describe(self) -> dict:
+        return {"kind": "detection", "detectors": [{"name": d.name, "params": dataclasses.asdict(d)} for d in self.detectors],
+                "watched": sorted(self._watched, key=_vkey)}
 
     def finish(self, out_dir: Path, first_collision_s: float | None) -> None:
         write_text_atomic(Path(out_dir) / DETECTION_FILE, csv_text(DETECTION_COLUMNS, self.rows()))

@@ -61,6 +61,12 @@ class Devices:
     ssm_range_m: float = 100.0  # [m] how far the SSM device looks for encounters
     keep_files: bool = False  # also publish ssm.xml / emissions.xml (several MB each)
 
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.ssm_range_m) and self.ssm_range_m > 0):
+            from sumo_attacks.errors import ConfigError
+
+            raise ConfigError("devices", "ssm_range_m", f"expected a positive number of metres, got {self.ssm_range_m!r}")
+
     def describe(self) -> dict:
         return {"ssm": self.ssm, "energy": self.energy, "ssm_range_m": self.ssm_range_m}
 

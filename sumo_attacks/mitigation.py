@@ -12,6 +12,7 @@ detectors are those of a DetectionObserver, so one run both detects and mitigate
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -65,6 +66,10 @@ class Mitigation:
     def after_step(self, session) -> None:
         self._last_time_s = session.time_s
         self.observer.after_step(session)
+
+    def describe(self) -> dict:
+        return {"kind": "mitigation", "detectors": list(self.detectors), "time_gap_factor": self.time_gap_factor,
+                "sensor": dataclasses.asdict(self.sensor), "detection": self.observer.describe()}
 
     def finish(self, out_dir: Path, first_collision_s: float | None) -> None:
         self.observer.finish(out_dir, first_collision_s)

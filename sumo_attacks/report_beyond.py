@@ -53,6 +53,7 @@ class Run:
     powertrain: str
     metrics: dict[str, dict] = field(default_factory=dict)
     detection: dict[str, dict] = field(default_factory=dict)
+    energy: list[dict] = field(default_factory=list)
     first_collision_s: float | None = None
     collisions: int = 0
 
@@ -76,6 +77,7 @@ def read_runs(folder: Path) -> dict[str, Run]:
         run = Run(run_dir.name, *parts)
         run.metrics = {r["phase"]: r for r in _read_csv(run_dir / "metrics.csv")}
         run.detection = {r["detector"]: r for r in _read_csv(run_dir / "detection_summary.csv")}
+        run.energy = _read_csv(run_dir / "energy.csv")
         collisions = _read_csv(run_dir / "collisions.csv")
         run.collisions = len(collisions)
         run.first_collision_s = min((_num(c["time_s"]) for c in collisions), default=None)
@@ -155,8 +157,29 @@ def ssm_attack_rows(rows: Sequence[dict]) -> list[dict]:
 # --------------------------------------------------------------------------- energy
 
 
+ENERGY_PHASES = ("during", "post")  # the attack and the recovery after it
+
+
+def _acc_energy(run: Run, electric: bool) -> tuple[float, float, int]:
+    """(energy in kWh or l, distance in km, vehicles) of the ACC vehicles over ENERGY_PHASES."""
+    energy = km = 0.0
+    vehicles = set()
+    for r in run.energy:
+        if r["phase"] not in ENERGY_PHASES or r["vehicle_type"] == "HDV":
+            continue
+        energy += _num(r["electricity_kwh"] if electric else r["fuel_l"])
+        km += _num(r["distance_m"]) / 1000.0
+        vehicles.add(r["vehicle_id"])
+    return energy, km, len(vehicles)
+
+
 def energy_rows(runs: dict[str, Run]) -> list[dict]:
-    """Per attack, scenario and powertrain: ACC and HDV energy in the attack window vs the baseline."""
+    """Per attack, scenario and powertrain: the ACC vehicles' energy over the attack and the
+    recovery after it (during + post), per 100 km and per vehicle, against the same scenario's
+    baseline. Per distance alone misleads when an attack nearly stops traffic: the kinetic
+    energy recuperated over a few metres makes an EV's kWh/100 km of the window negative, and
+    the cost comes back as the re-acceleration in the post phase, hence both phases together.
+    """
     rows = []
     for fam in _families(runs):
         if fam == "baseline":
@@ -164,19 +187,38 @@ def energy_rows(runs: dict[str, Run]) -> list[dict]:
         for s in _scenarios(runs):
             for pt in ("ev", "ice"):
                 run, base = _get(runs, fam, s, pt), _get(runs, "baseline", s, pt)
-                if run is None:
+                if run is None or not run.energy:
                     continue
-                column = "acc_kwh_per_100km" if pt == "ev" else "acc_l_per_100km"
-                valid = run.valid(ATTACK_PHASE)
-                value = run.metric(ATTACK_PHASE, column)
-                ref = base.metric(ATTACK_PHASE, column) if base else math.nan
-                hdv, hdv_ref = run.metric(ATTACK_PHASE, "hdv_l_per_100km"), base.metric(ATTACK_PHASE, "hdv_l_per_100km") if base else math.nan
+                electric = pt == "ev"
+                valid = all(run.valid(ph) for ph in ENERGY_PHASES if ph in run.metrics)
+                e, km, n = _acc_energy(run, electric)
+                be, bkm, bn = _acc_energy(base, electric) if base and base.energy else (math.nan, math.nan, 0)
+                per_100 = e / km * 100.0 if km > 0 else math.nan
+                base_100 = be / bkm * 100.0 if bkm and bkm > 0 else math.nan
+                per_vehicle = e / n if n else math.nan
+                base_vehicle = be / bn if bn else math.nan
                 rows.append({
-                    "family": fam, "scenario": s, "powertrain": pt, "unit": "kWh/100km" if pt == "ev" else "l/100km",
-                    "valid": valid, "acc": value, "acc_baseline": ref, "acc_change_pct": _pct(value, ref) if valid else math.nan,
-                    "hdv_l_per_100km": hdv, "hdv_change_pct": _pct(hdv, hdv_ref) if valid else math.nan,
+                    "family": fam, "scenario": s, "powertrain": pt, "unit": "kWh" if electric else "l",
+                    "valid": valid, "per_100km": per_100, "baseline_per_100km": base_100,
+                    "per_100km_change_pct": _pct(per_100, base_100) if valid else math.nan,
+                    "per_vehicle": per_vehicle, "baseline_per_vehicle": base_vehicle,
+                    "per_vehicle_change_pct": _pct(per_vehicle, base_vehicle) if valid else math.nan,
+                    "distance_change_pct": _pct(km / n if n else math.nan, bkm / bn if bn else math.nan) if valid else math.nan,
                 })
     return rows
+
+
+def energy_attack_rows(rows: Sequence[dict]) -> list[dict]:
+    """Per attack: mean change of the ACC energy per 100 km over the valid scenarios, EV vs ICE."""
+    out = []
+    for fam in dict.fromkeys(r["family"] for r in rows):
+        row = {"family": fam}
+        for pt in ("ev", "ice"):
+            vals = [r["per_100km_change_pct"] for r in rows if r["family"] == fam and r["powertrain"] == pt and not math.isnan(r["per_100km_change_pct"])]
+            row[f"{pt}_change_pct"] = sum(vals) / len(vals) if vals else math.nan
+            row[f"{pt}_valid_scenarios"] = len(vals)
+        out.append(row)
+    return out
 
 
 def _pct(value: float, ref: float) -> float:
@@ -314,10 +356,12 @@ def build(folder: Path) -> dict[str, list[dict]]:
     mitigated = read_runs(Path(folder) / "mitigated")
     ssm = ssm_rows(runs)
     det = detection_rows(runs)
+    energy = energy_rows(runs)
     return {
         "beyond_ssm": ssm,
         "beyond_ssm_attacks": ssm_attack_rows(ssm),
-        "beyond_energy": energy_rows(runs),
+        "beyond_energy": energy,
+        "beyond_energy_attacks": energy_attack_rows(energy),
         "beyond_detection": det,
         "beyond_detection_attacks": detection_attack_rows(det),
         "beyond_mitigation": mitigation_rows(runs, mitigated),
@@ -331,9 +375,10 @@ def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, f
              "`shorter` is the powertrain that comes closer to a collision in more scenarios (the earlier collision, else the smaller minimum TTC), the paper's \"shorter time to collision\" column.", "",
              _md(("family", "ev_min_ttc_s", "ice_min_ttc_s", "shorter_ttc", "scenarios_ev_shorter", "scenarios_ice_shorter"), t["beyond_ssm_attacks"]), "",
              "## Energy cost of each attack (SUMO's electric model and HBEFA4 petrol)", "",
-             "ACC vehicles in the attack window: EV in kWh/100 km, ICE in l/100 km, and the change against the same scenario's baseline; "
-             "`---`: the phase ends after a collision.", "",
-             _md(("family", "scenario", "powertrain", "unit", "acc", "acc_baseline", "acc_change_pct", "hdv_change_pct"), t["beyond_energy"]), "",
+             "ACC vehicles over the attack and the recovery after it (during + post phases): mean change of the energy per 100 km "
+             "(EV kWh/100 km, ICE l/100 km) against the same scenario's baseline, over the scenarios without a collision before the run ends. "
+             "Per-scenario values, also per vehicle, are in beyond_energy.csv.", "",
+             _md(("family", "ev_change_pct", "ev_valid_scenarios", "ice_change_pct", "ice_valid_scenarios"), t["beyond_energy_attacks"], 1), "",
              "## Detection", "",
              "Per attack and detector over its scenarios and powertrains: mean true/false positive rates over the vehicles, median latency "
              "after the onset, and in how many of the runs that collided the detector fired before the collision. Baseline rows give the false-positive rate on clean data.", "",

@@ -165,6 +165,8 @@ def run_scenario(
             summary["devices"] = devices.describe()
             devices.publish(out_dir, work, energy_rows)
         for c in extra_controllers:
+            if hasattr(c, "describe"):  # recorded, so run.json says e.g. that a run was mitigated
+                summary.setdefault("controllers", []).append(c.describe())
             if hasattr(c, "finish"):
                 c.finish(out_dir, first)
         _publish(out_dir, work, collisions, metrics, summary, device_rows)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Callable
 
@@ -55,10 +56,18 @@ def test_registered():
     assert set(DETECTORS) <= set(registered())
 
 
-@pytest.mark.parametrize("name", DETECTORS)
+@pytest.mark.parametrize("name", sorted(registered()))
+def test_contract(name):
+    cls = registered()[name]
+    assert cls.name == name and cls.summary.strip() and (cls.__doc__ or "").strip()
+    monitor = build_detector(name).monitor("6")
+    assert isinstance(monitor.update(follow(1.0)[0]), bool) and isinstance(monitor.reason, str)
+
+
+@pytest.mark.parametrize("name", sorted(registered()))
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_quiet_on_clean_noisy_data(name, seed):
-    params = {} if name == "plausibility" else {"seed": seed}
+    params = {"seed": seed} if "seed" in {f.name for f in dataclasses.fields(registered()[name])} else {}
     assert alarms(build_detector(name, params), follow(90.0)) == []
 
 

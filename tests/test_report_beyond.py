@@ -30,6 +30,15 @@ def run(root: Path, rid: str, *, v: float, ttc: float, energy: float, valid: boo
         after = (collision - 60.0) if collision else ""
         (d / "detection_summary.csv").write_text(
             SUMMARY + f"consistency,60,{attacked},{attacked},{attacked or ''},1,0,0.0,{detection},{detection - 60.0},{coll},{after},{lead}\n")
+    # energy.csv: two ACC vehicles and an HDV, 5.5 km each in each of the during and post phases,
+    # at `energy` kWh or l per 100 km
+    unit_e = energy * 5.5 / 100.0
+    lines = ["phase,vehicle_id,vehicle_type,distance_m,electricity_kwh,regenerated_kwh,fuel_l,kwh_per_100km,l_per_100km"]
+    for phase in ("during", "post"):
+        for vid, vtype in (("1", "ACC"), ("6", "ACC"), ("2", "HDV")):
+            e_kwh, fuel = (unit_e, 0.0) if ev else (0.0, unit_e)
+            lines.append(f"{phase},{vid},{vtype},5500,{e_kwh},0,{fuel},,")
+    (d / "energy.csv").write_text("\n".join(lines) + "\n")
     (d / "run.json").write_text("{}\n")
 
 
@@ -60,8 +69,11 @@ def test_ssm_shorter_is_the_powertrain_that_collides(folder):
 
 def test_energy_change_against_baseline_and_invalid_phase(folder):
     rows = {r["powertrain"]: r for r in energy_rows(read_runs(folder / "runs"))}
-    assert rows["ice"]["acc_change_pct"] == pytest.approx(10.0)
-    assert math.isnan(rows["ev"]["acc_change_pct"])  # the EV run collided inside the window
+    # ICE-ACC: 6.6 l/100 km vs 6.0 in the baseline -> +10 %; per vehicle (same distance) the same
+    assert rows["ice"]["per_100km"] == pytest.approx(6.6)
+    assert rows["ice"]["per_100km_change_pct"] == pytest.approx(10.0)
+    assert rows["ice"]["per_vehicle_change_pct"] == pytest.approx(10.0)
+    assert math.isnan(rows["ev"]["per_100km_change_pct"])  # the EV run collided inside the window
 
 
 def test_mitigation_avoided_and_cost(folder):
@@ -82,3 +94,13 @@ def test_write_beyond_report(folder):
     text = written["report"].read_text()
     assert "Mitigation avoided the collisions of 1 of the 1 runs" in text
     assert written["figure"].is_file() and written["figure"].stat().st_size > 1000
+
+
+def test_split_settings_takes_the_beyond_keys_and_refuses_non_booleans():
+    from sumo_attacks.beyond_experiments import split_settings
+    from sumo_attacks.errors import ConfigError
+
+    rest, flags = split_settings({"scenario": "paper-I", "devices": True, "mitigation": False, "delay_s": 6.0})
+    assert rest == {"scenario": "paper-I", "delay_s": 6.0} and flags == {"devices": True, "mitigation": False}
+    with pytest.raises(ConfigError):
+        split_settings({"devices": "yes"})

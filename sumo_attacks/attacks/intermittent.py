@@ -65,7 +65,11 @@ class Intermittent(Attack):
             raise ConfigError("attack", "inner", "an intermittent attack cannot wrap another intermittent attack")
         if self.on_s + self.off_s <= 0.0:
             raise ConfigError("attack", "on_s", "on_s + off_s must be positive")
-        _ = self.inner_attack  # validate the inner attack and its parameters now, not mid-run
+        try:
+            _ = self.inner_attack  # validate the inner attack and its parameters now, not mid-run
+        except ConfigError as exc:
+            field = "inner" if exc.field == "attack" else "inner_params"
+            raise ConfigError("attack", field, f"{self.inner}: {exc.field}: {exc.problem}" if field == "inner_params" else exc.problem) from None
 
     @cached_property
     def inner_attack(self) -> Attack:
