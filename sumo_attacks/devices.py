@@ -1,11 +1,17 @@
 """SUMO's own measuring devices for a run: surrogate safety (SSM device) and energy (emission models).
 
-- SSM: every vehicle gets SUMO's SSM device (TTC, DRAC, PET). Thresholds are set so that every
-  encounter within `ssm_range_m` is logged with its per-step trajectory, and the per-phase
-  minimum TTC / maximum DRAC are taken over the pairs that involve an attacked vehicle: the
-  attacked vehicle behind its leader and its follower behind it (PET stays undefined on a
-  single-lane ring: there is no crossing conflict).
-- Energy: every vehicle gets SUMO's emission device and `--emission-output`. EV-ACC uses SUMO's
+- SSM: the attacked vehicles carry SUMO's SSM device (`--device.ssm.explicit`), measuring TTC,
+  DRAC and PET. Each equipped vehicle logs its encounters with the vehicles within
+  `ssm_range_m` ahead AND behind, so the attacked vehicle behind its leader and its follower
+  behind it are both covered without equipping the followers. Thresholds are set so that every
+  encounter is logged with its per-step values (trajectories: needed to split the minimum TTC
+  by phase), and the per-phase minimum TTC / maximum DRAC are taken over the pairs that involve
+  an attacked vehicle (PET stays undefined on a single-lane ring: there is no crossing
+  conflict). `ssm_vehicles="all"` equips every vehicle (min_ttc_fleet_s is then the fleet's);
+  it costs ~1 s more per 120 s ring run, for ten times the output (measured in docs/beyond.md).
+- Energy: SUMO's emission models evaluated for every vehicle at every step, taken from two
+  extra FCD attributes (`fuel`, `electricity`) rather than a per-step emission output: the same
+  models and values, without a second multi-MB XML file to write and parse. EV-ACC uses SUMO's
   electric-vehicle model (emission class Energy/..., the model the battery device uses;
   electricity in Wh/s, negative when recuperating), ICE-ACC and HDV the HBEFA4 petrol class
   (fuel in mg/s, converted with PETROL_DENSITY_G_PER_L). The ring is four straight 75 m edges,
@@ -15,7 +21,7 @@
   electric vTypes (RADIAL_DRAG_COEFFICIENT).
 
 Nothing here changes the vehicles' motion: the devices only measure (tests/test_devices_sumo.py
-checks that the FCD is identical with and without them).
+checks that the FCD trajectories are identical with and without them).
 """
 
 from __future__ import annotations
@@ -34,14 +40,18 @@ PETROL_DENSITY_G_PER_L = 745.0  # [g/l] EN 228 petrol, 720..775 kg/m^3
 RADIAL_DRAG_COEFFICIENT = 0.0  # [-] SUMO's default is 0.1; see the module docstring
 ELECTRIC_CLASS_PREFIXES = ("Energy", "MMPEVEM")
 SSM_FILE = "ssm.xml"
-EMISSION_FILE = "emissions.xml"
+EMISSION_FILE = "emissions.xml"  # only with Devices(energy_source="emission-output")
 ENERGY_FILE = "energy.csv"
+#: the FCD attributes the energy columns are computed from (added to the run's fcd.xml)
+ENERGY_FCD_ATTRIBUTES = ("fuel", "electricity")
+SSM_VEHICLES = ("attacked", "all")
+ENERGY_SOURCES = ("fcd", "emission-output")
 
 #: the columns appended to metrics.csv, after the existing ones
 DEVICE_COLUMNS = (
     "min_ttc_s",  # minimum TTC, attacked vehicles behind their leaders and their followers behind them
     "max_drac_mps2",  # maximum DRAC, same pairs
-    "min_ttc_fleet_s",  # minimum TTC over every following pair
+    "min_ttc_fleet_s",  # minimum TTC over every following pair the SSM-equipped vehicles see
     "acc_kwh_per_100km",  # EV-ACC fleet: electricity per distance (empty without EVs)
     "acc_l_per_100km",  # ICE-ACC fleet: petrol per distance (empty without ICE-ACC)
     "hdv_l_per_100km",  # HDV fleet: petrol per distance
@@ -59,16 +69,33 @@ class Devices:
     ssm: bool = True
     energy: bool = True
     ssm_range_m: float = 100.0  # [m] how far the SSM device looks for encounters
-    keep_files: bool = False  # also publish ssm.xml / emissions.xml (several MB each)
+    keep_files: bool = False  # also publish ssm.xml (and emissions.xml)
+    ssm_vehicles: str = "attacked"  # "attacked": the attack's targets carry the device; "all": every vehicle
+    energy_source: str = "fcd"  # "fcd": fuel/electricity FCD attributes; "emission-output": SUMO's emission output
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.ssm_range_m) and self.ssm_range_m > 0):
-            from sumo_attacks.errors import ConfigError
+        from sumo_attacks.errors import ConfigError
 
+        if not (isinstance(self.ssm_range_m, (int, float)) and math.isfinite(self.ssm_range_m) and self.ssm_range_m > 0):
             raise ConfigError("devices", "ssm_range_m", f"expected a positive number of metres, got {self.ssm_range_m!r}")
+        if self.ssm_vehicles not in SSM_VEHICLES:
+            raise ConfigError("devices", "ssm_vehicles", f"expected one of {', '.join(SSM_VEHICLES)}, got {self.ssm_vehicles!r}")
+        if self.energy_source not in ENERGY_SOURCES:
+            raise ConfigError("devices", "energy_source", f"expected one of {', '.join(ENERGY_SOURCES)}, got {self.energy_source!r}")
 
     def describe(self) -> dict:
-        return {"ssm": self.ssm, "energy": self.energy, "ssm_range_m": self.ssm_range_m}
+        return {"ssm": self.ssm, "energy": self.energy, "ssm_range_m": self.ssm_range_m,
+                "ssm_vehicles": self.ssm_vehicles, "energy_source": self.energy_source}
+
+    @classmethod
+    def from_record(cls, record: dict) -> "Devices":
+        """The Devices a run.json `devices` entry describes (keys missing from older runs take the defaults)."""
+        known = ("ssm", "energy", "ssm_range_m", "ssm_vehicles", "energy_source")
+        return cls(**{k: record[k] for k in known if k in record})
+
+    def fcd_attributes(self) -> tuple[str, ...]:
+        """Extra FCD attributes the run must write (the runner adds them to --fcd-output.attributes)."""
+        return ENERGY_FCD_ATTRIBUTES if self.energy and self.energy_source == "fcd" else ()
 
     # before the run --------------------------------------------------------------------------
     def prepare_routes(self, routes: Path) -> None:
@@ -88,12 +115,13 @@ class Devices:
         if changed:
             tree.write(str(routes), encoding="utf-8", xml_declaration=False)
 
-    def sumo_args(self, work: Path) -> list[str]:
+    def sumo_args(self, work: Path, attacked: Sequence[str] = ()) -> list[str]:
         args: list[str] = []
-        if self.ssm:
+        equipped = ["--device.ssm.probability", "1", "--device.ssm.deterministic", "true"] if self.ssm_vehicles == "all" \
+            else ["--device.ssm.explicit", ",".join(attacked)] if attacked else []
+        if self.ssm and equipped:
             args += [
-                "--device.ssm.probability", "1",
-                "--device.ssm.deterministic", "true",
+                *equipped,
                 "--device.ssm.measures", "TTC DRAC PET",
                 # log every encounter: TTC below 1e6 s, DRAC above 0, PET below 1e6 s
                 "--device.ssm.thresholds", "1000000 0 1000000",
@@ -101,7 +129,7 @@ class Devices:
                 "--device.ssm.range", f"{self.ssm_range_m:g}",
                 "--device.ssm.file", str(work / SSM_FILE),
             ]
-        if self.energy:
+        if self.energy and self.energy_source == "emission-output":
             args += [
                 "--device.emissions.probability", "1",
                 "--device.emissions.deterministic", "true",
@@ -116,11 +144,17 @@ class Devices:
         phases = scenario.phases
         rows = [{c: math.nan for c in DEVICE_COLUMNS} for _ in phases]
         energy_rows: list[dict] = []
-        if self.ssm:
+        if self.ssm and (work / SSM_FILE).is_file():
             for row, ssm in zip(rows, ssm_per_phase(work / SSM_FILE, phases, scenario.attack.targets)):
                 row.update(ssm)
         if self.energy:
-            per_vehicle = energy_per_vehicle(work / EMISSION_FILE, phases, step_length_s)
+            if self.energy_source == "fcd":
+                from sumo_attacks.demand import fleet_types
+
+                electric = {t.type_id for t in fleet_types(scenario).values() if t.emission_class.startswith(ELECTRIC_CLASS_PREFIXES)}
+                per_vehicle = energy_per_vehicle(work / "fcd.xml", phases, step_length_s, electric_types=electric)
+            else:
+                per_vehicle = energy_per_vehicle(work / EMISSION_FILE, phases, step_length_s)
             energy_rows = [r.row() for r in per_vehicle]
             for i, phase in enumerate(phases):
                 mine = [r for r in per_vehicle if r.phase == phase.name]
@@ -221,37 +255,44 @@ class VehicleEnergy:
         }
 
 
-def energy_per_vehicle(path: Path, phases: Sequence[Phase], step_length_s: float) -> list[VehicleEnergy]:
-    """Per phase and vehicle: distance, net electricity, recuperation and fuel, from emission output.
+def energy_per_vehicle(path: Path, phases: Sequence[Phase], step_length_s: float,
+                       electric_types: Iterable[str] | None = None) -> list[VehicleEnergy]:
+    """Per phase and vehicle: distance, net electricity, recuperation and fuel, streamed from an
+    FCD file with the `fuel` and `electricity` attributes (electric_types: the vType ids of the
+    electric vehicles) or from SUMO's emission output (electric_types None: its `eclass`).
 
-    SUMO writes rates (Wh/s, mg/s) for the step that ends at each timestep; a step contributes
+    SUMO gives rates (Wh/s, mg/s) for the step that ends at each timestep; a step contributes
     rate x step length, and its distance is the new speed x step length (SUMO's Euler update).
     """
+    electric_types = None if electric_types is None else frozenset(electric_types)
     acc: dict[tuple[int, str], VehicleEnergy] = {}
     time_s = None
-    for element in iter_elements(Path(path), ("timestep", "vehicle")):
-        if element.tag == "timestep":
-            continue
+    time_text = None
+    in_phases: list[int] = []
+    for element in iter_elements(Path(path), ("vehicle",)):
         parent = element.getparent()
-        if parent is not None and parent.tag == "timestep":
-            time_s = float(parent.get("time"))
-        if time_s is None or time_s <= 0.0:
+        text = parent.get("time") if parent is not None and parent.tag == "timestep" else None
+        if text != time_text:  # a new timestep: its time and the phases it falls in
+            time_text = text
+            time_s = float(text) if text is not None else None
+            in_phases = [i for i, phase in enumerate(phases) if time_s is not None and phase.contains(time_s)]
+        if time_s is None or time_s <= 0.0 or not in_phases:
             continue  # t = 0: vehicles inserted, nothing driven yet
         a = element.attrib
         vid = a.get("id", "")
-        electric = a.get("eclass", "").startswith(ELECTRIC_CLASS_PREFIXES)
+        vtype = a.get("type", "")
+        electric = vtype in electric_types if electric_types is not None else a.get("eclass", "").startswith(ELECTRIC_CLASS_PREFIXES)
         speed = float(a.get("speed", "0"))
         electricity = float(a.get("electricity", "0"))
         fuel = float(a.get("fuel", "0"))
-        for i, phase in enumerate(phases):
-            if not phase.contains(time_s):
-                continue
+        for i in in_phases:
             rec = acc.get((i, vid))
             if rec is None:
-                rec = acc[(i, vid)] = VehicleEnergy(phase.name, vid, a.get("type", ""), electric)
+                rec = acc[(i, vid)] = VehicleEnergy(phases[i].name, vid, vtype, electric)
             rec.distance_m += speed * step_length_s
             rec.electricity_wh += electricity * step_length_s
-            rec.regenerated_wh += max(0.0, -electricity) * step_length_s
+            if electricity < 0.0:
+                rec.regenerated_wh -= electricity * step_length_s
             rec.fuel_mg += fuel * step_length_s
     order = {p.name: i for i, p in enumerate(phases)}
     return sorted(acc.values(), key=lambda r: (order[r.phase], _vehicle_key(r.vehicle_id)))

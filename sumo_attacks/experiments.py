@@ -3,9 +3,15 @@
 An Experiment is one run: a family (the attack with its parameters, e.g. "dpda-6s"), a paper
 scenario ("I".."IV") and a powertrain. `paper_experiments()` is the paper's list plus the
 alternative readings the report compares against (`ALTERNATIVES`). `run_experiments` runs any
-list through `sumo_attacks.api.run`, each into DIR/runs/<id>/, on a process pool: libsumo holds
-one simulation per process, so parallelism is processes, started by 'forkserver' (or 'spawn')
-and never by fork, which would copy a live libsumo.
+list, each into DIR/runs/<id>/, on a process pool: libsumo holds one simulation per process, so
+parallelism is processes, started by 'forkserver' (or 'spawn') and never by fork, which would
+copy a live libsumo.
+
+Every run carries SUMO's SSM and energy devices and the detectors
+(`sumo_attacks.beyond_experiments.run_beyond_one`), so metrics.csv has the device columns and
+each run folder its detection_summary.csv. With mitigation on (the default "collided"), each
+paper attack run that collided is run again with the mitigation into DIR/mitigated/<id>/, as
+soon as it has finished; "all" does so for every paper attack run, "off" for none.
 """
 
 from __future__ import annotations
@@ -136,12 +142,16 @@ class RunRecord:
     cpu_s: float = 0.0  # CPU time of the worker for this run (SUMO runs in-process through libsumo)
 
 
-def _run_one(experiment: Experiment, run_dir: str) -> RunRecord:
-    from sumo_attacks import api
+MITIGATION_CHOICES = ("collided", "all", "off")
+
+
+def _run_one(experiment: Experiment, run_dir: str, mitigate: bool = False) -> RunRecord:
+    from sumo_attacks.beyond_experiments import run_beyond_one
 
     started, cpu = time.perf_counter(), time.process_time()
     try:
-        result = api.run(experiment.settings(), Path(run_dir))
+        # devices + detection; the mitigated twin needs neither the devices nor their cost
+        result = run_beyond_one(experiment.settings(), Path(run_dir), mitigate=mitigate, devices=not mitigate)
     except Exception as exc:  # reported per run; the reproduction goes on and names the failure
         return RunRecord(experiment.id, run_dir, None, time.perf_counter() - started, f"{type(exc).__name__}: {exc}",
                          time.process_time() - cpu)
@@ -166,7 +176,9 @@ def _context():
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload(["sumo_attacks.runner", "sumo_attacks.api", "sumo_attacks.figures", "matplotlib.pyplot"])
+        ctx.set_forkserver_preload(["sumo_attacks.runner", "sumo_attacks.api", "sumo_attacks.figures", "matplotlib.pyplot",
+                                    "sumo_attacks.beyond_experiments", "sumo_attacks.detection", "sumo_attacks.mitigation",
+                                    "sumo_attacks.devices"])
     return ctx
 
 
@@ -243,6 +255,13 @@ def _collect(pool, experiments, runs: Path, records: dict, bar, on_done) -> None
 
 # --------------------------------------------------------------------------- the whole reproduction
 
+def wants_mitigation(experiment: Experiment, record: RunRecord, mitigation: str) -> bool:
+    """Whether the reproduction runs this experiment again with mitigation (paper attacks only)."""
+    if mitigation == "off" or record.error or not experiment.family.paper or experiment.family.key == BASELINE.key:
+        return False
+    return mitigation == "all" or record.first_collision_s is not None
+
+
 @dataclass(frozen=True)
 class Reproduction:
     out_dir: Path
@@ -251,6 +270,7 @@ class Reproduction:
     report: Path
     wall_time_s: float
     cpu_s: float  # CPU time of all runs and figures, in whichever process they ran
+    mitigated: list[RunRecord] = ()  # the mitigated twins (DIR/mitigated/<id>/)
 
     @property
     def failed(self) -> list[RunRecord]:
@@ -264,9 +284,11 @@ def reproduce(
     experiments: Sequence[Experiment] | None = None,
     figures: bool = True,
     progress: bool = True,
+    mitigation: str = "collided",
 ) -> Reproduction:
-    """Run the experiments (default: all of `paper_experiments()`), draw the figures whose runs
-    exist, and write DIR/report.md with every table as DIR/<table>.csv."""
+    """Run the experiments (default: all of `paper_experiments()`), their mitigated twins (see
+    the module docstring), draw the figures whose runs exist, and write DIR/report.md with every
+    table as DIR/<table>.csv (and the beyond-the-paper tables, sumo_attacks/report_beyond.py)."""
     from sumo_attacks import figures as figs
     from sumo_attacks import report
 
@@ -280,9 +302,15 @@ def reproduce(
     workers = default_workers() if workers is None else workers
     if workers < 1:
         raise ConfigError("--workers", str(workers), "expected at least 1")
+    if mitigation not in MITIGATION_CHOICES:
+        raise ConfigError("--mitigation", str(mitigation), f"expected one of {', '.join(MITIGATION_CHOICES)}")
+    by_id = {e.id: e for e in experiments}
+    mitigated_dir = out_dir / "mitigated"
     finished: dict[str, float] = {}  # figure path -> CPU s
     if workers == 1:
         records = run_experiments(experiments, out_dir, workers=1, progress=progress)
+        mitigated = [_run_one(by_id[r.id], str(mitigated_dir / r.id), True)
+                     for r in records if wants_mitigation(by_id[r.id], r, mitigation)]
         ok = {r.id for r in records if not r.error}
         if figures:
             finished = dict(_plot_timed(j) for j in figs.figure_jobs(out_dir, ok))
@@ -291,9 +319,12 @@ def reproduce(
                   if all(f"{key}_{scenario}_{pt}" in {e.id for e in experiments} for pt in POWERTRAINS)] if figures else []
         done: set[str] = set()
         pending: list = []
+        twins: list = []
 
         def draw_when_ready(rec: RunRecord) -> None:
-            # a figure is queued as soon as both of its runs are done, so no worker idles at the end
+            # a mitigated twin or a figure is queued as soon as its runs are done, so no worker idles at the end
+            if wants_mitigation(by_id[rec.id], rec, mitigation):
+                twins.append(pool.submit(_run_one, by_id[rec.id], str(mitigated_dir / rec.id), True))
             if not rec.error:
                 done.add(rec.id)
             for key, scenario in list(wanted):
@@ -305,27 +336,35 @@ def reproduce(
         with make_pool(min(workers, len(experiments))) as pool:
             records = run_experiments(experiments, out_dir, progress=progress, pool=pool, on_done=draw_when_ready)
             finished = dict(f.result() for f in pending)
+            try:
+                mitigated = [f.result() for f in twins]
+            except BrokenProcessPool as exc:
+                raise SimulationError(f"a worker process died while running the mitigated twins ({exc})") from None
     finished = {f: c for f, c in finished.items() if f is not None}
     order = {figs.figure_name(k, s): i for i, (k, s) in enumerate(figs.FIGURES)}
     drawn = sorted(finished, key=lambda f: order.get(Path(f).name, len(order)))
     outcomes = report.load_outcomes(out_dir, experiments, {r.id: r.error for r in records if r.error})
-    cpu_s = sum(r.cpu_s for r in records) + sum(finished.values())
+    mitigated = sorted(mitigated, key=lambda r: r.id)
+    cpu_s = sum(r.cpu_s for r in records) + sum(r.cpu_s for r in mitigated) + sum(finished.values())
     wall = time.perf_counter() - started
     written = report.write_report(out_dir, outcomes, drawn, wall)
-    _write_timing(out_dir, workers, wall, records, finished)
-    return Reproduction(out_dir, records, drawn, written["report"], wall, cpu_s)
+    _write_timing(out_dir, workers, wall, records, finished, mitigated)
+    return Reproduction(out_dir, records, drawn, written["report"], wall, cpu_s, mitigated)
 
 
-def _write_timing(out_dir: Path, workers: int, wall_s: float, records: Sequence[RunRecord], figures_cpu: dict[str, float]) -> None:
-    """DIR/reproduce.json: where the time went (wall and CPU per run and per figure)."""
+def _write_timing(out_dir: Path, workers: int, wall_s: float, records: Sequence[RunRecord], figures_cpu: dict[str, float],
+                  mitigated: Sequence[RunRecord] = ()) -> None:
+    """DIR/reproduce.json: where the time went (wall and CPU per run, mitigated twin and figure)."""
     from sumo_attacks.outputs import json_text, write_text_atomic
 
     data = {
         "workers": workers,
         "wall_time_s": round(wall_s, 3),
-        "cpu_s": round(sum(r.cpu_s for r in records) + sum(figures_cpu.values()), 3),
+        "cpu_s": round(sum(r.cpu_s for r in records) + sum(r.cpu_s for r in mitigated) + sum(figures_cpu.values()), 3),
         "runs": {r.id: {"wall_s": round(r.wall_time_s, 3), "cpu_s": round(r.cpu_s, 3),
                         "first_collision_s": r.first_collision_s, "error": r.error} for r in records},
+        "mitigated": {r.id: {"wall_s": round(r.wall_time_s, 3), "cpu_s": round(r.cpu_s, 3),
+                             "first_collision_s": r.first_collision_s, "error": r.error} for r in mitigated},
         "figures": {Path(f).name: {"cpu_s": round(c, 3)} for f, c in figures_cpu.items()},
     }
     write_text_atomic(Path(out_dir) / "reproduce.json", json_text(data))

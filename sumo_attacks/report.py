@@ -655,7 +655,9 @@ def build_tables(results: Results) -> dict[str, list[dict]]:
     return tables
 
 
-def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Sequence[str] = (), wall_time_s: float | None = None) -> str:
+def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Sequence[str] = (), wall_time_s: float | None = None,
+                    beyond: str = "") -> str:
+    """The report; `beyond` is the markdown of the beyond-the-paper sections (report_beyond.render_sections)."""
     cs = claims(results)
     done = sum(c.reproduced is True for c in cs)
     parts = [
@@ -700,6 +702,11 @@ def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Se
                   "recovery: post-phase VSD.", "",
                   _render_comparison(tables["ev_ice_comparison"]), ""]
     parts += ["## The paper's claims", "", _render_claims(cs), ""]
+    if beyond:
+        parts += ["# Beyond the paper", "",
+                  "Every run above also carried SUMO's SSM device on its attacked vehicles, SUMO's energy models and the "
+                  "detectors; the paper's attacks that collided were run again with the mitigation (`mitigated/<id>/`). "
+                  "See docs/beyond.md.", "", beyond.strip("\n"), ""]
     if figures:
         parts += ["## Figures", ""] + [f"- [{Path(f).name}](figures/{Path(f).name})" for f in figures] + [""]
     return "\n".join(parts)
@@ -713,5 +720,13 @@ def write_report(out_dir: Path, outcomes: Sequence[Outcome], figures: Sequence[s
     written = {}
     for name, rows in tables.items():
         written[name] = write_text_atomic(out_dir / f"{name}.csv", _csv(TABLE_COLUMNS[name], rows))
-    written["report"] = write_text_atomic(out_dir / "report.md", render_markdown(results, tables, figures, wall_time_s))
+    beyond = ""
+    if (out_dir / "runs").is_dir():
+        from sumo_attacks import report_beyond
+
+        extra = report_beyond.write_beyond_report(out_dir)
+        written.update({f"beyond:{k}": v for k, v in extra.items()})
+        figure = f"figures/{report_beyond.FIGURE_NAME}" if "figure" in extra else None
+        beyond = report_beyond.render_sections(out_dir, figure=figure, heading_level=2)
+    written["report"] = write_text_atomic(out_dir / "report.md", render_markdown(results, tables, figures, wall_time_s, beyond))
     return written

@@ -154,6 +154,43 @@ def ssm_attack_rows(rows: Sequence[dict]) -> list[dict]:
     return out
 
 
+def paper_mark(attack: str) -> str:
+    """The paper's "shorter time to collision" mark of an attack: "ev", "ice", "---" (no collision) or ""."""
+    from sumo_attacks import paper
+
+    row = paper.risk_classification().get(attack)
+    if row is None:
+        return ""
+    ev, ice = row.marks[("shorter_time_to_collision", "ev")], row.marks[("shorter_time_to_collision", "ice")]
+    if ev == "yes" and ice != "yes":
+        return "ev"
+    if ice == "yes" and ev != "yes":
+        return "ice"
+    return "---" if "no-collision" in (ev, ice) else ""
+
+
+def ssm_paper_rows(attack_rows: Sequence[dict]) -> list[dict]:
+    """The paper's "shorter time to collision" column next to ours from the SSM device, for the
+    six attacks (the family of each the paper's tables use). The paper can only mark attacks
+    that collided ('---' otherwise); the SSM minimum TTC gives an answer for every attack."""
+    from sumo_attacks.experiments import TABLE_FAMILY
+
+    by_family = {r["family"]: r for r in attack_rows}
+    out = []
+    for attack, fam in TABLE_FAMILY.items():
+        r = by_family.get(fam)
+        if r is None:
+            continue
+        theirs = paper_mark(attack)
+        ours = r["shorter_ttc"]
+        agrees = "" if theirs in ("", "---") or ours == "" else ("yes" if ours == theirs else "no")
+        out.append({"attack": attack, "family": fam, "paper_shorter_ttc": theirs, "ssm_shorter_ttc": ours,
+                    "ev_min_ttc_s": r["ev_min_ttc_s"], "ice_min_ttc_s": r["ice_min_ttc_s"],
+                    "scenarios_ev_shorter": r["scenarios_ev_shorter"], "scenarios_ice_shorter": r["scenarios_ice_shorter"],
+                    "agrees": agrees})
+    return out
+
+
 # --------------------------------------------------------------------------- energy
 
 
@@ -360,6 +397,7 @@ def build(folder: Path) -> dict[str, list[dict]]:
     return {
         "beyond_ssm": ssm,
         "beyond_ssm_attacks": ssm_attack_rows(ssm),
+        "beyond_ssm_paper": ssm_paper_rows(ssm_attack_rows(ssm)),
         "beyond_energy": energy,
         "beyond_energy_attacks": energy_attack_rows(energy),
         "beyond_detection": det,
@@ -368,32 +406,78 @@ def build(folder: Path) -> dict[str, list[dict]]:
     }
 
 
-def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, figure: str | None = None) -> str:
+def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, figure: str | None = None,
+                    heading_level: int = 2) -> str:
+    """The markdown of the beyond-the-paper sections (headings at `heading_level`)."""
     t = tables or build(folder)
-    parts = ["## Surrogate safety from SUMO's SSM device", "",
-             f"Lowest minimum TTC [s] over the scenarios of the attacked vehicles behind their leaders and their followers behind them in the attack window ({ATTACK_PHASE} phase; 0 = a collision); "
-             "`shorter` is the powertrain that comes closer to a collision in more scenarios (the earlier collision, else the smaller minimum TTC), the paper's \"shorter time to collision\" column.", "",
-             _md(("family", "ev_min_ttc_s", "ice_min_ttc_s", "shorter_ttc", "scenarios_ev_shorter", "scenarios_ice_shorter"), t["beyond_ssm_attacks"]), "",
-             "## Energy cost of each attack (SUMO's electric model and HBEFA4 petrol)", "",
-             "ACC vehicles over the attack and the recovery after it (during + post phases): mean change of the energy per 100 km "
-             "(EV kWh/100 km, ICE l/100 km) against the same scenario's baseline, over the scenarios without a collision before the run ends. "
-             "Per-scenario values, also per vehicle, are in beyond_energy.csv.", "",
-             _md(("family", "ev_change_pct", "ev_valid_scenarios", "ice_change_pct", "ice_valid_scenarios"), t["beyond_energy_attacks"], 1), "",
-             "## Detection", "",
-             "Per attack and detector over its scenarios and powertrains: mean true/false positive rates over the vehicles, median latency "
-             "after the onset, and in how many of the runs that collided the detector fired before the collision. Baseline rows give the false-positive rate on clean data.", "",
-             _md(("family", "detector", "runs", "mean_tpr", "mean_fpr", "median_latency_s", "collided_runs", "detected_before_collision"), t["beyond_detection_attacks"]), ""]
+    h = "#" * heading_level
+    parts = [f"{h} Shorter time to collision, from SUMO's SSM device", "",
+             "The paper's \"shorter time to collision\" column of its EV-vs-ICE table marks the powertrain that collides first, "
+             "and can mark only the attacks that collide (`---`). SUMO's SSM device on the attacked vehicles gives the minimum "
+             f"time to collision (TTC) of each attacked vehicle behind its leader and of its follower behind it during the attack "
+             f"({ATTACK_PHASE} phase; 0 s = a collision), so every attack gets an answer. Per scenario the powertrain closer to a "
+             "collision is the one that collides earlier, else the one with the smaller minimum TTC; `ssm` is the powertrain that "
+             "is closer in more of the four scenarios (`tie` when equally many). TTC columns: the lowest over the scenarios.", "",
+             _md(("attack", "family", "paper_shorter_ttc", "ssm_shorter_ttc", "agrees", "ev_min_ttc_s", "ice_min_ttc_s",
+                  "scenarios_ev_shorter", "scenarios_ice_shorter"), t.get("beyond_ssm_paper", [])), ""]
+    others = [r for r in t["beyond_ssm_attacks"] if r["family"] not in {x["family"] for x in t.get("beyond_ssm_paper", [])}]
+    if others:
+        parts += ["The other families (alternative readings, V2X attacks):", "",
+                  _md(("family", "ev_min_ttc_s", "ice_min_ttc_s", "shorter_ttc", "scenarios_ev_shorter", "scenarios_ice_shorter"), others), ""]
+    parts += ["Per scenario (with the maximum DRAC, m/s^2): beyond_ssm.csv.", "",
+              f"{h} Energy cost of each attack, EV vs ICE (SUMO's electric model and HBEFA4 petrol)", "",
+              "ACC vehicles over the attack and the recovery after it (during + post phases): the change of the energy per 100 km "
+              "(EV kWh/100 km, ICE l/100 km) against the same scenario's baseline, averaged over the scenarios in which the run "
+              "did not collide before it ended (a collided run has no valid energy; `valid scenarios` counts the rest, `---` none). "
+              "Per scenario, also per vehicle: beyond_energy.csv.", "",
+              _md(("family", "ev_change_pct", "ev_valid_scenarios", "ice_change_pct", "ice_valid_scenarios", "costlier"),
+                  [{**r, "costlier": _costlier(r)} for r in t["beyond_energy_attacks"]], 1), "",
+              f"{h} Detection", "",
+              "Per attack and detector over its scenarios and powertrains: mean true/false positive rates over the vehicles, median latency "
+              "after the onset, and in how many of the runs that collided the detector fired before the collision. Baseline rows give the "
+              "false-positive rate on clean data. Per run: beyond_detection.csv.", "",
+              _md(("family", "detector", "runs", "mean_tpr", "mean_fpr", "median_latency_s", "collided_runs", "detected_before_collision"),
+                  t["beyond_detection_attacks"]), ""]
     if figure:
-        parts += [f"![detection vs collision]({figure})", ""]
-    parts += ["## Mitigation (sensor-only IDM fallback on the consistency detector's alarm)", "",
-              "Collisions without and with mitigation, and the attack-window V_avg with mitigation against the baseline (cost in %).", "",
-              _md(("family", "scenario", "powertrain", "collisions_off", "collisions_on", "avoided", "v_avg_baseline_mps", "v_avg_on_mps", "v_avg_cost_pct"), t["beyond_mitigation"]), ""]
+        parts += ["Detection time vs time to collision (every run that collided: the bar ends at the first collision, "
+                  "the markers are the detectors' first alarms, both after the attack onset):", "",
+                  f"![detection vs collision]({figure})", ""]
     rows = t["beyond_mitigation"]
+    parts += [f"{h} Mitigation (sensor-only IDM fallback on the consistency detector's alarm)", "",
+              "Collisions without and with mitigation, and the attack-window V_avg with mitigation against the baseline "
+              "(cost in %, > 0: slower than the baseline; `---`: the phase is invalid because of a collision).", ""]
     if rows:
         avoided = sum(r["avoided"] for r in rows)
         collided = sum(r["collisions_off"] > 0 for r in rows)
-        parts += [f"Mitigation avoided the collisions of {avoided} of the {collided} runs that collided without it.", ""]
+        parts += [f"Mitigation avoided the collisions of {avoided} of the {collided} runs that collided without it.", "",
+                  _md(("family", "scenario", "powertrain", "collisions_off", "first_collision_off_s", "collisions_on", "first_collision_on_s",
+                       "avoided", "v_avg_baseline_mps", "v_avg_on_mps", "v_avg_cost_pct"), rows), ""]
+        summary = mitigation_attack_rows(rows)
+        parts += ["Per attack, EV vs ICE:", "",
+                  _md(("family", "powertrain", "runs", "collided_off", "avoided", "mean_v_avg_cost_pct"), summary, 1), ""]
+    else:
+        parts += ["No mitigated runs.", ""]
     return "\n".join(parts)
+
+
+def _costlier(row: dict) -> str:
+    """Which powertrain the attack costs more energy, relatively ("" when one side has no valid scenario)."""
+    ev, ice = row.get("ev_change_pct", math.nan), row.get("ice_change_pct", math.nan)
+    if math.isnan(ev) or math.isnan(ice):
+        return ""
+    return "ev" if ev > ice else "ice" if ice > ev else "tie"
+
+
+def mitigation_attack_rows(rows: Sequence[dict]) -> list[dict]:
+    """Per attack family and powertrain: mitigated runs, collisions avoided, mean V_avg cost."""
+    out = []
+    for fam, pt in dict.fromkeys((r["family"], r["powertrain"]) for r in rows):
+        mine = [r for r in rows if r["family"] == fam and r["powertrain"] == pt]
+        costs = [r["v_avg_cost_pct"] for r in mine if not math.isnan(r["v_avg_cost_pct"])]
+        out.append({"family": fam, "powertrain": pt, "runs": len(mine), "collided_off": sum(r["collisions_off"] > 0 for r in mine),
+                    "avoided": sum(bool(r["avoided"]) for r in mine),
+                    "mean_v_avg_cost_pct": sum(costs) / len(costs) if costs else math.nan})
+    return out
 
 
 def write_beyond_report(folder: Path) -> dict[str, Path]:

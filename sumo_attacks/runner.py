@@ -46,7 +46,8 @@ class RunResult:
     summary: dict
 
 
-def sumo_arguments(scenario: Scenario, net: Path, routes: Path, work: Path, write_fcd: bool) -> list[str]:
+def sumo_arguments(scenario: Scenario, net: Path, routes: Path, work: Path, write_fcd: bool,
+                   extra_fcd_attributes: Sequence[str] = ()) -> list[str]:
     sim = scenario.simulation
     args = [
         "--net-file", str(net),
@@ -70,7 +71,7 @@ def sumo_arguments(scenario: Scenario, net: Path, routes: Path, work: Path, writ
     if write_fcd:
         args += [
             "--fcd-output", str(work / "fcd.xml"),
-            "--fcd-output.attributes", ",".join(FCD_ATTRIBUTES),
+            "--fcd-output.attributes", ",".join(FCD_ATTRIBUTES + tuple(extra_fcd_attributes)),
             "--fcd-output.max-leader-distance", f"{sim.lookahead_m:g}",
         ]
     return args
@@ -125,8 +126,9 @@ def run_scenario(
                 c.attach(controller)
         controllers: list[StepController] = ([controller] if controller else []) + list(extra_controllers)
         session = SumoSession(backend=backend, gui=gui)
-        device_args = devices.sumo_args(work) if devices is not None else []
-        session.start(sumo_arguments(scenario, net, routes, work, write_fcd=True) + device_args)
+        device_args = devices.sumo_args(work, scenario.attack.targets) if devices is not None else []
+        fcd_extra = devices.fcd_attributes() if devices is not None else ()
+        session.start(sumo_arguments(scenario, net, routes, work, write_fcd=True, extra_fcd_attributes=fcd_extra) + device_args)
         try:
             sumo_version = session.version
             end = scenario.simulation.duration_s - 1e-9

@@ -193,7 +193,11 @@ class SumoSession:
         self._used = set()
 
     def _results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
-        self._subscribe(vehicle_id, variables, lookahead_m)
+        try:
+            self._subscribe(vehicle_id, variables, lookahead_m)
+        except self._errors:  # the vehicle is no longer in the simulation (removed, vanished)
+            self._subscribed.pop(vehicle_id, None)
+            return None
         self._used.add(vehicle_id)
         results = self._api.vehicle.getSubscriptionResults(vehicle_id)
         return results if results else None
@@ -202,7 +206,11 @@ class SumoSession:
         """Subscribe one attacked vehicle: its speed, its lane's allowed speed and its leader."""
         tc = _constants()
         self._watched.add(vehicle_id)
-        self._subscribe(vehicle_id, frozenset((tc.VAR_SPEED, tc.VAR_ALLOWED_SPEED, tc.VAR_LEADER)), lookahead_m)
+        try:
+            self._subscribe(vehicle_id, frozenset((tc.VAR_SPEED, tc.VAR_ALLOWED_SPEED, tc.VAR_LEADER)), lookahead_m)
+        except self._errors:  # the vehicle is no longer in the simulation; perceive() reports None
+            self._watched.discard(vehicle_id)
+            self._subscribed.pop(vehicle_id, None)
 
     def speed_cap_mps(self, vehicle_id: str) -> float | None:
         """The lane's speed limit for this vehicle times its speedFactor (SUMO's cap on its desired
@@ -305,7 +313,10 @@ def _connect_traci(traci_module, cmd: list[str]):
     proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.DEVNULL)
     try:
         with contextlib.redirect_stdout(io.StringIO()):
-            return traci_module.connect(port, numRetries=1500, proc=proc, waitBetweenRetries=0.02)
+            connection = traci_module.connect(port, numRetries=1500, proc=proc, waitBetweenRetries=0.02)
+        # sumo accepts the connection before it loads its inputs: a bad net shows up here
+        connection.getVersion()
+        return connection
     except BaseException:
         proc.kill()
         proc.wait()

@@ -410,10 +410,7 @@ def test_malformed_net_is_a_simulation_error(tmp_path, backend):
 @pytest.mark.sumo
 @pytest.mark.parametrize(
     "backend",
-    ["libsumo", pytest.param("traci", marks=pytest.mark.xfail(
-        strict=True, reason="known gap: a failed traci start leaves traci's 'default' connection registered, so "
-                            "every later traci start in the process fails ('Connection ... is already active'); "
-                            "fix: close the API in SumoSession.start's except branch (session.py)"))],
+    ["libsumo", "traci"],
 )
 def test_a_failed_start_does_not_spoil_the_next_run(tmp_path, backend):
     """In-process sweeps: one run's SUMO failing to start must not take the next run down."""
@@ -456,21 +453,15 @@ class _Remover:
             self.removed_at_s = session.time_s
 
 
-_KNOWN_VANISH_BUG = pytest.mark.xfail(
-    strict=True,
-    reason="known gap: SumoSession.perceive subscribes a vanished vehicle and libsumo/traci raise a raw "
-           "TraCIException (not a SumoAttacksError), so the CLI would print a traceback; fix in session.py",
-)
-
 
 @pytest.mark.sumo
 @pytest.mark.parametrize(
     ("backend", "forget_first"),
     [
         ("libsumo", False),
-        pytest.param("libsumo", True, marks=_KNOWN_VANISH_BUG),
+        ("libsumo", True),
         ("traci", False),
-        pytest.param("traci", True, marks=_KNOWN_VANISH_BUG),
+        ("traci", True),
     ],
 )
 def test_target_vanishing_mid_attack_is_not_a_traceback(tmp_path, backend, forget_first):
@@ -497,8 +488,6 @@ def test_target_vanishing_mid_attack_is_not_a_traceback(tmp_path, backend, forge
 
 
 @pytest.mark.sumo
-@pytest.mark.xfail(strict=True, reason="known gap: run --lookahead (with --sumocfg) takes any float, nan and <= 0 "
-                                       "included; the check belongs in commands/run_cmd.py")
 def test_lookahead_is_validated_before_sumo_starts(tmp_path, capsys):
     cfg = _broken_sumocfg(tmp_path)  # if SUMO starts at all it fails with exit 1, not 2
     argv = ["run", "--sumocfg", str(cfg), "--attack", "dpda", "--targets", "ids:v1", "--window", "1:5",

@@ -5,6 +5,7 @@ simulation, its outputs in --out. With --sumocfg the user's own SUMO configurati
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from sumo_attacks.commands.options import parse_ring_targets, parse_sets, parse_window
@@ -89,6 +90,9 @@ def handle_sumocfg(args: argparse.Namespace) -> int:
         raise ConfigError("--targets", "", "required with --sumocfg, e.g. --targets fraction:0.05")
     if not args.window:
         raise ConfigError("--window", "", "required with --sumocfg, e.g. --window 60:90")
+    for flag, value in (("--lookahead", args.lookahead), ("--fcd-radius", args.fcd_radius)):
+        if not math.isfinite(value) or value < 0 or (flag == "--lookahead" and value == 0):
+            raise ConfigError(flag, str(value), "expected a finite distance in m (> 0 for --lookahead, >= 0 for --fcd-radius)")
     params = parse_sets(args.sets)
     dotted = [k for k in params if "." in k]
     if dotted:

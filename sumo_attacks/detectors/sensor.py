@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 from sumo_attacks.attacks._v2x import standard_normal
 from sumo_attacks.perception import Perception
@@ -30,9 +31,18 @@ class OnboardSensor:
 
     def read(self, truth: Perception) -> Reading:
         vid, t = truth.chain[0].vehicle_id, truth.time_s
-        own = max(0.0, truth.speed_mps + self.own_speed_noise_mps * standard_normal(self.seed, vid, t, "odo"))
+        odo, ranging, doppler = _noise(self.seed, vid, t)
+        own = max(0.0, truth.speed_mps + self.own_speed_noise_mps * odo)
         if not math.isfinite(truth.gap_m) or truth.gap_m > self.range_m:
             return Reading(own, None, None)
-        gap = truth.gap_m + self.gap_noise_m * standard_normal(self.seed, vid, t, "range")
-        leader = max(0.0, truth.leader_speed_mps + self.speed_noise_mps * standard_normal(self.seed, vid, t, "doppler"))
+        gap = truth.gap_m + self.gap_noise_m * ranging
+        leader = max(0.0, truth.leader_speed_mps + self.speed_noise_mps * doppler)
         return Reading(own, gap, leader)
+
+
+@lru_cache(maxsize=1024)
+def _noise(seed: int, vid: str, time_s: float) -> tuple[float, float, float]:
+    """The three N(0, 1) draws of one reading; cached, since several detectors (and the
+    mitigation) read the same vehicle's sensor at the same instant."""
+    return (standard_normal(seed, vid, time_s, "odo"), standard_normal(seed, vid, time_s, "range"),
+            standard_normal(seed, vid, time_s, "doppler"))
