@@ -41,8 +41,12 @@ def load(settings: Mapping[str, Any]):
     """The validated Scenario of a settings mapping (nothing is run)."""
     from sumo_attacks.config import load_scenario
 
+    from sumo_attacks.session import BACKENDS
+
     if "scenario" not in settings:
         raise ConfigError("settings", "scenario", "missing (a bundled name such as paper-IV or a .toml path)")
+    if settings.get("backend", "libsumo") not in BACKENDS:
+        raise ConfigError("settings", "backend", f"expected one of {', '.join(BACKENDS)}, got {settings['backend']!r}")
     return load_scenario(str(settings["scenario"]), scenario_overrides(settings))
 
 

@@ -65,10 +65,11 @@ def split_settings(settings: Mapping[str, Any]) -> tuple[dict[str, Any], dict[st
 
 
 def run_beyond_one(settings: Mapping[str, Any], out_dir: Path, *, mitigate: bool | None = None, devices: bool | None = None,
-                   detection: bool | None = None):
+                   detection: bool | None = None, lean_mitigation: bool = False):
     """One run from flat settings (as `api.run`), with SUMO's devices, the detectors and optionally
     the mitigation. Arguments left None take the settings' `devices` / `detection` / `mitigation`
-    keys, and default to devices on, detection on, mitigation off."""
+    keys, and default to devices on, detection on, mitigation off. `lean_mitigation`: the
+    mitigation's own detector on the attacked vehicles only (`mitigation_for(..., lean=True)`)."""
     from sumo_attacks import api
     from sumo_attacks.detection import detection_observer
     from sumo_attacks.devices import Devices
@@ -80,7 +81,7 @@ def run_beyond_one(settings: Mapping[str, Any], out_dir: Path, *, mitigate: bool
     devices = flags.get("devices", True) if devices is None else devices
     detection = flags.get("detection", True) if detection is None else detection
     scenario = api.load(rest)
-    extra = [mitigation_for(scenario)] if mitigate else [detection_observer(scenario)] if detection else []
+    extra = [mitigation_for(scenario, lean=lean_mitigation)] if mitigate else [detection_observer(scenario)] if detection else []
     return run_scenario(scenario, Path(out_dir), backend=str(rest.get("backend", "libsumo")),
                         extra_controllers=extra, devices=Devices() if devices else None)
 

@@ -61,6 +61,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"{PROG}: interrupted\n")
         return 130
+    except BrokenPipeError:  # e.g. `sumo-attacks sweep ... --dry-run | head`
+        sys.stderr.close()
+        return 0
 
 
 def split_sumo_args(argv: list[str]) -> tuple[list[str], list[str]]:

@@ -9,9 +9,10 @@ copy a live libsumo.
 
 Every run carries SUMO's SSM and energy devices and the detectors
 (`sumo_attacks.beyond_experiments.run_beyond_one`), so metrics.csv has the device columns and
-each run folder its detection_summary.csv. With mitigation on (the default "collided"), each
-paper attack run that collided is run again with the mitigation into DIR/mitigated/<id>/, as
-soon as it has finished; "all" does so for every paper attack run, "off" for none.
+each run folder its detection_summary.csv. With mitigation "collided" (the default), each run of
+the six attacks of the paper's tables (TABLE_FAMILY) that collided is run again with the
+mitigation (its consistency detector on the attacked vehicles) into DIR/mitigated/<id>/, as soon
+as it has finished; "all" does so for every run of those six, "off" for none.
 """
 
 from __future__ import annotations
@@ -151,7 +152,8 @@ def _run_one(experiment: Experiment, run_dir: str, mitigate: bool = False) -> Ru
     started, cpu = time.perf_counter(), time.process_time()
     try:
         # devices + detection; the mitigated twin needs neither the devices nor their cost
-        result = run_beyond_one(experiment.settings(), Path(run_dir), mitigate=mitigate, devices=not mitigate)
+        result = run_beyond_one(experiment.settings(), Path(run_dir), mitigate=mitigate, devices=not mitigate,
+                                lean_mitigation=True)
     except Exception as exc:  # reported per run; the reproduction goes on and names the failure
         return RunRecord(experiment.id, run_dir, None, time.perf_counter() - started, f"{type(exc).__name__}: {exc}",
                          time.process_time() - cpu)
@@ -257,8 +259,8 @@ def _collect(pool, experiments, runs: Path, records: dict, bar, on_done) -> None
 
 def wants_mitigation(experiment: Experiment, record: RunRecord, mitigation: str) -> bool:
     """Whether the reproduction runs this experiment again with mitigation (paper attacks only)."""
-    if mitigation == "off" or record.error or not experiment.family.paper or experiment.family.key == BASELINE.key:
-        return False
+    if mitigation == "off" or record.error or experiment.family.key not in TABLE_FAMILY.values():
+        return False  # the six attacks of the paper's tables (not the baseline, other delays or alternative readings)
     return mitigation == "all" or record.first_collision_s is not None
 
 

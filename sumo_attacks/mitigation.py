@@ -107,6 +107,16 @@ class Mitigation:
         return out
 
 
-def mitigation_for(scenario, detectors: Sequence[str] = ("consistency",), time_gap_factor: float = 1.5) -> Mitigation:
-    """Detection (all default detectors) plus mitigation driven by `detectors`, for a ring scenario."""
-    return Mitigation(detection_observer(scenario), tuple(detectors), time_gap_factor)
+def mitigation_for(scenario, detectors: Sequence[str] = ("consistency",), time_gap_factor: float = 1.5, *,
+                   lean: bool = False) -> Mitigation:
+    """Detection (all default detectors, on every ACC vehicle) plus mitigation driven by `detectors`,
+    for a ring scenario. `lean`: only the mitigation's own detectors, on the attacked vehicles
+    only (what the mitigation acts on; the cheaper twin run of a reproduction)."""
+    if lean:
+        observer = detection_observer(scenario, tuple(detectors))
+        observer = DetectionObserver(detectors=observer.detectors, watched=list(observer.attacked), idm_for=observer.idm_for,
+                                     attacked=observer.attacked, onset_s=observer.onset_s, end_s=observer.end_s,
+                                     lookahead_m=observer.lookahead_m)
+    else:
+        observer = detection_observer(scenario)
+    return Mitigation(observer, tuple(detectors), time_gap_factor)

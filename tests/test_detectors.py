@@ -121,7 +121,10 @@ def test_plausibility_sudden_appearance():
 def test_residual_fires_on_small_persistent_offsets_consistency_misses():
     att = build_attack("offset", {"gap_offset_m": 2.0, "speed_offset_mps": 1.0})
     stream = follow(attack=att)
-    assert first_alarm_s("consistency", stream) is None  # within its 3 m and 1.5 m/s tolerances
+    # within its 3 m and 1.5 m/s tolerances; with a sensor whose noise keeps the offsets several
+    # standard deviations inside them (at the default 0.3 m/s Doppler noise, 1 + 0.3 z > 1.5 m/s
+    # three samples in a row happens by chance in a fraction of the noise realizations)
+    assert first_alarm_s("consistency", stream, gap_noise_m=0.2, speed_noise_mps=0.1) is None
     t = first_alarm_s("residual", stream)
     assert t is not None and ONSET_S <= t < ONSET_S + 5.0
 

@@ -535,8 +535,6 @@ def test_sweep_boolean_for_a_bool_parameter_only(tmp_path, capsys):
     assert "grid.include_lengths" in line and "expected bool" in line
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: a sweep's `backend` setting is not checked (any string passes "
-                                       "--dry-run; the run then fails with a ValueError); fix in sweep.py")
 def test_sweep_backend_is_validated(tmp_path, capsys):
     pytest.importorskip("sumo_attacks.sweep")
     study = tmp_path / "study.toml"

@@ -1,16 +1,20 @@
 """The on-board sensor a detector trusts: the vehicle's own ranging (radar/lidar) of its true leader.
 
 Readings are the truth plus seeded Gaussian noise, fixed by (seed, vehicle, instant) so a run
-is reproducible; beyond `range_m` the sensor sees nothing.
+is reproducible; beyond `range_m` the sensor sees nothing. The draws come from numpy's PCG64
+seeded by (seed, vehicle, whole second), 1000 instants (SUMO's milliseconds) at a time, so a
+draw does not depend on the order in which vehicles or instants are read, and costs a lookup.
 """
 
 from __future__ import annotations
 
 import math
+import hashlib
 from dataclasses import dataclass
 from functools import lru_cache
 
-from sumo_attacks.attacks._v2x import standard_normal
+import numpy as np
+
 from sumo_attacks.perception import Perception
 
 
@@ -40,9 +44,17 @@ class OnboardSensor:
         return Reading(own, gap, leader)
 
 
-@lru_cache(maxsize=1024)
 def _noise(seed: int, vid: str, time_s: float) -> tuple[float, float, float]:
-    """The three N(0, 1) draws of one reading; cached, since several detectors (and the
-    mitigation) read the same vehicle's sensor at the same instant."""
-    return (standard_normal(seed, vid, time_s, "odo"), standard_normal(seed, vid, time_s, "range"),
-            standard_normal(seed, vid, time_s, "doppler"))
+    """The three N(0, 1) draws (odometry, ranging, Doppler) of one vehicle at one instant."""
+    ms = round(time_s * 1000.0)
+    second, k = divmod(ms, 1000)
+    block = _noise_block(seed, vid, second)
+    return float(block[k, 0]), float(block[k, 1]), float(block[k, 2])
+
+
+@lru_cache(maxsize=256)
+def _noise_block(seed: int, vid: str, second: int) -> np.ndarray:
+    """1000 x 3 N(0, 1) draws of one vehicle in one whole second (row: the millisecond)."""
+    vkey = int.from_bytes(hashlib.blake2b(vid.encode(), digest_size=8).digest(), "big")
+    rng = np.random.Generator(np.random.PCG64([seed & 0xFFFFFFFF, vkey, second & 0xFFFFFFFFFFFFFFFF]))
+    return rng.standard_normal((1000, 3))
