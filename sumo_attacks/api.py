@@ -10,17 +10,20 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
+from sumo_attacks.beyond_experiments import BEYOND_KEYS
 from sumo_attacks.commands.options import parse_ring_targets, parse_window
 from sumo_attacks.errors import ConfigError
 
-RUN_OPTION_KEYS = ("scenario", "powertrain", "attack", "targets", "window", "seed", "backend")
+#: BEYOND_KEYS (`devices`, `detection`, `mitigation`: true/false) switch on SUMO's SSM and energy
+#: devices, the detectors and the mitigation of docs/beyond.md
+RUN_OPTION_KEYS = ("scenario", "powertrain", "attack", "targets", "window", "seed", "backend") + BEYOND_KEYS
 
 
 def scenario_overrides(settings: Mapping[str, Any]) -> dict[str, Any]:
     """The scenario-file overrides a settings mapping stands for."""
     overrides: dict[str, Any] = {}
     for key, value in settings.items():
-        if key in ("scenario", "backend"):
+        if key in ("scenario", "backend") or key in BEYOND_KEYS:
             continue
         if key == "powertrain":
             overrides["fleet.powertrain"] = value
@@ -45,14 +48,28 @@ def load(settings: Mapping[str, Any]):
 
     if "scenario" not in settings:
         raise ConfigError("settings", "scenario", "missing (a bundled name such as paper-IV or a .toml path)")
+    from sumo_attacks.beyond_experiments import split_settings
+
+    split_settings(settings)  # devices / detection / mitigation must be true or false
     if settings.get("backend", "libsumo") not in BACKENDS:
         raise ConfigError("settings", "backend", f"expected one of {', '.join(BACKENDS)}, got {settings['backend']!r}")
     return load_scenario(str(settings["scenario"]), scenario_overrides(settings))
 
 
 def run(settings: Mapping[str, Any], out_dir: Path):
-    """Run one experiment; returns the runner's RunResult."""
+    """Run one experiment; returns the runner's RunResult.
+
+    `devices = true` adds the SSM and energy columns to metrics.csv (and energy.csv),
+    `detection = true` the detectors (detection.csv, detection_summary.csv), `mitigation = true`
+    the mitigation (mitigation.csv; it implies detection); each absent key is false."""
     from sumo_attacks.runner import run_scenario
 
+    if any(key in settings for key in BEYOND_KEYS):
+        from sumo_attacks.beyond_experiments import run_beyond_one, split_settings
+
+        _, flags = split_settings(settings)
+        if any(flags.values()):
+            return run_beyond_one(settings, Path(out_dir), devices=flags.get("devices", False),
+                                  detection=flags.get("detection", False), mitigate=flags.get("mitigation", False))
     scenario = load(settings)
     return run_scenario(scenario, Path(out_dir), backend=str(settings.get("backend", "libsumo")))

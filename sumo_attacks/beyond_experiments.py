@@ -86,6 +86,53 @@ def run_beyond_one(settings: Mapping[str, Any], out_dir: Path, *, mitigate: bool
                         extra_controllers=extra, devices=Devices() if devices else None)
 
 
+def from_record(scenario, record: Mapping[str, Any], source: str):
+    """(Devices or None, the extra controllers) a run.json recorded (`devices`, `controllers`),
+    rebuilt so that a rerun repeats the run exactly (sumo_attacks/rerun.py)."""
+    from sumo_attacks.detection import DetectionObserver, detection_observer
+    from sumo_attacks.detectors import build_detector
+    from sumo_attacks.devices import Devices
+    from sumo_attacks.detectors.sensor import OnboardSensor
+    from sumo_attacks.errors import ConfigError
+    from sumo_attacks.mitigation import Mitigation
+
+    def observer(entry: Any, field: str) -> DetectionObserver:
+        if not isinstance(entry, dict) or not isinstance(entry.get("detectors"), list) or not isinstance(entry.get("watched"), list):
+            raise ConfigError(source, field, "expected an object with detectors and watched lists")
+        try:
+            detectors = [build_detector(d["name"], d.get("params") or {}) for d in entry["detectors"]]
+        except (TypeError, KeyError):
+            raise ConfigError(source, f"{field}.detectors", "expected a list of {name, params} objects") from None
+        base = detection_observer(scenario, detectors)
+        return DetectionObserver(detectors=base.detectors, watched=[str(v) for v in entry["watched"]], idm_for=base.idm_for,
+                                 attacked=base.attacked, onset_s=base.onset_s, end_s=base.end_s, lookahead_m=base.lookahead_m)
+
+    devices = None
+    if record.get("devices") is not None:
+        if not isinstance(record["devices"], dict):
+            raise ConfigError(source, "devices", "expected an object")
+        try:
+            devices = Devices.from_record(record["devices"])
+        except TypeError as exc:
+            raise ConfigError(source, "devices", str(exc)) from None
+    controllers = []
+    for i, entry in enumerate(record.get("controllers") or []):
+        field = f"controllers[{i}]"
+        kind = entry.get("kind") if isinstance(entry, dict) else None
+        if kind == "detection":
+            controllers.append(observer(entry, field))
+        elif kind == "mitigation":
+            try:
+                sensor = OnboardSensor(**(entry.get("sensor") or {}))
+            except TypeError as exc:
+                raise ConfigError(source, f"{field}.sensor", str(exc)) from None
+            controllers.append(Mitigation(observer(entry.get("detection"), f"{field}.detection"), tuple(entry.get("detectors") or ()),
+                                          float(entry.get("time_gap_factor", 1.5)), sensor))
+        else:
+            raise ConfigError(source, f"{field}.kind", f"expected detection or mitigation, got {kind!r}")
+    return devices, controllers
+
+
 @dataclass(frozen=True)
 class BeyondRecord:
     id: str

@@ -139,8 +139,26 @@ class Devices:
         return args
 
     # after the run ---------------------------------------------------------------------------
-    def phase_columns(self, work: Path, scenario: Scenario, step_length_s: float) -> tuple[list[dict], list[dict]]:
-        """(one dict of DEVICE_COLUMNS per phase, the per-vehicle energy rows)."""
+    def measure(self, work: Path, scenario: Scenario, step_length_s: float, first_collision_s: float | None):
+        """(the phase metrics, one dict of DEVICE_COLUMNS per phase, the per-vehicle energy rows).
+
+        With energy from the FCD, the metrics and the energy come from ONE streaming pass over
+        fcd.xml (the metrics exactly as `metrics_from_fcd` computes them)."""
+        if self.energy and self.energy_source == "fcd":
+            metrics, per_vehicle = metrics_and_energy(work / "fcd.xml", scenario.phases, step_length_s,
+                                                      electric_vehicle_types(scenario), first_collision_s)
+        else:
+            from sumo_attacks.metrics import metrics_from_fcd
+
+            metrics = metrics_from_fcd(work / "fcd.xml", scenario.phases, first_collision_s=first_collision_s)
+            per_vehicle = None
+        rows, energy_rows = self.phase_columns(work, scenario, step_length_s, per_vehicle)
+        return metrics, rows, energy_rows
+
+    def phase_columns(self, work: Path, scenario: Scenario, step_length_s: float,
+                      per_vehicle: list | None = None) -> tuple[list[dict], list[dict]]:
+        """(one dict of DEVICE_COLUMNS per phase, the per-vehicle energy rows); `per_vehicle`: the
+        energy records if already computed."""
         phases = scenario.phases
         rows = [{c: math.nan for c in DEVICE_COLUMNS} for _ in phases]
         energy_rows: list[dict] = []
@@ -148,11 +166,10 @@ class Devices:
             for row, ssm in zip(rows, ssm_per_phase(work / SSM_FILE, phases, scenario.attack.targets)):
                 row.update(ssm)
         if self.energy:
-            if self.energy_source == "fcd":
-                from sumo_attacks.demand import fleet_types
-
-                electric = {t.type_id for t in fleet_types(scenario).values() if t.emission_class.startswith(ELECTRIC_CLASS_PREFIXES)}
-                per_vehicle = energy_per_vehicle(work / "fcd.xml", phases, step_length_s, electric_types=electric)
+            if per_vehicle is not None:
+                pass
+            elif self.energy_source == "fcd":
+                per_vehicle = energy_per_vehicle(work / "fcd.xml", phases, step_length_s, electric_types=electric_vehicle_types(scenario))
             else:
                 per_vehicle = energy_per_vehicle(work / EMISSION_FILE, phases, step_length_s)
             energy_rows = [r.row() for r in per_vehicle]
@@ -255,47 +272,95 @@ class VehicleEnergy:
         }
 
 
-def energy_per_vehicle(path: Path, phases: Sequence[Phase], step_length_s: float,
-                       electric_types: Iterable[str] | None = None) -> list[VehicleEnergy]:
-    """Per phase and vehicle: distance, net electricity, recuperation and fuel, streamed from an
-    FCD file with the `fuel` and `electricity` attributes (electric_types: the vType ids of the
-    electric vehicles) or from SUMO's emission output (electric_types None: its `eclass`).
+def electric_vehicle_types(scenario: Scenario) -> frozenset[str]:
+    """The vType ids of a ring scenario's electric vehicles."""
+    from sumo_attacks.demand import fleet_types
+
+    return frozenset(t.type_id for t in fleet_types(scenario).values() if t.emission_class.startswith(ELECTRIC_CLASS_PREFIXES))
+
+
+class _EnergyAccumulator:
+    """Per phase and vehicle: distance, net electricity, recuperation and fuel from per-step rates.
 
     SUMO gives rates (Wh/s, mg/s) for the step that ends at each timestep; a step contributes
     rate x step length, and its distance is the new speed x step length (SUMO's Euler update).
     """
+
+    def __init__(self, phases: Sequence[Phase], step_length_s: float):
+        self.phases = tuple(phases)
+        self.dt = step_length_s
+        self.acc: dict[tuple[int, str], VehicleEnergy] = {}
+        self._time_s: float | None = None
+        self._in: list[int] = []
+
+    def add(self, time_s: float, vid: str, vtype: str, electric: bool, speed: float, electricity: float, fuel: float) -> None:
+        if time_s != self._time_s:  # a new timestep: the phases it falls in
+            self._time_s = time_s
+            self._in = [i for i, phase in enumerate(self.phases) if phase.contains(time_s)] if time_s > 0.0 else []
+        dt = self.dt
+        for i in self._in:  # t = 0: vehicles inserted, nothing driven yet
+            rec = self.acc.get((i, vid))
+            if rec is None:
+                rec = self.acc[(i, vid)] = VehicleEnergy(self.phases[i].name, vid, vtype, electric)
+            rec.distance_m += speed * dt
+            rec.electricity_wh += electricity * dt
+            if electricity < 0.0:
+                rec.regenerated_wh -= electricity * dt
+            rec.fuel_mg += fuel * dt
+
+    def result(self) -> list[VehicleEnergy]:
+        order = {p.name: i for i, p in enumerate(self.phases)}
+        return sorted(self.acc.values(), key=lambda r: (order[r.phase], _vehicle_key(r.vehicle_id)))
+
+
+def _rate(text: str | None) -> float:
+    return float(text) if text else 0.0
+
+
+def energy_per_vehicle(path: Path, phases: Sequence[Phase], step_length_s: float,
+                       electric_types: Iterable[str] | None = None) -> list[VehicleEnergy]:
+    """Per phase and vehicle: distance, net electricity, recuperation and fuel, streamed from an
+    FCD file with the `fuel` and `electricity` attributes (electric_types: the vType ids of the
+    electric vehicles) or from SUMO's emission output (electric_types None: its `eclass`)."""
     electric_types = None if electric_types is None else frozenset(electric_types)
-    acc: dict[tuple[int, str], VehicleEnergy] = {}
-    time_s = None
-    time_text = None
-    in_phases: list[int] = []
+    energy = _EnergyAccumulator(phases, step_length_s)
+    time_text, time_s = None, 0.0
     for element in iter_elements(Path(path), ("vehicle",)):
         parent = element.getparent()
         text = parent.get("time") if parent is not None and parent.tag == "timestep" else None
-        if text != time_text:  # a new timestep: its time and the phases it falls in
-            time_text = text
-            time_s = float(text) if text is not None else None
-            in_phases = [i for i, phase in enumerate(phases) if time_s is not None and phase.contains(time_s)]
-        if time_s is None or time_s <= 0.0 or not in_phases:
-            continue  # t = 0: vehicles inserted, nothing driven yet
-        a = element.attrib
-        vid = a.get("id", "")
-        vtype = a.get("type", "")
-        electric = vtype in electric_types if electric_types is not None else a.get("eclass", "").startswith(ELECTRIC_CLASS_PREFIXES)
-        speed = float(a.get("speed", "0"))
-        electricity = float(a.get("electricity", "0"))
-        fuel = float(a.get("fuel", "0"))
-        for i in in_phases:
-            rec = acc.get((i, vid))
-            if rec is None:
-                rec = acc[(i, vid)] = VehicleEnergy(phases[i].name, vid, vtype, electric)
-            rec.distance_m += speed * step_length_s
-            rec.electricity_wh += electricity * step_length_s
-            if electricity < 0.0:
-                rec.regenerated_wh -= electricity * step_length_s
-            rec.fuel_mg += fuel * step_length_s
-    order = {p.name: i for i, p in enumerate(phases)}
-    return sorted(acc.values(), key=lambda r: (order[r.phase], _vehicle_key(r.vehicle_id)))
+        if text is None:
+            continue
+        if text != time_text:
+            time_text, time_s = text, float(text)
+        get = element.get
+        vtype = get("type", "")
+        electric = vtype in electric_types if electric_types is not None else get("eclass", "").startswith(ELECTRIC_CLASS_PREFIXES)
+        energy.add(time_s, get("id", ""), vtype, electric, _rate(get("speed")), _rate(get("electricity")), _rate(get("fuel")))
+    return energy.result()
+
+
+def metrics_and_energy(fcd_path: Path, phases: Sequence[Phase], step_length_s: float, electric_types: Iterable[str],
+                       first_collision_s: float | None = None):
+    """(`metrics_from_fcd(fcd_path, phases, first_collision_s=...)`, `energy_per_vehicle(...)`) in one pass."""
+    from sumo_attacks.fcd import _float, _gap_m, _vehicles_with_time
+    from sumo_attacks.metrics import PhaseAccumulator
+
+    electric_types = frozenset(electric_types)
+    metrics = PhaseAccumulator(phases)
+    energy = _EnergyAccumulator(phases, step_length_s)
+    add_metrics, add_energy = metrics.add, energy.add
+    for time_s, element in _vehicles_with_time(fcd_path):
+        get = element.get
+        vid = get("id", "")
+        speed = get("speed")
+        try:
+            speed_mps = float(speed)
+        except (TypeError, ValueError):
+            speed_mps = _float(speed, fcd_path, "vehicle.speed")
+        add_metrics(time_s, vid, speed_mps, _gap_m(get))
+        vtype = get("type", "")
+        add_energy(time_s, vid, vtype, vtype in electric_types, speed_mps, _rate(get("electricity")), _rate(get("fuel")))
+    return metrics.result(first_collision_s), energy.result()
 
 
 def _vehicle_key(vid: str) -> tuple:

@@ -6,7 +6,9 @@ the backend and the seed; that is all a rerun needs. A `--sumocfg` run's run.jso
 FCD scope and the options passed on to SUMO; it is rerun from those (the user's SUMO files are
 read again: they must not have changed). The rerun goes into a fresh folder, never over the
 original, and `metrics.csv` and `collisions.csv` must come out byte-identical (a file the
-original run did not write, e.g. metrics.csv of a run without FCD, is not compared).
+original run did not write, e.g. metrics.csv of a run without FCD, is not compared). A run with
+SUMO's devices, the detectors or the mitigation recorded them in run.json (`devices`,
+`controllers`); the rerun applies them again, and their CSVs are compared too.
 """
 
 from __future__ import annotations
@@ -17,8 +19,9 @@ from pathlib import Path
 
 from sumo_attacks.errors import ConfigError
 
-#: the outputs a rerun must reproduce exactly
-COMPARED_FILES = ("metrics.csv", "collisions.csv")
+#: the outputs a rerun must reproduce exactly (the last four only from runs with SUMO's devices,
+#: detection or mitigation, docs/beyond.md)
+COMPARED_FILES = ("metrics.csv", "collisions.csv", "energy.csv", "detection.csv", "detection_summary.csv", "mitigation.csv")
 BACKENDS = ("libsumo", "traci")
 
 
@@ -147,13 +150,17 @@ def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None
     if out_dir.resolve() == run_dir.resolve():
         raise ConfigError("--out", str(out_dir), "is the original run's folder")
     if scenario is not None:
-        result = run_scenario(scenario, out_dir, backend=backend)
+        # SUMO's devices, the detectors and the mitigation, as run.json recorded them
+        from sumo_attacks.beyond_experiments import from_record
+
+        devices, controllers = from_record(scenario, record, source)
+        result = run_scenario(scenario, out_dir, backend=backend, extra_controllers=controllers, devices=devices)
     else:
         result = _rerun_sumocfg(record, source, out_dir, backend)
     return RerunReport(
         original=run_dir,
         rerun=result.out_dir,
-        compared=COMPARED_FILES,
+        compared=tuple(n for n in COMPARED_FILES if (run_dir / n).is_file() or (result.out_dir / n).is_file()),
         differing=differing_files(run_dir, result.out_dir),
         sumo_version_then=str(record.get("sumo_version", "")),
         sumo_version_now=str(result.summary.get("sumo_version", "")),

@@ -2,29 +2,26 @@
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
-_SOURCE_ROOT = Path(__file__).resolve().parents[1]
+_PACKAGE_DIR = Path(__file__).resolve().parent
+_SOURCE_ROOT = _PACKAGE_DIR.parent
 
 
-def _bundled_dir(package: str, folder: str) -> Path | None:
-    try:
-        path = Path(str(resources.files(package)))
-        if path.is_dir():
-            return path
-    except (ModuleNotFoundError, TypeError):
-        pass
-    candidate = _SOURCE_ROOT / folder
-    return candidate if candidate.is_dir() else None
+def _bundled_dir(folder: str) -> Path | None:
+    """`sumo_attacks/<folder>` in an installed wheel, else `<folder>` at the top of a checkout."""
+    for candidate in (_PACKAGE_DIR / folder, _SOURCE_ROOT / folder):
+        if candidate.is_dir():
+            return candidate
+    return None
 
 
 def scenarios_dir() -> Path | None:
-    return _bundled_dir("sumo_attacks.scenarios", "scenarios")
+    return _bundled_dir("scenarios")
 
 
 def networks_dir() -> Path | None:
-    return _bundled_dir("sumo_attacks.networks", "networks")
+    return _bundled_dir("networks")
 
 
 def bundled_network_path(name: str) -> Path | None:

@@ -27,6 +27,10 @@ RUNS_DIR = "runs"
 STATUS_OK = "ok"
 STATUS_FAILED = "failed"
 PHASE_METRICS = ("v_avg_mps", "vsd_mean_mps", "ssd_mean_m", "thw_mean_s", "valid")
+#: SUMO's device columns (sumo_attacks.devices.DEVICE_COLUMNS; runs with `devices = true`), per phase
+DEVICE_METRICS = ("min_ttc_s", "max_drac_mps2", "min_ttc_fleet_s", "acc_kwh_per_100km", "acc_l_per_100km", "hdv_l_per_100km")
+#: per-detector columns from detection_summary.csv (runs with `detection` or `mitigation`)
+DETECTION_METRICS = ("tpr", "fpr", "detection_s", "latency_s", "lead_s")
 ERROR_CHARS = 500  # the error column keeps the first line, cut here; error.txt has the traceback
 PARQUET_METADATA_KEY = b"sumo_attacks"
 _PARTIAL_MARKERS = (".part-", ".stale-")
@@ -224,7 +228,10 @@ def _number(text: str) -> float:
 
 
 def _read_metrics(folder: Path) -> list[dict]:
-    path = Path(folder) / "metrics.csv"
+    return _read_csv(Path(folder) / "metrics.csv")
+
+
+def _read_csv(path: Path) -> list[dict]:
     if not path.is_file():
         return []
     with path.open(encoding="utf-8", newline="") as fh:
@@ -260,9 +267,14 @@ def row_from_run_dir(folder: Path) -> dict:
             # sumocfg runs have a group column: "all" vehicles (plain names) and "targeted" ones
             group = m.get("group") or "all"
             prefix = f"{m['phase']}_" if group == "all" else f"{group}_{m['phase']}_"
-            for metric in PHASE_METRICS:
+            for metric in PHASE_METRICS + DEVICE_METRICS:
                 if metric in m:
                     row[prefix + metric] = (m[metric] == "true") if metric == "valid" else _number(m[metric])
+        # detection (runs with `detection` or `mitigation`): per detector, e.g. consistency_latency_s
+        for d in _read_csv(folder / "detection_summary.csv"):
+            for metric in DETECTION_METRICS:
+                if metric in d:
+                    row[f"{d['detector']}_{metric}"] = _number(d[metric])
     else:
         row["first_collision_s"] = math.nan
         row["collided"] = None

@@ -141,8 +141,11 @@ def run_scenario(
             session.close()
         collisions = read_collisions(work / "collisions.xml")
         first = collisions[0].time_s if collisions else None
-        metrics = metrics_from_fcd(work / "fcd.xml", scenario.phases, first_collision_s=first)
-        device_rows, energy_rows = devices.phase_columns(work, scenario, step_length_s) if devices is not None else (None, [])
+        if devices is not None:  # the metrics and the device columns (one pass over fcd.xml)
+            metrics, device_rows, energy_rows = devices.measure(work, scenario, step_length_s, first)
+        else:
+            metrics = metrics_from_fcd(work / "fcd.xml", scenario.phases, first_collision_s=first)
+            device_rows, energy_rows = None, []
         wall = time.perf_counter() - started
         attack = build_attack(scenario.attack.name, scenario.attack.params_dict)
         summary = {

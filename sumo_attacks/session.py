@@ -50,6 +50,9 @@ class SumoSession:
             e for e in (getattr(self._api, "TraCIException", None), getattr(getattr(self._api, "exceptions", None), "FatalTraCIError", None)) if e
         )
         binary = checkBinary("sumo-gui" if self.gui else "sumo")
+        if self.gui:
+            # start stepping at once (sumo-gui otherwise waits for its play button) and close at the end
+            sumo_args = [*sumo_args, "--start", "true", "--quit-on-end", "true"]
         try:
             if self.backend == "traci":
                 self._api = _connect_traci(self._api, [binary, *sumo_args])

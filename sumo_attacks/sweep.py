@@ -323,7 +323,7 @@ def sumocfg_call(settings: Mapping[str, Any], source: str = "sweep", field_of=No
     for key in settings:
         if "." in key:
             raise ConfigError(source, field_of(key), "scenario fields do not apply to a sumocfg run (SUMO options go in sumo_args)")
-        if key in ("scenario", "powertrain"):
+        if key in ("scenario", "powertrain", "devices", "detection", "mitigation"):
             raise ConfigError(source, field_of(key), "only for the ring scenarios, not with sumocfg")
     for key in ("targets", "window"):
         if key not in settings:

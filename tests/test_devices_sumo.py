@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -76,8 +77,39 @@ def test_devices_do_not_change_the_motion(tmp_path):
     body = lambda p: [line for line in p.read_text().splitlines() if not line.lstrip().startswith(("<!--", "<?xml")) and "generated on" not in line]
     plain, with_devices = body(tmp_path / "plain" / "fcd.xml"), body(tmp_path / "devices" / "fcd.xml")
     fcd = lambda lines: [l for l in lines if "<timestep" in l or "<vehicle" in l]
-    assert fcd(plain) == fcd(with_devices) and len(fcd(plain)) > 1000
+    # with the energy columns SUMO appends the fuel and electricity attributes to each sample;
+    # everything before them (the trajectory) must be byte-identical
+    energy_attrs = re.compile(r' fuel="[^"]*" electricity="[^"]*"')
+    assert all(energy_attrs.search(l) for l in fcd(with_devices) if "<vehicle" in l)
+    assert fcd(plain) == [energy_attrs.sub("", l) for l in fcd(with_devices)] and len(fcd(plain)) > 1000
     base = [r for r in rows(tmp_path / "plain" / "metrics.csv")]
     dev = [{k: r[k] for k in METRICS_COLUMNS} for r in rows(tmp_path / "devices" / "metrics.csv")]
     assert base == dev
     assert (tmp_path / "plain" / "collisions.csv").read_text() == (tmp_path / "devices" / "collisions.csv").read_text()
+
+
+def test_cheap_devices_measure_what_the_full_ones_do(tmp_path):
+    """SSM on the attacked vehicles only gives the same attacked-pair TTC/DRAC as SSM on every
+    vehicle, and the energy from the FCD attributes equals the one from SUMO's emission output."""
+    scenario = load_scenario("paper-II", {**SHORT, "attack.name": "eventual_stop", "fleet.powertrain": "ice"})
+    run_scenario(scenario, tmp_path / "cheap", devices=Devices())
+    run_scenario(scenario, tmp_path / "full", devices=Devices(ssm_vehicles="all", energy_source="emission-output", keep_files=True))
+    cheap, full = rows(tmp_path / "cheap" / "metrics.csv"), rows(tmp_path / "full" / "metrics.csv")
+    for c, f in zip(cheap, full):
+        for column in ("min_ttc_s", "max_drac_mps2", "acc_l_per_100km", "hdv_l_per_100km", "v_avg_mps"):
+            assert c[column] == f[column], (c["phase"], column)
+        if c["min_ttc_fleet_s"]:  # the full fleet sees at least these pairs
+            assert float(f["min_ttc_fleet_s"]) <= float(c["min_ttc_fleet_s"])
+    assert float(cheap[1]["min_ttc_s"]) < 10.0  # the attack is visible in what was compared
+    assert (tmp_path / "cheap" / ENERGY_FILE).read_text() == (tmp_path / "full" / ENERGY_FILE).read_text()
+    # the cheap run equips only the attacked vehicles: every conflict has one of them as ego
+    assert not (tmp_path / "cheap" / "ssm.xml").exists() and (tmp_path / "full" / "ssm.xml").stat().st_size > 0
+
+
+def test_devices_reject_bad_settings():
+    from sumo_attacks.errors import ConfigError
+
+    for bad in ({"ssm_vehicles": "some"}, {"energy_source": "battery"}, {"ssm_range_m": -1.0}, {"ssm_range_m": math.nan}):
+        with pytest.raises(ConfigError):
+            Devices(**bad)
+    assert Devices.from_record(Devices(ssm_vehicles="all").describe()) == Devices(ssm_vehicles="all")

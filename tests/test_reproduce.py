@@ -243,3 +243,63 @@ def test_reduced_reproduction_agrees_with_its_runs(tmp_path):
     assert sorted(timing["runs"]) == sorted(e.id for e in experiments)
     assert all(r["cpu_s"] > 0 for r in timing["runs"].values()) and list(timing["figures"]) == ["ba_I.png"]
     assert result.cpu_s == pytest.approx(timing["cpu_s"], abs=0.01)
+
+
+@pytest.mark.sumo
+def test_reduced_reproduction_beyond_sections_agree_with_the_runs(tmp_path):
+    """The SSM, energy, detection and mitigation sections of a real (reduced) reproduction carry
+    the runs' own CSV numbers, and BA (which collides in Scenario I) gets its mitigated twins."""
+    from sumo_attacks.devices import DEVICE_COLUMNS
+    from sumo_attacks.outputs import METRICS_COLUMNS
+
+    experiments = select(paper_experiments(), ["baseline", "ba"], ["I"])
+    result = reproduce(tmp_path, workers=2, experiments=experiments, progress=False, figures=False)
+    assert not result.failed
+    for e in experiments:
+        run = tmp_path / "runs" / e.id
+        assert tuple(open(run / "metrics.csv").readline().strip().split(",")) == METRICS_COLUMNS + DEVICE_COLUMNS
+        assert (run / "energy.csv").is_file() and (run / "detection_summary.csv").is_file()
+    # SSM: the per-scenario table is the runs' during-phase min TTC; the paper column row follows the collisions
+    ssm = {r["family"]: r for r in csv.DictReader(open(tmp_path / "beyond_ssm.csv"))}
+    firsts = {}
+    for pt in POWERTRAINS:
+        m = _metrics(tmp_path / "runs" / f"ba_I_{pt}")["during"]
+        assert float(ssm["ba"][f"{pt}_min_ttc_s"]) == pytest.approx(float(m["min_ttc_s"]))
+        firsts[pt] = float(list(csv.DictReader(open(tmp_path / "runs" / f"ba_I_{pt}" / "collisions.csv")))[0]["time_s"])
+    expected = "ev" if firsts["ev"] < firsts["ice"] else "ice" if firsts["ice"] < firsts["ev"] else None
+    assert ssm["ba"]["shorter_ttc"] == (expected or ssm["ba"]["shorter_ttc"])
+    paper_row = list(csv.DictReader(open(tmp_path / "beyond_ssm_paper.csv")))
+    assert [r["attack"] for r in paper_row] == ["ba"] and paper_row[0]["paper_shorter_ttc"] == "ev"
+    md = (tmp_path / "report.md").read_text()
+    assert "## Shorter time to collision, from SUMO's SSM device" in md
+    assert f"| ba | ba | ev | {paper_row[0]['ssm_shorter_ttc']} | {paper_row[0]['agrees']} |" in md
+    # energy: the baseline's ACC kWh/100 km over during + post, summed from its energy.csv
+    rows = [r for r in csv.DictReader(open(tmp_path / "runs" / "baseline_I_ev" / "energy.csv"))
+            if r["phase"] in ("during", "post") and r["vehicle_type"] != "HDV"]
+    kwh = sum(float(r["electricity_kwh"]) for r in rows)
+    km = sum(float(r["distance_m"]) for r in rows) / 1000.0
+    energy = {(r["family"], r["powertrain"]): r for r in csv.DictReader(open(tmp_path / "beyond_energy.csv"))}
+    assert float(energy[("ba", "ev")]["baseline_per_100km"]) == pytest.approx(kwh / km * 100.0)
+    assert 3.0 < kwh / km * 100.0 < 40.0
+    assert "## Energy cost of each attack, EV vs ICE" in md
+    # mitigation: both BA runs collided, so both were run again with the mitigation
+    assert sorted(r.id for r in result.mitigated) == ["ba_I_ev", "ba_I_ice"]
+    mit = {r["powertrain"]: r for r in csv.DictReader(open(tmp_path / "beyond_mitigation.csv"))}
+    for pt in POWERTRAINS:
+        off = list(csv.DictReader(open(tmp_path / "runs" / f"ba_I_{pt}" / "collisions.csv")))
+        on = list(csv.DictReader(open(tmp_path / "mitigated" / f"ba_I_{pt}" / "collisions.csv")))
+        assert int(mit[pt]["collisions_off"]) == len(off) > 0 and int(mit[pt]["collisions_on"]) == len(on)
+        assert mit[pt]["avoided"] == ("true" if not on else "false")
+    avoided = sum(r["avoided"] == "true" for r in mit.values())
+    assert f"Mitigation avoided the collisions of {avoided} of the 2 runs that collided without it." in md
+    # detection: one row per detector and run, and the figure of the runs that collided
+    det = list(csv.DictReader(open(tmp_path / "beyond_detection.csv")))
+    assert len(det) == 3 * len(experiments)
+    summary = {r["detector"]: r for r in csv.DictReader(open(tmp_path / "runs" / "ba_I_ev" / "detection_summary.csv"))}
+    for r in det:
+        if (r["family"], r["powertrain"]) == ("ba", "ev"):
+            assert float(r["latency_s"]) == pytest.approx(float(summary[r["detector"]]["latency_s"]))
+    assert (tmp_path / "figures" / "detection_vs_collision.png").stat().st_size > 10_000
+    import json
+
+    assert sorted(json.loads((tmp_path / "reproduce.json").read_text())["mitigated"]) == ["ba_I_ev", "ba_I_ice"]

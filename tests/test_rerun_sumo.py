@@ -218,3 +218,30 @@ def test_rerun_of_a_sweep_run(tmp_path, capsys):
     assert main(["rerun", str(run_dir), "--out", str(tmp_path / "again")]) == 0
     for name in COMPARED:
         assert (tmp_path / "again" / name).read_bytes() == (run_dir / name).read_bytes()
+
+
+def test_rerun_of_a_run_with_devices_and_mitigation(tmp_path, capsys):
+    """run.json records the devices, the detectors and the mitigation; the rerun applies them
+    again, so its device, detection and mitigation CSVs (and the collisions the mitigation
+    avoids) come out byte-identical."""
+    short = ["--set", "simulation.duration_s=80", "--set", "phases.post=[75.0, 80.0]", "--set", "phases.during=[60.0, 75.0]",
+             "--window", "60:75"]
+    mitigated, plain = tmp_path / "mitigated", tmp_path / "plain"
+    assert main(["run", "paper-I", "--attack", "ba", *short, "--devices", "--mitigate", "--out", str(mitigated)]) == 0
+    assert main(["run", "paper-I", "--attack", "ba", *short, "--out", str(plain)]) == 0
+    # the mitigation changes the outcome, so a rerun that forgot it could not be identical
+    assert len((plain / "collisions.csv").read_text().splitlines()) > 1
+    assert (mitigated / "collisions.csv").read_text() != (plain / "collisions.csv").read_text()
+    record = json.loads((mitigated / "run.json").read_text())
+    assert record["devices"]["ssm_vehicles"] == "attacked" and record["controllers"][0]["kind"] == "mitigation"
+    capsys.readouterr()
+    assert main(["rerun", str(mitigated), "--out", str(tmp_path / "again")]) == 0
+    out = capsys.readouterr().out
+    for name in ("metrics.csv", "collisions.csv", "energy.csv", "detection.csv", "detection_summary.csv", "mitigation.csv"):
+        assert name in out
+        assert (tmp_path / "again" / name).read_bytes() == (mitigated / name).read_bytes(), name
+    # a changed mitigation CSV is named
+    target = mitigated / "mitigation.csv"
+    target.write_bytes(target.read_bytes() + b"\n")
+    assert main(["rerun", str(mitigated), "--out", str(tmp_path / "third")]) not in (0, 2)
+    assert "mitigation.csv" in capsys.readouterr().err

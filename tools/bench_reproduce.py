@@ -55,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     run_walls = [r["wall_s"] for r in timing["runs"].values()]
     run_cpu = sum(r["cpu_s"] for r in timing["runs"].values())
     fig_cpu = sum(f["cpu_s"] for f in timing["figures"].values())
+    mit = timing.get("mitigated", {})  # the mitigated twins (docs/beyond.md)
+    run_cpu += sum(r["cpu_s"] for r in mit.values())
     if args.workers:
         workers = args.workers
     else:
@@ -80,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"CPU time in the workers: runs {run_cpu:.1f} s + figures {fig_cpu:.1f} s = {run_cpu + fig_cpu:.1f} s, "
           f"{(run_cpu + fig_cpu) / workers:.1f} s per worker (about the wall time on an otherwise idle machine, "
           f"plus start-up)")
+    print(f"mitigated twins: {len(mit)} (their CPU time is in the runs' figure above)")
     print(f"runs: {len(run_walls)}, per run {statistics.median(run_walls):.2f} s median, "
           f"{max(run_walls):.2f} s max, {sum(run_walls):.1f} s summed ({sum(run_walls) / workers:.1f} s per worker)")
     print(f"one FCD read ({n} samples): {fcd_s:.2f} s; one 2x2 figure (two FCD reads + drawing): {fig_s:.2f} s; "

@@ -12,6 +12,9 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the usable cores)")
     p.add_argument("--only", metavar="FAMILY[,FAMILY...]",
                    help="run only these experiment families, e.g. baseline,ba (default: all)")
+    p.add_argument("--mitigation", choices=("collided", "all", "off"), default="collided",
+                   help="run the six attacks of the paper's tables again with the mitigation: where they collided "
+                        "(default), always, or never (docs/beyond.md)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=handle)
@@ -33,9 +36,10 @@ def handle(args: argparse.Namespace) -> int:
                 raise ConfigError("--only", k, exc.problem) from None
         experiments = select(experiments, keys)
     result = reproduce(args.out, workers=args.workers, experiments=experiments,
-                       figures=not args.no_figures, progress=not args.no_progress)
+                       figures=not args.no_figures, progress=not args.no_progress, mitigation=args.mitigation)
     failed = result.failed
-    print(f"{len(result.records)} runs ({len(failed)} failed), {len(result.figures)} figures, "
+    failed = failed + [r for r in result.mitigated if r.error]
+    print(f"{len(result.records)} runs and {len(result.mitigated)} mitigated ({len(failed)} failed), {len(result.figures)} figures, "
           f"{result.wall_time_s:.1f} s; report in {result.report}")
     for r in failed:
         print(f"failed: {r.id}: {r.error}")

@@ -32,6 +32,15 @@ def register(sub) -> None:
     p.add_argument("--fcd-radius", type=float, default=0.0, metavar="M",
                    help="(--sumocfg, --fcd-scope attacked) also record every vehicle within M m of a targeted one")
     p.add_argument("--lookahead", type=float, default=1000.0, metavar="M", help="(--sumocfg) leader search distance in m")
+    p.add_argument("--devices", action="store_true",
+                   help="(ring) SUMO's SSM device on the attacked vehicles and its energy models: min TTC, max DRAC and "
+                        "kWh/100 km or l/100 km columns in metrics.csv, energy.csv (docs/beyond.md)")
+    p.add_argument("--detect", action="store_true",
+                   help="(ring) run the detectors (consistency, plausibility, residual) on the ACC vehicles: "
+                        "detection.csv, detection_summary.csv")
+    p.add_argument("--mitigate", action="store_true",
+                   help="(ring) fall back to a sensor-only IDM while the consistency detector alarms (implies --detect): "
+                        "mitigation.csv")
     p.add_argument("--gui", action="store_true", help="watch the run in sumo-gui (implies --backend traci)")
     p.add_argument("--seed", type=int, metavar="N", help="SUMO's random seed")
     p.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo", help="how to talk to SUMO")
@@ -68,11 +77,31 @@ def handle(args: argparse.Namespace) -> int:
             raise ConfigError(flag, "", "only with --sumocfg (the ring scenarios take their settings from the scenario file)")
     backend = "traci" if args.gui else args.backend
     scenario = load_scenario(args.scenario, overrides_from(args))
-    result = run_scenario(scenario, args.out, backend=backend, gui=args.gui)
+    extra, devices = beyond_from(args, scenario)
+    result = run_scenario(scenario, args.out, backend=backend, gui=args.gui, extra_controllers=extra, devices=devices)
     first = "none" if result.first_collision_s is None else f"{result.first_collision_s:.3f} s"
     print(f"{scenario.name} [{scenario.fleet.powertrain}, attack {scenario.attack.name}]: "
           f"first collision {first}; outputs in {result.out_dir}")
     return 0
+
+
+def beyond_from(args: argparse.Namespace, scenario) -> tuple[list, object]:
+    """(extra controllers, Devices or None) of --detect / --mitigate / --devices (docs/beyond.md)."""
+    extra: list = []
+    if getattr(args, "mitigate", False):
+        from sumo_attacks.mitigation import mitigation_for
+
+        extra = [mitigation_for(scenario)]
+    elif getattr(args, "detect", False):
+        from sumo_attacks.detection import detection_observer
+
+        extra = [detection_observer(scenario)]
+    devices = None
+    if getattr(args, "devices", False):
+        from sumo_attacks.devices import Devices
+
+        devices = Devices()
+    return extra, devices
 
 
 def handle_sumocfg(args: argparse.Namespace) -> int:
@@ -86,6 +115,9 @@ def handle_sumocfg(args: argparse.Namespace) -> int:
         raise ConfigError(str(args.sumocfg), "", "sumocfg file not found")
     if args.powertrain:
         raise ConfigError("--powertrain", args.powertrain, "only for the ring scenarios (your vTypes come from your files)")
+    for flag in ("devices", "detect", "mitigate"):
+        if getattr(args, flag, False):
+            raise ConfigError(f"--{flag}", "", "only for the ring scenarios so far (not with --sumocfg)")
     if not args.targets:
         raise ConfigError("--targets", "", "required with --sumocfg, e.g. --targets fraction:0.05")
     if not args.window:

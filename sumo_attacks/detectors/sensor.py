@@ -12,14 +12,14 @@ import math
 import hashlib
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
 from sumo_attacks.perception import Perception
 
 
-@dataclass(frozen=True, slots=True)
-class Reading:
+class Reading(NamedTuple):  # a tuple: built twice per vehicle and step, so it must be cheap
     speed_mps: float  # own speed (odometry)
     gap_m: float | None  # ranged gap to the true leader; None when out of range
     leader_speed_mps: float | None

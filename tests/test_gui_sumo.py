@@ -1,0 +1,31 @@
+"""`--gui`: sumo-gui through traci, on a virtual screen (skipped where xvfb-run is missing)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SHORT = ["--window", "60:65", "--set", "simulation.duration_s=70",
+         "--set", "phases.during=[60.0,65.0]", "--set", "phases.post=[65.0,70.0]"]
+
+
+def _cli() -> list[str]:
+    script = Path(sys.executable).with_name("sumo-attacks")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "sumo_attacks"]
+
+
+@pytest.mark.sumo
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs xvfb-run (Debian package xvfb) for a screen")
+def test_gui_run_gives_the_headless_results(tmp_path):
+    gui, headless = tmp_path / "gui", tmp_path / "headless"
+    cmd = [*_cli(), "run", "paper-I", "--attack", "ba", *SHORT]
+    proc = subprocess.run(["xvfb-run", "-a", *cmd, "--gui", "--out", str(gui)], capture_output=True, text=True,
+                          timeout=180, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    subprocess.run([*cmd, "--out", str(headless)], check=True, capture_output=True, timeout=120)
+    assert (gui / "metrics.csv").read_bytes() == (headless / "metrics.csv").read_bytes()
+    assert (gui / "run.json").is_file()
