@@ -91,7 +91,7 @@ class AttackController:
             self._watching.add(vid)
             now = session.perceive(vid, self.attack.vehicles_ahead, self.lookahead_m)
             if now is None:  # left the simulation within this step (not yet in the arrived list)
-                if vid in self._onset and hasattr(session, "release_if_present"):
+                if vid in self._onset:
                     session.release_if_present(vid)  # e.g. teleporting: hand it back should it reappear
                 self._drop(vid, session)
                 continue
@@ -120,8 +120,7 @@ class AttackController:
             params = self._params.get(vid)
             if params is None:
                 params = self._params[vid] = self.idm_for(vid)
-            cap_of = getattr(session, "speed_cap_mps", None)
-            cap = cap_of(vid) if cap_of is not None else None
+            cap = session.speed_cap_mps(vid)
             if cap is not None and cap < params.desired_speed_mps:
                 capped = self._capped.get(vid)
                 if capped is None or capped[0] != cap:
@@ -143,7 +142,6 @@ class AttackController:
         if vid in self._onset:
             session.release(vid)
             del self._onset[vid]
-
 
     def _drop(self, vid: str, session) -> None:
         """The vehicle left the simulation (arrived, removed): forget it without commanding it."""

@@ -1,6 +1,6 @@
 """SUMO's own measuring devices for a run: surrogate safety (SSM device) and energy (emission models).
 
-- SSM: the attacked vehicles carry SUMO's SSM device (`--device.ssm.explicit`), measuring TTC,
+- SSM: the attacked vehicles carry SUMO's SSM device (`has.ssm.device` in the routes), measuring TTC,
   DRAC and PET. Each equipped vehicle logs its encounters with the vehicles within
   `ssm_range_m` ahead AND behind, so the attacked vehicle behind its leader and its follower
   behind it are both covered without equipping the followers. Thresholds are set so that every
@@ -98,13 +98,23 @@ class Devices:
         return ENERGY_FCD_ATTRIBUTES if self.energy and self.energy_source == "fcd" else ()
 
     # before the run --------------------------------------------------------------------------
-    def prepare_routes(self, routes: Path) -> None:
-        """Add the energy-model parameters to the electric vTypes of a routes file (in place)."""
-        if not self.energy:
+    def prepare_routes(self, routes: Path, attacked: Sequence[str] = ()) -> None:
+        """Equip the attacked vehicles of a routes file with the SSM device (`has.ssm.device`) and
+        add the energy-model parameters to its electric vTypes (in place).
+
+        The SSM device is assigned in the routes, not with `--device.ssm.explicit`: libsumo keeps
+        the explicit device list of the FIRST simulation of a process (SUMO 1.28, measured: a
+        worker that ran a Scenario I run equipped vehicle 1 only in its next Scenario IV run)."""
+        explicit = set(attacked) if self.ssm and self.ssm_vehicles == "attacked" else set()
+        if not self.energy and not explicit:
             return
         tree = parse(routes)
         changed = False
-        for vtype in tree.getroot().iter("vType"):
+        for vehicle in tree.getroot().iter("vehicle"):
+            if vehicle.get("id") in explicit:
+                vehicle.insert(0, vehicle.makeelement("param", {"key": "has.ssm.device", "value": "true"}))
+                changed = True
+        for vtype in tree.getroot().iter("vType") if self.energy else ():
             if not vtype.get("emissionClass", "").startswith(ELECTRIC_CLASS_PREFIXES):
                 continue
             if any(p.get("key") == "radialDragCoefficient" for p in vtype.iter("param")):
@@ -117,9 +127,9 @@ class Devices:
 
     def sumo_args(self, work: Path, attacked: Sequence[str] = ()) -> list[str]:
         args: list[str] = []
-        equipped = ["--device.ssm.probability", "1", "--device.ssm.deterministic", "true"] if self.ssm_vehicles == "all" \
-            else ["--device.ssm.explicit", ",".join(attacked)] if attacked else []
-        if self.ssm and equipped:
+        # "attacked": the routes equip them (prepare_routes); "all": every vehicle
+        equipped = ["--device.ssm.probability", "1", "--device.ssm.deterministic", "true"] if self.ssm_vehicles == "all" else []
+        if self.ssm and (equipped or attacked):
             args += [
                 *equipped,
                 "--device.ssm.measures", "TTC DRAC PET",

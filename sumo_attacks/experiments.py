@@ -7,9 +7,9 @@ list, each into DIR/runs/<id>/, on a process pool: libsumo holds one simulation 
 parallelism is processes, started by 'forkserver' (or 'spawn') and never by fork, which would
 copy a live libsumo.
 
-Every run carries SUMO's SSM and energy devices and the detectors
-(`sumo_attacks.beyond_experiments.run_beyond_one`), so metrics.csv has the device columns and
-each run folder its detection_summary.csv. With mitigation "collided" (the default), each run of
+Every run carries SUMO's SSM and energy devices and, except the alternative readings, the
+detectors (`sumo_attacks.beyond_experiments.run_beyond_one`), so metrics.csv has the device
+columns and each run of the paper's families its detection_summary.csv. With mitigation "collided" (the default), each run of
 the six attacks of the paper's tables (TABLE_FAMILY) that collided is run again with the
 mitigation (its consistency detector on the attacked vehicles) into DIR/mitigated/<id>/, as soon
 as it has finished; "all" does so for every run of those six, "off" for none.
@@ -151,9 +151,10 @@ def _run_one(experiment: Experiment, run_dir: str, mitigate: bool = False) -> Ru
 
     started, cpu = time.perf_counter(), time.process_time()
     try:
-        # devices + detection; the mitigated twin needs neither the devices nor their cost
+        # devices + detection (the alternative readings: devices only); the mitigated twin needs
+        # neither the devices nor the full detection, and pays for neither
         result = run_beyond_one(experiment.settings(), Path(run_dir), mitigate=mitigate, devices=not mitigate,
-                                lean_mitigation=True)
+                                detection=experiment.family.paper, lean_mitigation=True)
     except Exception as exc:  # reported per run; the reproduction goes on and names the failure
         return RunRecord(experiment.id, run_dir, None, time.perf_counter() - started, f"{type(exc).__name__}: {exc}",
                          time.process_time() - cpu)

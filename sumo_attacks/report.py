@@ -704,9 +704,9 @@ def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Se
     parts += ["## The paper's claims", "", _render_claims(cs), ""]
     if beyond:
         parts += ["# Beyond the paper", "",
-                  "Every run above also carried SUMO's SSM device on its attacked vehicles, SUMO's energy models and the "
-                  "detectors; the paper's attacks that collided were run again with the mitigation (`mitigated/<id>/`). "
-                  "See docs/beyond.md.", "", beyond.strip("\n"), ""]
+                  "Every run above also carried SUMO's SSM device on its attacked vehicles and SUMO's energy models, and "
+                  "every run of the paper's families the detectors; each run of the six attacks of the paper's tables that "
+                  "collided was run again with the mitigation (`mitigated/<id>/`). See docs/beyond.md.", "", beyond.strip("\n"), ""]
     if figures:
         parts += ["## Figures", ""] + [f"- [{Path(f).name}](figures/{Path(f).name})" for f in figures] + [""]
     return "\n".join(parts)

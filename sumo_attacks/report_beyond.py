@@ -416,8 +416,9 @@ def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, f
              "and can mark only the attacks that collide (`---`). SUMO's SSM device on the attacked vehicles gives the minimum "
              f"time to collision (TTC) of each attacked vehicle behind its leader and of its follower behind it during the attack "
              f"({ATTACK_PHASE} phase; 0 s = a collision), so every attack gets an answer. Per scenario the powertrain closer to a "
-             "collision is the one that collides earlier, else the one with the smaller minimum TTC; `ssm` is the powertrain that "
-             "is closer in more of the four scenarios (`tie` when equally many). TTC columns: the lowest over the scenarios.", "",
+             "collision is the one that collides earlier, else the one with the smaller minimum TTC; `ssm_shorter_ttc` is the "
+             "powertrain that is closer in more of the four scenarios (`tie` when equally many), and `agrees` compares it with the "
+             "paper's mark (blank where the paper has none). TTC columns: the lowest over the scenarios.", "",
              _md(("attack", "family", "paper_shorter_ttc", "ssm_shorter_ttc", "agrees", "ev_min_ttc_s", "ice_min_ttc_s",
                   "scenarios_ev_shorter", "scenarios_ice_shorter"), t.get("beyond_ssm_paper", [])), ""]
     others = [r for r in t["beyond_ssm_attacks"] if r["family"] not in {x["family"] for x in t.get("beyond_ssm_paper", [])}]
@@ -428,7 +429,11 @@ def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, f
               f"{h} Energy cost of each attack, EV vs ICE (SUMO's electric model and HBEFA4 petrol)", "",
               "ACC vehicles over the attack and the recovery after it (during + post phases): the change of the energy per 100 km "
               "(EV kWh/100 km, ICE l/100 km) against the same scenario's baseline, averaged over the scenarios in which the run "
-              "did not collide before it ended (a collided run has no valid energy; `valid scenarios` counts the rest, `---` none). "
+              "did not collide before it ended (a collided run has no valid energy; `*_valid_scenarios` counts the rest, `---` none). "
+              f"`costlier`: the powertrain the attack costs relatively more (`tie` within {ENERGY_TOLERANCE_PCT:g} percentage points, "
+              f"`neither` when both change by less than +{ENERGY_TOLERANCE_PCT:g} %). Why an EV's change can be negative while an ICE's is "
+              "positive: in SUMO's models an EV recuperates when it brakes and needs less energy per km at lower speed, while a petrol "
+              "car's fuel per km rises at low speed and idling; part of the re-acceleration after an attack also falls after the 120 s run. "
               "Per scenario, also per vehicle: beyond_energy.csv.", "",
               _md(("family", "ev_change_pct", "ev_valid_scenarios", "ice_change_pct", "ice_valid_scenarios", "costlier"),
                   [{**r, "costlier": _costlier(r)} for r in t["beyond_energy_attacks"]], 1), "",
@@ -460,12 +465,21 @@ def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, f
     return "\n".join(parts)
 
 
+#: [percentage points] energy changes closer than this count as equal (and below it as no cost)
+ENERGY_TOLERANCE_PCT = 0.5
+
+
 def _costlier(row: dict) -> str:
-    """Which powertrain the attack costs more energy, relatively ("" when one side has no valid scenario)."""
+    """Which powertrain the attack costs more energy, relatively: "ev", "ice", "tie", "neither"
+    (both changes below ENERGY_TOLERANCE_PCT), or "" when one side has no valid scenario."""
     ev, ice = row.get("ev_change_pct", math.nan), row.get("ice_change_pct", math.nan)
     if math.isnan(ev) or math.isnan(ice):
         return ""
-    return "ev" if ev > ice else "ice" if ice > ev else "tie"
+    if max(ev, ice) < ENERGY_TOLERANCE_PCT:
+        return "neither"
+    if abs(ev - ice) < ENERGY_TOLERANCE_PCT:
+        return "tie"
+    return "ev" if ev > ice else "ice"
 
 
 def mitigation_attack_rows(rows: Sequence[dict]) -> list[dict]:

@@ -119,7 +119,7 @@ def run_scenario(
         net = ring_net_for(scenario.ring, work)
         routes = write_ring_routes(scenario, work / "ring.rou.xml")
         if devices is not None:
-            devices.prepare_routes(routes)
+            devices.prepare_routes(routes, scenario.attack.targets)
         controller = attack_controller(scenario, control_baseline)
         for c in extra_controllers:
             if hasattr(c, "attach"):

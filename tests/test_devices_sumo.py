@@ -113,3 +113,18 @@ def test_devices_reject_bad_settings():
         with pytest.raises(ConfigError):
             Devices(**bad)
     assert Devices.from_record(Devices(ssm_vehicles="all").describe()) == Devices(ssm_vehicles="all")
+
+
+def test_ssm_equips_each_runs_own_targets_in_one_process(tmp_path):
+    """libsumo keeps `--device.ssm.explicit` of the first simulation of a process; the devices
+    equip the targets in the routes instead, so a Scenario IV run after a Scenario I run (as in a
+    reproduction worker) still measures its own attacked vehicles 5 and 6, which collide."""
+    first = load_scenario("paper-I", {**SHORT, "attack.name": "ba"})
+    run_scenario(first, tmp_path / "first", devices=Devices(energy=False))
+    second = load_scenario("paper-IV", {**SHORT, "attack.name": "pa"})
+    assert set(second.attack.targets) >= {"5", "6"} and "5" not in first.attack.targets
+    run_scenario(second, tmp_path / "second", devices=Devices(energy=False))
+    collisions = rows(tmp_path / "second" / "collisions.csv")
+    assert any({c["collider"], c["victim"]} == {"5", "6"} and 60.0 <= float(c["time_s"]) < 75.0 for c in collisions)
+    during = {r["phase"]: r for r in rows(tmp_path / "second" / "metrics.csv")}["during"]
+    assert float(during["min_ttc_s"]) == 0.0

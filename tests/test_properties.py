@@ -176,6 +176,12 @@ class _FakeSession:
     def forget(self, vid):
         pass
 
+    def speed_cap_mps(self, vid):
+        return None  # no lane limit below the vType's maxSpeed
+
+    def release_if_present(self, vid):
+        return True
+
 
 idm_params = st.builds(
     IdmParams,
