@@ -208,13 +208,14 @@ def detection_observer(scenario, detectors: Sequence[str | Detector] = DEFAULT_D
     params = params or {}
     built = [d if isinstance(d, Detector) else build_detector(d, params.get(d)) for d in detectors]
     types = fleet_types(scenario)
+    idm = {vid: vtype.idm for vid, vtype in types.items()}  # built once: looked up every vehicle and step
     acc = [str(k) for k in scenario.fleet.acc_vehicles]
     attacked = tuple(scenario.attack.targets) if scenario.attack.name != "none" else ()
     start, end = scenario.attack.window_s
     return DetectionObserver(
         detectors=built,
         watched=acc,
-        idm_for=lambda vid: types[vid].idm,
+        idm_for=idm.__getitem__,
         attacked=attacked,
         onset_s=start if attacked else None,
         end_s=end if attacked else None,

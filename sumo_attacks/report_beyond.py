@@ -330,12 +330,16 @@ def plot_detection_vs_collision(rows: Sequence[dict], out_path: Path) -> Path | 
         ax.barh(y, mine[0]["collision_after_onset_s"], color="0.85", edgecolor="0.5")
         for r in mine:
             if not math.isnan(r["latency_s"]):
-                ax.plot(r["latency_s"], y, markers[r["detector"]], color="C%d" % detectors.index(r["detector"]),
+                k = detectors.index(r["detector"])
+                # one row per detector inside the bar, so alarms a step apart near the onset stay apart
+                offset = (k - (len(detectors) - 1) / 2) * 0.25
+                ax.plot(r["latency_s"], y + offset, markers[r["detector"]], color="C%d" % k, markersize=5,
                         label=r["detector"] if y == 0 else None)
     ax.set_yticks(range(len(runs)))
     ax.set_yticklabels([f"{f} {s} {p.upper()}" for f, s, p in runs], fontsize=7)
     ax.invert_yaxis()
-    ax.set_xlabel("time after the attack onset [s] (bar: first collision; markers: detection)")
+    ax.set_xlim(left=-0.5)
+    ax.set_xlabel("time after the attack onset [s] (bar: first collision; markers: each detector's first alarm)")
     handles = [plt.Line2D([], [], marker=markers[d], linestyle="", color="C%d" % i, label=d) for i, d in enumerate(detectors)]
     ax.legend(handles=handles, loc="lower right", fontsize=8)
     ax.set_title("Detection time vs time to collision")
@@ -423,7 +427,7 @@ def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, f
                   "scenarios_ev_shorter", "scenarios_ice_shorter"), t.get("beyond_ssm_paper", [])), ""]
     others = [r for r in t["beyond_ssm_attacks"] if r["family"] not in {x["family"] for x in t.get("beyond_ssm_paper", [])}]
     if others:
-        parts += ["The other families (alternative readings, V2X attacks):", "",
+        parts += ["The other families (DPDA's other delays, the alternative readings; the V2X attacks with `sumo-attacks beyond`):", "",
                   _md(("family", "ev_min_ttc_s", "ice_min_ttc_s", "shorter_ttc", "scenarios_ev_shorter", "scenarios_ice_shorter"), others), ""]
     parts += ["Per scenario (with the maximum DRAC, m/s^2): beyond_ssm.csv.", "",
               f"{h} Energy cost of each attack, EV vs ICE (SUMO's electric model and HBEFA4 petrol)", "",

@@ -104,3 +104,39 @@ def test_split_settings_takes_the_beyond_keys_and_refuses_non_booleans():
     assert rest == {"scenario": "paper-I", "delay_s": 6.0} and flags == {"devices": True, "mitigation": False}
     with pytest.raises(ConfigError):
         split_settings({"devices": "yes"})
+
+
+def test_paper_shorter_ttc_column_beside_the_ssm_one(folder):
+    from sumo_attacks import paper
+    from sumo_attacks.report_beyond import paper_mark, ssm_paper_rows
+
+    marks = paper.risk_classification()
+    for attack in ("dpda", "fa", "ba", "pa"):
+        ev, ice = (marks[attack].marks[("shorter_time_to_collision", pt)] for pt in ("ev", "ice"))
+        assert paper_mark(attack) == ("ev" if ev == "yes" else "ice" if ice == "yes" else "---")
+    rows = ssm_paper_rows(ssm_attack_rows(ssm_rows(read_runs(folder / "runs"))))
+    assert [(r["attack"], r["paper_shorter_ttc"], r["ssm_shorter_ttc"], r["agrees"]) for r in rows] == [("ba", "ev", "ev", "yes")]
+    flipped = ssm_paper_rows([{"family": "ba", "shorter_ttc": "ice", "ev_min_ttc_s": 1.0, "ice_min_ttc_s": 0.5,
+                               "scenarios_ev_shorter": 0, "scenarios_ice_shorter": 1},
+                              {"family": "pa", "shorter_ttc": "ice", "ev_min_ttc_s": 3.0, "ice_min_ttc_s": 2.0,
+                               "scenarios_ev_shorter": 0, "scenarios_ice_shorter": 1}])
+    assert [(r["attack"], r["agrees"]) for r in flipped] == [("pa", ""), ("ba", "no")]  # the paper has no PA mark
+
+
+def test_costlier_powertrain_ignores_changes_within_the_tolerance():
+    from sumo_attacks.report_beyond import ENERGY_TOLERANCE_PCT, _costlier
+
+    assert _costlier({"ev_change_pct": -11.1, "ice_change_pct": 51.4}) == "ice"
+    assert _costlier({"ev_change_pct": 12.0, "ice_change_pct": 4.1}) == "ev"
+    assert _costlier({"ev_change_pct": 0.0, "ice_change_pct": -0.0}) == "neither"
+    assert _costlier({"ev_change_pct": 5.0, "ice_change_pct": 5.0 + ENERGY_TOLERANCE_PCT / 2}) == "tie"
+    assert _costlier({"ev_change_pct": math.nan, "ice_change_pct": 3.0}) == ""
+
+
+def test_sections_render_the_tables_numbers(folder):
+    from sumo_attacks.report_beyond import render_sections
+
+    text = render_sections(folder, heading_level=3)
+    assert "### Shorter time to collision, from SUMO's SSM device" in text
+    assert "| ba | ba | ev | ev | yes | 0.00 | 1.50 | 1 | 0 |" in text  # from the runs' min_ttc_s (0 and 1.5)
+    assert "| ba | ev | 1 | 1 | 1 | 6.7 |" in text  # mitigation per attack: V_avg 14 vs 15 m/s -> 6.7 %
