@@ -40,6 +40,8 @@ class SumoSession:
         self._subscribed: dict[str, frozenset[int]] = {}
         self._watched: set[str] = set()  # vehicles the controller perceives (kept until forget)
         self._used: set[str] = set()  # chain vehicles read since the last step
+        self._step_results: dict | None = None  # every subscription's results of this step, one call
+        self._fresh: set[str] = set()  # (re)subscribed since the step: not in _step_results yet
 
     # lifecycle -------------------------------------------------------------------------------
     def start(self, sumo_args: list[str]) -> None:
@@ -90,6 +92,8 @@ class SumoSession:
     def step(self) -> None:
         self._drop_unused_subscriptions()
         self._now_s = None
+        self._step_results = None
+        self._fresh = set()
         try:
             self._api.simulationStep()
         except Exception as exc:
@@ -179,6 +183,19 @@ class SumoSession:
             params[tc.VAR_LEADER] = lookahead_m if self.backend == "libsumo" else ("d", lookahead_m)
         self._api.vehicle.subscribe(vehicle_id, sorted(wanted), parameters=params)
         self._subscribed[vehicle_id] = wanted
+        self._fresh.add(vehicle_id)
+
+    def _subscription_results(self, vehicle_id: str) -> dict:
+        """This step's results of one subscribed vehicle ({} when it has left).
+
+        One getAllSubscriptionResults call per step serves every vehicle; a vehicle subscribed
+        since the step returns its values at once, through its own call.
+        """
+        if vehicle_id in self._fresh:
+            return self._api.vehicle.getSubscriptionResults(vehicle_id)
+        if self._step_results is None:
+            self._step_results = self._api.vehicle.getAllSubscriptionResults()
+        return self._step_results.get(vehicle_id) or {}
 
     def _unsubscribe(self, vehicle_id: str) -> None:
         if self._subscribed.pop(vehicle_id, None) is None:
@@ -202,7 +219,7 @@ class SumoSession:
             self._subscribed.pop(vehicle_id, None)
             return None
         self._used.add(vehicle_id)
-        results = self._api.vehicle.getSubscriptionResults(vehicle_id)
+        results = self._subscription_results(vehicle_id)
         return results if results else None
 
     def watch(self, vehicle_id: str, lookahead_m: float) -> None:
@@ -218,7 +235,7 @@ class SumoSession:
     def speed_cap_mps(self, vehicle_id: str) -> float | None:
         """The lane's speed limit for this vehicle times its speedFactor (SUMO's cap on its desired
         speed), from the subscription of a watched vehicle; None when it is not watched or gone."""
-        results = self._api.vehicle.getSubscriptionResults(vehicle_id) if vehicle_id in self._watched else None
+        results = self._subscription_results(vehicle_id) if vehicle_id in self._watched else None
         allowed = results.get(_constants().VAR_ALLOWED_SPEED) if results else None
         if allowed is None:
             return None

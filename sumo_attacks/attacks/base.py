@@ -15,9 +15,10 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from sumo_attacks.errors import ConfigError
+from sumo_attacks.registry import Registry
 from sumo_attacks.perception import History, Perceived, Perception
 
-_REGISTRY: dict[str, type["Attack"]] = {}
+_REGISTRY: Registry = Registry("an attack")
 
 
 #: upper bound of every parameter counted in vehicles (a leader chain that deep is read each step)
@@ -82,17 +83,12 @@ class Attack:
 
 
 def register(cls: type[Attack]) -> type[Attack]:
-    """Class decorator: add an attack to the registry; a second attack of the same name is refused."""
-    if not cls.name:
-        raise TypeError(f"{cls.__name__} has no name")
-    if cls.name in _REGISTRY:
-        raise ValueError(f"an attack named {cls.name!r} is already registered ({_REGISTRY[cls.name].__name__})")
-    _REGISTRY[cls.name] = cls
-    return cls
+    """Class decorator: add an attack to the registry; a second one of the same name is refused."""
+    return _REGISTRY.register(cls)
 
 
 def registered() -> dict[str, type[Attack]]:
-    return dict(sorted(_REGISTRY.items()))
+    return _REGISTRY.registered()
 
 
 def parameters(cls: type[Attack]) -> list[dict[str, Any]]:

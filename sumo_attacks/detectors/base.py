@@ -16,10 +16,11 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Iterable, Protocol
 
 from sumo_attacks.errors import ConfigError
+from sumo_attacks.registry import Registry
 from sumo_attacks.idm import IdmParams
 from sumo_attacks.perception import Perceived, Perception
 
-_REGISTRY: dict[str, type["Detector"]] = {}
+_REGISTRY: Registry = Registry("a detector")
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,16 +70,11 @@ class Detector:
 
 def register(cls: type[Detector]) -> type[Detector]:
     """Class decorator: add a detector to the registry; a second one of the same name is refused."""
-    if not cls.name:
-        raise TypeError(f"{cls.__name__} has no name")
-    if cls.name in _REGISTRY:
-        raise ValueError(f"a detector named {cls.name!r} is already registered ({_REGISTRY[cls.name].__name__})")
-    _REGISTRY[cls.name] = cls
-    return cls
+    return _REGISTRY.register(cls)
 
 
 def registered() -> dict[str, type[Detector]]:
-    return dict(sorted(_REGISTRY.items()))
+    return _REGISTRY.registered()
 
 
 def build_detector(name: str, params: dict[str, Any] | None = None) -> Detector:
