@@ -229,6 +229,7 @@ def run_sumocfg(
             "windows_s": [list(w) for w in schedule.windows],
             "fcd_scope": fcd_scope,
             "fcd_radius_m": fcd_radius_m if fcd_scope == "attacked" else None,
+            "lookahead_m": lookahead_m,
             "first_collision_s": first,
             "collisions": len(collisions),
             "wall_time_s": round(wall, 3),

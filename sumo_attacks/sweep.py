@@ -35,6 +35,7 @@ SUMOCFG_ONLY_KEYS = ("intermittent", "random_onset", "fcd_scope", "lookahead_m",
 SETTINGS_KEYS = RUN_OPTION_KEYS + (SUMOCFG_KEY,) + PENETRATION_KEYS + SUMOCFG_ONLY_KEYS
 TABLES = ("sweep", "base", "grid", "sample", "output")
 FCD_MODES = ("keep", "gzip", "drop")
+MAX_SAMPLES = 1_000_000  # runs a [sample] table may ask for (a larger n is a typo, not a study)
 RUN_ID_HASH_CHARS = 10  # hex digits of sha256 in a run id: 40 bits, collisions negligible per sweep
 RUN_ID_READABLE_CHARS = 80
 # swept keys shown first in a run id, in this order; the rest follow by name (not file order,
@@ -422,8 +423,8 @@ def _parse_sample(source: str, table: Any, origin: dict[str, str]) -> SampleSpec
         if key not in ("n", "seed", "params"):
             raise ConfigError(source, f"sample.{key}", "unknown key (expected n, seed, params)")
     n = table.get("n")
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ConfigError(source, "sample.n", f"expected a whole number of samples >= 1, got {n!r}")
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SAMPLES:
+        raise ConfigError(source, "sample.n", f"expected a whole number of samples from 1 to {MAX_SAMPLES}, got {n!r}")
     seed = table.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(source, "sample.seed", f"expected a whole number >= 0 (the sampling seed), got {seed!r}")
