@@ -15,7 +15,7 @@ from typing import Any
 
 from sumo_attacks.errors import ConfigError
 from sumo_attacks.network import RingSpec
-from sumo_attacks.resources import bundled_scenario_names, scenarios_dir
+from sumo_attacks.resources import resolve_toml, scenarios_dir
 from sumo_attacks.tomlio import load_toml, load_toml_text
 
 POWERTRAINS = ("ev", "ice")
@@ -317,16 +317,7 @@ def _vehicle_numbers(check: _Checker, value: Any, path: str, n: int) -> tuple[in
 
 def resolve_scenario_path(name_or_path: str) -> Path:
     """A bundled scenario name (`paper-IV`) or a path to a scenario file."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ConfigError(str(path), "", "scenario file not found")
-        return path
-    folder = scenarios_dir()
-    if folder is not None and (folder / f"{name_or_path}.toml").is_file():
-        return folder / f"{name_or_path}.toml"
-    names = ", ".join(bundled_scenario_names()) or "none installed"
-    raise ConfigError("scenario", name_or_path, f"unknown scenario (bundled: {names}; or give a path to a .toml file)")
+    return resolve_toml(name_or_path, scenarios_dir(), "scenario")
 
 
 def parse_value(text: str) -> Any:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from sumo_attacks.errors import ConfigError
+
 _PACKAGE_DIR = Path(__file__).resolve().parent
 _SOURCE_ROOT = _PACKAGE_DIR.parent
 
@@ -31,8 +33,15 @@ def bundled_network_path(name: str) -> Path | None:
     return folder / name
 
 
-def bundled_scenario_names() -> list[str]:
-    folder = scenarios_dir()
-    if folder is None:
-        return []
-    return sorted(p.stem for p in folder.glob("*.toml"))
+def resolve_toml(name_or_path: str, folder: Path | None, kind: str) -> Path:
+    """A path to a .toml file, or the name of one bundled in `folder` (`paper-IV`, `dpda-delay`)."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ConfigError(str(path), "", f"{kind} file not found")
+        return path
+    if folder is not None and (folder / f"{name_or_path}.toml").is_file():
+        return folder / f"{name_or_path}.toml"
+    names = sorted(p.stem for p in folder.glob("*.toml")) if folder is not None and folder.is_dir() else []
+    raise ConfigError(kind, name_or_path, f"unknown {kind} (bundled: {', '.join(names) or 'none installed'}; "
+                                          "or give a path to a .toml file)")

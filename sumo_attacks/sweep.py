@@ -576,19 +576,10 @@ def _relative_paths(data: dict, folder: Path) -> dict:
 
 def resolve_sweep_path(name_or_path: str) -> Path:
     """A sweep file path, or the name of a bundled study (`dpda-delay`)."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ConfigError(str(path), "", "sweep file not found")
-        return path
-    from sumo_attacks.resources import scenarios_dir
+    from sumo_attacks.resources import resolve_toml, scenarios_dir
 
     folder = scenarios_dir()
-    candidate = folder / "sweeps" / f"{name_or_path}.toml" if folder is not None else None
-    if candidate is not None and candidate.is_file():
-        return candidate
-    names = sorted(p.stem for p in (folder / "sweeps").glob("*.toml")) if folder is not None and (folder / "sweeps").is_dir() else []
-    raise ConfigError("sweep", name_or_path, f"no such sweep file (bundled studies: {', '.join(names) or 'none'})")
+    return resolve_toml(name_or_path, folder / "sweeps" if folder is not None else None, "sweep")
 
 
 def load_sweep(name_or_path: str | Path) -> Sweep:

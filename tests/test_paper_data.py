@@ -11,7 +11,9 @@ import pytest
 from sumo_attacks import paper
 
 # the seed paper's LaTeX source is not part of the repository; point SUMO_ATTACKS_PAPER_TEX at it
-PAPER_TEX = Path(os.environ.get("SUMO_ATTACKS_PAPER_TEX", "/work/shared/seed/paper.tex"))
+# (default: shared/seed/paper.tex beside the checkout, where the project's machines keep it)
+PAPER_TEX = Path(os.environ.get(
+    "SUMO_ATTACKS_PAPER_TEX", str(Path(__file__).resolve().parents[2] / "shared" / "seed" / "paper.tex")))
 needs_tex = pytest.mark.skipif(not PAPER_TEX.is_file(), reason=f"seed paper source {PAPER_TEX} not available")
 
 METRIC_BY_LATEX = {"V_": "v_avg_mps", "VSD": "vsd_mean_mps", "SSD": "ssd_mean_m", "THW": "thw_mean_s"}
