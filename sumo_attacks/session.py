@@ -124,9 +124,6 @@ class SumoSession:
     def arrived_ids(self) -> tuple[str, ...]:
         return tuple(self._api.simulation.getArrivedIDList())
 
-    def has_vehicle(self, vehicle_id: str) -> bool:
-        return vehicle_id in self._api.vehicle.getIDList()
-
     def vehicle_type(self, vehicle_id: str) -> str:
         return self._api.vehicle.getTypeID(vehicle_id)
 
@@ -152,15 +149,11 @@ class SumoSession:
             self._length_m[vehicle_id] = self._api.vehicle.getLength(vehicle_id)
         return self._min_gap_m[vehicle_id], self._length_m[vehicle_id]
 
-    def leader(self, vehicle_id: str, lookahead_m: float) -> tuple[str, float] | None:
-        """(leader id, bumper-to-bumper gap in m) or None when SUMO sees no leader within lookahead.
-
-        SUMO's getLeader reports the gap minus the follower's minGap; it is added back here.
-        """
-        found = self._api.vehicle.getLeader(vehicle_id, lookahead_m)
-        return self._leader_from(vehicle_id, found)
-
     def _leader_from(self, vehicle_id: str, found) -> tuple[str, float] | None:
+        """(leader id, bumper-to-bumper gap in m) from SUMO's leader result, or None for no leader.
+
+        SUMO reports the gap minus the follower's minGap; it is added back here.
+        """
         if not found or not found[0]:
             return None
         min_gap, _ = self._static(vehicle_id)
@@ -276,9 +269,6 @@ class SumoSession:
             current = found[0]
             seen.add(current)
         return Perception(self.time_s, tuple(chain))
-
-    def collisions(self) -> list[tuple[str, str, str]]:
-        return [(c.collider, c.victim, c.type) for c in self._api.simulation.getCollisions()]
 
     # commanding -------------------------------------------------------------------------------
     def take_over(self, vehicle_id: str, speed_mode: int) -> None:
