@@ -32,7 +32,10 @@ def test_bundled_folders_are_mapped_into_the_package():
     mapping = table["package-dir"]
     assert mapping["sumo_attacks.scenarios"] == "scenarios"
     assert mapping["sumo_attacks.networks"] == "networks"
+    assert mapping["sumo_attacks.scenarios.sweeps"] == "scenarios/sweeps"
+    assert any((ROOT / "scenarios" / "sweeps").glob("*.toml"))
     assert any((ROOT / "scenarios").glob("paper-*.toml"))
     assert (ROOT / "networks" / "ring300.net.xml").is_file()
     data = table["package-data"]
     assert "*.toml" in data["sumo_attacks.scenarios"] and "*.net.xml" in data["sumo_attacks.networks"]
+    assert "*.toml" in data["sumo_attacks.scenarios.sweeps"]
