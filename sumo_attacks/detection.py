@@ -94,9 +94,7 @@ class DetectionObserver:
     def after_step(self, session) -> None:
         t = session.time_s
         self._end_time_s = t
-        for vid in session.vehicle_ids():
-            if vid not in self._watched:
-                continue
+        for vid in self._watched:  # read through subscriptions; no poll of the whole fleet
             seen = self._state.get(vid)
             if seen is not None and seen[0] == t:
                 continue  # observed through the controller in this step

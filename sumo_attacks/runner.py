@@ -147,7 +147,7 @@ def run_scenario(
             metrics = metrics_from_fcd(work / "fcd.xml", scenario.phases, first_collision_s=first)
             device_rows, energy_rows = None, []
         wall = time.perf_counter() - started
-        attack = build_attack(scenario.attack.name, scenario.attack.params_dict)
+        attack = controller.attack if controller else build_attack(scenario.attack.name, scenario.attack.params_dict)
         summary = {
             "package": "sumo-attacks",
             "package_version": __version__,
@@ -166,6 +166,9 @@ def run_scenario(
             "collisions": len(collisions),
             "wall_time_s": round(wall, 3),
         }
+        # the previous run.json goes first: from here on the folder holds no finished run until
+        # the new run.json is written, last
+        (out_dir / "run.json").unlink(missing_ok=True)
         if devices is not None:
             summary["devices"] = devices.describe()
             devices.publish(out_dir, work, energy_rows)
@@ -182,7 +185,6 @@ def run_scenario(
 
 def _publish(out_dir: Path, work: Path, collisions, metrics, summary: dict, device_rows=None) -> None:
     """Move the finished outputs into place; run.json goes last and marks the run complete."""
-    (out_dir / "run.json").unlink(missing_ok=True)
     move_atomic(work / "fcd.xml", out_dir / "fcd.xml")
     if (work / "sumo.log").is_file():
         move_atomic(work / "sumo.log", out_dir / "sumo.log")

@@ -115,9 +115,6 @@ class SumoSession:
         return self._api.simulation.getMinExpectedNumber()
 
     # reading ----------------------------------------------------------------------------------
-    def vehicle_ids(self) -> tuple[str, ...]:
-        return tuple(self._api.vehicle.getIDList())
-
     def departed_ids(self) -> tuple[str, ...]:
         return tuple(self._api.simulation.getDepartedIDList())
 
