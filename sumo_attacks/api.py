@@ -10,9 +10,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
-from sumo_attacks.beyond_experiments import BEYOND_KEYS
+from sumo_attacks.campaigns.beyond import BEYOND_KEYS
 from sumo_attacks.commands.options import parse_ring_targets, parse_window
-from sumo_attacks.errors import ConfigError
+from sumo_attacks.core.errors import ConfigError
 
 #: BEYOND_KEYS (`devices`, `detection`, `mitigation`: true/false) switch on SUMO's SSM and energy
 #: devices, the detectors and the mitigation of docs/beyond.md
@@ -42,13 +42,13 @@ def scenario_overrides(settings: Mapping[str, Any]) -> dict[str, Any]:
 
 def load(settings: Mapping[str, Any]):
     """The validated Scenario of a settings mapping (nothing is run)."""
-    from sumo_attacks.config import load_scenario
+    from sumo_attacks.run.scenario import load_scenario
 
-    from sumo_attacks.session import BACKENDS
+    from sumo_attacks.sumo.session import BACKENDS
 
     if "scenario" not in settings:
         raise ConfigError("settings", "scenario", "missing (a bundled name such as paper-IV or a .toml path)")
-    from sumo_attacks.beyond_experiments import split_settings
+    from sumo_attacks.campaigns.beyond import split_settings
 
     split_settings(settings)  # devices / detection / mitigation must be true or false
     if settings.get("backend", "libsumo") not in BACKENDS:
@@ -62,10 +62,10 @@ def run(settings: Mapping[str, Any], out_dir: Path):
     `devices = true` adds the SSM and energy columns to metrics.csv (and energy.csv),
     `detection = true` the detectors (detection.csv, detection_summary.csv), `mitigation = true`
     the mitigation (mitigation.csv; it implies detection); each absent key is false."""
-    from sumo_attacks.runner import run_scenario
+    from sumo_attacks.run.runner import run_scenario
 
     if any(key in settings for key in BEYOND_KEYS):
-        from sumo_attacks.beyond_experiments import run_beyond_one, split_settings
+        from sumo_attacks.campaigns.beyond import run_beyond_one, split_settings
 
         _, flags = split_settings(settings)
         if any(flags.values()):

@@ -12,7 +12,7 @@ import sys
 import traceback
 
 from sumo_attacks import __version__
-from sumo_attacks.errors import ConfigError, SumoAttacksError
+from sumo_attacks.core.errors import ConfigError, SumoAttacksError
 
 PROG = "sumo-attacks"
 

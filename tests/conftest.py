@@ -7,7 +7,7 @@ from typing import Callable
 
 import pytest
 
-from sumo_attacks.resources import scenarios_dir
+from sumo_attacks.core.resources import scenarios_dir
 
 
 @pytest.fixture

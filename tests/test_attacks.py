@@ -15,8 +15,8 @@ import pytest
 
 from sumo_attacks.attacks import build_attack, parameters, register, registered
 from sumo_attacks.attacks.base import Attack
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.perception import History, Perceived, Perception, VehicleState
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.perception import History, Perceived, Perception, VehicleState
 
 STEP_S = 0.033  # the paper's 30 Hz step; SUMO keeps whole milliseconds
 

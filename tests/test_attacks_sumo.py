@@ -15,7 +15,7 @@ import pytest
 
 from sumo_attacks import api
 from sumo_attacks.cli import main
-from sumo_attacks.fcd import iter_fcd
+from sumo_attacks.sumo.fcd import iter_fcd
 
 RUNS = {
     "baseline_I_ev": {"scenario": "paper-I", "powertrain": "ev", "attack": "none"},

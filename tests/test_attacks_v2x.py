@@ -8,8 +8,8 @@ import pytest
 
 from sumo_attacks.attacks import build_attack, registered
 from sumo_attacks.attacks._v2x import own_travel_m, standard_normal, unit_uniform
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.perception import History, Perceived, Perception, VehicleState
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.perception import History, Perceived, Perception, VehicleState
 
 V2X = ("constant", "offset", "random", "eventual_stop", "replay", "dos", "intermittent")
 DT = 0.1

@@ -9,10 +9,12 @@ from pathlib import Path
 
 import pytest
 
-from sumo_attacks import __version__, paper
-from sumo_attacks.config import load_scenario
-from sumo_attacks.outputs import COLLISION_COLUMNS, METRICS_COLUMNS
-from sumo_attacks.runner import run_scenario
+from sumo_attacks import __version__
+
+from sumo_attacks.core import paper_data as paper
+from sumo_attacks.run.scenario import load_scenario
+from sumo_attacks.run.outputs import COLLISION_COLUMNS, METRICS_COLUMNS
+from sumo_attacks.run.runner import run_scenario
 
 pytestmark = pytest.mark.sumo
 
@@ -82,7 +84,7 @@ def test_output_contract(baseline_runs, name, powertrain):
 
 
 def test_fcd_has_every_vehicle_every_step(baseline_runs):
-    from sumo_attacks.fcd import iter_fcd
+    from sumo_attacks.sumo.fcd import iter_fcd
 
     out = baseline_runs[("paper-IV", "ice")]
     per_time: dict[float, int] = {}

@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 from sumo_attacks import api
-from sumo_attacks.devices import DEVICE_COLUMNS
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.results import DEVICE_METRICS, RESULTS_FILE, read_results
-from sumo_attacks.sweep import load_sweep, run_sweep
+from sumo_attacks.run.devices import DEVICE_COLUMNS
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.campaigns.results import DEVICE_METRICS, RESULTS_FILE, read_results
+from sumo_attacks.campaigns.sweep import load_sweep, run_sweep
 
 SHORT = {"simulation.duration_s": 30.0, "phases.pre": [0.0, 10.0], "phases.during": [10.0, 25.0], "phases.post": [25.0, 30.0],
          "window": "10:25"}
@@ -76,7 +76,7 @@ def test_sweep_carries_the_device_and_detection_columns(tmp_path):
 
 
 def test_sumocfg_sweep_refuses_the_ring_only_switches(tmp_path):
-    from sumo_attacks.sweep import check_sumocfg
+    from sumo_attacks.campaigns.sweep import check_sumocfg
 
     cfg = tmp_path / "x.sumocfg"
     cfg.write_text("<configuration/>")

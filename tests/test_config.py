@@ -6,9 +6,9 @@ import dataclasses
 
 import pytest
 
-from sumo_attacks.config import apply_overrides, load_scenario, validate
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.tomlio import load_toml
+from sumo_attacks.run.scenario import apply_overrides, load_scenario, validate
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.tomlio import load_toml
 
 PAPER_SCENARIOS = {
     "paper-I": ((1, 6), ("1",)),

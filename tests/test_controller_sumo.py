@@ -6,9 +6,9 @@ from collections import defaultdict
 
 import pytest
 
-from sumo_attacks.config import load_scenario
-from sumo_attacks.fcd import iter_fcd
-from sumo_attacks.runner import run_scenario
+from sumo_attacks.run.scenario import load_scenario
+from sumo_attacks.sumo.fcd import iter_fcd
+from sumo_attacks.run.runner import run_scenario
 
 pytestmark = pytest.mark.sumo
 
@@ -64,7 +64,7 @@ def test_controlled_baseline_equals_uncontrolled(tmp_path, powertrain):
 
 def test_controller_really_takes_over(tmp_path, monkeypatch):
     """With control_baseline the targets, and only they, are commanded, and only inside the window."""
-    from sumo_attacks import runner
+    from sumo_attacks.run import runner
 
     scenario = load_scenario("paper-IV")
     assert runner.attack_controller(scenario, control_baseline=False) is None

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from sumo_attacks.config import load_scenario
-from sumo_attacks.devices import DEVICE_COLUMNS, ENERGY_FILE, Devices
-from sumo_attacks.outputs import METRICS_COLUMNS
-from sumo_attacks.runner import run_scenario
+from sumo_attacks.run.scenario import load_scenario
+from sumo_attacks.run.devices import DEVICE_COLUMNS, ENERGY_FILE, Devices
+from sumo_attacks.run.outputs import METRICS_COLUMNS
+from sumo_attacks.run.runner import run_scenario
 
 pytestmark = pytest.mark.sumo
 
@@ -107,7 +107,7 @@ def test_cheap_devices_measure_what_the_full_ones_do(tmp_path):
 
 
 def test_devices_reject_bad_settings():
-    from sumo_attacks.errors import ConfigError
+    from sumo_attacks.core.errors import ConfigError
 
     for bad in ({"ssm_vehicles": "some"}, {"energy_source": "battery"}, {"ssm_range_m": -1.0}, {"ssm_range_m": math.nan}):
         with pytest.raises(ConfigError):

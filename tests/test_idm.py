@@ -1,4 +1,4 @@
-"""The pure IDM law (sumo_attacks.idm) against hand-computed values; no SUMO."""
+"""The pure IDM law (sumo_attacks.core.idm) against hand-computed values; no SUMO."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from sumo_attacks.idm import IdmParams, clamp, desired_gap_m, equilibrium_gap_m, idm_acceleration_mps2
-from sumo_attacks.vehicle_types import paper_vehicle_types
+from sumo_attacks.core.idm import IdmParams, clamp, desired_gap_m, equilibrium_gap_m, idm_acceleration_mps2
+from sumo_attacks.sumo.vehicle_types import paper_vehicle_types
 
 TYPES = paper_vehicle_types()
 

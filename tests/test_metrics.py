@@ -8,10 +8,10 @@ import statistics
 
 import pytest
 
-from sumo_attacks.config import Phase
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.fcd import iter_fcd, read_collisions
-from sumo_attacks.metrics import MIN_SPEED_FOR_THW_MPS, PhaseAccumulator, metrics_from_fcd
+from sumo_attacks.run.scenario import Phase
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.sumo.fcd import iter_fcd, read_collisions
+from sumo_attacks.run.metrics import MIN_SPEED_FOR_THW_MPS, PhaseAccumulator, metrics_from_fcd
 
 ONE = (Phase("all", 0.0, 10.0),)
 

@@ -6,11 +6,11 @@ import csv
 
 import pytest
 
-from sumo_attacks.config import load_scenario
-from sumo_attacks.detection import SUMMARY_FILE, detection_observer
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.mitigation import MITIGATION_FILE, Mitigation, mitigation_for
-from sumo_attacks.runner import run_scenario
+from sumo_attacks.run.scenario import load_scenario
+from sumo_attacks.run.detection import SUMMARY_FILE, detection_observer
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.run.mitigation import MITIGATION_FILE, Mitigation, mitigation_for
+from sumo_attacks.run.runner import run_scenario
 
 pytestmark = pytest.mark.sumo
 

@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 
 from sumo_attacks.cli import main
-from sumo_attacks.network import REFERENCE_RING_FILE, RingSpec, net_content, write_ring_net
-from sumo_attacks.resources import bundled_network_path
-from sumo_attacks.vehicle_types import paper_vehicle_types
-from sumo_attacks.xmlsafe import parse
+from sumo_attacks.sumo.network import REFERENCE_RING_FILE, RingSpec, net_content, write_ring_net
+from sumo_attacks.core.resources import bundled_network_path
+from sumo_attacks.sumo.vehicle_types import paper_vehicle_types
+from sumo_attacks.sumo.xmlsafe import parse
 
 pytestmark = pytest.mark.sumo
 

@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 from sumo_attacks.cli import main
-from sumo_attacks.fcd import iter_fcd
-from sumo_attacks.schedule import Schedule, parse_schedule
-from sumo_attacks.sumocfg_runner import run_sumocfg
+from sumo_attacks.sumo.fcd import iter_fcd
+from sumo_attacks.core.schedule import Schedule, parse_schedule
+from sumo_attacks.run.sumocfg_runner import run_sumocfg
 
 pytestmark = pytest.mark.sumo
 

@@ -1,4 +1,4 @@
-"""The transcribed paper numbers (sumo_attacks.paper) match the LaTeX source cell by cell."""
+"""The transcribed paper numbers (sumo_attacks.core.paper_data) match the LaTeX source cell by cell."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from sumo_attacks import paper
+from sumo_attacks.core import paper_data as paper
 
 # the seed paper's LaTeX source is not part of the repository; point SUMO_ATTACKS_PAPER_TEX at it
 # (default: shared/seed/paper.tex beside the checkout, where the project's machines keep it)

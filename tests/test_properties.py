@@ -13,12 +13,12 @@ from hypothesis import strategies as st
 
 from sumo_attacks.attacks import build_attack
 from sumo_attacks.attacks.base import registered
-from sumo_attacks.config import Phase
-from sumo_attacks.controller import AttackController
-from sumo_attacks.idm import IdmParams
-from sumo_attacks.metrics import PhaseAccumulator, metrics_from_fcd
-from sumo_attacks.perception import History, Perceived, Perception, VehicleState
-from sumo_attacks.schedule import Schedule
+from sumo_attacks.run.scenario import Phase
+from sumo_attacks.run.controller import AttackController
+from sumo_attacks.core.idm import IdmParams
+from sumo_attacks.run.metrics import PhaseAccumulator, metrics_from_fcd
+from sumo_attacks.core.perception import History, Perceived, Perception, VehicleState
+from sumo_attacks.core.schedule import Schedule
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

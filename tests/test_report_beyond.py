@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from sumo_attacks.report_beyond import (
+from sumo_attacks.reports.beyond_report import (
     build, detection_attack_rows, energy_rows, mitigation_rows, read_runs, ssm_attack_rows, ssm_rows, write_beyond_report,
 )
 
@@ -97,8 +97,8 @@ def test_write_beyond_report(folder):
 
 
 def test_split_settings_takes_the_beyond_keys_and_refuses_non_booleans():
-    from sumo_attacks.beyond_experiments import split_settings
-    from sumo_attacks.errors import ConfigError
+    from sumo_attacks.campaigns.beyond import split_settings
+    from sumo_attacks.core.errors import ConfigError
 
     rest, flags = split_settings({"scenario": "paper-I", "devices": True, "mitigation": False, "delay_s": 6.0})
     assert rest == {"scenario": "paper-I", "delay_s": 6.0} and flags == {"devices": True, "mitigation": False}
@@ -107,8 +107,8 @@ def test_split_settings_takes_the_beyond_keys_and_refuses_non_booleans():
 
 
 def test_paper_shorter_ttc_column_beside_the_ssm_one(folder):
-    from sumo_attacks import paper
-    from sumo_attacks.report_beyond import paper_mark, ssm_paper_rows
+    from sumo_attacks.core import paper_data as paper
+    from sumo_attacks.reports.beyond_report import paper_mark, ssm_paper_rows
 
     marks = paper.risk_classification()
     for attack in ("dpda", "fa", "ba", "pa"):
@@ -124,7 +124,7 @@ def test_paper_shorter_ttc_column_beside_the_ssm_one(folder):
 
 
 def test_costlier_powertrain_ignores_changes_within_the_tolerance():
-    from sumo_attacks.report_beyond import ENERGY_TOLERANCE_PCT, _costlier
+    from sumo_attacks.reports.beyond_report import ENERGY_TOLERANCE_PCT, _costlier
 
     assert _costlier({"ev_change_pct": -11.1, "ice_change_pct": 51.4}) == "ice"
     assert _costlier({"ev_change_pct": 12.0, "ice_change_pct": 4.1}) == "ev"
@@ -134,7 +134,7 @@ def test_costlier_powertrain_ignores_changes_within_the_tolerance():
 
 
 def test_sections_render_the_tables_numbers(folder):
-    from sumo_attacks.report_beyond import render_sections
+    from sumo_attacks.reports.beyond_report import render_sections
 
     text = render_sections(folder, heading_level=3)
     assert "### Shorter time to collision, from SUMO's SSM device" in text

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from sumo_attacks import paper
-from sumo_attacks.experiments import (
+from sumo_attacks.core import paper_data as paper
+from sumo_attacks.campaigns.experiments import (
     ALTERNATIVES, PAPER_FAMILIES, POWERTRAINS, SCENARIOS, Experiment, family, paper_experiments, reproduce, select,
 )
-from sumo_attacks.report import (
+from sumo_attacks.reports.paper_report import (
     MISSING, Outcome, Results, attack_performance_rows, build_tables, cell, claims, comparison_marks,
     render_markdown, risk_class, risk_rows, write_report,
 )
@@ -249,8 +249,8 @@ def test_reduced_reproduction_agrees_with_its_runs(tmp_path):
 def test_reduced_reproduction_beyond_sections_agree_with_the_runs(tmp_path):
     """The SSM, energy, detection and mitigation sections of a real (reduced) reproduction carry
     the runs' own CSV numbers, and BA (which collides in Scenario I) gets its mitigated twins."""
-    from sumo_attacks.devices import DEVICE_COLUMNS
-    from sumo_attacks.outputs import METRICS_COLUMNS
+    from sumo_attacks.run.devices import DEVICE_COLUMNS
+    from sumo_attacks.run.outputs import METRICS_COLUMNS
 
     experiments = select(paper_experiments(), ["baseline", "ba"], ["I"])
     result = reproduce(tmp_path, workers=2, experiments=experiments, progress=False, figures=False)

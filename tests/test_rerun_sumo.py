@@ -58,8 +58,8 @@ def test_another_seed_is_recorded_and_changes_nothing_else(original, tmp_path):
 
 
 def test_run_json_holds_everything_a_rerun_needs(original):
-    from sumo_attacks.config import from_dict
-    from sumo_attacks.config import load_scenario
+    from sumo_attacks.run.scenario import from_dict
+    from sumo_attacks.run.scenario import load_scenario
 
     record = json.loads((original / "run.json").read_text())
     rebuilt = from_dict(record["config"])
@@ -165,9 +165,9 @@ def test_rerun_refuses_a_failed_run(original, tmp_path, capsys):
 @pytest.fixture(scope="module")
 def ring_sumocfg(tmp_path_factory) -> Path:
     """The paper's ring as a user's own .sumocfg (bundled net, the ring's routes), 100 s."""
-    from sumo_attacks.config import load_scenario
-    from sumo_attacks.demand import ring_routes_xml
-    from sumo_attacks.resources import bundled_network_path
+    from sumo_attacks.run.scenario import load_scenario
+    from sumo_attacks.sumo.demand import ring_routes_xml
+    from sumo_attacks.core.resources import bundled_network_path
 
     folder = tmp_path_factory.mktemp("sumocfg")
     scenario = load_scenario("paper-IV", {"simulation.duration_s": 100, "phases.post": [90.0, 100.0]})
@@ -205,7 +205,7 @@ def test_rerun_of_a_sumocfg_run(ring_sumocfg, tmp_path, capsys, backend):
 
 def test_rerun_of_a_sweep_run(tmp_path, capsys):
     try:
-        import sumo_attacks.sweep  # noqa: F401
+        import sumo_attacks.campaigns.sweep  # noqa: F401
     except ImportError:
         pytest.skip("no sweeps yet")
     study = tmp_path / "study.toml"

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.schedule import Schedule, check_within, parse_schedule, parse_windows
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.schedule import Schedule, check_within, parse_schedule, parse_windows
 
 
 def test_single_window_is_half_open():

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.sumocfg import SUMO_DEFAULT_IDM_DELTA, parse_time_s, read_sumocfg
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.sumo.sumocfg import SUMO_DEFAULT_IDM_DELTA, parse_time_s, read_sumocfg
 
 ROUTES = """<routes>
   <vType id="idm" carFollowModel="IDM" accel="1.2" delta="3.5"/>

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 from sumo_attacks.cli import main
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.results import results_frame
-from sumo_attacks.sweep import (
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.campaigns.results import results_frame
+from sumo_attacks.campaigns.sweep import (
     SampleParam,
     SampleSpec,
     draw_fleet,
@@ -131,7 +131,7 @@ def test_sumocfg_key_gives_a_clear_error_when_unsupported(tmp_path, monkeypatch)
     import importlib.util
 
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "sumo_attacks.sumocfg_runner" else real(name, *a))
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "sumo_attacks.run.sumocfg_runner" else real(name, *a))
     err = sweep_error(tmp_path, '[base]\nsumocfg = "city.sumocfg"\n')
     assert err.field == "base.sumocfg"
     assert "sumocfg sweeps need" in err.problem
@@ -275,7 +275,7 @@ def test_results_frame_types():
 def test_collision_probability_and_onset_tables():
     import pandas as pd
 
-    from sumo_attacks.plots import collision_onset, collision_probability
+    from sumo_attacks.reports.plots import collision_onset, collision_probability
 
     frame = pd.DataFrame(
         {
@@ -316,7 +316,7 @@ def synthetic_rows() -> list[dict]:
 
 
 def test_results_parquet_round_trip(tmp_path):
-    from sumo_attacks.results import read_results, write_results
+    from sumo_attacks.campaigns.results import read_results, write_results
 
     path = write_results(synthetic_rows(), tmp_path, {"swept": ["attack", "powertrain", "acc_penetration_pct", "seed"]})
     assert path == tmp_path / "results.parquet"
@@ -337,7 +337,7 @@ def test_results_parquet_round_trip(tmp_path):
     ],
 )
 def test_plot_command_writes_a_png(tmp_path, capsys, args):
-    from sumo_attacks.results import write_results
+    from sumo_attacks.campaigns.results import write_results
 
     write_results(synthetic_rows(), tmp_path, {"swept": ["attack", "powertrain", "acc_penetration_pct", "seed"]})
     out = tmp_path / "fig.png"
@@ -347,7 +347,7 @@ def test_plot_command_writes_a_png(tmp_path, capsys, args):
 
 
 def test_plot_curve_table_has_wilson_intervals(tmp_path, capsys):
-    from sumo_attacks.results import write_results
+    from sumo_attacks.campaigns.results import write_results
 
     write_results(synthetic_rows(), tmp_path, {"swept": ["attack", "powertrain", "acc_penetration_pct", "seed"]})
     main(["plot", str(tmp_path), "--kind", "curve", "--x", "acc_penetration_pct", "--y", "powertrain",
@@ -359,7 +359,7 @@ def test_plot_curve_table_has_wilson_intervals(tmp_path, capsys):
 
 
 def test_plot_errors_are_one_line(tmp_path, capsys):
-    from sumo_attacks.results import write_results
+    from sumo_attacks.campaigns.results import write_results
 
     write_results(synthetic_rows(), tmp_path, {})
     assert main(["plot", str(tmp_path), "--kind", "curve", "--x", "nope", "--out", str(tmp_path / "c.png")]) == 2

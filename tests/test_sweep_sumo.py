@@ -8,10 +8,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.executors import LocalExecutor
-from sumo_attacks.results import RESULTS_FILE, RunTask, execute_run, read_results
-from sumo_attacks.sweep import load_sweep, run_sweep
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.campaigns.executors import LocalExecutor
+from sumo_attacks.campaigns.results import RESULTS_FILE, RunTask, execute_run, read_results
+from sumo_attacks.campaigns.sweep import load_sweep, run_sweep
 
 pytestmark = pytest.mark.sumo
 
@@ -118,7 +118,7 @@ SUMOCFG = """<configuration>
 
 
 def test_sumocfg_sweep_records_a_sumo_error_and_runs_the_rest(tmp_path):
-    from sumo_attacks.resources import bundled_network_path
+    from sumo_attacks.core.resources import bundled_network_path
 
     net = bundled_network_path("ring300.net.xml")
     assert net is not None

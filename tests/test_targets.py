@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.targets import KnownIds, TargetSelector, parse_targets
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.targets import KnownIds, TargetSelector, parse_targets
 
 
 def test_ids_list():

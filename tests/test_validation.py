@@ -15,14 +15,14 @@ from sumo_attacks.attacks import build_attack
 from sumo_attacks.attacks.base import MAX_VEHICLES_PARAM, Attack, param
 from sumo_attacks.cli import main
 from sumo_attacks.commands.options import parse_ring_targets, parse_sets, parse_window
-from sumo_attacks.config import MAX_DURATION_S, apply_overrides, load_scenario
-from sumo_attacks.errors import ConfigError, SumoAttacksError
+from sumo_attacks.run.scenario import MAX_DURATION_S, apply_overrides, load_scenario
+from sumo_attacks.core.errors import ConfigError, SumoAttacksError
 
 
 @pytest.fixture
 def no_sumo(monkeypatch):
     """Reaching the runner means validation let bad input through: fail loudly instead of running."""
-    import sumo_attacks.runner as runner
+    import sumo_attacks.run.runner as runner
 
     def refuse(*args, **kwargs):
         raise AssertionError("bad input reached the runner (SUMO would start)")
@@ -354,8 +354,8 @@ def _broken_sumocfg(folder: Path) -> Path:
 #: start SUMO on a broken net, report the error, then start a good simulation in the same process
 START_TWICE = """
 import json, sys
-from sumo_attacks.errors import SimulationError
-from sumo_attacks.session import SumoSession
+from sumo_attacks.core.errors import SimulationError
+from sumo_attacks.sumo.session import SumoSession
 backend, broken, routes, good_net, good_routes = sys.argv[1:6]
 report = {}
 session = SumoSession(backend=backend)
@@ -382,7 +382,7 @@ def _start_twice(tmp_path: Path, backend: str) -> dict:
     import subprocess
     import sys
 
-    from sumo_attacks.resources import bundled_network_path
+    from sumo_attacks.core.resources import bundled_network_path
 
     _broken_sumocfg(tmp_path)
     good_routes = tmp_path / "good.rou.xml"
@@ -466,7 +466,7 @@ class _Remover:
 )
 def test_target_vanishing_mid_attack_is_not_a_traceback(tmp_path, backend, forget_first):
     """Target 5 removed in the middle of the attack window: the run ends or fails with a clear error."""
-    from sumo_attacks.runner import run_scenario
+    from sumo_attacks.run.runner import run_scenario
 
     sc = load_scenario("paper-IV", {"attack.name": "dpda", "simulation.duration_s": 100, "phases.post": [90.0, 100.0]})
     remover = _Remover("5", 75.0, forget_first)
@@ -479,7 +479,7 @@ def test_target_vanishing_mid_attack_is_not_a_traceback(tmp_path, backend, forge
         assert not (out / "run.json").exists()
     else:
         assert (out / "run.json").is_file()
-        from sumo_attacks.fcd import iter_fcd
+        from sumo_attacks.sumo.fcd import iter_fcd
 
         after = [s for s in iter_fcd(out / "fcd.xml") if s.vehicle_id == "5" and s.time_s > remover.removed_at_s + 1.0]
         assert after == []  # it really vanished
@@ -518,7 +518,7 @@ SWEEP_CASES = [
 
 @pytest.mark.parametrize(("tail", "field", "words"), SWEEP_CASES)
 def test_sweep_file_errors_name_file_and_field(tmp_path, capsys, tail, field, words):
-    pytest.importorskip("sumo_attacks.sweep")
+    pytest.importorskip("sumo_attacks.campaigns.sweep")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nattack = "dpda"\n' + tail + "\n", encoding="utf-8")
     out = tmp_path / "out"
@@ -528,7 +528,7 @@ def test_sweep_file_errors_name_file_and_field(tmp_path, capsys, tail, field, wo
 
 
 def test_sweep_boolean_for_a_bool_parameter_only(tmp_path, capsys):
-    pytest.importorskip("sumo_attacks.sweep")
+    pytest.importorskip("sumo_attacks.campaigns.sweep")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nattack = "ba"\n[grid]\ninclude_lengths = [1]\n', encoding="utf-8")
     line = _one_line_error(capsys, ["sweep", str(study), "--out", str(tmp_path / "o"), "--dry-run"])
@@ -536,7 +536,7 @@ def test_sweep_boolean_for_a_bool_parameter_only(tmp_path, capsys):
 
 
 def test_sweep_backend_is_validated(tmp_path, capsys):
-    pytest.importorskip("sumo_attacks.sweep")
+    pytest.importorskip("sumo_attacks.campaigns.sweep")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nbackend = "gpu"\n', encoding="utf-8")
     line = _one_line_error(capsys, ["sweep", str(study), "--out", str(tmp_path / "o"), "--dry-run"])

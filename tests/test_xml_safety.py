@@ -1,6 +1,6 @@
 """Hostile XML: every XML reader of the project refuses external entities and entity bombs.
 
-Each hostile file is fed to every reader (sumo_attacks.xmlsafe, fcd, metrics, and every tool
+Each hostile file is fed to every reader (sumo_attacks.sumo.xmlsafe, fcd, metrics, and every tool
 under tools/ that reads XML, and the sumocfg reader once there is one). Each must refuse with a
 one-line ConfigError naming the file, must not read the file the entity names (its secret
 content appears nowhere), must not fetch a URL, and must not expand a bomb (it stays fast).
@@ -17,9 +17,13 @@ from pathlib import Path
 
 import pytest
 
-from sumo_attacks import fcd, metrics, xmlsafe
-from sumo_attacks.config import Phase
-from sumo_attacks.errors import ConfigError
+from sumo_attacks.sumo import fcd
+
+from sumo_attacks.run import metrics
+
+from sumo_attacks.sumo import xmlsafe
+from sumo_attacks.run.scenario import Phase
+from sumo_attacks.core.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 TOOLS = ROOT / "tools"
@@ -229,7 +233,7 @@ def test_fcd_metrics_tool_refuses_hostile_xml(hostile, name, tmp_path):
 def _sumocfg_readers():
     """The project's sumocfg reader(s), once issue 4 adds them (module, function name)."""
     found = []
-    for module_name in ("sumo_attacks.sumocfg", "sumo_attacks.scenario_sumocfg"):
+    for module_name in ("sumo_attacks.sumo.sumocfg", "sumo_attacks.scenario_sumocfg"):
         try:
             module = __import__(module_name, fromlist=["*"])
         except ImportError:

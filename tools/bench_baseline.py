@@ -17,8 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from sumo_attacks import runner
-from sumo_attacks.config import load_scenario
+from sumo_attacks.run import runner
+from sumo_attacks.run.scenario import load_scenario
 
 ALL_RUNS = [(f"paper-{s}", pt) for s in ("I", "II", "III", "IV") for pt in ("ev", "ice")]
 

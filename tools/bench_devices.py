@@ -31,9 +31,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     from sumo_attacks import api
-    from sumo_attacks.detection import detection_observer
-    from sumo_attacks.devices import Devices
-    from sumo_attacks.runner import run_scenario
+    from sumo_attacks.run.detection import detection_observer
+    from sumo_attacks.run.devices import Devices
+    from sumo_attacks.run.runner import run_scenario
 
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     scratch = Path(tempfile.mkdtemp(prefix="bench-devices-"))

@@ -62,8 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
-    from sumo_attacks.fcd import iter_fcd
-    from sumo_attacks.figures import figure_jobs, plot_figure
+    from sumo_attacks.sumo.fcd import iter_fcd
+    from sumo_attacks.reports.figures import figure_jobs, plot_figure
 
     t0 = time.perf_counter()
     n = sum(1 for _ in iter_fcd(runs[0].parent / "fcd.xml"))

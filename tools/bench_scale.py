@@ -89,8 +89,8 @@ def timed(cmd: list[str], repeat: int) -> float:
 def main(o: argparse.Namespace) -> int:
     from sumolib import checkBinary
 
-    from sumo_attacks.fcd import FCD_ATTRIBUTES
-    from sumo_attacks.sumocfg import read_sumocfg
+    from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES
+    from sumo_attacks.sumo.sumocfg import read_sumocfg
 
     folder = o.folder or Path(tempfile.mkdtemp(prefix="bench-scale-"))
     cfg = build(folder, o)

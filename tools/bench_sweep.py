@@ -16,8 +16,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from sumo_attacks.results import read_run_json, runs_dir
-from sumo_attacks.sweep import parse_sweep, run_sweep
+from sumo_attacks.campaigns.results import read_run_json, runs_dir
+from sumo_attacks.campaigns.sweep import parse_sweep, run_sweep
 
 
 def bench(runs: int, workers: int, executor: str, fcd: str) -> dict:

@@ -4,7 +4,7 @@
     python tools/fcd_metrics.py out/fcd.xml --phases pre=30:60,during=60:90,post=90:120
 
 The FCD needs `speed` and, for SSD and THW, `leaderGap` (SUMO's --fcd-output.attributes).
-A thin wrapper around sumo_attacks.metrics.metrics_from_fcd.
+A thin wrapper around sumo_attacks.run.metrics.metrics_from_fcd.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ import math
 import sys
 from pathlib import Path
 
-from sumo_attacks.config import Phase
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.metrics import metrics_from_fcd
-from sumo_attacks.outputs import metrics_csv
+from sumo_attacks.run.scenario import Phase
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.run.metrics import metrics_from_fcd
+from sumo_attacks.run.outputs import metrics_csv
 
 PROG = "fcd_metrics"
 DEFAULT_PHASES = "pre=30:60,during=60:90,post=90:120"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import math
 
-from sumo_attacks.perception import History, Perceived, Perception
+from sumo_attacks.core.perception import History, Perceived, Perception
 
 #: how far back the message attacks that integrate the own travel since onset keep perceptions
 MESSAGE_MEMORY_S = 600.0  # [s] longer than any attack window of the bundled scenarios

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from sumo_attacks.attacks.base import Attack, param, register
-from sumo_attacks.perception import History, Perceived, Perception
+from sumo_attacks.core.perception import History, Perceived, Perception
 
 
 @register

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from sumo_attacks.attacks.base import Attack, param, register
-from sumo_attacks.perception import History, Perceived, Perception
+from sumo_attacks.core.perception import History, Perceived, Perception
 
 
 @register

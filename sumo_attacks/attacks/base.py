@@ -14,9 +14,9 @@ import typing
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.registry import Registry
-from sumo_attacks.perception import History, Perceived, Perception
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.registry import Registry
+from sumo_attacks.core.perception import History, Perceived, Perception
 
 _REGISTRY: Registry = Registry("an attack")
 

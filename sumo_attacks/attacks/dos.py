@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 from sumo_attacks.attacks._v2x import MESSAGE_MEMORY_S, received, unit_uniform
 from sumo_attacks.attacks.base import Attack, param, register
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.perception import History, Perceived, Perception
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.perception import History, Perceived, Perception
 
 
 @register

@@ -11,8 +11,8 @@ from functools import cached_property
 from typing import Any
 
 from sumo_attacks.attacks.base import Attack, build_attack, param, register
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.perception import History, Perceived, Perception
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.perception import History, Perceived, Perception
 
 
 def parse_inner_params(text: str) -> dict[str, Any]:

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from sumo_attacks.attacks._v2x import own_travel_m, received
 from sumo_attacks.attacks.base import Attack, param, register
-from sumo_attacks.perception import History, Perceived, Perception
+from sumo_attacks.core.perception import History, Perceived, Perception
 
 
 @register

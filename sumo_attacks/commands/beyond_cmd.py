@@ -19,10 +19,10 @@ def register(sub) -> None:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from sumo_attacks.beyond_experiments import beyond_experiments, beyond_families, run_beyond
-    from sumo_attacks.errors import ConfigError
-    from sumo_attacks.experiments import SCENARIOS
-    from sumo_attacks.report_beyond import write_beyond_report
+    from sumo_attacks.campaigns.beyond import beyond_experiments, beyond_families, run_beyond
+    from sumo_attacks.core.errors import ConfigError
+    from sumo_attacks.campaigns.experiments import SCENARIOS
+    from sumo_attacks.reports.beyond_report import write_beyond_report
 
     if args.workers < 1:
         raise ConfigError("--workers", str(args.workers), "expected at least 1")

@@ -19,7 +19,7 @@ def register(sub) -> None:
 
 
 def handle_ring(args: argparse.Namespace) -> int:
-    from sumo_attacks.network import RingSpec, validate_ring, write_ring_net
+    from sumo_attacks.sumo.network import RingSpec, validate_ring, write_ring_net
 
     spec = RingSpec(length_m=args.length, lanes=args.lanes, lane_speed_mps=args.lane_speed)
     validate_ring(spec, "--length/--lanes/--lane-speed")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 import re
 
-from sumo_attacks.config import parse_value
-from sumo_attacks.errors import ConfigError
+from sumo_attacks.run.scenario import parse_value
+from sumo_attacks.core.errors import ConfigError
 
 
 def parse_sets(items: list[str] | None) -> dict:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    from sumo_attacks.plots import KINDS
+    from sumo_attacks.reports.plots import KINDS
 
     p = sub.add_parser("plot", help="plot a sweep's results.parquet (heatmap, curve with 95 %% intervals, collision onset)")
     p.add_argument("results", type=Path, metavar="RESULTS", help="a results.parquet, or the sweep's output folder")
@@ -22,9 +22,9 @@ def register(sub) -> None:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from sumo_attacks import plots
-    from sumo_attacks.errors import ConfigError
-    from sumo_attacks.results import read_results
+    from sumo_attacks.reports import plots
+    from sumo_attacks.core.errors import ConfigError
+    from sumo_attacks.campaigns.results import read_results
 
     frame, meta = read_results(args.results)
     frame = plots.filter_rows(frame, args.where)

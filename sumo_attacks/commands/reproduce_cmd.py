@@ -21,8 +21,8 @@ def register(sub) -> None:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from sumo_attacks.errors import ConfigError
-    from sumo_attacks.experiments import family, paper_experiments, reproduce, select
+    from sumo_attacks.core.errors import ConfigError
+    from sumo_attacks.campaigns.experiments import family, paper_experiments, reproduce, select
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", str(args.workers), "expected at least 1")

@@ -19,7 +19,7 @@ def register(sub) -> None:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from sumo_attacks.rerun import rerun
+    from sumo_attacks.run.rerun import rerun
 
     report = rerun(args.run_dir, args.out, args.backend)
     if report.identical:

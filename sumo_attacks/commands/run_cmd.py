@@ -9,7 +9,7 @@ import math
 from pathlib import Path
 
 from sumo_attacks.commands.options import parse_ring_targets, parse_sets, parse_window
-from sumo_attacks.errors import ConfigError
+from sumo_attacks.core.errors import ConfigError
 
 
 def register(sub) -> None:
@@ -64,8 +64,8 @@ def overrides_from(args: argparse.Namespace) -> dict:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from sumo_attacks.config import load_scenario
-    from sumo_attacks.runner import run_scenario
+    from sumo_attacks.run.scenario import load_scenario
+    from sumo_attacks.run.runner import run_scenario
 
     if args.sumocfg is not None:
         return handle_sumocfg(args)
@@ -89,25 +89,25 @@ def beyond_from(args: argparse.Namespace, scenario) -> tuple[list, object]:
     """(extra controllers, Devices or None) of --detect / --mitigate / --devices (docs/beyond.md)."""
     extra: list = []
     if getattr(args, "mitigate", False):
-        from sumo_attacks.mitigation import mitigation_for
+        from sumo_attacks.run.mitigation import mitigation_for
 
         extra = [mitigation_for(scenario)]
     elif getattr(args, "detect", False):
-        from sumo_attacks.detection import detection_observer
+        from sumo_attacks.run.detection import detection_observer
 
         extra = [detection_observer(scenario)]
     devices = None
     if getattr(args, "devices", False):
-        from sumo_attacks.devices import Devices
+        from sumo_attacks.run.devices import Devices
 
         devices = Devices()
     return extra, devices
 
 
 def handle_sumocfg(args: argparse.Namespace) -> int:
-    from sumo_attacks.schedule import parse_schedule
-    from sumo_attacks.sumocfg_runner import run_sumocfg
-    from sumo_attacks.targets import parse_targets
+    from sumo_attacks.core.schedule import parse_schedule
+    from sumo_attacks.run.sumocfg_runner import run_sumocfg
+    from sumo_attacks.core.targets import parse_targets
 
     if args.scenario is not None:
         raise ConfigError("run", args.scenario, "give either SCENARIO or --sumocfg FILE, not both")

@@ -21,8 +21,8 @@ def register(sub) -> None:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from sumo_attacks.errors import ConfigError
-    from sumo_attacks.sweep import load_sweep, run_sweep
+    from sumo_attacks.core.errors import ConfigError
+    from sumo_attacks.campaigns.sweep import load_sweep, run_sweep
 
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     if workers < 1:

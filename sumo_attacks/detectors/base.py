@@ -15,10 +15,10 @@ import typing
 from dataclasses import dataclass
 from typing import Any, ClassVar, Iterable, Protocol
 
-from sumo_attacks.errors import ConfigError
-from sumo_attacks.registry import Registry
-from sumo_attacks.idm import IdmParams
-from sumo_attacks.perception import Perceived, Perception
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.registry import Registry
+from sumo_attacks.core.idm import IdmParams
+from sumo_attacks.core.perception import Perceived, Perception
 
 _REGISTRY: Registry = Registry("a detector")
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from sumo_attacks.attacks.base import param
 from sumo_attacks.detectors.base import Detector, Observation, register
 from sumo_attacks.detectors.sensor import OnboardSensor
-from sumo_attacks.idm import clamp, idm_acceleration_mps2
+from sumo_attacks.core.idm import clamp, idm_acceleration_mps2
 
 
 @register

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sumo_attacks.perception import Perception
+from sumo_attacks.core.perception import Perception
 
 
 class Reading(NamedTuple):  # a tuple: built twice per vehicle and step, so it must be cheap

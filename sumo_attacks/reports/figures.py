@@ -1,0 +1,166 @@
+"""The paper's 2x2 figures (EV spacing, EV speed, ICE spacing, ICE speed) from the runs' fcd.xml.
+
+One line per vehicle, the attacked vehicles highlighted (in the baseline: the scenario's target
+positions, dashed), ACC and human-driven vehicles in two greys, the attack window shaded and the
+first collision marked. Matplotlib runs on the Agg backend (files only, no display).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+from sumo_attacks.campaigns.experiments import BASELINE, POWERTRAINS, TABLE_FAMILY, family
+
+#: (family key, scenario) of every figure: the baseline in Scenario III and each attack in the
+#: scenario the paper shows it in; then the alternative readings, in the same scenario
+FIGURES = (
+    (BASELINE.key, "III"),
+    (TABLE_FAMILY["dpda"], "IV"),
+    (TABLE_FAMILY["pa"], "IV"),
+    (TABLE_FAMILY["fa"], "IV"),
+    (TABLE_FAMILY["ba"], "I"),
+    (TABLE_FAMILY["ava"], "IV"),
+    (TABLE_FAMILY["ma"], "IV"),
+    ("fa-hold", "IV"),
+    ("pa-j2", "IV"),
+)
+
+ATTACKED_COLORS = ("#d62728", "#ff7f0e", "#9467bd", "#8c564b")
+ACC_COLOR = "#5a5a5a"  # ACC vehicles not attacked
+HDV_COLOR = "#b4b4b4"  # human-driven vehicles
+
+
+@dataclass
+class Series:
+    """One run's per-vehicle time series."""
+
+    times: dict[str, list[float]]
+    gaps: dict[str, list[float]]
+    speeds: dict[str, list[float]]
+    attacked: tuple[str, ...]
+    types: dict[str, str]  # vehicle id -> vType id
+    under_attack: bool  # False for the baseline: `attacked` are then the scenario's target positions
+    window_s: tuple[float, float] | None
+    first_collision_s: float | None
+    first_collider: str | None
+
+
+def read_series(run_dir: Path) -> Series:
+    """The time series of one run folder (fcd.xml streamed, run.json, collisions.csv)."""
+    from sumo_attacks.sumo.fcd import iter_fcd
+
+    run_dir = Path(run_dir)
+    summary = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    times: dict[str, list[float]] = {}
+    gaps: dict[str, list[float]] = {}
+    speeds: dict[str, list[float]] = {}
+    types: dict[str, str] = {}
+    for s in iter_fcd(run_dir / "fcd.xml"):
+        if s.vehicle_id not in types:
+            types[s.vehicle_id] = s.vehicle_type
+        times.setdefault(s.vehicle_id, []).append(s.time_s)
+        speeds.setdefault(s.vehicle_id, []).append(s.speed_mps)
+        gaps.setdefault(s.vehicle_id, []).append(float("nan") if s.gap_m is None else s.gap_m)
+    collider = None
+    lines = (run_dir / "collisions.csv").read_text(encoding="utf-8").splitlines()
+    if len(lines) > 1:
+        collider = lines[1].split(",")[1]
+    attack = summary.get("attack", {}).get("name", "none")
+    window = tuple(summary["window_s"]) if attack != "none" and summary.get("window_s") else None
+    attacked = tuple(summary.get("attacked", ()))
+    return Series(times, gaps, speeds, attacked, types, attack != "none", window, summary.get("first_collision_s"), collider)
+
+
+def _vehicle_order(ids) -> list[str]:
+    return sorted(ids, key=lambda v: (0, int(v)) if v.isdigit() else (1, v))
+
+
+#: plot every PLOT_EVERY-th sample (30 Hz FCD -> 10 Hz lines: the same curves, a third of the drawing)
+PLOT_EVERY = 3
+
+
+def _panel(ax, series: Series, values: dict[str, list[float]], ylabel: str, title: str) -> None:
+    if series.window_s:
+        ax.axvspan(*series.window_s, color="#f2c6c6", alpha=0.45, lw=0, label="attack window")
+    k = 0
+    role = "attacked" if series.under_attack else "target, no attack"
+    for vid in _vehicle_order(values):
+        t, y = series.times[vid][::PLOT_EVERY], values[vid][::PLOT_EVERY]
+        if vid in series.attacked:
+            color = ATTACKED_COLORS[k % len(ATTACKED_COLORS)]
+            k += 1
+            ax.plot(t, y, color=color, lw=1.6, ls="-" if series.under_attack else "--", label=f"veh {vid} ({role})", zorder=3)
+        elif "ACC" in series.types.get(vid, "").upper():
+            ax.plot(t, y, color=ACC_COLOR, lw=0.8, zorder=2)
+        else:
+            ax.plot(t, y, color=HDV_COLOR, lw=0.7, zorder=1)
+    ax.plot([], [], color=ACC_COLOR, lw=0.8, label="other ACC vehicles")
+    ax.plot([], [], color=HDV_COLOR, lw=0.7, label="human-driven vehicles")
+    if series.first_collision_s is not None:
+        t = series.first_collision_s
+        ax.axvline(t, color="black", ls="--", lw=1.0, zorder=4)
+        vid = series.first_collider
+        if vid in series.times:
+            ts = series.times[vid]
+            i = min(range(len(ts)), key=lambda j: abs(ts[j] - t))
+            ax.plot([ts[i]], [values[vid][i]], marker="X", color="black", ms=8, zorder=5,
+                    label=f"first collision {t:.2f} s (veh {vid})")
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, lw=0.3, alpha=0.6)
+
+
+def plot_figure(ev_dir: Path, ice_dir: Path, out_path: Path, title: str) -> Path:
+    """One 2x2 figure: (a) EV spacing, (b) EV speed, (c) ICE spacing, (d) ICE speed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = {"ev": read_series(ev_dir), "ice": read_series(ice_dir)}
+    fig, axes = plt.subplots(2, 2, figsize=(13, 7.5), sharex=True)
+    names = {"ev": "EV", "ice": "ICE vehicle"}
+    letters = iter("abcd")
+    for row, pt in enumerate(POWERTRAINS):
+        s = runs[pt]
+        _panel(axes[row][0], s, s.gaps, "spacing (m)", f"({next(letters)}) {names[pt]} spacing")
+        _panel(axes[row][1], s, s.speeds, "speed (m/s)", f"({next(letters)}) {names[pt]} speed")
+        axes[row][1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    for ax in axes[0]:
+        ax.set_xlabel("")
+    fig.suptitle(title, fontsize=12)
+    fig.tight_layout()
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_path.with_name(f".{out_path.stem}.part.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(out_path)
+    return out_path
+
+
+def figure_name(family_key: str, scenario: str) -> str:
+    return f"{family_key}_{scenario}.png"
+
+
+def figure_jobs(out_dir: Path, available: set[str] | None = None, figures: Sequence[tuple[str, str]] = FIGURES) -> list[tuple]:
+    """(ev_dir, ice_dir, out_path, title) of every figure whose two runs exist (ids in `available`)."""
+    runs = Path(out_dir) / "runs"
+    jobs = []
+    for key, scenario in figures:
+        ids = [f"{key}_{scenario}_{pt}" for pt in POWERTRAINS]
+        if available is not None and not all(i in available for i in ids):
+            continue
+        if not all((runs / i / "run.json").is_file() for i in ids):
+            continue
+        title = f"{family(key).label}, Scenario {scenario}"
+        jobs.append((runs / ids[0], runs / ids[1], Path(out_dir) / "figures" / figure_name(key, scenario), title))
+    return jobs
+
+
+def plot_job(job: tuple) -> str:
+    return str(plot_figure(*job))

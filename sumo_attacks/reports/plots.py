@@ -1,0 +1,209 @@
+"""Figures from a sweep's results.parquet: heatmaps, curves with 95 % intervals, collision onset.
+
+The tables behind the figures (`collision_probability`, `collision_onset`, `aggregate`) are
+plain pandas functions; the `plot_*` functions draw them with matplotlib (Agg) into a PNG.
+Only runs with status ok count; failed runs are left out and counted in the title.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.campaigns.sweep import wilson_interval
+
+KINDS = ("heatmap", "curve", "onset")
+Z_95 = 1.959963984540054
+
+
+def ok_runs(frame):
+    return frame[frame["status"] == "ok"] if "status" in frame.columns else frame
+
+
+def _require(frame, columns: Sequence[str], source: str) -> None:
+    for col in columns:
+        if col not in frame.columns:
+            known = ", ".join(c for c in frame.columns)
+            raise ConfigError(source, col, f"no such column in the results (columns: {known})")
+
+
+def _is_bool(series) -> bool:
+    return str(series.dtype) in ("bool", "boolean")
+
+
+def collision_probability(frame, by: Sequence[str], value: str = "collided"):
+    """Per group: runs n, collided k, p = k/n and its 95 % Wilson interval (p_low, p_high)."""
+    import pandas as pd
+
+    rows = []
+    data = ok_runs(frame)
+    groups = data.groupby(list(by), sort=True, dropna=False) if by else [((), data)]
+    for key, part in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        flags = part[value].astype("boolean").fillna(False)
+        n, k = int(len(flags)), int(flags.sum())
+        low, high = wilson_interval(k, n)
+        rows.append({**dict(zip(by, key)), "n": n, "k": k, "p": k / n if n else math.nan, "p_low": low, "p_high": high})
+    return pd.DataFrame(rows)
+
+
+def collision_onset(frame, x: str, by: Sequence[str], value: str = "collided"):
+    """Per group: the smallest x with a collision (NaN if none), and whether every larger x collides too."""
+    import pandas as pd
+
+    rows = []
+    data = ok_runs(frame)
+    for key, part in data.groupby(list(by), sort=True, dropna=False) if by else [((), data)]:
+        key = key if isinstance(key, tuple) else (key,)
+        per_x = part.groupby(x)[value].apply(lambda s: bool(s.astype("boolean").fillna(False).any())).sort_index()
+        hits = [xv for xv, hit in per_x.items() if hit]
+        onset = hits[0] if hits else math.nan
+        monotone = bool(hits) and all(per_x[xv] for xv in per_x.index if xv >= onset)
+        rows.append({**dict(zip(by, key)), f"onset_{x}": onset, "collides_beyond": monotone, "points": int(len(per_x))})
+    return pd.DataFrame(rows)
+
+
+def aggregate(frame, by: Sequence[str], value: str):
+    """Per group: mean of value and its 95 % interval (Wilson for a yes/no column, normal otherwise)."""
+    if _is_bool(frame[value]):
+        out = collision_probability(frame, by, value)
+        return out.rename(columns={"p": "mean", "p_low": "low", "p_high": "high"})
+    import pandas as pd
+
+    rows = []
+    data = ok_runs(frame)
+    for key, part in data.groupby(list(by), sort=True, dropna=False) if by else [((), data)]:
+        key = key if isinstance(key, tuple) else (key,)
+        vals = pd.to_numeric(part[value], errors="coerce").dropna()
+        n = int(len(vals))
+        mean = float(vals.mean()) if n else math.nan
+        half = Z_95 * float(vals.std(ddof=1)) / math.sqrt(n) if n > 1 else 0.0
+        rows.append({**dict(zip(by, key)), "n": n, "mean": mean, "low": mean - half, "high": mean + half})
+    return pd.DataFrame(rows)
+
+
+# --------------------------------------------------------------------------- choosing columns
+
+
+def default_axes(frame, meta: dict) -> dict[str, Any]:
+    """x: the first numeric swept column (not seed); the other swept columns group the runs."""
+    swept = [c for c in meta.get("swept", []) if c in frame.columns]
+    numeric = [c for c in swept if c != "seed" and str(frame[c].dtype) in ("float64", "int64", "Float64", "Int64")]
+    x = numeric[0] if numeric else None
+    others = [c for c in swept if c not in (x, "seed")]
+    return {"x": x, "groups": others}
+
+
+def filter_rows(frame, where: Sequence[str], source: str = "--where"):
+    """Keep rows where each KEY=VALUE holds (VALUE compared as text)."""
+    for item in where:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(source, item, "expected KEY=VALUE")
+        _require(frame, [key], source)
+        frame = frame[frame[key].astype("string") == value]
+        if frame.empty:
+            raise ConfigError(source, item, "no runs match")
+    return frame
+
+
+def _label(key: Sequence[Any], by: Sequence[str]) -> str:
+    return ", ".join(f"{v}" if b in ("scenario", "powertrain", "attack") else f"{b}={v}" for b, v in zip(by, key))
+
+
+def _title(frame, text: str) -> str:
+    failed = int((frame["status"] != "ok").sum()) if "status" in frame.columns else 0
+    return f"{text} ({failed} failed runs left out)" if failed else text
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _figure(nplots: int = 1):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = min(3, nplots)
+    rows = math.ceil(nplots / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.0 * cols, 3.6 * rows), squeeze=False)
+    return fig, [ax for row in axes for ax in row]
+
+
+def _save(fig, out: Path) -> Path:
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.part{out.suffix}")
+    fig.tight_layout()
+    fig.savefig(tmp, dpi=120)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    tmp.replace(out)
+    return out
+
+
+def plot_heatmap(frame, x: str, y: Sequence[str], value: str, out: Path, source: str = "results") -> Path:
+    """Mean of value (collision probability for `collided`) over x (columns) and y (rows)."""
+    _require(frame, [x, value, *y], source)
+    table = aggregate(frame, [*y, x], value)
+    table["_row"] = table[list(y)].astype(str).agg(", ".join, axis=1) if y else value
+    grid = table.pivot(index="_row", columns=x, values="mean").sort_index()
+    fig, (ax, *_) = _figure()
+    fig.set_size_inches(max(6.0, 0.45 * grid.shape[1] + 3), max(3.0, 0.45 * grid.shape[0] + 1.8))
+    im = ax.imshow(grid.to_numpy(dtype=float), aspect="auto", cmap="viridis", interpolation="nearest")
+    ax.set_xticks(range(grid.shape[1]), [f"{c:g}" if isinstance(c, float) else str(c) for c in grid.columns], rotation=90)
+    ax.set_yticks(range(grid.shape[0]), list(grid.index))
+    ax.set_xlabel(x)
+    ax.set_ylabel(", ".join(y))
+    label = "collision probability" if value == "collided" else value
+    fig.colorbar(im, ax=ax, label=label)
+    ax.set_title(_title(frame, label))
+    return _save(fig, out)
+
+
+def plot_curve(frame, x: str, value: str, out: Path, groups: Sequence[str] = (), facet: str | None = None, source: str = "results") -> Path:
+    """value against x, one line per group, shaded 95 % interval; one panel per facet value."""
+    _require(frame, [x, value, *groups, *([facet] if facet else [])], source)
+    panels = sorted(frame[facet].dropna().unique(), key=str) if facet else [None]
+    fig, axes = _figure(len(panels))
+    label = "collision probability (95 % Wilson CI)" if value == "collided" else f"{value} (mean, 95 % CI)"
+    for ax, panel in zip(axes, panels):
+        part = frame if panel is None else frame[frame[facet] == panel]
+        table = aggregate(part, [*groups, x], value)
+        series = table.groupby(list(groups), sort=True) if groups else [((), table)]
+        for key, line in series:
+            key = key if isinstance(key, tuple) else (key,)
+            line = line.sort_values(x)
+            err = [line["mean"] - line["low"], line["high"] - line["mean"]]
+            drawn = ax.errorbar(line[x], line["mean"], yerr=err, marker="o", ms=3, capsize=3, label=_label(key, groups) or value)
+            ax.fill_between(line[x], line["low"], line["high"], alpha=0.15, color=drawn[0].get_color())
+        ax.set_xlabel(x)
+        ax.set_ylabel(label)
+        if value == "collided":
+            ax.set_ylim(-0.02, 1.02)
+        ax.set_title(f"{facet} = {panel}" if panel is not None else _title(frame, value))
+        if groups:
+            ax.legend(fontsize=8)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    return _save(fig, out)
+
+
+def plot_onset(frame, x: str, groups: Sequence[str], out: Path, value: str = "collided", source: str = "results") -> Path:
+    """Bars: the smallest x with a collision, per group (no bar: no collision anywhere)."""
+    _require(frame, [x, value, *groups], source)
+    table = collision_onset(frame, x, groups, value)
+    fig, (ax, *_) = _figure()
+    labels = [_label(tuple(r[g] for g in groups), groups) for _, r in table.iterrows()] if groups else ["all"]
+    heights = table[f"onset_{x}"].astype(float).tolist()
+    ax.bar(range(len(labels)), [0 if math.isnan(h) else h for h in heights], color=["#bbbbbb" if math.isnan(h) else "C3" for h in heights])
+    for i, h in enumerate(heights):
+        ax.text(i, 0 if math.isnan(h) else h, "none" if math.isnan(h) else f"{h:g}", ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(range(len(labels)), labels, rotation=45, ha="right")
+    ax.set_ylabel(f"smallest {x} with a collision")
+    ax.set_title(_title(frame, "collision onset"))
+    return _save(fig, out)

@@ -1,0 +1,153 @@
+"""The attack controller: takes over the attacked vehicles while their attack window is open.
+
+Every step, for each targeted vehicle present in the simulation, it reads the vehicle's true
+perception from SUMO, lets the attack corrupt it, computes the IDM acceleration with the
+vehicle's own vType parameters on the corrupted input, clamps it to [xi, rho] =
+[-emergency deceleration, accel] and commands v + a * dt through setSpeed, under a speed mode
+that disables SUMO's safe-speed check (so SUMO does not quietly prevent the collision the
+corrupted controller causes). When the window closes the vehicle is handed back to SUMO's own
+IDM with the default speed mode. Vehicles not targeted are never touched.
+
+Latency: the controller runs after SUMO's step to time t and commands the speed SUMO applies
+over the step t -> t + dt. SUMO's own IDM works the same way (the speed of the next step is
+computed from the state at t), so this is one step of actuation latency, the same as SUMO's:
+with the `none` attack a controlled vehicle follows SUMO's own IDM trajectory to 1e-9 m/s
+(tests/test_controller_sumo.py).
+
+On a general network: targets may be chosen as they appear (`select`, e.g. a
+`sumo_attacks.core.targets.TargetSelector`); a target that departs during a window is taken over in
+the step it is first seen; one that leaves (arrives, teleports, is removed after a collision)
+is forgotten without being commanded again. The desired speed v_d is SUMO's own cap,
+min(vType maxSpeed, lane speed limit x the vehicle's speedFactor), read from the target's
+subscription (`session.speed_cap_mps`). With no leader within the look-ahead SUMO reports none,
+the gap is math.inf and the IDM law keeps only its free-road term a = alpha [1 - (v/v_d)^delta]
+(the free-road fallback; dv = 0).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+from sumo_attacks.attacks.base import Attack
+from sumo_attacks.core.idm import IdmParams, clamp, idm_acceleration_mps2
+from sumo_attacks.core.perception import History, Perceived, Perception
+from sumo_attacks.core.schedule import Schedule
+
+
+@dataclass
+class AttackController:
+    attack: Attack
+    targets: tuple[str, ...]
+    schedule: Schedule
+    idm_for: Callable[[str], IdmParams]  # vehicle id -> its vType's IDM parameters
+    emergency_decel_mps2: float = 9.0
+    speed_mode: int = 0
+    lookahead_m: float = 1000.0
+    on_command: Callable[[str, Perception, Perceived, float], None] | None = None
+    # mitigation (sumo_attacks/run/mitigation.py): (vid, truth, received) -> None (act on the received
+    # data) or an object with `.perceived` and `.time_gap_factor` to act on instead; default off
+    policy: Callable[[str, Perception, Perceived], object | None] | None = None
+    select: Callable[[str, object], bool] | None = None  # (vehicle id, session) -> targeted? for vehicles not in `targets`
+    emergency_decel_for: Callable[[str], float] | None = None  # per-vehicle xi; default emergency_decel_mps2
+
+    _present: set[str] = field(default_factory=set, init=False)
+    _history: dict[str, History] = field(default_factory=dict, init=False)
+    _onset: dict[str, Perception] = field(default_factory=dict, init=False)
+    _params: dict[str, IdmParams] = field(default_factory=dict, init=False)
+    _watching: set[str] = field(default_factory=set, init=False)
+    _capped: dict[str, tuple[float, IdmParams]] = field(default_factory=dict, init=False)
+    attacked_ever: set[str] = field(default_factory=set, init=False)
+
+    def __post_init__(self) -> None:
+        self._targets = set(self.targets)
+
+    def after_step(self, session) -> None:
+        """Called once after every SUMO step, with SUMO's state at session.time_s."""
+        for vid in session.departed_ids():
+            if vid in self._targets or (self.select is not None and self.select(vid, session)):
+                self._targets.add(vid)
+                self._present.add(vid)
+        for vid in session.arrived_ids():
+            if vid in self._present:
+                self._drop(vid, session)
+        if not self._present:
+            return
+        t = session.time_s
+        recording = self.schedule.recording(t, self.attack.history_s)
+        active = self.schedule.active(t)
+        if not (recording or active or self._onset or self._watching):
+            return
+        dt = session.step_length_s
+        for vid in sorted(self._present):
+            if not (recording or active):
+                self._release(vid, session)
+                if vid in self._watching:  # between windows: stop reading it until the next one
+                    self._watching.discard(vid)
+                    session.forget(vid)
+                continue
+            self._watching.add(vid)
+            now = session.perceive(vid, self.attack.vehicles_ahead, self.lookahead_m)
+            if now is None:  # left the simulation within this step (not yet in the arrived list)
+                if vid in self._onset:
+                    session.release_if_present(vid)  # e.g. teleporting: hand it back should it reappear
+                self._drop(vid, session)
+                continue
+            history = self._history.get(vid)
+            if history is None:
+                history = self._history[vid] = History(self.attack.history_s)
+            history.append(now)
+            if not active:
+                self._release(vid, session)
+                continue
+            if vid not in self._onset:
+                session.take_over(vid, self.speed_mode)
+                self._onset[vid] = now
+                self.attacked_ever.add(vid)
+            self._command(vid, now, history, session, dt)
+
+    def _command(self, vid: str, now: Perception, history: History, session, dt: float) -> None:
+        perceived = received = self.attack.perceive(now, history, self._onset[vid])
+        fallback = self.policy(vid, now, received) if self.policy is not None else None
+        if fallback is not None:
+            perceived = fallback.perceived
+        if perceived.forced_speed_mps is not None:
+            accel = (perceived.forced_speed_mps - now.speed_mps) / dt
+            speed = max(0.0, perceived.forced_speed_mps)
+        else:
+            params = self._params.get(vid)
+            if params is None:
+                params = self._params[vid] = self.idm_for(vid)
+            cap = session.speed_cap_mps(vid)
+            if cap is not None and cap < params.desired_speed_mps:
+                capped = self._capped.get(vid)
+                if capped is None or capped[0] != cap:
+                    capped = self._capped[vid] = (cap, dataclasses.replace(params, desired_speed_mps=cap))
+                params = capped[1]
+            if fallback is not None:
+                params = dataclasses.replace(params, tau_s=params.tau_s * fallback.time_gap_factor)
+            xi = self.emergency_decel_for(vid) if self.emergency_decel_for is not None else self.emergency_decel_mps2
+            raw = idm_acceleration_mps2(params, perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps)
+            accel = clamp(raw, -xi, params.accel_mps2)
+            speed = max(0.0, now.speed_mps + accel * dt)
+        if not math.isfinite(speed):
+            raise ArithmeticError(f"attack {self.attack.name} gave vehicle {vid} a non-finite speed at t={now.time_s}")
+        session.command_speed(vid, speed)
+        if self.on_command is not None:
+            self.on_command(vid, now, received, accel)
+
+    def _release(self, vid: str, session) -> None:
+        if vid in self._onset:
+            session.release(vid)
+            del self._onset[vid]
+
+    def _drop(self, vid: str, session) -> None:
+        """The vehicle left the simulation (arrived, removed): forget it without commanding it."""
+        self._present.discard(vid)
+        self._watching.discard(vid)
+        self._capped.pop(vid, None)
+        self._onset.pop(vid, None)
+        self._history.pop(vid, None)
+        session.forget(vid)

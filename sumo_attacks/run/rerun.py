@@ -1,0 +1,167 @@
+"""Rerun a finished run from its run.json and compare the outputs byte for byte.
+
+run.json holds the fully resolved scenario (`config`, validated again by `config.from_dict`),
+the backend and the seed; that is all a rerun needs. A `--sumocfg` run's run.json holds the
+.sumocfg path, the attack and its parameters, the target spec, the resolved windows, the seed, the
+FCD scope and the options passed on to SUMO; it is rerun from those (the user's SUMO files are
+read again: they must not have changed). The rerun goes into a fresh folder, never over the
+original, and `metrics.csv` and `collisions.csv` must come out byte-identical (a file the
+original run did not write, e.g. metrics.csv of a run without FCD, is not compared). A run with
+SUMO's devices, the detectors or the mitigation recorded them in run.json (`devices`,
+`controllers`); the rerun applies them again, and their CSVs are compared too.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from sumo_attacks.core.errors import ConfigError
+
+#: the outputs a rerun must reproduce exactly (the last four only from runs with SUMO's devices,
+#: detection or mitigation, docs/beyond.md)
+COMPARED_FILES = ("metrics.csv", "collisions.csv", "energy.csv", "detection.csv", "detection_summary.csv", "mitigation.csv")
+BACKENDS = ("libsumo", "traci")
+
+
+@dataclass(frozen=True)
+class RerunReport:
+    original: Path
+    rerun: Path
+    compared: tuple[str, ...]
+    differing: tuple[str, ...]
+    sumo_version_then: str
+    sumo_version_now: str
+
+    @property
+    def identical(self) -> bool:
+        return not self.differing
+
+
+def read_record(run_dir: Path) -> dict:
+    """The run.json of a finished run, checked for what a rerun needs."""
+    run_dir = Path(run_dir)
+    path = run_dir / "run.json"
+    if not run_dir.is_dir():
+        raise ConfigError(str(run_dir), "", "not a folder (expected a run's output folder)")
+    if not path.is_file():
+        raise ConfigError(str(run_dir), "run.json", "missing: not a finished run (run.json is written last)")
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(path), "", f"cannot be read ({exc})") from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(str(path), "", f"not valid JSON ({exc})") from None
+    if not isinstance(record, dict):
+        raise ConfigError(str(path), "", "expected a JSON object")
+    status = record.get("status", "ok")
+    if status != "ok":
+        raise ConfigError(str(path), "status", f"the run did not succeed ({status!r}): there are no outputs to compare")
+    if not isinstance(record.get("config"), dict) and not isinstance(record.get("sumocfg"), str):
+        raise ConfigError(str(path), "config", "missing or not an object (the resolved scenario)")
+    backend = record.get("backend", "libsumo")
+    if backend not in BACKENDS:
+        raise ConfigError(str(path), "backend", f"expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    return record
+
+
+def scenario_of(record: dict, source: str):
+    """The validated Scenario a run.json describes; its seed must agree with the config's."""
+    from sumo_attacks.run.scenario import from_dict
+
+    scenario = from_dict(record["config"], f"{source}: config")
+    seed = record.get("seed", scenario.simulation.seed)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed != scenario.simulation.seed:
+        raise ConfigError(source, "seed", f"{seed!r} disagrees with config.simulation.seed = {scenario.simulation.seed}")
+    return scenario
+
+
+def fresh_folder(run_dir: Path) -> Path:
+    """DIR.rerun, or DIR.rerun-2, -3, ... when taken."""
+    run_dir = Path(run_dir)
+    candidate = run_dir.with_name(f"{run_dir.name}.rerun")
+    n = 2
+    while candidate.exists():
+        candidate = run_dir.with_name(f"{run_dir.name}.rerun-{n}")
+        n += 1
+    return candidate
+
+
+def differing_files(a: Path, b: Path, names: tuple[str, ...] = COMPARED_FILES) -> tuple[str, ...]:
+    """The names whose bytes differ between folders a and b (a file missing on one side differs)."""
+    out = []
+    for name in names:
+        fa, fb = Path(a) / name, Path(b) / name
+        if not fa.is_file() and not fb.is_file():
+            continue
+        if not (fa.is_file() and fb.is_file()) or fa.read_bytes() != fb.read_bytes():
+            out.append(name)
+    return tuple(out)
+
+
+def _rerun_sumocfg(record: dict, source: str, out_dir: Path, backend: str):
+    """Run a `--sumocfg` run again from what its run.json recorded."""
+    from sumo_attacks.core.schedule import Schedule
+    from sumo_attacks.run.sumocfg_runner import run_sumocfg
+
+    attack = record.get("attack")
+    windows = record.get("windows_s")
+    if not isinstance(attack, dict) or not isinstance(attack.get("name"), str):
+        raise ConfigError(source, "attack", "missing or not an object with a name")
+    if not isinstance(windows, list) or not windows or not all(isinstance(w, list) and len(w) == 2 for w in windows):
+        raise ConfigError(source, "windows_s", "missing or not a list of [start_s, end_s]")
+    if not isinstance(record.get("targets"), str):
+        raise ConfigError(source, "targets", "missing or not a target spec")
+    seed = record.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise ConfigError(source, "seed", f"expected a whole number or null, got {seed!r}")
+    return run_sumocfg(
+        Path(record["sumocfg"]),
+        out_dir,
+        attack=attack["name"],
+        params=dict(attack.get("params") or {}),
+        targets=record["targets"],
+        schedule=Schedule(tuple((float(a), float(b)) for a, b in windows)),
+        seed=seed,
+        backend=backend,
+        fcd_scope=str(record.get("fcd_scope", "all")),
+        sumo_args=[str(a) for a in record.get("extra_sumo_args", [])],
+        lookahead_m=float(record.get("lookahead_m", 1000.0)),
+    )
+
+
+def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None) -> RerunReport:
+    """Run again what run_dir/run.json describes, into a fresh folder, and compare the outputs."""
+    from sumo_attacks.run.runner import run_scenario
+
+    run_dir = Path(run_dir)
+    record = read_record(run_dir)
+    source = str(run_dir / "run.json")
+    scenario = scenario_of(record, source) if isinstance(record.get("config"), dict) else None
+    backend = backend or record.get("backend", "libsumo")
+    if backend not in BACKENDS:
+        raise ConfigError("--backend", str(backend), f"expected one of {', '.join(BACKENDS)}")
+    if out_dir is None:
+        out_dir = fresh_folder(run_dir)
+    out_dir = Path(out_dir)
+    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
+        raise ConfigError("--out", str(out_dir), "exists and is not an empty folder (a rerun goes into a fresh one)")
+    if out_dir.resolve() == run_dir.resolve():
+        raise ConfigError("--out", str(out_dir), "is the original run's folder")
+    if scenario is not None:
+        # SUMO's devices, the detectors and the mitigation, as run.json recorded them
+        from sumo_attacks.campaigns.beyond import from_record
+
+        devices, controllers = from_record(scenario, record, source)
+        result = run_scenario(scenario, out_dir, backend=backend, extra_controllers=controllers, devices=devices)
+    else:
+        result = _rerun_sumocfg(record, source, out_dir, backend)
+    return RerunReport(
+        original=run_dir,
+        rerun=result.out_dir,
+        compared=tuple(n for n in COMPARED_FILES if (run_dir / n).is_file() or (result.out_dir / n).is_file()),
+        differing=differing_files(run_dir, result.out_dir),
+        sumo_version_then=str(record.get("sumo_version", "")),
+        sumo_version_now=str(result.summary.get("sumo_version", "")),
+    )

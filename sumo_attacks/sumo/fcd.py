@@ -1,0 +1,116 @@
+"""Streaming readers for SUMO's own outputs: FCD samples and collision events."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.sumo.xmlsafe import iter_elements
+
+#: what the runner asks SUMO to write into fcd.xml
+FCD_ATTRIBUTES = ("type", "speed", "pos", "lane", "acceleration", "leaderID", "leaderGap", "leaderSpeed")
+
+
+@dataclass(frozen=True, slots=True)
+class FcdSample:
+    time_s: float
+    vehicle_id: str
+    vehicle_type: str
+    speed_mps: float
+    gap_m: float | None  # SUMO's leaderGap: bumper to bumper; None when no leader was in range
+    pos_m: float | None
+    lane: str
+
+
+def _vehicles_with_time(path: Path) -> Iterator[tuple[float, object]]:
+    """(timestep time, <vehicle> element) in file order; the element is valid until the next item.
+
+    The parent's time is parsed once per timestep, not once per vehicle (a 120 s ring run has
+    ten vehicles in each of 3,636 timesteps).
+    """
+    path = Path(path)
+    last_parent = None
+    time_s = 0.0
+    for element in iter_elements(path, ("timestep", "vehicle")):
+        if element.tag != "vehicle":
+            continue
+        parent = element.getparent()
+        if parent is not last_parent:
+            if parent is None or parent.tag != "timestep":
+                raise ConfigError(str(path), "vehicle", "vehicle sample outside a <timestep>")
+            last_parent = parent
+            time_s = _float(parent.get("time"), path, "timestep.time")
+        yield time_s, element
+
+
+def _gap_m(get) -> float | None:
+    gap = get("leaderGap")
+    if gap is None or gap == "":
+        return None
+    gap_m = float(gap)
+    if gap_m < 0 and not get("leaderID"):
+        return None  # SUMO writes leaderGap -1 when it found no leader
+    return gap_m
+
+
+def iter_fcd(path: Path) -> Iterator[FcdSample]:
+    """Every vehicle sample of an FCD file, in file order, without loading the file."""
+    for time_s, element in _vehicles_with_time(path):
+        get = element.get
+        pos = get("pos")
+        yield FcdSample(
+            time_s=time_s,
+            vehicle_id=get("id", ""),
+            vehicle_type=get("type", ""),
+            speed_mps=_float(get("speed"), path, "vehicle.speed"),
+            gap_m=_gap_m(get),
+            pos_m=float(pos) if pos is not None else None,
+            lane=get("lane", ""),
+        )
+
+
+def iter_speed_gap(path: Path) -> Iterator[tuple[float, str, float, float | None]]:
+    """(time_s, vehicle_id, speed_mps, gap_m) of every sample: what the metrics need, as plain tuples."""
+    for time_s, element in _vehicles_with_time(path):
+        get = element.get
+        speed = get("speed")
+        try:
+            speed_mps = float(speed)
+        except (TypeError, ValueError):
+            speed_mps = _float(speed, path, "vehicle.speed")
+        yield time_s, get("id", ""), speed_mps, _gap_m(get)
+
+
+@dataclass(frozen=True, slots=True)
+class Collision:
+    time_s: float
+    collider: str
+    victim: str
+    kind: str
+
+
+def read_collisions(path: Path) -> list[Collision]:
+    """SUMO's --collision-output, one event per collider-victim pair.
+
+    With --collision.action warn an overlap that persists is reported again every step; only
+    the first report of each (collider, victim) pair is kept, so a row is a collision event.
+    """
+    seen = set()
+    out = []
+    for element in iter_elements(Path(path), ("collision",)):
+        pair = (element.get("collider", ""), element.get("victim", ""))
+        if pair in seen:
+            continue
+        seen.add(pair)
+        out.append(Collision(_float(element.get("time"), path, "collision.time"), pair[0], pair[1], element.get("type", "")))
+    out.sort(key=lambda c: (c.time_s, c.collider, c.victim))
+    return out
+
+
+def _float(text: str | None, path: Path, field: str) -> float:
+    try:
+        return float(text)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ConfigError(str(path), field, f"expected a number, got {text!r}") from None

@@ -1,0 +1,342 @@
+"""The one door to SUMO: start, step, read, command and close one simulation.
+
+The backend is an argument, not an import-time switch: "libsumo" (default, in-process, one
+simulation per process) or "traci" (a sumo or sumo-gui process over a socket). Nothing here is
+imported or started before `SumoSession.start`. Everything else in the package receives plain
+data from this class and never touches libsumo/traci itself.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from typing import Any
+
+from sumo_attacks.core.errors import SimulationError
+from sumo_attacks.core.perception import Perception, VehicleState
+
+BACKENDS = ("libsumo", "traci")
+DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
+
+
+class SumoSession:
+    """A running SUMO simulation, seen through the calls the plug-in needs."""
+
+    def __init__(self, backend: str = "libsumo", gui: bool = False):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if gui and backend != "traci":
+            raise ValueError("sumo-gui needs the traci backend")
+        self.backend = backend
+        self.gui = gui
+        self._api: Any = None
+        self._min_gap_m: dict[str, float] = {}
+        self._length_m: dict[str, float] = {}
+        self._errors: tuple[type[BaseException], ...] = ()
+        self._speed_factor: dict[str, float] = {}
+        self._now_s: float | None = None
+        self._step_length_s: float | None = None
+        # subscriptions: vehicle id -> the variables subscribed for it (merged by SUMO)
+        self._subscribed: dict[str, frozenset[int]] = {}
+        self._watched: set[str] = set()  # vehicles the controller perceives (kept until forget)
+        self._used: set[str] = set()  # chain vehicles read since the last step
+        self._step_results: dict | None = None  # every subscription's results of this step, one call
+        self._fresh: set[str] = set()  # (re)subscribed since the step: not in _step_results yet
+
+    # lifecycle -------------------------------------------------------------------------------
+    def start(self, sumo_args: list[str]) -> None:
+        from sumolib import checkBinary
+
+        self._api = importlib.import_module(self.backend)
+        self._errors = tuple(
+            e for e in (getattr(self._api, "TraCIException", None), getattr(getattr(self._api, "exceptions", None), "FatalTraCIError", None)) if e
+        )
+        binary = checkBinary("sumo-gui" if self.gui else "sumo")
+        if self.gui:
+            # start stepping at once (sumo-gui otherwise waits for its play button) and close at the end
+            sumo_args = [*sumo_args, "--start", "true", "--quit-on-end", "true"]
+        try:
+            if self.backend == "traci":
+                self._api = _connect_traci(self._api, [binary, *sumo_args])
+            else:
+                self._api.start([binary, *sumo_args])
+        except Exception as exc:  # libsumo raises its own error type when the net or routes are bad
+            if self.backend == "libsumo":
+                try:
+                    self._api.close()
+                except Exception:
+                    pass
+            self._api = None
+            raise SimulationError(f"SUMO could not start: {_first_line(exc)}") from exc
+
+    def close(self) -> None:
+        self._now_s = self._step_length_s = None
+        if self._api is not None:
+            try:
+                self._api.close()
+            except Exception:  # closing a crashed traci connection raises; nothing is left to save
+                pass
+            self._api = None
+
+    def __enter__(self) -> "SumoSession":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def version(self) -> str:
+        return str(self._api.getVersion()[1])
+
+    # clock ------------------------------------------------------------------------------------
+    def step(self) -> None:
+        self._drop_unused_subscriptions()
+        self._now_s = None
+        self._step_results = None
+        self._fresh = set()
+        try:
+            self._api.simulationStep()
+        except Exception as exc:
+            raise SimulationError(f"SUMO failed during a step: {_first_line(exc)}") from exc
+
+    @property
+    def time_s(self) -> float:
+        if self._now_s is None:  # read once per step: the controller asks for it per vehicle
+            self._now_s = self._api.simulation.getTime()
+        return self._now_s
+
+    @property
+    def step_length_s(self) -> float:
+        if self._step_length_s is None:
+            self._step_length_s = self._api.simulation.getDeltaT()
+        return self._step_length_s
+
+    def expected_vehicles(self) -> int:
+        return self._api.simulation.getMinExpectedNumber()
+
+    # reading ----------------------------------------------------------------------------------
+    def departed_ids(self) -> tuple[str, ...]:
+        return tuple(self._api.simulation.getDepartedIDList())
+
+    def arrived_ids(self) -> tuple[str, ...]:
+        return tuple(self._api.simulation.getArrivedIDList())
+
+    def vehicle_type(self, vehicle_id: str) -> str:
+        return self._api.vehicle.getTypeID(vehicle_id)
+
+    def idm_parameters(self, vehicle_id: str) -> dict[str, float]:
+        """The vType's car-following parameters, read from SUMO (whatever its model)."""
+        v = self._api.vehicle
+        return {
+            "accel_mps2": v.getAccel(vehicle_id),
+            "decel_mps2": v.getDecel(vehicle_id),
+            "emergency_decel_mps2": v.getEmergencyDecel(vehicle_id),
+            "min_gap_m": v.getMinGap(vehicle_id),
+            "tau_s": v.getTau(vehicle_id),
+            "max_speed_mps": v.getMaxSpeed(vehicle_id),
+            "delta": _float_or(v.getParameter(vehicle_id, "carFollowModel.delta"), math.nan),
+        }
+
+    def speed_mps(self, vehicle_id: str) -> float:
+        return self._api.vehicle.getSpeed(vehicle_id)
+
+    def _static(self, vehicle_id: str) -> tuple[float, float]:
+        if vehicle_id not in self._min_gap_m:
+            self._min_gap_m[vehicle_id] = self._api.vehicle.getMinGap(vehicle_id)
+            self._length_m[vehicle_id] = self._api.vehicle.getLength(vehicle_id)
+        return self._min_gap_m[vehicle_id], self._length_m[vehicle_id]
+
+    def _leader_from(self, vehicle_id: str, found) -> tuple[str, float] | None:
+        """(leader id, bumper-to-bumper gap in m) from SUMO's leader result, or None for no leader.
+
+        SUMO reports the gap minus the follower's minGap; it is added back here.
+        """
+        if not found or not found[0]:
+            return None
+        min_gap, _ = self._static(vehicle_id)
+        return found[0], found[1] + min_gap
+
+    # subscriptions ----------------------------------------------------------------------------
+    # The controller reads only the attacked vehicles and the vehicles of their leader chains,
+    # through TraCI subscriptions: SUMO fills the results once per step (no per-vehicle polling
+    # of the fleet), and a new subscription returns its values at once, so a vehicle can join a
+    # chain in the step it is first seen. SUMO merges subscriptions of the same vehicle.
+
+    def _subscribe(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
+        have = self._subscribed.get(vehicle_id, frozenset())
+        if variables <= have:
+            return
+        tc = _constants()
+        wanted = have | variables
+        params = {}
+        if tc.VAR_LEADER in wanted:
+            params[tc.VAR_LEADER] = lookahead_m if self.backend == "libsumo" else ("d", lookahead_m)
+        self._api.vehicle.subscribe(vehicle_id, sorted(wanted), parameters=params)
+        self._subscribed[vehicle_id] = wanted
+        self._fresh.add(vehicle_id)
+
+    def _subscription_results(self, vehicle_id: str) -> dict:
+        """This step's results of one subscribed vehicle ({} when it has left).
+
+        One getAllSubscriptionResults call per step serves every vehicle; a vehicle subscribed
+        since the step returns its values at once, through its own call.
+        """
+        if vehicle_id in self._fresh:
+            return self._api.vehicle.getSubscriptionResults(vehicle_id)
+        if self._step_results is None:
+            self._step_results = self._api.vehicle.getAllSubscriptionResults()
+        return self._step_results.get(vehicle_id) or {}
+
+    def _unsubscribe(self, vehicle_id: str) -> None:
+        if self._subscribed.pop(vehicle_id, None) is None:
+            return
+        try:
+            self._api.vehicle.unsubscribe(vehicle_id)
+        except self._errors:  # the vehicle has already left: SUMO dropped its subscription
+            pass
+
+    def _drop_unused_subscriptions(self) -> None:
+        if not self._subscribed:
+            return
+        for vid in [v for v in self._subscribed if v not in self._used and v not in self._watched]:
+            self._unsubscribe(vid)
+        self._used = set()
+
+    def _results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
+        try:
+            self._subscribe(vehicle_id, variables, lookahead_m)
+        except self._errors:  # the vehicle is no longer in the simulation (removed, vanished)
+            self._subscribed.pop(vehicle_id, None)
+            return None
+        self._used.add(vehicle_id)
+        results = self._subscription_results(vehicle_id)
+        return results if results else None
+
+    def watch(self, vehicle_id: str, lookahead_m: float) -> None:
+        """Subscribe one attacked vehicle: its speed, its lane's allowed speed and its leader."""
+        tc = _constants()
+        self._watched.add(vehicle_id)
+        try:
+            self._subscribe(vehicle_id, frozenset((tc.VAR_SPEED, tc.VAR_ALLOWED_SPEED, tc.VAR_LEADER)), lookahead_m)
+        except self._errors:  # the vehicle is no longer in the simulation; perceive() reports None
+            self._watched.discard(vehicle_id)
+            self._subscribed.pop(vehicle_id, None)
+
+    def speed_cap_mps(self, vehicle_id: str) -> float | None:
+        """The lane's speed limit for this vehicle times its speedFactor (SUMO's cap on its desired
+        speed), from the subscription of a watched vehicle; None when it is not watched or gone."""
+        results = self._subscription_results(vehicle_id) if vehicle_id in self._watched else None
+        allowed = results.get(_constants().VAR_ALLOWED_SPEED) if results else None
+        if allowed is None:
+            return None
+        factor = self._speed_factor.get(vehicle_id)
+        if factor is None:
+            factor = self._speed_factor[vehicle_id] = self._api.vehicle.getSpeedFactor(vehicle_id)
+        return allowed * factor
+
+    def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
+        """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO reports it.
+
+        Read from subscriptions (the vehicle is watched from its first perception on, the chain
+        vehicles while they are in a chain). chain[z] for z < vehicles_ahead carries its true gap;
+        the deepest one, chain[vehicles_ahead], only its speed (its gap is math.inf: no attack
+        reads it, and searching its leader would cost a lookup per step). None when the vehicle
+        is no longer in the simulation.
+        """
+        tc = _constants()
+        self.watch(vehicle_id, lookahead_m)
+        with_leader = frozenset((tc.VAR_SPEED, tc.VAR_LEADER))
+        speed_only = frozenset((tc.VAR_SPEED,))
+        chain = []
+        current = vehicle_id
+        seen = {vehicle_id}
+        for depth in range(vehicles_ahead + 1):
+            last = depth == vehicles_ahead
+            results = self._results(current, speed_only if last else with_leader, lookahead_m)
+            if results is None:
+                if depth == 0:
+                    return None  # the attacked vehicle left (arrived, teleported away, removed)
+                break  # a chain vehicle left within this step: the chain ends before it
+            found = None if last else self._leader_from(current, results.get(tc.VAR_LEADER))
+            _, length = self._static(current)
+            gap = found[1] if found else math.inf  # the deepest vehicle's gap is not searched: inf
+            chain.append(VehicleState(current, results[tc.VAR_SPEED], gap, length))
+            if last or found is None or found[0] in seen:
+                break  # no leader, or the chain went once around a loop
+            current = found[0]
+            seen.add(current)
+        return Perception(self.time_s, tuple(chain))
+
+    # commanding -------------------------------------------------------------------------------
+    def take_over(self, vehicle_id: str, speed_mode: int) -> None:
+        self._api.vehicle.setSpeedMode(vehicle_id, speed_mode)
+
+    def command_speed(self, vehicle_id: str, speed_mps: float) -> None:
+        """Takes effect in the next step, like SUMO's own car-following update."""
+        self._api.vehicle.setSpeed(vehicle_id, speed_mps)
+
+    def release(self, vehicle_id: str) -> None:
+        """Hand a vehicle back to SUMO's own model with the default speed mode."""
+        self._api.vehicle.setSpeed(vehicle_id, -1)
+        self._api.vehicle.setSpeedMode(vehicle_id, DEFAULT_SPEED_MODE)
+
+    def release_if_present(self, vehicle_id: str) -> bool:
+        """release() a vehicle that may have left the simulation; False when it had."""
+        try:
+            self.release(vehicle_id)
+            return True
+        except self._errors:
+            return False
+
+    def forget(self, vehicle_id: str) -> None:
+        """Drop what is kept about a vehicle (it left, or the controller no longer reads it)."""
+        self._min_gap_m.pop(vehicle_id, None)
+        self._length_m.pop(vehicle_id, None)
+        self._speed_factor.pop(vehicle_id, None)
+        self._watched.discard(vehicle_id)
+        self._unsubscribe(vehicle_id)
+
+
+def _constants():
+    import traci.constants
+
+    return traci.constants
+
+
+def _connect_traci(traci_module, cmd: list[str]):
+    """A private traci connection (not traci's global default one) to a fresh sumo process.
+
+    traci.start would register a process-wide "default" connection and poll for it once a
+    second, printing "Retrying"; this connects every 20 ms, quietly, and a failed start leaves
+    nothing registered that would block the next one.
+    """
+    import contextlib
+    import io
+    import subprocess
+
+    from sumolib.miscutils import getFreeSocketPort
+
+    port = getFreeSocketPort()
+    proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.DEVNULL)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            connection = traci_module.connect(port, numRetries=1500, proc=proc, waitBetweenRetries=0.02)
+        # sumo accepts the connection before it loads its inputs: a bad net shows up here
+        connection.getVersion()
+        return connection
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+
+
+def _float_or(text: str, default: float) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return default
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]

@@ -1,0 +1,313 @@
+"""A user's own SUMO configuration (.sumocfg), read safely: its files, its time span, its vTypes.
+
+The plug-in never rewrites the user's files. It reads the .sumocfg (with `sumo_attacks.sumo.xmlsafe`),
+resolves its net, route and additional files relative to the .sumocfg's folder (as SUMO does),
+and reads from the route and additional files the vTypes (for the attacked vehicles' IDM
+parameters and for validating `--targets type:`) and the vehicle ids they can produce (for
+validating `--targets ids:`).
+
+Car-following parameters. TraCI reports a vehicle's accel, decel, emergencyDecel, minGap, tau
+and maxSpeed (with SUMO's vClass defaults applied), but not IDM's acceleration exponent delta.
+So delta comes from the files: the vType's `delta` attribute (or a nested `<carFollowing-IDM>`
+element), SUMO's default 4 where absent. A vType whose carFollowModel is not IDM (Krauss, the
+SUMO default, ACC, CACC, ...) is driven, while attacked, by the IDM law with its own accel,
+decel, minGap, tau and maxSpeed and delta 4: the attack corrupts what an IDM-type ACC sees, and
+those five attributes mean the same in every SUMO model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.targets import KnownIds
+from sumo_attacks.sumo.xmlsafe import iter_elements, parse
+
+#: SUMO's default for IDM's acceleration exponent (MSCFModel_IDM)
+SUMO_DEFAULT_IDM_DELTA = 4.0
+#: the vTypes SUMO defines itself
+SUMO_BUILTIN_VTYPES = frozenset(
+    {"DEFAULT_VEHTYPE", "DEFAULT_PEDTYPE", "DEFAULT_BIKETYPE", "DEFAULT_CONTAINERTYPE", "DEFAULT_TAXITYPE", "DEFAULT_RAILTYPE"}
+)
+
+_OPTION_ALIASES = {
+    "net-file": ("net-file", "n"),
+    "route-files": ("route-files", "r"),
+    "additional-files": ("additional-files", "a"),
+    "begin": ("begin", "b"),
+    "end": ("end", "e"),
+    "step-length": ("step-length",),
+    "seed": ("seed",),
+    "collision-output": ("collision-output",),
+    "fcd-output": ("fcd-output",),
+}
+
+
+@dataclass(frozen=True)
+class VTypeInfo:
+    id: str
+    car_follow_model: str  # "IDM", "Krauss" (SUMO's default), ...
+    delta: float  # IDM's exponent: the file's, or SUMO's default 4
+    attributes: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def is_idm(self) -> bool:
+        return self.car_follow_model == "IDM"
+
+
+@dataclass(frozen=True)
+class DemandEntry:
+    """A vehicle, trip or flow of the route/additional files (a flow's vehicles are `ID.0`, `ID.1`, ...)."""
+
+    id: str
+    type_id: str  # as written (may be a vTypeDistribution); DEFAULT_VEHTYPE when absent
+    flow: bool = False
+    begin_s: float | None = None
+    end_s: float | None = None
+    number: int | None = None
+    period_s: float | None = None  # period, or 3600 / vehsPerHour
+    per_second: bool = False  # probability flow: at most one vehicle per second
+
+    def max_vehicles(self, sim_end_s: float | None) -> int | None:
+        """An upper bound of the vehicles this entry creates (None when it cannot be known)."""
+        if not self.flow:
+            return 1
+        if self.number is not None:
+            return self.number
+        begin = self.begin_s or 0.0
+        end = self.end_s if self.end_s is not None else sim_end_s
+        if end is None:
+            return None
+        if self.period_s:
+            return max(0, math.ceil((end - begin) / self.period_s - 1e-9)) + 1
+        if self.per_second:
+            return max(0, math.ceil(end - begin)) + 1
+        return None
+
+
+@dataclass(frozen=True)
+class SumoConfig:
+    path: Path
+    net_file: Path | None
+    route_files: tuple[Path, ...]
+    additional_files: tuple[Path, ...]
+    begin_s: float
+    end_s: float | None  # None: the config runs until all vehicles have left
+    step_length_s: float
+    options: dict  # every option of the file, name -> value text
+    vtypes: dict  # id -> VTypeInfo
+    distributions: frozenset[str]
+    known_ids: KnownIds
+    demand: tuple[DemandEntry, ...] = ()
+
+    def candidate_ids(self, keep) -> list[str] | None:
+        """Every vehicle id the files can create for which keep(id, written type) holds, or None
+        when a flow's size cannot be known (no number, no end)."""
+        out = []
+        for entry in self.demand:
+            n = entry.max_vehicles(self.end_s)
+            if n is None:
+                return None
+            ids = [entry.id] if not entry.flow else [f"{entry.id}.{k}" for k in range(n)]
+            out.extend(i for i in ids if keep(i, entry.type_id))
+        return out
+
+    @property
+    def type_ids(self) -> frozenset[str]:
+        return frozenset(self.vtypes) | SUMO_BUILTIN_VTYPES
+
+    def delta_of(self, type_id: str) -> float:
+        info = self.vtypes.get(type_id)
+        return info.delta if info is not None else SUMO_DEFAULT_IDM_DELTA
+
+    def output_path(self, option: str) -> Path | None:
+        """Where the configuration itself writes an output (relative to the .sumocfg, as SUMO resolves it)."""
+        value = self.options.get(option)
+        return (self.path.parent / value).resolve() if value else None
+
+
+def parse_time_s(text: str, source: str, field_name: str) -> float:
+    """SUMO time values: seconds (`3600`, `12.5`) or `[[D:]H:]M:S`."""
+    parts = text.strip().split(":")
+    try:
+        numbers = [float(x) for x in parts]
+    except ValueError:
+        raise ConfigError(source, field_name, f"expected a time in seconds, got {text!r}") from None
+    if len(numbers) > 4:
+        raise ConfigError(source, field_name, f"expected a time in seconds, got {text!r}")
+    factors = (86400.0, 3600.0, 60.0, 1.0)[-len(numbers):]
+    value = sum(n * f for n, f in zip(numbers, factors))
+    if not math.isfinite(value):
+        raise ConfigError(source, field_name, f"expected a finite time, got {text!r}")
+    return value
+
+
+def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> SumoConfig:
+    """Read a .sumocfg and the vTypes and vehicle ids of its route and additional files.
+
+    `extra_args` are the options the user passes on to SUMO after `--`; those that change the
+    time span or the files (`--end`, `--begin`, `--route-files`, ...) override the file's, as in SUMO.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(str(path), "", "sumocfg file not found")
+    tree = parse(path)
+    root = tree.getroot()
+    options: dict[str, str] = {}
+    for element in root.iter():
+        if not isinstance(element.tag, str) or element is root:
+            continue
+        value = element.get("value")
+        if value is not None:
+            options[element.tag] = value
+    if not options:
+        raise ConfigError(str(path), root.tag, "no SUMO options in this file (expected e.g. <net-file value=\"...\"/>)")
+    base = path.parent
+    resolved: dict[str, str] = {}
+    for name, aliases in _OPTION_ALIASES.items():
+        for alias in aliases:
+            if alias in options:
+                resolved[name] = options[alias]
+    cli_base = Path.cwd()
+    cli = _options_from_args(list(extra_args))
+    for name, aliases in _OPTION_ALIASES.items():
+        for alias in aliases:
+            if alias in cli:
+                resolved[name] = cli[alias]
+    source = str(path)
+
+    def files(option: str) -> tuple[Path, ...]:
+        text = resolved.get(option, "")
+        root_dir = cli_base if any(a in cli for a in _OPTION_ALIASES[option]) else base
+        return tuple((root_dir / item.strip()) for item in text.split(",") if item.strip())
+
+    net = files("net-file")
+    routes = files("route-files")
+    additionals = files("additional-files")
+    for kind, group in (("net-file", net), ("route-files", routes), ("additional-files", additionals)):
+        for f in group:
+            if not f.is_file():
+                raise ConfigError(source, kind, f"file not found: {f}")
+    begin = parse_time_s(resolved["begin"], source, "begin") if "begin" in resolved else 0.0
+    end = parse_time_s(resolved["end"], source, "end") if "end" in resolved else None
+    if end is not None and end < 0:
+        end = None  # SUMO's -1: no end
+    step = parse_time_s(resolved["step-length"], source, "step-length") if "step-length" in resolved else 1.0
+    if step <= 0:
+        raise ConfigError(source, "step-length", f"expected a positive step length, got {step:g}")
+    vtypes, distributions, known, demand = _read_demand(routes + additionals)
+    merged = dict(options)
+    merged.update({k: v for k, v in resolved.items()})
+    return SumoConfig(
+        path=path.resolve(),
+        net_file=net[0] if net else None,
+        route_files=routes,
+        additional_files=additionals,
+        begin_s=begin,
+        end_s=end,
+        step_length_s=step,
+        options=merged,
+        vtypes=vtypes,
+        distributions=frozenset(distributions),
+        known_ids=known,
+        demand=tuple(demand),
+    )
+
+
+def _options_from_args(args: list[str]) -> dict[str, str]:
+    """`--end 600`, `-e 600` and `--end=600` from the options after `--`."""
+    out: dict[str, str] = {}
+    i = 0
+    while i < len(args):
+        a = args[i]
+        if a.startswith("-") and len(a) > 1:
+            name = a.lstrip("-")
+            if "=" in name:
+                key, _, value = name.partition("=")
+                out[key] = value
+            elif i + 1 < len(args) and not (args[i + 1].startswith("-") and len(args[i + 1]) > 1 and not _is_number(args[i + 1])):
+                out[name] = args[i + 1]
+                i += 1
+        i += 1
+    return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+def _read_demand(files: tuple[Path, ...]) -> tuple[dict, set, KnownIds, list]:
+    vtypes: dict[str, VTypeInfo] = {}
+    distributions: set[str] = set()
+    vehicles: set[str] = set()
+    flows: set[str] = set()
+    demand: list[DemandEntry] = []
+    tags = ("vType", "vTypeDistribution", "vehicle", "trip", "flow", "carFollowing-IDM")
+    for f in files:
+        pending_delta: str | None = None
+        for element in iter_elements(f, tags):
+            tag = element.tag
+            if tag == "carFollowing-IDM":
+                pending_delta = element.get("delta")  # the enclosing vType ends after it
+            elif tag == "vType":
+                vid = element.get("id")
+                if not vid:
+                    raise ConfigError(str(f), "vType", "a vType without an id")
+                model = element.get("carFollowModel", "Krauss")
+                delta_text = element.get("delta") or pending_delta
+                try:
+                    delta = float(delta_text) if delta_text else SUMO_DEFAULT_IDM_DELTA
+                except ValueError:
+                    raise ConfigError(str(f), f"vType {vid}.delta", f"expected a number, got {delta_text!r}") from None
+                if pending_delta is not None and element.get("carFollowModel") is None:
+                    model = "IDM"
+                vtypes[vid] = VTypeInfo(vid, model, delta, dict(element.attrib))
+                pending_delta = None
+            elif tag == "vTypeDistribution":
+                if element.get("id"):
+                    distributions.add(element.get("id"))
+            elif tag in ("vehicle", "trip"):
+                if element.get("id"):
+                    vehicles.add(element.get("id"))
+                    demand.append(DemandEntry(element.get("id"), element.get("type", "DEFAULT_VEHTYPE")))
+            elif tag == "flow":
+                if element.get("id"):
+                    flows.add(element.get("id"))
+                    demand.append(_flow_entry(element, f))
+    return vtypes, distributions, KnownIds(frozenset(vehicles), frozenset(flows)), demand
+
+
+def _flow_entry(element, path: Path) -> DemandEntry:
+    fid = element.get("id")
+    src = str(path)
+
+    def num(name: str) -> float | None:
+        text = element.get(name)
+        if text is None:
+            return None
+        try:
+            return parse_time_s(text, src, f"flow {fid}.{name}")
+        except ConfigError:
+            return None  # e.g. a distribution-valued period: size not known in advance
+
+    period = num("period")
+    vph = num("vehsPerHour") or num("perHour")
+    if period is None and vph:
+        period = 3600.0 / vph
+    number = num("number")
+    return DemandEntry(
+        fid,
+        element.get("type", "DEFAULT_VEHTYPE"),
+        flow=True,
+        begin_s=num("begin"),
+        end_s=num("end"),
+        number=int(number) if number is not None else None,
+        period_s=period if period and period > 0 else None,
+        per_second=element.get("probability") is not None,
+    )
