@@ -196,3 +196,25 @@ def _publish(out_dir: Path, work: Path, collisions, metrics, summary: dict, devi
 
         write_text_atomic(out_dir / "metrics.csv", metrics_csv_with_devices(metrics, device_rows))
     write_text_atomic(out_dir / "run.json", json_text(summary))
+
+
+def run_settings(settings, out_dir: Path, source: str = "settings"):
+    """One run from flat settings (the `run` options as keys; see sumo_attacks/run/config.py) into out_dir.
+
+    Every entry point that starts a run (CLI, api, sweeps, reproduce, beyond, rerun) comes here.
+    """
+    settings = dict(settings)
+    if "sumocfg" in settings:
+        from sumo_attacks.campaigns.sweep import run_sumocfg
+
+        return run_sumocfg(settings, Path(out_dir))
+    flags = {k: settings.pop(k) for k in ("devices", "detection", "mitigation", "lean_mitigation") if k in settings}
+    if any(flags.values()):
+        from sumo_attacks.campaigns.beyond import run_beyond_one
+
+        return run_beyond_one(settings, Path(out_dir), mitigate=flags.get("mitigation", False),
+                              devices=flags.get("devices", False), detection=flags.get("detection", False),
+                              lean_mitigation=flags.get("lean_mitigation", False))
+    from sumo_attacks import api
+
+    return api.run(settings, Path(out_dir))
