@@ -62,18 +62,27 @@ def test_controlled_baseline_equals_uncontrolled(tmp_path, powertrain):
         assert min(v for t, v in ctl_live[vid] if start <= t < end) > 5.0
 
 
-def test_controller_really_takes_over(tmp_path, monkeypatch):
+def test_controller_really_takes_over(tmp_path):
     """With control_baseline the targets, and only they, are commanded, and only inside the window."""
-    from sumo_attacks.run import runner
-
     scenario = load_scenario("paper-IV")
-    assert runner.attack_controller(scenario, control_baseline=False) is None
-    controller = runner.attack_controller(scenario, control_baseline=True)
-    assert controller is not None
     commanded = []
-    controller.on_command = lambda vid, truth, perceived, accel: commanded.append((vid, truth.time_s))
-    monkeypatch.setattr(runner, "attack_controller", lambda sc, control_baseline=False: controller)
-    run_scenario(scenario, tmp_path / "o")
+
+    class Recorder:
+        def attach(self, controller):
+            assert controller is not None  # control_baseline: the `none` attack is still driven by the plug-in
+            controller.on_command = lambda vid, truth, perceived, accel: commanded.append((vid, truth.time_s))
+
+        def after_step(self, session):
+            pass
+
+    class NoController(Recorder):
+        def attach(self, controller):
+            commanded.append(("controller", controller))
+
+    run_scenario(scenario, tmp_path / "plain", extra_controllers=[NoController()])
+    assert commanded == [("controller", None)]  # the baseline: SUMO's own IDM drives everyone
+    commanded.clear()
+    run_scenario(scenario, tmp_path / "o", control_baseline=True, extra_controllers=[Recorder()])
     times = sorted({t for _, t in commanded})
     assert {vid for vid, _ in commanded} == {"1", "5", "6"}
     assert 60.0 <= times[0] < 60.0 + 0.034 and 90.0 - 0.034 <= times[-1] < 90.0

@@ -120,7 +120,7 @@ def test_rerun_revalidates_the_recorded_config(original, tmp_path, capsys):
     run_dir = tmp_path / "run"
     shutil.copytree(original, run_dir)
     record = json.loads((run_dir / "run.json").read_text())
-    record["config"]["simulation"]["step_length_s"] = -1
+    record["run_config"]["scenario"]["simulation"]["step_length_s"] = -1
     (run_dir / "run.json").write_text(json.dumps(record))
     assert main(["rerun", str(run_dir)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -133,7 +133,7 @@ def test_rerun_refuses_a_seed_that_disagrees_with_the_config(original, tmp_path,
     run_dir = tmp_path / "run"
     shutil.copytree(original, run_dir)
     record = json.loads((run_dir / "run.json").read_text())
-    record["seed"] = record["seed"] + 1
+    record["run_config"]["plan"]["seed"] = record["run_config"]["plan"]["seed"] + 1
     (run_dir / "run.json").write_text(json.dumps(record))
     assert main(["rerun", str(run_dir)]) == 2
     assert "seed" in capsys.readouterr().err
@@ -197,7 +197,7 @@ def test_rerun_of_a_sumocfg_run(ring_sumocfg, tmp_path, capsys, backend):
         assert (tmp_path / "again" / name).read_bytes() == (out / name).read_bytes()
     # and a changed recorded parameter is noticed
     record = json.loads((out / "run.json").read_text())
-    record["attack"]["params"]["delay_s"] = 2.0
+    record["run_config"]["plan"]["params"]["delay_s"] = 2.0
     (out / "run.json").write_text(json.dumps(record))
     assert main(["rerun", str(out), "--out", str(tmp_path / "third")]) == 1
     assert "differs in" in capsys.readouterr().err

@@ -127,16 +127,6 @@ def test_an_attack_parameter_wrong_for_the_attack_names_the_grid_field(tmp_path)
     assert "pa" in err.problem
 
 
-def test_sumocfg_key_gives_a_clear_error_when_unsupported(tmp_path, monkeypatch):
-    import importlib.util
-
-    real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "sumo_attacks.run.sumocfg_runner" else real(name, *a))
-    err = sweep_error(tmp_path, '[base]\nsumocfg = "city.sumocfg"\n')
-    assert err.field == "base.sumocfg"
-    assert "sumocfg sweeps need" in err.problem
-
-
 def test_sumocfg_runs_refuse_ring_only_settings(tmp_path):
     (tmp_path / "city.sumocfg").write_text("<configuration/>", encoding="utf-8")
     err = sweep_error(tmp_path, '[base]\nsumocfg = "city.sumocfg"\ntargets = "ids:a"\nwindow = "1:2"\n[grid]\npowertrain = ["ev"]\n')

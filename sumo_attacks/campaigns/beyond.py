@@ -70,20 +70,14 @@ def run_beyond_one(settings: Mapping[str, Any], out_dir: Path, *, mitigate: bool
     the mitigation. Arguments left None take the settings' `devices` / `detection` / `mitigation`
     keys, and default to devices on, detection on, mitigation off. `lean_mitigation`: the
     mitigation's own detector on the attacked vehicles only (`mitigation_for(..., lean=True)`)."""
-    from sumo_attacks import api
-    from sumo_attacks.run.detection import detection_observer
-    from sumo_attacks.run.devices import Devices
-    from sumo_attacks.run.mitigation import mitigation_for
-    from sumo_attacks.run.runner import run_scenario
+    from sumo_attacks.run.runner import run_settings
 
     rest, flags = split_settings(settings)
     mitigate = flags.get("mitigation", False) if mitigate is None else mitigate
     devices = flags.get("devices", True) if devices is None else devices
     detection = flags.get("detection", True) if detection is None else detection
-    scenario = api.load(rest)
-    extra = [mitigation_for(scenario, lean=lean_mitigation)] if mitigate else [detection_observer(scenario)] if detection else []
-    return run_scenario(scenario, Path(out_dir), backend=str(rest.get("backend", "libsumo")),
-                        extra_controllers=extra, devices=Devices() if devices else None)
+    return run_settings({**rest, "devices": devices, "detection": detection, "mitigation": mitigate,
+                         "lean_mitigation": lean_mitigation and mitigate}, Path(out_dir))
 
 
 def from_record(scenario, record: Mapping[str, Any], source: str):

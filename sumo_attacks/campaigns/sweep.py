@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from sumo_attacks.api import RUN_OPTION_KEYS
+from sumo_attacks.run.config import RUN_KEYS as RUN_OPTION_KEYS
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.tomlio import load_toml
 
@@ -285,7 +285,7 @@ def resolve_settings(settings: Mapping[str, Any], source: str = "sweep", field_o
     from sumo_attacks import api
 
     plain = {k: v for k, v in settings.items() if k not in PENETRATION_KEYS}
-    scenario = api.load(plain)
+    scenario = api.load(plain).scenario
     acc, attacked = draw_fleet(
         scenario.fleet.vehicles,
         scenario.simulation.seed,
@@ -307,12 +307,9 @@ SUMOCFG_NEEDS = "sumocfg sweeps need sumo_attacks.run.sumocfg_runner (the --sumo
 
 
 def _sumocfg_runner():
-    import importlib
-    import importlib.util
+    from sumo_attacks.run import runner
 
-    if importlib.util.find_spec("sumo_attacks.run.sumocfg_runner") is None:
-        return None
-    return importlib.import_module("sumo_attacks.run.sumocfg_runner")
+    return runner
 
 
 def sumocfg_call(settings: Mapping[str, Any], source: str = "sweep", field_of=None):
@@ -374,11 +371,9 @@ def check_sumocfg(settings: Mapping[str, Any], source: str = "sweep", field_of=N
 
 def run_sumocfg(settings: Mapping[str, Any], out_dir: Path):
     """One run of a user's .sumocfg (the `sumocfg` key of a sweep) into out_dir."""
-    runner = _sumocfg_runner()
-    if runner is None:
-        raise ConfigError("sweep", SUMOCFG_KEY, SUMOCFG_NEEDS)
-    path, kwargs = sumocfg_call(settings)
-    return runner.run_sumocfg(path, out_dir, **kwargs)
+    from sumo_attacks.run.runner import run_settings
+
+    return run_settings(settings, out_dir)
 
 
 # --------------------------------------------------------------------------- loading

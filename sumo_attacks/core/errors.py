@@ -18,7 +18,7 @@ class ConfigError(SumoAttacksError, ValueError):
         self.source = source
         self.field = field
         self.problem = problem
-        where = f"{source}: {field}" if field else source
+        where = f"{source}: {field}" if source and field else (source or field)
         super().__init__(f"{where}: {problem}")
 
 

@@ -25,3 +25,23 @@ class Registry(Generic[T]):
     def registered(self) -> dict[str, T]:
         """Every registered class by name, sorted by name."""
         return dict(sorted(self._classes.items()))
+
+
+def load_entry_points(group: str) -> list[str]:
+    """Import every module an installed package names under the entry-point group `group`
+    (registration happens at import, as for the bundled classes); the names loaded.
+
+    A plug-in that fails to import is reported as a warning and skipped, so one broken package
+    does not take the command down."""
+    import warnings
+    from importlib.metadata import entry_points
+
+    loaded = []
+    for ep in entry_points(group=group):
+        try:
+            ep.load()
+        except Exception as exc:  # noqa: BLE001 - a third-party plug-in's own failure
+            warnings.warn(f"plug-in {ep.name!r} ({ep.value}) of {group} failed to load: {type(exc).__name__}: {exc}", stacklevel=2)
+            continue
+        loaded.append(ep.name)
+    return loaded

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import random
+import re
 from dataclasses import dataclass
 
 from sumo_attacks.core.errors import ConfigError
@@ -140,3 +141,18 @@ def check_within(schedule: Schedule, begin_s: float, end_s: float | None, source
         raise ConfigError("--window", schedule.text(), f"starts before the simulation begins ({begin_s:g} s, {source})")
     if end_s is not None and schedule.last_end_s > end_s + 1e-9:
         raise ConfigError("--window", schedule.text(), f"ends after the simulation ends ({end_s:g} s, {source})")
+
+
+#: a plain decimal number as written on a command line (float() would also take "1_0", "١" or "nan")
+_DECIMAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*", re.ASCII)
+def parse_window(text: str) -> list[float]:
+    start, sep, end = text.partition(":")
+    if not (_DECIMAL.fullmatch(start) and _DECIMAL.fullmatch(end)):
+        raise ConfigError("--window", text, "expected START:END in seconds, e.g. 60:90")
+    try:
+        window = [float(start), float(end)]
+    except ValueError:
+        raise ConfigError("--window", text, "expected START:END in seconds, e.g. 60:90") from None
+    if not sep or not all(math.isfinite(x) for x in window):
+        raise ConfigError("--window", text, "expected START:END in seconds, e.g. 60:90")
+    return window

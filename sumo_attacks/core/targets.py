@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -139,3 +140,23 @@ class TargetSelector:
             return False
         self.matched.append(vehicle_id)
         return True
+
+
+#: a vehicle number of the ring (int() would also take "1_0", "+1" or "١")
+_VEHICLE_NUMBER = re.compile(r"\s*\d+\s*", re.ASCII)
+
+
+def parse_ring_targets(text: str) -> list[int]:
+    """`ids:1,5,6` on the paper's ring, whose vehicles are numbered 1..N."""
+    kind, sep, rest = text.partition(":")
+    if kind != "ids" or not sep or not rest:
+        raise ConfigError("--targets", text, "expected ids:ID[,ID...] on a ring scenario, e.g. ids:1,5,6")
+    out = []
+    for item in rest.split(","):
+        try:
+            if not _VEHICLE_NUMBER.fullmatch(item):
+                raise ValueError(item)
+            out.append(int(item))
+        except ValueError:
+            raise ConfigError("--targets", text, f"vehicle id {item!r} is not a vehicle number of the ring") from None
+    return out

@@ -138,6 +138,13 @@ class AttackController:
         if self.on_command is not None:
             self.on_command(vid, now, received, accel)
 
+    def release_all(self, session) -> None:
+        """Hand back every vehicle still under attack (detach); the rest is forgotten."""
+        for vid in sorted(self._present):
+            if vid in self._onset:
+                session.release_if_present(vid)
+            self._drop(vid, session)
+
     def _release(self, vid: str, session) -> None:
         if vid in self._onset:
             session.release(vid)

@@ -83,16 +83,19 @@ class PhaseAccumulator:
         self._thw: list[dict[str, _Running]] = [{} for _ in self.phases]
         # (start, end, speed, gap, thw) per phase: the hot loop reads plain floats and dicts
         self._slots = [
-            (p.start_s, p.end_s, self._speed[i], self._gap[i], self._thw[i]) for i, p in enumerate(self.phases)
+            (p.start_s, p.end_s, getattr(p, "windows", None), self._speed[i], self._gap[i], self._thw[i])
+            for i, p in enumerate(self.phases)
         ]
 
     def add(self, time_s: float, vehicle_id: str, speed_mps: float, gap_m: float | None) -> None:
         if self.vehicles is not None and vehicle_id not in self.vehicles:
             return
         has_gap = gap_m is not None and math.isfinite(gap_m)
-        for start_s, end_s, speeds, gaps, thws in self._slots:
+        for start_s, end_s, windows, speeds, gaps, thws in self._slots:
             if not start_s <= time_s < end_s:  # half-open, as Phase.contains
                 continue
+            if windows is not None and not any(a <= time_s < b for a, b in windows):
+                continue  # between two windows of a schedule: not in its `during` phase
             running = speeds.get(vehicle_id)
             if running is None:
                 running = speeds[vehicle_id] = _Running()

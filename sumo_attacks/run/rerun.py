@@ -1,10 +1,10 @@
 """Rerun a finished run from its run.json and compare the outputs byte for byte.
 
-run.json holds the fully resolved scenario (`config`, validated again by `config.from_dict`),
-the backend and the seed; that is all a rerun needs. A `--sumocfg` run's run.json holds the
-.sumocfg path, the attack and its parameters, the target spec, the resolved windows, the seed, the
-FCD scope and the options passed on to SUMO; it is rerun from those (the user's SUMO files are
-read again: they must not have changed). The rerun goes into a fresh folder, never over the
+run.json holds the run's RunConfig (`run_config`, sumo_attacks/run/config.py), which
+`RunConfig.from_record` reads back into the same config: the resolved scenario or the .sumocfg
+with its extra SUMO options, the attack plan (attack, parameters, targets, resolved windows,
+seed, follow model), the outputs and the instruments. That is all a rerun needs (the user's SUMO
+files are read again: they must not have changed). The rerun goes into a fresh folder, never over the
 original, and `metrics.csv` and `collisions.csv` must come out byte-identical (a file the
 original run did not write, e.g. metrics.csv of a run without FCD, is not compared). A run with
 SUMO's devices, the detectors or the mitigation recorded them in run.json (`devices`,
@@ -58,23 +58,19 @@ def read_record(run_dir: Path) -> dict:
     status = record.get("status", "ok")
     if status != "ok":
         raise ConfigError(str(path), "status", f"the run did not succeed ({status!r}): there are no outputs to compare")
-    if not isinstance(record.get("config"), dict) and not isinstance(record.get("sumocfg"), str):
-        raise ConfigError(str(path), "config", "missing or not an object (the resolved scenario)")
+    if not isinstance(record.get("run_config"), dict):
+        raise ConfigError(str(path), "run_config", "missing or not an object (the run's description)")
     backend = record.get("backend", "libsumo")
     if backend not in BACKENDS:
         raise ConfigError(str(path), "backend", f"expected one of {', '.join(BACKENDS)}, got {backend!r}")
     return record
 
 
-def scenario_of(record: dict, source: str):
-    """The validated Scenario a run.json describes; its seed must agree with the config's."""
-    from sumo_attacks.run.scenario import from_dict
+def config_of(record: dict, source: str):
+    """The RunConfig a run.json describes (its `run_config` block, validated again)."""
+    from sumo_attacks.run.config import RunConfig
 
-    scenario = from_dict(record["config"], f"{source}: config")
-    seed = record.get("seed", scenario.simulation.seed)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed != scenario.simulation.seed:
-        raise ConfigError(source, "seed", f"{seed!r} disagrees with config.simulation.seed = {scenario.simulation.seed}")
-    return scenario
+    return RunConfig.from_record(record["run_config"], source)
 
 
 def fresh_folder(run_dir: Path) -> Path:
@@ -100,46 +96,15 @@ def differing_files(a: Path, b: Path, names: tuple[str, ...] = COMPARED_FILES) -
     return tuple(out)
 
 
-def _rerun_sumocfg(record: dict, source: str, out_dir: Path, backend: str):
-    """Run a `--sumocfg` run again from what its run.json recorded."""
-    from sumo_attacks.core.schedule import Schedule
-    from sumo_attacks.run.sumocfg_runner import run_sumocfg
-
-    attack = record.get("attack")
-    windows = record.get("windows_s")
-    if not isinstance(attack, dict) or not isinstance(attack.get("name"), str):
-        raise ConfigError(source, "attack", "missing or not an object with a name")
-    if not isinstance(windows, list) or not windows or not all(isinstance(w, list) and len(w) == 2 for w in windows):
-        raise ConfigError(source, "windows_s", "missing or not a list of [start_s, end_s]")
-    if not isinstance(record.get("targets"), str):
-        raise ConfigError(source, "targets", "missing or not a target spec")
-    seed = record.get("seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        raise ConfigError(source, "seed", f"expected a whole number or null, got {seed!r}")
-    return run_sumocfg(
-        Path(record["sumocfg"]),
-        out_dir,
-        attack=attack["name"],
-        params=dict(attack.get("params") or {}),
-        targets=record["targets"],
-        schedule=Schedule(tuple((float(a), float(b)) for a, b in windows)),
-        seed=seed,
-        backend=backend,
-        fcd_scope=str(record.get("fcd_scope", "all")),
-        sumo_args=[str(a) for a in record.get("extra_sumo_args", [])],
-        lookahead_m=float(record.get("lookahead_m", 1000.0)),
-    )
-
-
 def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None) -> RerunReport:
     """Run again what run_dir/run.json describes, into a fresh folder, and compare the outputs."""
-    from sumo_attacks.run.runner import run_scenario
+    from sumo_attacks.run.runner import run
 
     run_dir = Path(run_dir)
     record = read_record(run_dir)
     source = str(run_dir / "run.json")
-    scenario = scenario_of(record, source) if isinstance(record.get("config"), dict) else None
-    backend = backend or record.get("backend", "libsumo")
+    config = config_of(record, source)
+    backend = backend or config.backend
     if backend not in BACKENDS:
         raise ConfigError("--backend", str(backend), f"expected one of {', '.join(BACKENDS)}")
     if out_dir is None:
@@ -149,14 +114,7 @@ def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None
         raise ConfigError("--out", str(out_dir), "exists and is not an empty folder (a rerun goes into a fresh one)")
     if out_dir.resolve() == run_dir.resolve():
         raise ConfigError("--out", str(out_dir), "is the original run's folder")
-    if scenario is not None:
-        # SUMO's devices, the detectors and the mitigation, as run.json recorded them
-        from sumo_attacks.campaigns.beyond import from_record
-
-        devices, controllers = from_record(scenario, record, source)
-        result = run_scenario(scenario, out_dir, backend=backend, extra_controllers=controllers, devices=devices)
-    else:
-        result = _rerun_sumocfg(record, source, out_dir, backend)
+    result = run(config.replace(backend=backend, gui=False), out_dir)
     return RerunReport(
         original=run_dir,
         rerun=result.out_dir,

@@ -1,38 +1,32 @@
-"""Run one experiment: build the SUMO inputs, drive the simulation, write the outputs.
+"""The one runner: start SUMO for a RunConfig, attach the engine, step, publish the outputs.
 
-The runner knows nothing about any particular attack: it hands every step to the controllers
-it was given (the attack controller, later detectors), so a controller can take over chosen
-vehicles without the runner changing.
+The runner knows nothing about any particular attack or source: the source (the paper's ring or
+a user's .sumocfg, sumo_attacks/run/sources.py) says how SUMO is started and when the run ends;
+the engine (sumo_attacks/run/engine.py) does the per-step work as a step listener, exactly as it
+does in a user's own TraCI script through `sumo_attacks.attach`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol, Sequence
+from typing import Any, Mapping, Sequence
 
 from sumo_attacks import __version__
-from sumo_attacks.attacks import build_attack
-from sumo_attacks.run.scenario import Scenario
-from sumo_attacks.run.controller import AttackController
-from sumo_attacks.sumo.demand import fleet_types, write_ring_routes
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES, Collision, read_collisions
-from sumo_attacks.run.metrics import PhaseMetrics, metrics_from_fcd
-from sumo_attacks.sumo.network import ring_net_for
-from sumo_attacks.run.outputs import prepare_out_dir, collisions_csv, json_text, metrics_csv, move_atomic, write_text_atomic
-from sumo_attacks.core.schedule import Schedule
+from sumo_attacks.run.config import RunConfig, from_settings, plan_of_scenario
+from sumo_attacks.run.engine import AttackEngine
+from sumo_attacks.run.metrics import PhaseMetrics
+from sumo_attacks.run.outputs import prepare_out_dir
+from sumo_attacks.run.publish import publish_run
+from sumo_attacks.run.sources import source_for
+from sumo_attacks.sumo.fcd import Collision, read_collisions
 from sumo_attacks.sumo.session import SumoSession
 
 OUTPUT_FILES = ("fcd.xml", "collisions.csv", "metrics.csv", "run.json", "sumo.log")
-
-
-class StepController(Protocol):
-    def after_step(self, session: SumoSession) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -44,177 +38,91 @@ class RunResult:
     attacked: tuple[str, ...]
     wall_time_s: float
     summary: dict
+    targeted_metrics: list = field(default_factory=list)  # --sumocfg runs: PhaseMetrics over the targeted vehicles
+    config: RunConfig | None = None
 
 
-def sumo_arguments(scenario: Scenario, net: Path, routes: Path, work: Path, write_fcd: bool,
-                   extra_fcd_attributes: Sequence[str] = ()) -> list[str]:
-    sim = scenario.simulation
-    args = [
-        "--net-file", str(net),
-        "--route-files", str(routes),
-        "--step-length", f"{sim.step_length_s:.3f}",
-        "--end", f"{sim.duration_s:.3f}",
-        "--seed", str(sim.seed),
-        "--default.speeddev", "0",
-        "--collision.action", "warn",
-        "--collision.mingap-factor", "0",
-        "--collision-output", str(work / "collisions.xml"),
-        # every message, warning and error into sumo.log (kept in the output folder); warnings
-        # (collisions, emergency braking) off the terminal: --no-warnings only detaches them
-        # from stderr, --error-log on the same file re-attaches them to the log
-        "--log", str(work / "sumo.log"),
-        "--error-log", str(work / "sumo.log"),
-        "--no-warnings", "true",
-        "--no-step-log", "true",
-        "--duration-log.disable", "true",
-    ]
-    if write_fcd:
-        args += [
-            "--fcd-output", str(work / "fcd.xml"),
-            "--fcd-output.attributes", ",".join(FCD_ATTRIBUTES + tuple(extra_fcd_attributes)),
-            "--fcd-output.max-leader-distance", f"{sim.lookahead_m:g}",
-        ]
-    return args
+SumocfgResult = RunResult  # the name --sumocfg callers used
 
 
-def attack_controller(scenario: Scenario, control_baseline: bool = False) -> AttackController | None:
-    """The controller of the scenario's attack; None for `none` (SUMO's IDM drives everyone)."""
-    attack = build_attack(scenario.attack.name, scenario.attack.params_dict)
-    if scenario.attack.name == "none" and not control_baseline:
-        return None
-    types = fleet_types(scenario)
-    sim = scenario.simulation
-    return AttackController(
-        attack=attack,
-        targets=scenario.attack.targets,
-        schedule=Schedule.single(*scenario.attack.window_s),
-        idm_for=lambda vid: types[vid].idm,
-        emergency_decel_mps2=sim.emergency_decel_mps2,
-        speed_mode=sim.speed_mode,
-        lookahead_m=sim.lookahead_m,
-    )
+def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=None) -> RunResult:
+    """Run `config` and write its outputs into out_dir (run.json last: docs/outputs.md).
 
-
-def run_scenario(
-    scenario: Scenario,
-    out_dir: Path,
-    *,
-    backend: str = "libsumo",
-    gui: bool = False,
-    control_baseline: bool = False,
-    extra_controllers: Sequence[StepController] = (),
-    devices=None,
-) -> RunResult:
-    """Run a ring scenario and write fcd.xml, collisions.csv, metrics.csv and run.json into out_dir.
-
-    `devices` (a `sumo_attacks.run.devices.Devices`) adds SUMO's SSM and emission devices and their
-    columns to metrics.csv. An extra controller with `attach(controller)` is handed the attack
-    controller (None for the baseline) before the run, and one with `finish(out_dir, first_collision_s)`
-    writes its own outputs after it (sumo_attacks/run/detection.py).
+    `observers` are extra step observers (with `after_step(session)`, and optionally
+    `attach(controller)`, `describe()`, `finish(out_dir, first_collision_s)`); `devices` a
+    `sumo_attacks.run.devices.Devices` other than the default one `config.devices` switches on.
     """
+    config.check()
+    source = source_for(config, devices=devices)
     out_dir = prepare_out_dir(out_dir)
     work = Path(tempfile.mkdtemp(prefix=".run-", dir=out_dir))
     started = time.perf_counter()
     try:
-        net = ring_net_for(scenario.ring, work)
-        routes = write_ring_routes(scenario, work / "ring.rou.xml")
-        if devices is not None:
-            devices.prepare_routes(routes, scenario.attack.targets)
-        controller = attack_controller(scenario, control_baseline)
-        for c in extra_controllers:
-            if hasattr(c, "attach"):
-                c.attach(controller)
-        controllers: list[StepController] = ([controller] if controller else []) + list(extra_controllers)
-        session = SumoSession(backend=backend, gui=gui)
-        device_args = devices.sumo_args(work, scenario.attack.targets) if devices is not None else []
-        fcd_extra = devices.fcd_attributes() if devices is not None else ()
-        session.start(sumo_arguments(scenario, net, routes, work, write_fcd=True, extra_fcd_attributes=fcd_extra) + device_args)
+        prepared = source.prepare(work)
+        session = SumoSession(backend=config.backend, gui=config.gui)
+        engine = AttackEngine(session, config.plan, observers=[*prepared.observers, *observers],
+                              control_baseline=config.control_baseline, **prepared.engine_options)
+        session.start(prepared.sumo_args)
         try:
             sumo_version = session.version
-            end = scenario.simulation.duration_s - 1e-9
-            while session.time_s < end:
+            engine.attach()
+            while not prepared.finished(session):
                 session.step()
-                for c in controllers:
-                    c.after_step(session)
             step_length_s = session.step_length_s
+            last_time_s = session.time_s
         finally:
+            engine.remove()
             session.close()
-        collisions = read_collisions(work / "collisions.xml")
+        collisions_file = prepared.collisions_file
+        collisions = read_collisions(collisions_file) if collisions_file.is_file() else []
         first = collisions[0].time_s if collisions else None
-        if devices is not None:  # the metrics and the device columns (one pass over fcd.xml)
-            metrics, device_rows, energy_rows = devices.measure(work, scenario, step_length_s, first)
-        else:
-            metrics = metrics_from_fcd(work / "fcd.xml", scenario.phases, first_collision_s=first)
-            device_rows, energy_rows = None, []
+        measured = source.measure(work, engine, step_length_s, last_time_s, first)
         wall = time.perf_counter() - started
-        attack = controller.attack if controller else build_attack(scenario.attack.name, scenario.attack.params_dict)
         summary = {
             "package": "sumo-attacks",
             "package_version": __version__,
             "sumo_version": sumo_version,
-            "backend": backend,
-            "scenario": scenario.name,
-            "scenario_file": scenario.source,
-            "config": scenario.to_dict(),
-            "seed": scenario.simulation.seed,
-            "powertrain": scenario.fleet.powertrain,
-            "step_length_s": step_length_s,
-            "attack": {"name": attack.name, "params": dataclasses.asdict(attack)},
-            "attacked": list(scenario.attack.targets),
-            "window_s": list(scenario.attack.window_s),
+            "backend": config.backend,
+            **source.describe(engine, prepared, step_length_s, last_time_s),
+            "attack": {"name": engine.attack.name, "params": _params(engine.attack)},
             "first_collision_s": first,
             "collisions": len(collisions),
             "wall_time_s": round(wall, 3),
+            "run_config": config.to_record(),
         }
-        # the previous run.json goes first: from here on the folder holds no finished run until
-        # the new run.json is written, last
-        (out_dir / "run.json").unlink(missing_ok=True)
-        if devices is not None:
-            summary["devices"] = devices.describe()
-            devices.publish(out_dir, work, energy_rows)
-        for c in extra_controllers:
-            if hasattr(c, "describe"):  # recorded, so run.json says e.g. that a run was mitigated
-                summary.setdefault("controllers", []).append(c.describe())
-            if hasattr(c, "finish"):
-                c.finish(out_dir, first)
-        _publish(out_dir, work, collisions, metrics, summary, device_rows)
+        publish_run(out_dir, work, summary, collisions, measured, [*prepared.observers, *observers], first)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    return RunResult(out_dir, metrics, collisions, first, scenario.attack.targets, wall, summary)
+    return RunResult(out_dir, measured.metrics, collisions, first, tuple(measured.attacked), wall, summary,
+                     targeted_metrics=measured.targeted, config=config)
 
 
-def _publish(out_dir: Path, work: Path, collisions, metrics, summary: dict, device_rows=None) -> None:
-    """Move the finished outputs into place; run.json goes last and marks the run complete."""
-    move_atomic(work / "fcd.xml", out_dir / "fcd.xml")
-    if (work / "sumo.log").is_file():
-        move_atomic(work / "sumo.log", out_dir / "sumo.log")
-    write_text_atomic(out_dir / "collisions.csv", collisions_csv(collisions))
-    if device_rows is None:
-        write_text_atomic(out_dir / "metrics.csv", metrics_csv(metrics))
-    else:
-        from sumo_attacks.run.devices import metrics_csv_with_devices
+def _params(attack) -> dict:
+    import dataclasses
 
-        write_text_atomic(out_dir / "metrics.csv", metrics_csv_with_devices(metrics, device_rows))
-    write_text_atomic(out_dir / "run.json", json_text(summary))
+    return dataclasses.asdict(attack)
 
 
-def run_settings(settings, out_dir: Path, source: str = "settings"):
-    """One run from flat settings (the `run` options as keys; see sumo_attacks/run/config.py) into out_dir.
+def run_settings(settings: Mapping[str, Any], out_dir: Path, source: str = "settings", field_of=None) -> RunResult:
+    """One run from flat settings (`sumo_attacks.run.config.RUN_KEYS` and the rest) into out_dir.
 
-    Every entry point that starts a run (CLI, api, sweeps, reproduce, beyond, rerun) comes here.
-    """
-    settings = dict(settings)
-    if "sumocfg" in settings:
-        from sumo_attacks.campaigns.sweep import run_sumocfg
+    Every entry point that starts a run (CLI, api, sweeps, reproduce, beyond, rerun) comes here."""
+    return run(from_settings(settings, source, field_of), Path(out_dir))
 
-        return run_sumocfg(settings, Path(out_dir))
-    flags = {k: settings.pop(k) for k in ("devices", "detection", "mitigation", "lean_mitigation") if k in settings}
-    if any(flags.values()):
-        from sumo_attacks.campaigns.beyond import run_beyond_one
 
-        return run_beyond_one(settings, Path(out_dir), mitigate=flags.get("mitigation", False),
-                              devices=flags.get("devices", False), detection=flags.get("detection", False),
-                              lean_mitigation=flags.get("lean_mitigation", False))
-    from sumo_attacks import api
+def run_scenario(scenario, out_dir: Path, *, backend: str = "libsumo", gui: bool = False, control_baseline: bool = False,
+                 extra_controllers: Sequence = (), devices=None) -> RunResult:
+    """A ring Scenario as it is (tests and tools that build their own observers or devices)."""
+    config = RunConfig(plan=plan_of_scenario(scenario), scenario=scenario, backend=backend, gui=gui,
+                       control_baseline=control_baseline)
+    return run(config, Path(out_dir), observers=extra_controllers, devices=devices)
 
-    return api.run(settings, Path(out_dir))
+
+def check_settings(settings: Mapping[str, Any], source: str = "settings", field_of=None) -> RunConfig:
+    """The validation a run makes before SUMO starts (a sumocfg's own files included), without running."""
+    config = from_settings(settings, source, field_of)
+    source_for(config).check()
+    return config
+
+
+__all__ = ["RunResult", "run", "run_settings", "run_scenario", "check_settings", "ConfigError"]

@@ -42,15 +42,17 @@ class SumoSession:
         self._used: set[str] = set()  # chain vehicles read since the last step
         self._step_results: dict | None = None  # every subscription's results of this step, one call
         self._fresh: set[str] = set()  # (re)subscribed since the step: not in _step_results yet
+        # the variables someone else (the user's own script) had subscribed for a vehicle before we
+        # did: kept in every subscribe, and put back when we let the vehicle go
+        self._theirs: dict[str, frozenset[int]] = {}
+        self.adopted = False  # True when the simulation was started by someone else (attach)
 
     # lifecycle -------------------------------------------------------------------------------
     def start(self, sumo_args: list[str]) -> None:
         from sumolib import checkBinary
 
         self._api = importlib.import_module(self.backend)
-        self._errors = tuple(
-            e for e in (getattr(self._api, "TraCIException", None), getattr(getattr(self._api, "exceptions", None), "FatalTraCIError", None)) if e
-        )
+        self._errors = _error_types(self._api)
         binary = checkBinary("sumo-gui" if self.gui else "sumo")
         if self.gui:
             # start stepping at once (sumo-gui otherwise waits for its play button) and close at the end
@@ -71,6 +73,9 @@ class SumoSession:
 
     def close(self) -> None:
         self._now_s = self._step_length_s = None
+        if self.adopted:  # the user's simulation: not ours to close
+            self._api = None
+            return
         if self._api is not None:
             try:
                 self._api.close()
@@ -88,16 +93,79 @@ class SumoSession:
     def version(self) -> str:
         return str(self._api.getVersion()[1])
 
+    @property
+    def version_or_blank(self) -> str:
+        try:
+            return self.version
+        except Exception:  # a closed or broken connection
+            return ""
+
     # clock ------------------------------------------------------------------------------------
     def step(self) -> None:
-        self._drop_unused_subscriptions()
+        """One SUMO step; the step listeners (the engine) run inside it, after SUMO moved."""
         self._now_s = None
         self._step_results = None
         self._fresh = set()
         try:
             self._api.simulationStep()
+        except SimulationError:
+            raise
         except Exception as exc:
             raise SimulationError(f"SUMO failed during a step: {_first_line(exc)}") from exc
+
+    def begin_step(self) -> None:
+        """Called first thing after each SUMO step: forget the previous step's readings."""
+        self._drop_unused_subscriptions()
+        self._now_s = None
+        self._step_results = None
+        self._fresh = set()
+
+    def add_listener(self, listener) -> int:
+        """Attach a traci StepListener to this connection; returns its id."""
+        listener_id = self._api.addStepListener(listener)
+        if listener_id is None:
+            raise SimulationError("SUMO refused the step listener (not a traci.StepListener)")
+        return listener_id
+
+    def remove_listener(self, listener_id: int) -> None:
+        if self._api is None:
+            return
+        try:
+            self._api.removeStepListener(listener_id)
+        except Exception:  # a closed traci connection; nothing is left to remove
+            pass
+
+    @classmethod
+    def adopt(cls, connection) -> "SumoSession":
+        """A session on a simulation someone else started: the `traci` module (its current
+        connection), a `traci.Connection`, or the `libsumo` module."""
+        name = getattr(connection, "__name__", "")
+        if name == "libsumo":
+            session = cls("libsumo")
+            session._api = connection
+        elif name == "traci":
+            session = cls("traci")
+            try:
+                session._api = connection.getConnection()
+            except Exception as exc:
+                raise SimulationError(f"traci has no open connection to attach to ({_first_line(exc)}): call traci.start first") from exc
+        elif hasattr(connection, "simulationStep") and hasattr(connection, "vehicle") and hasattr(connection, "addStepListener"):
+            session = cls("traci")
+            session._api = connection
+        else:
+            raise TypeError(f"attach needs the traci module, a traci.Connection or the libsumo module, got {type(connection).__name__}")
+        session._errors = _error_types(connection if name else __import__("traci"))
+        session.adopted = True
+        return session
+
+    def collisions_now(self) -> list[tuple[float, str, str, str]]:
+        """SUMO's collisions of this step: (time_s, collider, victim, type). The time is the step's
+        start, as SUMO's --collision-output writes it (the collision happened moving from there)."""
+        found = self._api.simulation.getCollisions()
+        if not found:
+            return []
+        t = round(self.time_s - self.step_length_s, 3)  # SUMO keeps whole milliseconds
+        return [(t, c.collider, c.victim, c.type) for c in found]
 
     @property
     def time_s(self) -> float:
@@ -167,7 +235,11 @@ class SumoSession:
         if variables <= have:
             return
         tc = _constants()
-        wanted = have | variables
+        if vehicle_id not in self._subscribed and self.adopted:
+            theirs = self._api.vehicle.getSubscriptionResults(vehicle_id)
+            if theirs:
+                self._theirs[vehicle_id] = frozenset(theirs)
+        wanted = have | variables | self._theirs.get(vehicle_id, frozenset())
         params = {}
         if tc.VAR_LEADER in wanted:
             params[tc.VAR_LEADER] = lookahead_m if self.backend == "libsumo" else ("d", lookahead_m)
@@ -190,8 +262,12 @@ class SumoSession:
     def _unsubscribe(self, vehicle_id: str) -> None:
         if self._subscribed.pop(vehicle_id, None) is None:
             return
+        theirs = self._theirs.pop(vehicle_id, None)
         try:
-            self._api.vehicle.unsubscribe(vehicle_id)
+            if theirs:  # hand the user's own subscription back as it was
+                self._api.vehicle.subscribe(vehicle_id, sorted(theirs))
+            else:
+                self._api.vehicle.unsubscribe(vehicle_id)
         except self._errors:  # the vehicle has already left: SUMO dropped its subscription
             pass
 
@@ -295,6 +371,12 @@ class SumoSession:
         self._speed_factor.pop(vehicle_id, None)
         self._watched.discard(vehicle_id)
         self._unsubscribe(vehicle_id)
+
+
+def _error_types(api) -> tuple[type[BaseException], ...]:
+    return tuple(
+        e for e in (getattr(api, "TraCIException", None), getattr(getattr(api, "exceptions", None), "FatalTraCIError", None)) if e
+    )
 
 
 def _constants():

@@ -1,0 +1,23 @@
+"""`truth`: the control run. The vehicles are taken over through the whole control path (perceive,
+command, hand back) and receive their true perception, so every attack result on a user's network
+can be set against what the takeover alone does (docs/porting.md: step one of porting)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sumo_attacks.attacks.base import Attack, register
+from sumo_attacks.core.perception import History, Perceived, Perception
+
+
+@register
+@dataclass(frozen=True)
+class Truth(Attack):
+    """delta = 0, but the plug-in commands the vehicle: a(t) = f(theta, v, s, dv) through setSpeed."""
+
+    name = "truth"
+    summary = "control run: taken over, fed the truth (compare every attack with it)"
+    equation = "a(t) = f(theta, v, s, dv), commanded by the plug-in"
+
+    def perceive(self, now: Perception, history: History, onset: Perception) -> Perceived:
+        return Perceived.truth(now)

@@ -1,0 +1,182 @@
+"""The public plug-in API: attach an attack to a simulation someone else started and steps.
+
+    import traci, sumo_attacks
+    traci.start(["sumo", "-c", "my.sumocfg", "--collision.action", "warn"])
+    attack = sumo_attacks.attach(traci, attack="ba", params={"hidden": 2}, targets="fraction:0.05",
+                                 windows=[(200, 500)], seed=7)
+    while traci.simulation.getMinExpectedNumber() > 0:
+        traci.simulationStep()
+    attack.detach()
+    print(attack.attacked, attack.collisions)
+
+`attach` adds one step listener (sumo_attacks/run/engine.py) to the connection; everything
+after that happens inside the user's `simulationStep()` calls. With `out=DIR`, `detach` writes
+`collisions.csv`, `metrics.csv` (measured online over the targeted vehicles, see
+`OnlineMetrics`) and `run.json` (written last) into DIR.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+from sumo_attacks import __version__
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.schedule import parse_schedule
+from sumo_attacks.core.targets import parse_targets
+from sumo_attacks.run.config import DEFAULT_LOOKAHEAD_M, FOLLOW_MODELS, AttackPlan
+from sumo_attacks.run.engine import AttackEngine
+from sumo_attacks.run.metrics import PhaseAccumulator
+from sumo_attacks.run.phases import phases_for
+from sumo_attacks.sumo.session import SumoSession
+
+
+class OnlineMetrics:
+    """The paper's per-phase metrics over the targeted vehicles, from what SUMO reports each step
+    (speed, and the gap to the leader within the look-ahead), so `attach` needs no FCD file."""
+
+    def __init__(self, engine: AttackEngine):
+        self.engine = engine
+        self.samples: list[tuple[float, str, float, float | None]] = []
+
+    def after_step(self, session: SumoSession) -> None:
+        t = session.time_s
+        lookahead = self.engine.plan.lookahead_m
+        for vid in self.engine.targeted:
+            truth = session.perceive(vid, 1, lookahead)
+            if truth is None:
+                continue
+            gap = truth.chain[0].gap_m
+            self.samples.append((t, vid, truth.speed_mps, gap if gap != float("inf") else None))
+
+    def result(self, phases, first_collision_s):
+        acc = PhaseAccumulator(phases)
+        for sample in self.samples:
+            acc.add(*sample)
+        return acc.result(first_collision_s)
+
+
+class Attachment:
+    """An attack attached to a running simulation; `detach()` hands the vehicles back."""
+
+    def __init__(self, session: SumoSession, engine: AttackEngine, out: Path | None):
+        self._session = session
+        self.engine = engine
+        self.out = out
+        self.begin_s = session.time_s
+        self._metrics = OnlineMetrics(engine) if out is not None else None
+        if self._metrics is not None:
+            engine.observers.append(self._metrics)
+        self.detached = False
+
+    @property
+    def attacked(self) -> list[str]:
+        """The ids taken over so far, sorted."""
+        return self.engine.attacked
+
+    @property
+    def targeted(self) -> list[str]:
+        return self.engine.targeted
+
+    @property
+    def collisions(self) -> list[dict]:
+        """One dict (time_s, collider, victim, kind) per collision event: SUMO's first report of each pair."""
+        return [dict(c) for c in self.engine.collisions]
+
+    def detach(self) -> None:
+        """Remove the step listener, hand every attacked vehicle back to SUMO, write `out` if given."""
+        if self.detached:
+            return
+        end_s = self._session.time_s
+        self.engine.detach()
+        self.detached = True
+        if self.out is not None:
+            self._write(end_s)
+
+    def _write(self, end_s: float) -> None:
+        from sumo_attacks.run.outputs import csv_text, json_text, prepare_out_dir, write_text_atomic
+        from sumo_attacks.run.publish import SUMOCFG_METRICS_COLUMNS
+        from sumo_attacks.sumo.fcd import Collision
+        from sumo_attacks.run.outputs import collisions_csv
+
+        out = prepare_out_dir(self.out, "out")
+        (out / "run.json").unlink(missing_ok=True)
+        collisions = [Collision(c["time_s"], c["collider"], c["victim"], c["kind"]) for c in self.engine.collisions]
+        first = collisions[0].time_s if collisions else None
+        write_text_atomic(out / "collisions.csv", collisions_csv(collisions))
+        plan = self.engine.plan
+        step = self._session.step_length_s
+        phases = phases_for(plan.schedule, self.begin_s, end_s + step)
+        rows = [dict(m.row(), group="targeted", vehicles=m.vehicles) for m in self._metrics.result(phases, first)]
+        write_text_atomic(out / "metrics.csv", csv_text(SUMOCFG_METRICS_COLUMNS, rows))
+        summary = {
+            "package": "sumo-attacks", "package_version": __version__, "sumo_version": self._session.version_or_blank,
+            "backend": self._session.backend, "attached": True, "begin_s": self.begin_s, "end_s": end_s,
+            "step_length_s": step, "attack": {"name": plan.attack, "params": plan.params_dict}, "plan": plan.to_record(),
+            "targets": plan.targets, "targeted": self.targeted, "attacked": self.attacked,
+            "windows_s": [list(w) for w in plan.windows_s], "first_collision_s": first, "collisions": len(collisions),
+        }
+        write_text_atomic(out / "run.json", json_text(summary))
+
+
+def attach(
+    conn,
+    attack: str = "none",
+    params: Mapping[str, Any] | None = None,
+    targets: str | None = None,
+    windows: Iterable[Sequence[float]] | None = None,
+    seed: int | None = None,
+    *,
+    intermittent: str | None = None,
+    random_onset: float | str | None = None,
+    follow_model: str = "own",
+    lookahead_m: float = DEFAULT_LOOKAHEAD_M,
+    plan: str | Path | None = None,
+    out: str | Path | None = None,
+) -> Attachment:
+    """Attach an attack to the simulation behind `conn` (the `traci` module, a traci.Connection or
+    the `libsumo` module). Keyword arguments mirror `sumo-attacks run --sumocfg`; `plan` names a
+    plan file (docs/porting.md) that gives them instead."""
+    if plan is not None:
+        from sumo_attacks.run.plan_file import load_plan
+
+        attack_plan = load_plan(Path(plan))
+        out = out if out is not None else attack_plan.out
+        attack_plan = attack_plan.plan
+    else:
+        attack_plan = make_plan(attack, params, targets, windows, seed, intermittent=intermittent, random_onset=random_onset,
+                                follow_model=follow_model, lookahead_m=lookahead_m)
+    session = SumoSession.adopt(conn)
+    engine = AttackEngine(session, attack_plan)
+    attachment = Attachment(session, engine, Path(out) if out is not None else None)
+    engine.attach()
+    return attachment
+
+
+def make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | None, windows, seed: int | None, *,
+              intermittent=None, random_onset=None, follow_model: str = "own", lookahead_m: float = DEFAULT_LOOKAHEAD_M,
+              source: str = "attach") -> AttackPlan:
+    """A validated AttackPlan from attach's keyword arguments."""
+    from sumo_attacks.attacks import build_attack
+
+    if not isinstance(attack, str):
+        raise ConfigError(source, "attack", f"expected an attack name, got {attack!r}")
+    if not isinstance(targets, str) or not targets:
+        raise ConfigError(source, "targets", "required: a target spec such as fraction:0.05 or ids:veh1,veh2")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise ConfigError(source, "seed", f"expected a whole number, got {seed!r}")
+    if follow_model not in FOLLOW_MODELS:
+        raise ConfigError(source, "follow_model", f"expected one of {', '.join(FOLLOW_MODELS)}, got {follow_model!r}")
+    try:
+        pairs = [(float(a), float(b)) for a, b in (windows or ())]
+    except (TypeError, ValueError):
+        raise ConfigError(source, "windows", f"expected (start, end) pairs in seconds, got {windows!r}") from None
+    if not pairs:
+        raise ConfigError(source, "windows", "required: at least one (start, end) window in seconds")
+    text = ",".join(f"{a!r}:{b!r}" for a, b in pairs)
+    schedule = parse_schedule(text, intermittent, None if random_onset is None else str(random_onset), seed or 0)
+    spec = parse_targets(targets, seed or 0)
+    built = build_attack(attack, dict(params or {}))
+    return AttackPlan(attack=built.name, params=tuple(sorted(dict(params or {}).items())), targets=spec.text,
+                      windows_s=schedule.windows, seed=seed, lookahead_m=float(lookahead_m), speed_mode=0,
+                      follow_model=follow_model)

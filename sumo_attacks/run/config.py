@@ -1,0 +1,329 @@
+"""The one description of a run: `RunConfig`, frozen, validated whole before SUMO starts.
+
+Every entry point (CLI `run`, `api`, sweeps, `reproduce`, `beyond`, `rerun`) builds a RunConfig
+from a flat settings mapping (`RunConfig.from_settings`), whose keys are the `run` command's
+options (`RUN_KEYS`; every one of them is also a sweep key), dotted scenario fields
+(`simulation.duration_s`) and attack parameters by bare name (`delay_s`). run.json holds
+`RunConfig.to_record()`, and `RunConfig.from_record` reads it back into the same config, so a
+rerun rebuilds exactly the same run by construction.
+
+A run has one source: a ring scenario (bundled `paper-I`.. or a scenario `.toml`) or a user's
+`.sumocfg` with extra SUMO options; and one `AttackPlan` (attack, parameters, targets, windows,
+seed, follow model): what the engine needs, the same for both sources and for `attach`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.schedule import Schedule, parse_schedule
+from sumo_attacks.core.targets import TargetSpec, parse_targets
+
+BACKENDS = ("libsumo", "traci")
+FCD_SCOPES = ("all", "attacked", "none")
+FOLLOW_MODELS = ("idm", "own")
+DEFAULT_LOOKAHEAD_M = 1000.0
+
+#: switches of the beyond-the-paper instruments (docs/beyond.md), true/false
+BEYOND_KEYS = ("devices", "detection", "mitigation", "lean_mitigation")
+#: keys of a ring scenario run
+RING_KEYS = ("scenario", "powertrain")
+#: keys of a run on a user's .sumocfg
+SUMOCFG_KEYS = ("sumocfg", "sumo_args", "intermittent", "random_onset", "fcd_scope", "fcd_radius_m", "no_fcd")
+#: the `run` options: every one is a settings key and a sweep key
+RUN_KEYS = RING_KEYS + SUMOCFG_KEYS + (
+    "attack", "targets", "window", "seed", "backend", "gui", "lookahead_m", "follow_model",
+) + BEYOND_KEYS
+
+
+@dataclass(frozen=True)
+class AttackPlan:
+    """What the engine does to a simulation: which attack, on whom, when, and how it commands."""
+
+    attack: str = "none"
+    params: tuple[tuple[str, Any], ...] = ()
+    targets: str = ""  # a target spec (`ids:1,5,6`, `type:T`, `fraction:0.05`, ...)
+    windows_s: tuple[tuple[float, float], ...] = ()
+    seed: int | None = None
+    lookahead_m: float = DEFAULT_LOOKAHEAD_M
+    speed_mode: int = 0
+    follow_model: str = "idm"
+
+    @property
+    def params_dict(self) -> dict[str, Any]:
+        return dict(self.params)
+
+    @property
+    def schedule(self) -> Schedule:
+        return Schedule(self.windows_s)
+
+    @property
+    def target_spec(self) -> TargetSpec:
+        return parse_targets(self.targets, self.seed or 0)
+
+    def to_record(self) -> dict:
+        return {
+            "attack": self.attack, "params": self.params_dict, "targets": self.targets,
+            "windows_s": [list(w) for w in self.windows_s], "seed": self.seed, "lookahead_m": self.lookahead_m,
+            "speed_mode": self.speed_mode, "follow_model": self.follow_model,
+        }
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One run: its source, its attack plan, its outputs and instruments, its backend."""
+
+    plan: AttackPlan
+    scenario: Any = None  # a validated sumo_attacks.run.scenario.Scenario (ring runs)
+    sumocfg: str | None = None  # or a user's configuration
+    sumo_args: tuple[str, ...] = ()
+    backend: str = "libsumo"
+    gui: bool = False
+    fcd_scope: str = "all"
+    fcd_radius_m: float = 0.0
+    devices: bool = False
+    detection: bool = False
+    mitigation: bool = False
+    lean_mitigation: bool = False
+    control_baseline: bool = False  # take the targets over even with the `none` attack (tests)
+
+    @property
+    def is_ring(self) -> bool:
+        return self.scenario is not None
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name if self.is_ring else str(self.sumocfg)
+
+    def replace(self, **changes: Any) -> "RunConfig":
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ records
+    def to_record(self) -> dict:
+        """The run.json block `from_record` reads back into this config."""
+        out: dict[str, Any] = {"plan": self.plan.to_record()}
+        if self.is_ring:
+            out["scenario"] = self.scenario.to_dict()
+            out["scenario_file"] = self.scenario.source
+        else:
+            out["sumocfg"] = self.sumocfg
+            out["sumo_args"] = list(self.sumo_args)
+        for key in ("backend", "gui", "fcd_scope", "fcd_radius_m", "devices", "detection", "mitigation", "lean_mitigation",
+                    "control_baseline"):
+            out[key] = getattr(self, key)
+        return out
+
+    @classmethod
+    def from_record(cls, record: Mapping[str, Any], source: str = "run.json") -> "RunConfig":
+        if not isinstance(record, Mapping) or not isinstance(record.get("plan"), Mapping):
+            raise ConfigError(source, "run_config", "missing or not an object with a plan")
+        p = record["plan"]
+        flags = {}
+        for key, kind in (("backend", str), ("gui", bool), ("fcd_scope", str), ("fcd_radius_m", (int, float)),
+                          ("devices", bool), ("detection", bool), ("mitigation", bool), ("lean_mitigation", bool),
+                          ("control_baseline", bool)):
+            if key in record:
+                value = record[key]
+                if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
+                    raise ConfigError(source, f"run_config.{key}", f"unexpected value {value!r}")
+                flags[key] = value
+        try:
+            windows = tuple((float(a), float(b)) for a, b in p.get("windows_s") or ())
+            plan = AttackPlan(
+                attack=str(p["attack"]), params=tuple(sorted(dict(p.get("params") or {}).items())),
+                targets=str(p.get("targets") or ""), windows_s=windows, seed=p.get("seed"),
+                lookahead_m=float(p.get("lookahead_m", DEFAULT_LOOKAHEAD_M)), speed_mode=int(p.get("speed_mode", 0)),
+                follow_model=str(p.get("follow_model", "idm")),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(source, "run_config.plan", f"malformed ({exc})") from None
+        if isinstance(record.get("scenario"), Mapping):
+            from sumo_attacks.run.scenario import from_dict
+
+            scenario = from_dict(dict(record["scenario"]), f"{source}: run_config.scenario")
+            derived = plan_of_scenario(scenario, plan.follow_model)
+            for name in ("attack", "params", "targets", "windows_s", "seed", "lookahead_m", "speed_mode"):
+                if getattr(derived, name) != getattr(plan, name):
+                    raise ConfigError(source, f"run_config.plan.{name}", f"{getattr(plan, name)!r} disagrees with the "
+                                      f"recorded scenario ({getattr(derived, name)!r})")
+            config = cls(plan=derived, scenario=scenario, **flags)
+        elif isinstance(record.get("sumocfg"), str):
+            config = cls(plan=plan, sumocfg=record["sumocfg"], sumo_args=tuple(str(a) for a in record.get("sumo_args") or ()),
+                         **flags)
+        else:
+            raise ConfigError(source, "run_config", "names neither a scenario nor a sumocfg")
+        config.check()
+        return config
+
+    # ------------------------------------------------------------------ checks
+    def check(self) -> None:
+        """Whatever can be checked without starting SUMO (the source's own files included)."""
+        from sumo_attacks.attacks import build_attack
+
+        if self.backend not in BACKENDS:
+            raise ConfigError("--backend", self.backend, f"expected one of {', '.join(BACKENDS)}")
+        if self.gui and self.backend != "traci":
+            raise ConfigError("--gui", "", "needs the traci backend")
+        if self.fcd_scope not in FCD_SCOPES:
+            raise ConfigError("--fcd-scope", self.fcd_scope, f"expected one of {', '.join(FCD_SCOPES)}")
+        if not (math.isfinite(self.fcd_radius_m) and self.fcd_radius_m >= 0):
+            raise ConfigError("--fcd-radius", f"{self.fcd_radius_m:g}", "expected a distance >= 0 in m")
+        if not (math.isfinite(self.plan.lookahead_m) and self.plan.lookahead_m > 0):
+            raise ConfigError("--lookahead", f"{self.plan.lookahead_m:g}", "expected a distance > 0 in m")
+        if self.plan.follow_model not in FOLLOW_MODELS:
+            raise ConfigError("--follow-model", self.plan.follow_model, f"expected one of {', '.join(FOLLOW_MODELS)}")
+        build_attack(self.plan.attack, self.plan.params_dict)
+        if not self.is_ring:
+            if self.devices or self.detection or self.mitigation:
+                raise ConfigError("--devices/--detect/--mitigate", "", "only for the ring scenarios so far (not with --sumocfg)")
+
+
+def plan_of_scenario(scenario, follow_model: str = "idm") -> AttackPlan:
+    """The attack plan a ring scenario describes (its attack table and simulation settings)."""
+    sim = scenario.simulation
+    return AttackPlan(
+        attack=scenario.attack.name, params=scenario.attack.params, targets="ids:" + ",".join(scenario.attack.targets),
+        windows_s=(tuple(scenario.attack.window_s),), seed=sim.seed, lookahead_m=sim.lookahead_m, speed_mode=sim.speed_mode,
+        follow_model=follow_model,
+    )
+
+
+# ---------------------------------------------------------------------- from settings
+
+def _flag(settings: Mapping[str, Any], key: str, source: str, field_of) -> bool:
+    value = settings.get(key, False)
+    if not isinstance(value, bool):
+        raise ConfigError(source, field_of(key), f"expected true or false, got {value!r}")
+    return value
+
+
+def _number(settings: Mapping[str, Any], key: str, default: float, source: str, field_of) -> float:
+    value = settings.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(source, field_of(key), f"expected a number, got {value!r}")
+    return float(value)
+
+
+def _window_text(value: Any, source: str, field: str) -> str:
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+        return f"{value[0]}:{value[1]}"
+    raise ConfigError(source, field, f"expected START:END (e.g. 60:90) or [start_s, end_s], got {value!r}")
+
+
+def from_settings(settings: Mapping[str, Any], source: str = "settings", field_of=None) -> RunConfig:
+    """The validated RunConfig of a flat settings mapping (nothing is run)."""
+    field_of = field_of or (lambda key: key)
+    settings = dict(settings)
+    has_ring, has_cfg = "scenario" in settings, "sumocfg" in settings
+    if has_ring == has_cfg:
+        raise ConfigError(source, "scenario", "give a scenario (paper-I .. paper-IV or a .toml file) or a sumocfg, exactly one")
+    for key in ("backend", "follow_model", "fcd_scope"):
+        if key in settings and not isinstance(settings[key], str):
+            raise ConfigError(source, field_of(key), f"expected a string, got {settings[key]!r}")
+    seed = settings.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31):
+        raise ConfigError(source, field_of("seed"), f"expected a whole number in [0, 2^31), got {seed!r}")
+    flags = {k: _flag(settings, k, source, field_of) for k in ("gui",) + BEYOND_KEYS}
+    if flags["mitigation"]:
+        flags["detection"] = True
+    backend = settings.get("backend", "traci" if flags["gui"] else "libsumo")
+    common = dict(backend=backend, gui=flags["gui"], devices=flags["devices"], detection=flags["detection"],
+                  mitigation=flags["mitigation"], lean_mitigation=flags["lean_mitigation"])
+    follow_model = settings.get("follow_model", "idm" if has_ring else "own")
+    if has_ring:
+        config = _ring_config(settings, source, field_of, follow_model, common)
+    else:
+        config = _sumocfg_config(settings, source, field_of, follow_model, common)
+    config.check()
+    return config
+
+
+def _ring_config(settings: dict, source: str, field_of, follow_model: str, common: dict) -> RunConfig:
+    from sumo_attacks.run.scenario import load_scenario
+
+    for key in SUMOCFG_KEYS:
+        if key in settings and key != "sumocfg":
+            raise ConfigError(source, field_of(key), "only with a sumocfg (the ring scenarios take their settings from the scenario file)")
+    overrides: dict[str, Any] = {}
+    for key, value in settings.items():
+        if key in ("scenario", "backend", "gui", "follow_model") + BEYOND_KEYS:
+            continue
+        if key == "powertrain":
+            overrides["fleet.powertrain"] = value
+        elif key == "attack":
+            overrides["attack.name"] = value
+        elif key == "targets":
+            overrides["attack.targets"] = _ring_targets(value, source, field_of)
+        elif key == "window":
+            overrides["attack.window_s"] = _ring_window(value, source, field_of)
+        elif key == "seed":
+            overrides["simulation.seed"] = value
+        elif key == "lookahead_m":
+            overrides["simulation.lookahead_m"] = value
+        else:
+            overrides[key] = value
+    scenario = load_scenario(str(settings["scenario"]), overrides)
+    return RunConfig(plan=plan_of_scenario(scenario, follow_model), scenario=scenario, **common)
+
+
+def _ring_targets(value: Any, source: str, field_of) -> Any:
+    if isinstance(value, str):
+        from sumo_attacks.core.targets import parse_ring_targets
+
+        return parse_ring_targets(value)
+    return value
+
+
+def _ring_window(value: Any, source: str, field_of) -> Any:
+    if isinstance(value, str):
+        from sumo_attacks.core.schedule import parse_window
+
+        return parse_window(value)
+    return value
+
+
+def _sumocfg_config(settings: dict, source: str, field_of, follow_model: str, common: dict) -> RunConfig:
+    for key in settings:
+        if "." in key:
+            raise ConfigError(source, field_of(key), "scenario fields do not apply to a sumocfg run (SUMO options go in sumo_args)")
+        if key in RING_KEYS:
+            raise ConfigError(source, field_of(key), "only for the ring scenarios, not with sumocfg")
+    for key, example in (("targets", "fraction:0.05"), ("window", "60:90")):
+        if key not in settings:
+            raise ConfigError(source, field_of(key), f"required with sumocfg, e.g. {example}")
+    path = Path(str(settings["sumocfg"]))
+    if not path.is_file():
+        raise ConfigError(str(path), "", "sumocfg file not found")
+    sumo_args = settings.get("sumo_args", [])
+    if not isinstance(sumo_args, (list, tuple)) or not all(isinstance(a, str) for a in sumo_args):
+        raise ConfigError(source, field_of("sumo_args"), f"expected a list of SUMO options as strings, got {sumo_args!r}")
+    seed = settings.get("seed")
+    if not isinstance(settings["targets"], str):
+        raise ConfigError(source, field_of("targets"), f"expected a target spec such as fraction:0.05, got {settings['targets']!r}")
+    spec = parse_targets(settings["targets"], seed or 0)
+    for key in ("intermittent", "random_onset"):
+        if settings.get(key) is not None and not isinstance(settings[key], (str, int, float)):
+            raise ConfigError(source, field_of(key), f"expected a string such as 10:30, got {settings[key]!r}")
+    intermittent = settings.get("intermittent")
+    random_onset = settings.get("random_onset")
+    schedule = parse_schedule(_window_text(settings["window"], source, field_of("window")),
+                              None if intermittent is None else str(intermittent),
+                              None if random_onset is None else str(random_onset), seed or 0)
+    no_fcd = _flag(settings, "no_fcd", source, field_of)
+    fcd_scope = "none" if no_fcd else settings.get("fcd_scope", "all")
+    known = set(RUN_KEYS)
+    params = tuple(sorted((k, v) for k, v in settings.items() if k not in known))
+    plan = AttackPlan(
+        attack=str(settings.get("attack", "none")), params=params, targets=spec.text, windows_s=schedule.windows, seed=seed,
+        lookahead_m=_number(settings, "lookahead_m", DEFAULT_LOOKAHEAD_M, source, field_of), speed_mode=0,
+        follow_model=follow_model,
+    )
+    return RunConfig(plan=plan, sumocfg=str(path), sumo_args=tuple(sumo_args), fcd_scope=fcd_scope,
+                     fcd_radius_m=_number(settings, "fcd_radius_m", 0.0, source, field_of), **common)

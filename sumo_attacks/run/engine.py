@@ -1,0 +1,140 @@
+"""The engine: the per-step work of an attack, as a traci StepListener on a connection it is given.
+
+After every SUMO step it lets the attack controller take over the targets whose window is open,
+perceive, attack, command and hand back (sumo_attacks/run/controller.py), feeds the observers
+(detectors, mitigation), and collects SUMO's collisions. It never starts, steps or closes SUMO:
+the runner (sumo_attacks/run/runner.py) or the user's own TraCI script does, which is how SUMO's
+own `simpla` plug-in works too.
+
+What it changes on the user's vehicles: only the targets, only while their window is open (speed
+mode and setSpeed; docs/porting.md); at `detach` every vehicle still under attack is handed back
+to SUMO. Subscriptions: it subscribes the targets and their leader chains (speed, allowed speed,
+leader), keeping any variables the user had subscribed for the same vehicle, and puts the user's
+subscription back when it lets a vehicle go.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+from traci.step import StepListener
+
+from sumo_attacks.attacks import build_attack
+from sumo_attacks.core.idm import IdmParams
+from sumo_attacks.core.targets import TargetSelector
+from sumo_attacks.run.config import AttackPlan
+from sumo_attacks.run.controller import AttackController
+from sumo_attacks.sumo.session import SumoSession
+
+SUMO_DEFAULT_IDM_DELTA = 4.0
+
+
+class AttackEngine(StepListener):
+    """One attack plan on one SUMO connection."""
+
+    def __init__(
+        self,
+        session: SumoSession,
+        plan: AttackPlan,
+        *,
+        targets: Sequence[str] | None = None,
+        idm_for: Callable[[str], IdmParams] | None = None,
+        emergency_decel_mps2: float | None = None,
+        delta_of: Callable[[str], float] | None = None,
+        observers: Sequence = (),
+        control_baseline: bool = False,
+    ):
+        """`targets` fixes the targeted ids (the ring); otherwise the plan's target spec selects
+        vehicles as they depart. `idm_for` gives a vehicle's IDM parameters (default: read from
+        SUMO, delta from `delta_of(type id)`, SUMO's default 4 without it)."""
+        self.session = session
+        self.plan = plan
+        self.attack = build_attack(plan.attack, plan.params_dict)
+        self.selector = None if targets is not None else TargetSelector(plan.target_spec)
+        self._params: dict[str, dict] = {}
+        self._delta_of = delta_of
+        self.collisions: list[dict] = []  # first report of each (collider, victim) pair
+        self._pairs: set[tuple[str, str]] = set()
+        self.observers = list(observers)
+        self.controller = None
+        if plan.attack != "none" or control_baseline:
+            self.controller = AttackController(
+                attack=self.attack,
+                targets=tuple(targets or ()),
+                schedule=plan.schedule,
+                idm_for=idm_for or self._idm_from_sumo,
+                emergency_decel_mps2=emergency_decel_mps2 if emergency_decel_mps2 is not None else 9.0,
+                speed_mode=plan.speed_mode,
+                lookahead_m=plan.lookahead_m,
+                select=self.selector,
+                emergency_decel_for=None if emergency_decel_mps2 is not None else self._emergency_decel,
+            )
+        for observer in self.observers:
+            if hasattr(observer, "attach"):
+                observer.attach(self.controller)
+        self.listener_id: int | None = None
+        self.steps = 0
+
+    # the StepListener ---------------------------------------------------------------------------
+    def step(self, t=0) -> bool:
+        session = self.session
+        session.begin_step()
+        self.steps += 1
+        if self.controller is not None:
+            self.controller.after_step(session)
+        elif self.selector is not None:
+            for vid in session.departed_ids():
+                self.selector(vid, session)
+        for observer in self.observers:
+            observer.after_step(session)
+        for time_s, collider, victim, kind in session.collisions_now():
+            if (collider, victim) not in self._pairs:
+                self._pairs.add((collider, victim))
+                self.collisions.append({"time_s": time_s, "collider": collider, "victim": victim, "kind": kind})
+        return True
+
+    # lifecycle ----------------------------------------------------------------------------------
+    def attach(self) -> "AttackEngine":
+        self.listener_id = self.session.add_listener(self)
+        return self
+
+    def remove(self) -> None:
+        """Remove the step listener (libsumo keeps listeners per process, across simulations)."""
+        if self.listener_id is not None:
+            self.session.remove_listener(self.listener_id)
+            self.listener_id = None
+
+    def detach(self) -> None:
+        """Remove the listener and hand every vehicle still under attack back to SUMO."""
+        self.remove()
+        if self.controller is not None:
+            self.controller.release_all(self.session)
+
+    # results ------------------------------------------------------------------------------------
+    @property
+    def attacked(self) -> list[str]:
+        return sorted(self.controller.attacked_ever) if self.controller is not None else []
+
+    @property
+    def targeted(self) -> list[str]:
+        if self.selector is not None:
+            return sorted(self.selector.matched)
+        return sorted(self.controller.targets) if self.controller is not None else []
+
+    # parameters read from SUMO (a user's network) -------------------------------------------------
+    def _car_following(self, vid: str) -> dict:
+        got = self._params.get(vid)
+        if got is None:
+            got = self._params[vid] = self.session.idm_parameters(vid)
+            if not math.isfinite(got["delta"]):
+                type_id = self.session.vehicle_type(vid)
+                got["delta"] = self._delta_of(type_id) if self._delta_of is not None else SUMO_DEFAULT_IDM_DELTA
+        return got
+
+    def _idm_from_sumo(self, vid: str) -> IdmParams:
+        p = self._car_following(vid)
+        return IdmParams(p["accel_mps2"], p["decel_mps2"], p["delta"], p["min_gap_m"], p["tau_s"], p["max_speed_mps"])
+
+    def _emergency_decel(self, vid: str) -> float:
+        return self._car_following(vid)["emergency_decel_mps2"]

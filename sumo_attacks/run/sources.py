@@ -1,0 +1,298 @@
+"""Where a run's simulation comes from: the paper's ring (a Scenario) or a user's .sumocfg.
+
+A source says how SUMO is started (its options and input files), when the run is over, what the
+engine needs to know about the vehicles (fixed targets, IDM parameters), and how the metrics are
+measured afterwards. The runner (sumo_attacks/run/runner.py) is the same for both.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.schedule import check_within
+from sumo_attacks.run.config import RunConfig
+from sumo_attacks.run.metrics import PhaseMetrics
+from sumo_attacks.run.phases import phases_for
+from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES
+
+log = logging.getLogger(__name__)
+
+#: options every run gives SUMO (docs/porting.md lists them for `attach` users)
+COLLISION_OPTIONS = ("--collision.action", "warn", "--collision.mingap-factor", "0")
+
+
+@dataclass
+class Prepared:
+    sumo_args: list[str]
+    finished: Callable[[Any], bool]  # (session) -> the run is over
+    collisions_file: Path
+    observers: list = field(default_factory=list)
+    engine_options: dict = field(default_factory=dict)
+
+
+@dataclass
+class Measured:
+    metrics: list[PhaseMetrics]
+    targeted: list[PhaseMetrics]
+    attacked: Sequence[str]
+    device_rows: list[dict] | None = None
+    energy_rows: list[dict] = field(default_factory=list)
+    metrics_rows: list[dict] | None = None  # rows with extra columns (sumocfg: group, vehicles)
+    devices: Any = None
+
+
+def source_for(config: RunConfig, devices=None):
+    return RingSource(config, devices) if config.is_ring else SumocfgSource(config)
+
+
+def fcd_options(path: Path, lookahead_m: float, extra_attributes: Sequence[str] = ()) -> list[str]:
+    return [
+        "--fcd-output", str(path),
+        "--fcd-output.attributes", ",".join(FCD_ATTRIBUTES + tuple(extra_attributes)),
+        "--fcd-output.max-leader-distance", f"{lookahead_m:g}",
+    ]
+
+
+# ---------------------------------------------------------------------------------------- the ring
+
+class RingSource:
+    """The paper's ring: the network and routes are generated from the scenario into the work folder."""
+
+    def __init__(self, config: RunConfig, devices=None):
+        self.config = config
+        self.scenario = config.scenario
+        if devices is None and config.devices:
+            from sumo_attacks.run.devices import Devices
+
+            devices = Devices()
+        self.devices = devices
+
+    def check(self) -> None:
+        pass  # a Scenario is validated whole when it is made
+
+    def _observers(self) -> list:
+        config, scenario = self.config, self.scenario
+        if config.mitigation:
+            from sumo_attacks.run.mitigation import mitigation_for
+
+            return [mitigation_for(scenario, lean=config.lean_mitigation)]
+        if config.detection:
+            from sumo_attacks.run.detection import detection_observer
+
+            return [detection_observer(scenario)]
+        return []
+
+    def prepare(self, work: Path) -> Prepared:
+        from sumo_attacks.sumo.demand import fleet_types, write_ring_routes
+        from sumo_attacks.sumo.network import ring_net_for
+
+        scenario, sim = self.scenario, self.scenario.simulation
+        net = ring_net_for(scenario.ring, work)
+        routes = write_ring_routes(scenario, work / "ring.rou.xml")
+        targets = scenario.attack.targets
+        if self.devices is not None:
+            self.devices.prepare_routes(routes, targets)
+        args = [
+            "--net-file", str(net),
+            "--route-files", str(routes),
+            "--step-length", f"{sim.step_length_s:.3f}",
+            "--end", f"{sim.duration_s:.3f}",
+            "--seed", str(sim.seed),
+            "--default.speeddev", "0",
+            *COLLISION_OPTIONS,
+            "--collision-output", str(work / "collisions.xml"),
+            # every message, warning and error into sumo.log (kept in the output folder); warnings
+            # (collisions, emergency braking) off the terminal: --no-warnings only detaches them
+            # from stderr, --error-log on the same file re-attaches them to the log
+            "--log", str(work / "sumo.log"),
+            "--error-log", str(work / "sumo.log"),
+            "--no-warnings", "true",
+            "--no-step-log", "true",
+            "--duration-log.disable", "true",
+        ]
+        args += fcd_options(work / "fcd.xml", sim.lookahead_m, self.devices.fcd_attributes() if self.devices else ())
+        if self.devices is not None:
+            args += self.devices.sumo_args(work, targets)
+        types = fleet_types(scenario)
+        end = sim.duration_s - 1e-9
+        return Prepared(
+            sumo_args=args,
+            finished=lambda session: session.time_s >= end,
+            collisions_file=work / "collisions.xml",
+            observers=self._observers(),
+            engine_options={"targets": targets, "idm_for": lambda vid: types[vid].idm,
+                            "emergency_decel_mps2": sim.emergency_decel_mps2},
+        )
+
+    def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:
+        from sumo_attacks.run.metrics import metrics_from_fcd
+
+        scenario = self.scenario
+        if self.devices is not None:  # the metrics and the device columns (one pass over fcd.xml)
+            metrics, device_rows, energy_rows = self.devices.measure(work, scenario, step_length_s, first)
+        else:
+            metrics = metrics_from_fcd(work / "fcd.xml", scenario.phases, first_collision_s=first)
+            device_rows, energy_rows = None, []
+        return Measured(metrics, [], tuple(scenario.attack.targets), device_rows, energy_rows, devices=self.devices)
+
+    def describe(self, engine, prepared: Prepared, step_length_s: float, last_time_s: float) -> dict:
+        scenario = self.scenario
+        out = {
+            "scenario": scenario.name,
+            "scenario_file": scenario.source,
+            "config": scenario.to_dict(),
+            "seed": scenario.simulation.seed,
+            "powertrain": scenario.fleet.powertrain,
+            "step_length_s": step_length_s,
+            "follow_model": self.config.plan.follow_model,
+            "attacked": list(scenario.attack.targets),
+            "window_s": list(scenario.attack.window_s),
+        }
+        if self.devices is not None:
+            out["devices"] = self.devices.describe()
+        return out
+
+
+# ------------------------------------------------------------------------------- a user's sumocfg
+
+class SumocfgSource:
+    """A user's SUMO configuration, run unchanged plus the plug-in's own outputs and `--` options."""
+
+    def __init__(self, config: RunConfig):
+        self.config = config
+        self._cfg = None
+
+    @property
+    def cfg(self):
+        if self._cfg is None:
+            from sumo_attacks.sumo.sumocfg import read_sumocfg
+
+            self._cfg = read_sumocfg(Path(self.config.sumocfg), list(self.config.sumo_args))
+        return self._cfg
+
+    def check(self) -> None:
+        cfg, plan, source = self.cfg, self.config.plan, str(self.config.sumocfg)
+        spec = plan.target_spec
+        if spec.type_id is not None and spec.type_id in cfg.distributions:
+            raise ConfigError("--targets", spec.text, f"{spec.type_id!r} is a vTypeDistribution in {source}: name one of its vTypes")
+        determinable = bool(cfg.known_ids.vehicles or cfg.known_ids.flows)
+        spec.validate(cfg.type_ids, cfg.known_ids if determinable else None, source)
+        end_source = "-- --end" if _extra_option(self.config.sumo_args, "end") is not None else f"{source} end"
+        check_within(plan.schedule, cfg.begin_s, cfg.end_s, end_source)
+
+    def prepare(self, work: Path) -> Prepared:
+        self.check()
+        cfg, config = self.cfg, self.config
+        extra = list(config.sumo_args)
+        user_collisions = _extra_option(extra, "collision-output")
+        collision_file = (Path.cwd() / user_collisions) if user_collisions else cfg.output_path("collision-output")
+        args = ["-c", str(cfg.path)]
+        if collision_file is None:
+            collision_file = work / "collisions.xml"
+            args += ["--collision-output", str(collision_file)]
+        if "no-step-log" not in cfg.options:
+            args += ["--no-step-log", "true"]
+        # collisions at physical contact, and the colliding vehicles stay (the user's choice wins)
+        for name, value in (("collision.action", "warn"), ("collision.mingap-factor", "0")):
+            if name not in cfg.options and _extra_option(extra, name) is None:
+                args += [f"--{name}", value]
+        self.fcd_scope = config.fcd_scope
+        spec = config.plan.target_spec
+        if self.fcd_scope == "attacked":
+            fcd_ids = cfg.candidate_ids(
+                lambda vid, type_id: (spec.ids is None or vid in spec.ids) and spec.drawn(vid) and _may_have_type(spec, type_id, cfg)
+            )
+            if fcd_ids is None:
+                log.warning("--fcd-scope attacked: the vehicles of %s cannot be listed in advance; writing FCD for all", config.sumocfg)
+                self.fcd_scope = "all"
+        if self.fcd_scope != "none":
+            args += fcd_options(work / "fcd.xml", config.plan.lookahead_m)
+            if self.fcd_scope == "attacked":
+                # SUMO-native filtering: only the named vehicles carry the fcd device (each row also
+                # carries its leader's id, gap and speed); a radius adds every vehicle around them
+                args += ["--device.fcd.explicit", ",".join(fcd_ids or []) or "__none__"]
+                if config.fcd_radius_m > 0:
+                    args += ["--device.fcd.radius", f"{config.fcd_radius_m:g}"]
+        if config.plan.seed is not None:
+            args += ["--seed", str(config.plan.seed)]
+        args += extra
+        self.sumo_args = args
+        end, begin = cfg.end_s, cfg.begin_s
+
+        def finished(session) -> bool:
+            t = session.time_s
+            if end is not None and t >= end - 1e-9:
+                return True
+            return session.expected_vehicles() <= 0 and t > begin  # all have left and none is to come, as sumo ends
+
+        return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file,
+                        engine_options={"delta_of": cfg.delta_of})
+
+    def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:
+        targeted_ids = engine.targeted
+        if not targeted_ids:
+            raise ConfigError("--targets", self.config.plan.targets, f"matched no vehicle of {self.config.sumocfg} during the run")
+        phases = phases_for(self.config.plan.schedule, self.cfg.begin_s, last_time_s + step_length_s)
+        all_metrics: list[PhaseMetrics] = []
+        targeted: list[PhaseMetrics] = []
+        rows = None
+        if self.fcd_scope != "none":
+            # over the targeted vehicles (the spec's draw, the same with and without an attack, so an
+            # attacked run and its baseline compare like with like); `attacked` is a subset of them
+            all_metrics, targeted = _metrics(work / "fcd.xml", phases, targeted_ids, first, self.fcd_scope == "all")
+            rows = [dict(m.row(), group="targeted", vehicles=m.vehicles) for m in targeted]
+            rows += [dict(m.row(), group="all", vehicles=m.vehicles) for m in all_metrics]
+        return Measured(all_metrics, targeted, tuple(engine.attacked), metrics_rows=rows)
+
+    def describe(self, engine, prepared: Prepared, step_length_s: float, last_time_s: float) -> dict:
+        config = self.config
+        return {
+            "gui": config.gui,
+            "sumocfg": str(self.cfg.path),
+            "sumo_args": self.sumo_args,
+            "extra_sumo_args": list(config.sumo_args),
+            "seed": config.plan.seed,
+            "step_length_s": step_length_s,
+            "end_s": last_time_s,
+            "follow_model": config.plan.follow_model,
+            "targets": config.plan.targets,
+            "targeted": engine.targeted,
+            "attacked": engine.attacked,
+            "windows_s": [list(w) for w in config.plan.windows_s],
+            "fcd_scope": self.fcd_scope,
+            "fcd_radius_m": config.fcd_radius_m if self.fcd_scope == "attacked" else None,
+            "lookahead_m": config.plan.lookahead_m,
+        }
+
+
+def _extra_option(args: Sequence[str], name: str) -> str | None:
+    for i, a in enumerate(args):
+        if a == f"--{name}" and i + 1 < len(args):
+            return args[i + 1]
+        if a.startswith(f"--{name}="):
+            return a.split("=", 1)[1]
+    return None
+
+
+def _may_have_type(spec, written_type: str, cfg) -> bool:
+    """Whether a vehicle written with this type can be of the spec's type (distributions: maybe)."""
+    if spec.type_id is None or written_type == spec.type_id:
+        return True
+    return written_type in cfg.distributions
+
+
+def _metrics(fcd: Path, phases, vehicles: Sequence[str], first: float | None, with_all: bool):
+    from sumo_attacks.run.metrics import PhaseAccumulator
+    from sumo_attacks.sumo.fcd import iter_fcd
+
+    everyone = PhaseAccumulator(phases) if with_all else None
+    targeted = PhaseAccumulator(phases, vehicles)
+    for sample in iter_fcd(fcd):
+        targeted.add(sample.time_s, sample.vehicle_id, sample.speed_mps, sample.gap_m)
+        if everyone is not None:
+            everyone.add(sample.time_s, sample.vehicle_id, sample.speed_mps, sample.gap_m)
+    return (everyone.result(first) if everyone else []), targeted.result(first)

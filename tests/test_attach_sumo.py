@@ -1,0 +1,184 @@
+"""`sumo_attacks.attach`: the engine plugged into a user's own TraCI loop, as SUMO's simpla is.
+
+Each case runs in a child process: the user's script starts SUMO itself (libsumo holds one
+simulation per process, traci's default connection is process-wide).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks.cli import main
+
+pytestmark = pytest.mark.sumo
+
+README_EXAMPLE = textwrap.dedent(
+    """
+    import json, sys
+    import {module} as traci
+    import sumo_attacks
+    cfg, extra = sys.argv[1], sys.argv[2:]
+    traci.start(["sumo", "-c", cfg, "--collision.action", "warn", *extra])
+    attack = sumo_attacks.attach(traci, attack="ba", params={{"hidden": 2}}, targets="fraction:0.5,type:acc",
+                                 windows=[(40, 100)], seed=7)
+    while traci.simulation.getMinExpectedNumber() > 0:
+        traci.simulationStep()
+    attack.detach()
+    print("RESULT " + json.dumps({{"attacked": attack.attacked, "collisions": attack.collisions}}))
+    traci.close()
+    """
+)
+
+
+def _script(code: str, *args: str) -> dict:
+    # as in an activated venv: `sumo` on the PATH (the eclipse-sumo wheel's launcher)
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300,
+                          stdin=subprocess.DEVNULL, env=env)
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
+    assert proc.returncode == 0 and lines, proc.stderr[-2000:]
+    return json.loads(lines[-1][len("RESULT "):])
+
+
+@pytest.mark.parametrize("module", ["traci", "libsumo"])
+def test_the_readme_example_runs_and_matches_run_sumocfg(highway, tmp_path, module):
+    """Same SUMO options, seed, targets and windows: the same vehicles taken over, the same collisions."""
+    attached = _script(README_EXAMPLE.format(module=module), str(highway), "--seed", "7", "--collision.mingap-factor", "0")
+    out = tmp_path / "cli"
+    assert main(["run", "--sumocfg", str(highway), "--attack", "ba", "--set", "hidden=2", "--targets", "fraction:0.5,type:acc",
+                 "--window", "40:100", "--seed", "7", "--no-fcd", "--out", str(out)]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert attached["attacked"] and attached["attacked"] == record["attacked"]
+    cli_rows = (out / "collisions.csv").read_text().splitlines()[1:]
+    assert attached["collisions"], "BA with a long hidden gap collides on this highway: something to compare"
+    assert [f"{c['time_s']:.6f},{c['collider']},{c['victim']},{c['kind']}" for c in attached["collisions"]] == cli_rows
+
+
+SUBSCRIBED = textwrap.dedent(
+    """
+    import json, sys
+    import libsumo as traci
+    import traci.constants as tc
+    import sumo_attacks
+    cfg, = sys.argv[1:]
+    traci.start(["sumo", "-c", cfg, "--collision.action", "warn", "--seed", "1"])
+    attack = sumo_attacks.attach(traci, attack="dpda", params={"delay_s": 2.0}, targets="ids:f.3,f.5", windows=[(20, 40)], seed=1)
+    seen = {}  # vid -> times at which the user's own subscription returned its variables
+    subscribed = set()
+    while traci.simulation.getTime() < 60:
+        traci.simulationStep()
+        for vid in traci.simulation.getDepartedIDList():
+            if vid in ("f.3", "f.5"):
+                traci.vehicle.subscribe(vid, [tc.VAR_POSITION, tc.VAR_ANGLE])
+                subscribed.add(vid)
+        for vid in subscribed & set(traci.vehicle.getIDList()):
+            got = traci.vehicle.getSubscriptionResults(vid)
+            if tc.VAR_POSITION in got and tc.VAR_ANGLE in got:
+                seen.setdefault(vid, []).append(traci.simulation.getTime())
+    attack.detach()
+    print("RESULT " + json.dumps({"seen": seen, "attacked": attack.attacked, "steps": attack.engine.steps}))
+    traci.close()
+    """
+)
+
+
+def test_the_users_own_subscriptions_keep_returning_before_during_and_after(highway):
+    result = _script(SUBSCRIBED, str(highway))
+    assert result["attacked"] == ["f.3", "f.5"]
+    for vid, times in result["seen"].items():
+        # every step from its departure to t = 60 s (the vehicle is still on the 2 km road), with no gap
+        steps = [round(t * 10) for t in times]
+        assert steps == list(range(steps[0], steps[0] + len(steps))), vid
+        assert times[0] < 20 and times[-1] >= 59.9, (vid, times[0], times[-1])
+    assert set(result["seen"]) == {"f.3", "f.5"}
+
+
+OUT = textwrap.dedent(
+    """
+    import json, sys
+    import libsumo as traci
+    import sumo_attacks
+    cfg, out = sys.argv[1:]
+    traci.start(["sumo", "-c", cfg, "--collision.action", "warn", "--collision.mingap-factor", "0", "--seed", "7"])
+    attack = sumo_attacks.attach(traci, attack="ba", params={"hidden": 2}, targets="fraction:0.5,type:acc",
+                                 windows=[(40, 100)], seed=7, out=out)
+    while traci.simulation.getMinExpectedNumber() > 0:
+        traci.simulationStep()
+    attack.detach()
+    print("RESULT " + json.dumps({"n": len(attack.collisions)}))
+    traci.close()
+    """
+)
+
+
+def test_out_folder_gets_collisions_metrics_and_run_json(highway, tmp_path):
+    out = tmp_path / "attached"
+    result = _script(OUT, str(highway), str(out))
+    record = json.loads((out / "run.json").read_text())
+    assert record["attached"] is True and record["collisions"] == result["n"] > 0
+    assert len((out / "collisions.csv").read_text().splitlines()) == result["n"] + 1
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert rows[0].startswith("group,phase") and [r.split(",")[1] for r in rows[1:]] == ["pre", "during", "post"]
+    during = dict(zip(rows[0].split(","), rows[2].split(",")))
+    assert float(during["start_s"]) == 40.0 and float(during["end_s"]) == 100.0
+    assert 0 < float(during["v_avg_mps"]) < 34 and int(during["vehicles"]) >= len(record["attacked"])
+
+
+def test_attach_refuses_what_is_not_a_connection():
+    import sumo_attacks
+
+    with pytest.raises(TypeError, match="traci module, a traci.Connection or the libsumo module"):
+        sumo_attacks.attach(object(), attack="ba", targets="fraction:0.1", windows=[(1, 2)])
+
+
+PLUGIN = textwrap.dedent(
+    '''
+    """A third-party attack: the gap it reports is always twice the truth."""
+    from dataclasses import dataclass
+
+    from sumo_attacks.attacks.base import Attack, register
+    from sumo_attacks.core.perception import Perceived
+
+
+    @register
+    @dataclass(frozen=True)
+    class DoubleGap(Attack):
+        name = "double_gap"
+        summary = "reports twice the true gap"
+        equation = "s~ = 2 s"
+
+        def perceive(self, now, history, onset):
+            truth = Perceived.truth(now)
+            return Perceived(truth.speed_mps, 2 * truth.gap_m, truth.relative_speed_mps)
+    '''
+)
+
+
+def test_an_installed_package_registers_attacks_through_the_entry_point_group(tmp_path, highway):
+    """A package on the path with a `sumo_attacks.attacks` entry point: listed, and usable in a run."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "tiny_attack.py").write_text(PLUGIN, encoding="utf-8")
+    dist = site / "tiny_attack-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: tiny-attack\nVersion: 0.1\n", encoding="utf-8")
+    (dist / "entry_points.txt").write_text("[sumo_attacks.attacks]\ndouble_gap = tiny_attack\n", encoding="utf-8")
+    env = {**__import__("os").environ, "PYTHONPATH": f"{site}:{__import__('os').environ.get('PYTHONPATH', '')}"}
+    listed = subprocess.run([sys.executable, "-m", "sumo_attacks", "attacks"], capture_output=True, text=True, env=env, timeout=120)
+    assert listed.returncode == 0 and "double_gap" in listed.stdout, listed.stderr
+    plain = subprocess.run([sys.executable, "-m", "sumo_attacks", "attacks"], capture_output=True, text=True, timeout=120)
+    assert "double_gap" not in plain.stdout  # not installed: not there
+    out = tmp_path / "run"
+    ran = subprocess.run([sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(highway), "--attack", "double_gap",
+                          "--targets", "fraction:0.3,type:acc", "--window", "40:100", "--seed", "1", "--no-fcd", "--out", str(out)],
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert ran.returncode == 0, ran.stderr
+    record = json.loads((out / "run.json").read_text())
+    assert record["attack"]["name"] == "double_gap" and record["attacked"]
