@@ -50,6 +50,7 @@ class AttackController:
     # mitigation (sumo_attacks/run/mitigation.py): (vid, truth, received) -> None (act on the received
     # data) or an object with `.perceived` and `.time_gap_factor` to act on instead; default off
     policy: Callable[[str, Perception, Perceived], object | None] | None = None
+    on_release: Callable[[str, float], None] | None = None  # (vid, time_s): stops being commanded (handed back or left)
     select: Callable[[str, object], bool] | None = None  # (vehicle id, session) -> targeted? for vehicles not in `targets`
     emergency_decel_for: Callable[[str], float] | None = None  # per-vehicle xi; default emergency_decel_mps2
 
@@ -142,12 +143,15 @@ class AttackController:
         if vid in self._onset:
             session.release(vid)
             del self._onset[vid]
+            if self.on_release is not None:
+                self.on_release(vid, session.time_s)
 
     def _drop(self, vid: str, session) -> None:
         """The vehicle left the simulation (arrived, removed): forget it without commanding it."""
         self._present.discard(vid)
         self._watching.discard(vid)
         self._capped.pop(vid, None)
-        self._onset.pop(vid, None)
+        if self._onset.pop(vid, None) is not None and self.on_release is not None:
+            self.on_release(vid, session.time_s)
         self._history.pop(vid, None)
         session.forget(vid)

@@ -7,7 +7,11 @@ sumo_attacks/detectors/sensor.py, with its noise), with the desired time gap tau
 are consistent with the sensor again) the ACC goes back to the V2V data.
 
 It is a policy the attack controller consults every command (`AttackController.policy`); the
-detectors are those of a DetectionObserver, so one run both detects and mitigates.
+detectors are those of a DetectionObserver, so one run both detects and mitigates. The
+controller tells it when a vehicle stops being commanded (`AttackController.on_release`: handed
+back at the end of its window, or gone from the simulation), which closes the vehicle's open
+fallback episode: the fallback acts only while the vehicle is commanded, so its time never
+exceeds the time the vehicle was under attack (`mitigation.csv`, docs/beyond.md).
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from sumo_attacks.run.outputs import csv_text, write_text_atomic
 from sumo_attacks.core.perception import Perceived, Perception
 
 MITIGATION_FILE = "mitigation.csv"
-MITIGATION_COLUMNS = ("vehicle_id", "first_fallback_s", "fallback_time_s", "fallbacks")
+MITIGATION_COLUMNS = ("vehicle_id", "attacked_time_s", "first_fallback_s", "fallback_time_s", "fallbacks")
 
 
 @dataclass(frozen=True)
@@ -45,8 +49,10 @@ class Mitigation:
     time_gap_factor: float = 1.5  # [-] tau x this while falling back
     sensor: OnboardSensor = field(default_factory=OnboardSensor)
 
-    _fallback_since: dict = field(default_factory=dict, init=False)
-    _episodes: dict = field(default_factory=dict, init=False)
+    _fallback_since: dict = field(default_factory=dict, init=False)  # vid -> start of its open fallback episode
+    _episodes: dict = field(default_factory=dict, init=False)  # vid -> closed fallback episodes [(start, end)]
+    _commanded_since: dict = field(default_factory=dict, init=False)  # vid -> first command since taken over
+    _commanded: dict = field(default_factory=dict, init=False)  # vid -> closed commanded intervals [(start, end)]
     _last_time_s: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
@@ -62,6 +68,14 @@ class Mitigation:
         self.observer.attach(controller)
         if controller is not None:
             controller.policy = self.policy
+            previous = controller.on_release
+
+            def on_release(vid: str, time_s: float) -> None:
+                self.release(vid, time_s)
+                if previous is not None:
+                    previous(vid, time_s)
+
+            controller.on_release = on_release
 
     def after_step(self, session) -> None:
         self._last_time_s = session.time_s
@@ -80,6 +94,7 @@ class Mitigation:
         alarmed = self.observer.observe(vid, truth, received)
         on = any(alarmed.get(name, False) for name in self.detectors)
         t = truth.time_s
+        self._commanded_since.setdefault(vid, t)
         if on and vid not in self._fallback_since:
             self._fallback_since[vid] = t
         elif not on and vid in self._fallback_since:
@@ -91,15 +106,27 @@ class Mitigation:
             return Fallback(Perceived(reading.speed_mps, math.inf, 0.0), self.time_gap_factor)
         return Fallback(Perceived(reading.speed_mps, reading.gap_m, reading.leader_speed_mps - reading.speed_mps), self.time_gap_factor)
 
+    def release(self, vid: str, time_s: float) -> None:
+        """The controller stopped commanding `vid` at `time_s`: its open fallback episode ends there."""
+        if vid in self._fallback_since:
+            self._episodes.setdefault(vid, []).append((self._fallback_since.pop(vid), time_s))
+        if vid in self._commanded_since:
+            self._commanded.setdefault(vid, []).append((self._commanded_since.pop(vid), time_s))
+
     def rows(self) -> list[dict]:
+        """One row per vehicle the controller commanded; intervals still open end with the run."""
         out = []
-        vids = set(self._episodes) | set(self._fallback_since)
+        vids = set(self._commanded) | set(self._commanded_since)
         for vid in sorted(vids, key=lambda v: (0, int(v), "") if v.isdigit() else (1, 0, v)):
             episodes = list(self._episodes.get(vid, []))
             if vid in self._fallback_since:
                 episodes.append((self._fallback_since[vid], self._last_time_s))
+            commanded = list(self._commanded.get(vid, []))
+            if vid in self._commanded_since:
+                commanded.append((self._commanded_since[vid], self._last_time_s))
             out.append({
                 "vehicle_id": vid,
+                "attacked_time_s": sum(b - a for a, b in commanded),
                 "first_fallback_s": episodes[0][0] if episodes else math.nan,
                 "fallback_time_s": sum(b - a for a, b in episodes),
                 "fallbacks": len(episodes),
