@@ -5,16 +5,17 @@ vehicles are observed through the attack controller's `on_command` hook (truth a
 attack made the ACC receive); every other watched vehicle (the ACC vehicles, which receive V2V
 messages) is perceived through the session and receives the truth. So a baseline run, where no
 vehicle is under the controller, still feeds clean data of every ACC vehicle to the detectors
-and gives their false-positive rate.
+and gives their false-positive rate. Inside the attack window it also records how far the
+attack moved each vehicle's inputs from the truth (`scoring.Deviation`).
 
-After the run `finish` writes, into the run folder:
-- `detection.csv`: one row per detector and watched vehicle (first alarm, detection time after
-  the onset, number of alarms, time in alarm);
-- `detection_summary.csv`: one row per detector: detection time and latency, true and false
-  positive rates over the vehicles, and the first collision time next to the detection time.
-
-A true positive is an attacked vehicle whose alarm rises inside the attack window; a false
-positive an unattacked watched vehicle with an alarm before the first collision (if any).
+After the run `finish` writes, into the run folder (scored by sumo_attacks/core/scoring.py;
+every column in docs/beyond.md):
+- `detection.csv`: one row per detector and watched vehicle (first alarm, detection time and
+  latency, alarms, pre-onset alarms, false positive, the input deviations and whether they
+  make the attack detectable, the collision it caused and the warning its alarm gave);
+- `detection_summary.csv`: one row per detector: TPR over the detectable attacked vehicles,
+  FPR over the clean ones, first/median/max latency, and the first collision with the warning
+  the collider's own alarm gave.
 """
 
 from __future__ import annotations
@@ -25,7 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
+from sumo_attacks.core import scoring
 from sumo_attacks.detectors import Detector, Observation, build_detector
+from sumo_attacks.detectors.sensor import OnboardSensor
 from sumo_attacks.core.idm import IdmParams
 from sumo_attacks.run.outputs import csv_text, write_text_atomic
 from sumo_attacks.core.perception import Perceived, Perception
@@ -33,10 +36,16 @@ from sumo_attacks.core.perception import Perceived, Perception
 DEFAULT_DETECTORS = ("consistency", "plausibility", "residual")
 DETECTION_FILE = "detection.csv"
 SUMMARY_FILE = "detection_summary.csv"
-DETECTION_COLUMNS = ("detector", "vehicle_id", "attacked", "first_alarm_s", "detection_s", "latency_s", "alarms", "alarm_time_s", "reason")
+DETECTION_COLUMNS = (
+    "detector", "vehicle_id", "attacked", "first_alarm_s", "detection_s", "latency_s", "alarms", "alarm_time_s",
+    "pre_onset_alarms", "false_positive", "max_gap_dev_m", "max_leader_speed_dev_mps", "max_own_speed_dev_mps",
+    "deviation_sigmas", "detectable", "collision_s", "warning_s", "reason",
+)
 SUMMARY_COLUMNS = (
-    "detector", "onset_s", "attacked", "detected", "tpr", "negatives", "false_positives", "fpr",
-    "detection_s", "latency_s", "first_collision_s", "collision_after_onset_s", "lead_s",
+    "detector", "onset_s", "attacked", "not_detectable", "detectable", "detected", "not_detectable_detected", "tpr",
+    "pre_onset_alarms", "negatives", "false_positives", "fpr", "detection_s", "latency_s", "median_latency_s",
+    "max_latency_s", "first_collision_s", "collision_after_onset_s", "lead_s", "collider", "collider_attacked",
+    "collider_alarm_s", "warning_s",
 )
 
 
@@ -68,11 +77,13 @@ class DetectionObserver:
     onset_s: float | None = None
     end_s: float | None = None
     lookahead_m: float = 1000.0
+    sensor: OnboardSensor = field(default_factory=OnboardSensor)  # its noise says what "beyond the noise" means
 
     _monitors: dict = field(default_factory=dict, init=False)
     _tracks: dict = field(default_factory=dict, init=False)
     _state: dict = field(default_factory=dict, init=False)  # vid -> (time_s, {detector: on})
     _end_time_s: float = field(default=0.0, init=False)
+    _deviation: dict = field(default_factory=dict, init=False)  # vid -> [gap, leader speed, own speed, forced] maxima in the window
 
     def __post_init__(self) -> None:
         self._watched = set(self.watched) | set(self.attacked)
@@ -110,6 +121,8 @@ class DetectionObserver:
         if seen is not None and seen[0] == truth.time_s:
             return seen[1]
         obs = Observation(truth.time_s, vid, truth, received, self.idm_for(vid))
+        if self._in_window(truth.time_s):
+            self._record_deviation(vid, truth, received)
         states = {}
         for det in self.detectors:
             key = (det.name, vid)
@@ -123,73 +136,87 @@ class DetectionObserver:
         self._state[vid] = (truth.time_s, states)
         return states
 
+    def _record_deviation(self, vid: str, truth: Perception, received: Perceived) -> None:
+        dev = self._deviation.get(vid)
+        if dev is None:
+            dev = self._deviation[vid] = [0.0, 0.0, 0.0, False]
+        now = scoring.input_deviation(truth.gap_m, truth.leader_speed_mps, truth.speed_mps,
+                                      received.gap_m, received.speed_mps + received.relative_speed_mps, received.speed_mps)
+        for i in range(3):
+            if now[i] > dev[i]:
+                dev[i] = now[i]
+        dev[3] = dev[3] or received.forced_speed_mps is not None
+
+    def deviation(self, vid: str) -> scoring.Deviation | None:
+        """How far the attack moved `vid`'s inputs in the window (None: not observed in a window)."""
+        dev = self._deviation.get(vid)
+        return scoring.Deviation(*dev) if dev is not None else None
+
     def alarm_on(self, vid: str, names: Sequence[str]) -> bool:
         seen = self._state.get(vid)
         return seen is not None and any(seen[1].get(n, False) for n in names)
 
     # results --------------------------------------------------------------------------------
-    def rows(self) -> list[dict]:
+    def scores(self, collisions: Sequence = (), first_collision_s: float | None = None) -> dict[str, list[scoring.VehicleScore]]:
+        """Per detector, the score of every watched vehicle (`collisions`: the run's, in time order,
+        each with `time_s` and `collider`; without them, `first_collision_s`)."""
         attacked = set(self.attacked)
-        out = []
+        first_collision = collisions[0].time_s if collisions else first_collision_s
+        caused: dict[str, float] = {}
+        for c in collisions:
+            caused.setdefault(str(c.collider), c.time_s)
+        sigmas = (self.sensor.gap_noise_m, self.sensor.speed_noise_mps, self.sensor.own_speed_noise_mps)
+        out: dict[str, list[scoring.VehicleScore]] = {d.name: [] for d in self.detectors}
         for (name, vid), track in sorted(self._tracks.items(), key=lambda kv: (kv[0][0], _vkey(kv[0][1]))):
-            episodes = track.all_episodes()
-            first = episodes[0][0] if episodes else math.nan
-            in_window = [e for e in episodes if self._in_window(e[0])] if vid in attacked else []
-            detection = in_window[0][0] if in_window else math.nan
-            alarm_time = sum((end if end is not None else self._end_time_s) - start for start, end, _ in episodes)
-            out.append({
-                "detector": name,
-                "vehicle_id": vid,
-                "attacked": vid in attacked,
-                "first_alarm_s": first,
-                "detection_s": detection,
-                "latency_s": detection - self.onset_s if self.onset_s is not None and not math.isnan(detection) else math.nan,
-                "alarms": len(episodes),
-                "alarm_time_s": alarm_time,
-                "reason": (in_window[0][2] if in_window else (episodes[0][2] if episodes else "")),
-            })
+            episodes = [scoring.Episode(a, b, r) for a, b, r in track.all_episodes()]
+            dev = self.deviation(vid)
+            out[name].append(scoring.score_vehicle(
+                vid, episodes, attacked=vid in attacked, detectable=dev is not None and dev.detectable(*sigmas),
+                onset_s=self.onset_s, end_s=self.end_s, run_end_s=self._end_time_s,
+                first_collision_s=first_collision, collision_s=caused.get(vid)))
+        return out
+
+    def rows(self, collisions: Sequence = (), first_collision_s: float | None = None) -> list[dict]:
+        sigmas = (self.sensor.gap_noise_m, self.sensor.speed_noise_mps, self.sensor.own_speed_noise_mps)
+        out = []
+        for name, scores in self.scores(collisions, first_collision_s).items():
+            for v in scores:
+                dev = self.deviation(v.vehicle_id)
+                out.append({
+                    "detector": name, "vehicle_id": v.vehicle_id, "attacked": v.attacked, "first_alarm_s": v.first_alarm_s,
+                    "detection_s": v.detection_s, "latency_s": v.latency_s, "alarms": v.alarms, "alarm_time_s": v.alarm_time_s,
+                    "pre_onset_alarms": v.pre_onset_alarms, "false_positive": v.false_positive,
+                    "max_gap_dev_m": dev.gap_m if dev else math.nan,
+                    "max_leader_speed_dev_mps": dev.leader_speed_mps if dev else math.nan,
+                    "max_own_speed_dev_mps": dev.own_speed_mps if dev else math.nan,
+                    "deviation_sigmas": dev.sigmas(*sigmas) if dev else math.nan,
+                    "detectable": v.detectable, "collision_s": v.collision_s, "warning_s": v.warning_s, "reason": v.reason,
+                })
         return out
 
     def _in_window(self, t: float) -> bool:
         return self.onset_s is not None and self.onset_s - 1e-9 <= t < (self.end_s if self.end_s is not None else math.inf)
 
-    def summary(self, first_collision_s: float | None) -> list[dict]:
-        rows = self.rows()
+    def summary(self, first_collision_s: float | None, collisions: Sequence = ()) -> list[dict]:
+        collider = str(collisions[0].collider) if collisions else ""
         out = []
-        for det in self.detectors:
-            mine = [r for r in rows if r["detector"] == det.name]
-            pos = [r for r in mine if r["attacked"]]
-            neg = [r for r in mine if not r["attacked"]]
-            detected = [r for r in pos if not math.isnan(r["detection_s"])]
-            # after a collision SUMO lets the vehicles overlap (collision.action warn): alarms
-            # raised then describe a crash, not a false positive
-            fps = [r for r in neg if r["alarms"] > 0 and (first_collision_s is None or r["first_alarm_s"] < first_collision_s)]
-            detection = min((r["detection_s"] for r in detected), default=math.nan)
-            collision = first_collision_s if first_collision_s is not None else math.nan
-            out.append({
-                "detector": det.name,
-                "onset_s": self.onset_s if self.onset_s is not None else math.nan,
-                "attacked": len(pos),
-                "detected": len(detected),
-                "tpr": len(detected) / len(pos) if pos else math.nan,
-                "negatives": len(neg),
-                "false_positives": len(fps),
-                "fpr": len(fps) / len(neg) if neg else math.nan,
-                "detection_s": detection,
-                "latency_s": detection - self.onset_s if self.onset_s is not None else math.nan,
-                "first_collision_s": collision,
-                "collision_after_onset_s": collision - self.onset_s if self.onset_s is not None else math.nan,
-                "lead_s": collision - detection,  # > 0: the detector fired this long before the crash
-            })
+        for name, scores in self.scores(collisions, first_collision_s).items():
+            r = scoring.score_run(scores, first_collision_s=first_collision_s, collider=collider)
+            row = {"detector": name, "onset_s": self.onset_s if self.onset_s is not None else math.nan,
+                   **dataclasses.asdict(r)}
+            row["collision_after_onset_s"] = r.first_collision_s - self.onset_s if self.onset_s is not None else math.nan
+            out.append(row)
         return out
 
     def describe(self) -> dict:
         return {"kind": "detection", "detectors": [{"name": d.name, "params": dataclasses.asdict(d)} for d in self.detectors],
                 "watched": sorted(self._watched, key=_vkey)}
 
-    def finish(self, out_dir: Path, first_collision_s: float | None) -> None:
-        write_text_atomic(Path(out_dir) / DETECTION_FILE, csv_text(DETECTION_COLUMNS, self.rows()))
-        write_text_atomic(Path(out_dir) / SUMMARY_FILE, csv_text(SUMMARY_COLUMNS, self.summary(first_collision_s)))
+    def finish(self, out_dir: Path, first_collision_s: float | None, collisions: Sequence = ()) -> None:
+        """Write detection.csv and detection_summary.csv; `collisions` (the run's, in time order)
+        name the colliders the warnings are tied to."""
+        write_text_atomic(Path(out_dir) / DETECTION_FILE, csv_text(DETECTION_COLUMNS, self.rows(collisions, first_collision_s)))
+        write_text_atomic(Path(out_dir) / SUMMARY_FILE, csv_text(SUMMARY_COLUMNS, self.summary(first_collision_s, collisions)))
 
 
 def _vkey(vid: str) -> tuple:

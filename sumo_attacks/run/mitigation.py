@@ -85,8 +85,8 @@ class Mitigation:
         return {"kind": "mitigation", "detectors": list(self.detectors), "time_gap_factor": self.time_gap_factor,
                 "sensor": dataclasses.asdict(self.sensor), "detection": self.observer.describe()}
 
-    def finish(self, out_dir: Path, first_collision_s: float | None) -> None:
-        self.observer.finish(out_dir, first_collision_s)
+    def finish(self, out_dir: Path, first_collision_s: float | None, collisions: Sequence = ()) -> None:
+        self.observer.finish(out_dir, first_collision_s, collisions)
         write_text_atomic(Path(out_dir) / MITIGATION_FILE, csv_text(MITIGATION_COLUMNS, self.rows()))
 
     # the policy -----------------------------------------------------------------------------

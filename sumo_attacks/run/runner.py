@@ -176,7 +176,7 @@ def run_scenario(
             if hasattr(c, "describe"):  # recorded, so run.json says e.g. that a run was mitigated
                 summary.setdefault("controllers", []).append(c.describe())
             if hasattr(c, "finish"):
-                c.finish(out_dir, first)
+                c.finish(out_dir, first, collisions)
         _publish(out_dir, work, collisions, metrics, summary, device_rows)
     finally:
         shutil.rmtree(work, ignore_errors=True)
