@@ -19,12 +19,13 @@ DT = 0.033
 ONSET_S = 20.0
 
 
-def follow(duration_s: float = 60.0, attack=None, onset_s: float = ONSET_S, vid: str = "6") -> list[Observation]:
+def follow(duration_s: float = 60.0, attack=None, onset_s: float = ONSET_S, vid: str = "6", variant: int = 0) -> list[Observation]:
     """A follower on its IDM behind a leader whose speed oscillates; SUMO's Euler update.
 
     From onset_s the follower's ACC computes with what `attack` makes it perceive (closed loop).
+    `variant` changes the leader's oscillation (amplitude 3 + variant m/s, period and phase).
     """
-    v, gap, vl = 10.0, 25.0, 12.0
+    v, gap, vl = 10.0, 25.0, 12.0 + (3.0 + variant) * math.sin(variant)
     history = History(attack.history_s if attack else 0.0)
     onset = None
     out = []
@@ -39,7 +40,7 @@ def follow(duration_s: float = 60.0, attack=None, onset_s: float = ONSET_S, vid:
         out.append(Observation(t, vid, truth, rx, EV))
         a = clamp(idm_acceleration_mps2(EV, rx.speed_mps, rx.gap_m, rx.relative_speed_mps), -9.0, EV.accel_mps2)
         v = max(0.0, v + a * DT)
-        vl = max(0.0, 12.0 + 3.0 * math.sin(0.25 * (t + DT)))
+        vl = max(0.0, 12.0 + (3.0 + variant) * math.sin((0.25 + 0.05 * variant) * (t + DT) + variant))
         gap += (vl - v) * DT
     return out
 
@@ -58,17 +59,38 @@ def test_registered():
 
 @pytest.mark.parametrize("name", sorted(registered()))
 def test_contract(name):
+    """Every registered detector: documented; off with no reason on clean data; on with a reason
+    (and only then) within 5 s of a 15 m gap falsification."""
     cls = registered()[name]
     assert cls.name == name and cls.summary.strip() and (cls.__doc__ or "").strip()
     monitor = build_detector(name).monitor("6")
-    assert isinstance(monitor.update(follow(1.0)[0]), bool) and isinstance(monitor.reason, str)
+    assert [(monitor.update(o), monitor.reason) for o in follow(10.0)] == [(False, "")] * len(follow(10.0))
+    monitor = build_detector(name).monitor("6")
+    states = [(o.time_s, monitor.update(o), monitor.reason) for o in follow(ONSET_S + 5.0, attack=build_attack("offset", {"gap_offset_m": 15.0}))]
+    assert any(on for _, on, _ in states)
+    assert all((bool(reason) == on) and (not on or t >= ONSET_S) for t, on, reason in states)
+
+
+def _seeded(name: str) -> bool:
+    return "seed" in {f.name for f in dataclasses.fields(registered()[name])}
 
 
 @pytest.mark.parametrize("name", sorted(registered()))
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_quiet_on_clean_noisy_data(name, seed):
-    params = {"seed": seed} if "seed" in {f.name for f in dataclasses.fields(registered()[name])} else {}
-    assert alarms(build_detector(name, params), follow(90.0)) == []
+@pytest.mark.parametrize("variant", [0, 1, 2])
+def test_quiet_on_clean_noisy_data(name, variant):
+    """Three different clean cases: another leader oscillation each, and another sensor-noise seed
+    for the detectors that have one."""
+    params = {"seed": variant} if _seeded(name) else {}
+    assert alarms(build_detector(name, params), follow(90.0, variant=variant)) == []
+
+
+def test_the_clean_cases_differ():
+    a, b, c = (follow(30.0, variant=v) for v in (0, 1, 2))
+    assert a[-1].truth != b[-1].truth != c[-1].truth != a[-1].truth
+    from sumo_attacks.detectors.sensor import OnboardSensor
+
+    readings = {OnboardSensor(seed=s).read(a[100].truth) for s in (0, 1, 2)}
+    assert len(readings) == 3  # the seed changes the noise the seeded detectors see
 
 
 @pytest.mark.parametrize("name", DETECTORS)
