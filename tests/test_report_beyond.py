@@ -8,28 +8,41 @@ from pathlib import Path
 import pytest
 
 from sumo_attacks.reports.beyond_report import (
-    build, detection_attack_rows, energy_rows, mitigation_rows, read_runs, ssm_attack_rows, ssm_rows, write_beyond_report,
+    build, detection_attack_rows, energy_rows, mitigation_rows, read_runs, render_sections, ssm_attack_rows, ssm_rows,
+    write_beyond_report,
 )
 
 METRICS = "phase,start_s,end_s,v_avg_mps,vsd_mean_mps,ssd_mean_m,thw_mean_s,valid,min_ttc_s,max_drac_mps2,min_ttc_fleet_s,acc_kwh_per_100km,acc_l_per_100km,hdv_l_per_100km\n"
-SUMMARY = "detector,onset_s,attacked,detected,tpr,negatives,false_positives,fpr,detection_s,latency_s,first_collision_s,collision_after_onset_s,lead_s\n"
+
+def summary_csv(detection: dict, collision: float | None) -> str:
+    """A detection_summary.csv of one consistency row: `detection` gives the counts and the detection time."""
+    from sumo_attacks.run.detection import SUMMARY_COLUMNS
+    from sumo_attacks.run.outputs import csv_text
+
+    nan = math.nan
+    d = {"attacked": 0, "not_detectable": 0, "detectable": 0, "detected": 0, "negatives": 0, "false_positives": 0,
+         "detection_s": nan, "warning_s": nan, **detection}
+    crash = collision if collision else nan
+    row = {c: nan for c in SUMMARY_COLUMNS}
+    row.update(d, detector="consistency", onset_s=60.0, not_detectable_detected=0, pre_onset_alarms=d.get("pre_onset_alarms", 0),
+               tpr=d["detected"] / d["detectable"] if d["detectable"] else nan,
+               fpr=d["false_positives"] / d["negatives"] if d["negatives"] else nan,
+               latency_s=d["detection_s"] - 60.0, first_collision_s=crash, collision_after_onset_s=crash - 60.0,
+               lead_s=crash - d["detection_s"], collider=d.get("collider", ""), collider_attacked=bool(d.get("collider")),
+               collider_alarm_s=crash - d["warning_s"])
+    return csv_text(SUMMARY_COLUMNS, [row])
 
 
 def run(root: Path, rid: str, *, v: float, ttc: float, energy: float, valid: bool = True, collision: float | None = None,
-        detection: float | None = None) -> None:
+        detection: dict | None = None) -> None:
     d = root / rid
     d.mkdir(parents=True)
     ev = rid.endswith("_ev")
     e_ev, e_ice = (f"{energy}", "") if ev else ("", f"{energy}")
     (d / "metrics.csv").write_text(METRICS + f"during,60,90,{v},0,0,0,{'true' if valid else 'false'},{ttc},1.0,{ttc},{e_ev},{e_ice},6.0\n")
     (d / "collisions.csv").write_text("time_s,collider,victim,kind\n" + (f"{collision},2,1,collision\n" if collision else ""))
-    attacked = 0 if rid.startswith("baseline") else 1
     if detection is not None:
-        lead = (collision - detection) if collision else ""
-        coll = collision if collision else ""
-        after = (collision - 60.0) if collision else ""
-        (d / "detection_summary.csv").write_text(
-            SUMMARY + f"consistency,60,{attacked},{attacked},{attacked or ''},1,0,0.0,{detection},{detection - 60.0},{coll},{after},{lead}\n")
+        (d / "detection_summary.csv").write_text(summary_csv(detection, collision))
     # energy.csv: two ACC vehicles and an HDV, 5.5 km each in each of the during and post phases,
     # at `energy` kWh or l per 100 km
     unit_e = energy * 5.5 / 100.0
@@ -45,10 +58,14 @@ def run(root: Path, rid: str, *, v: float, ttc: float, energy: float, valid: boo
 @pytest.fixture
 def folder(tmp_path):
     runs, mit = tmp_path / "runs", tmp_path / "mitigated"
-    run(runs, "baseline_I_ev", v=15.0, ttc=50.0, energy=10.0, detection=60.0)
-    run(runs, "baseline_I_ice", v=14.0, ttc=60.0, energy=6.0, detection=60.0)
-    run(runs, "ba_I_ev", v=17.0, ttc=0.0, energy=16.0, valid=False, collision=69.0, detection=60.1)
-    run(runs, "ba_I_ice", v=15.0, ttc=1.5, energy=6.6, detection=60.2)
+    # baseline: 1 false positive of 5 clean vehicles (EV), 0 of 3 (ICE); BA: EV 1 of 1 detected, its
+    # collider warned 8.9 s before the crash; ICE 1 of 3 detectable targets detected, 1 more not detectable
+    run(runs, "baseline_I_ev", v=15.0, ttc=50.0, energy=10.0, detection={"negatives": 5, "false_positives": 1})
+    run(runs, "baseline_I_ice", v=14.0, ttc=60.0, energy=6.0, detection={"negatives": 3})
+    run(runs, "ba_I_ev", v=17.0, ttc=0.0, energy=16.0, valid=False, collision=69.0,
+        detection={"attacked": 1, "detectable": 1, "detected": 1, "detection_s": 60.1, "collider": "1", "warning_s": 8.9})
+    run(runs, "ba_I_ice", v=15.0, ttc=1.5, energy=6.6,
+        detection={"attacked": 4, "not_detectable": 1, "detectable": 3, "detected": 1, "detection_s": 60.2, "pre_onset_alarms": 1})
     run(mit, "ba_I_ev", v=14.0, ttc=3.0, energy=11.0)
     run(mit, "ba_I_ice", v=13.3, ttc=4.0, energy=6.1)
     return tmp_path
@@ -82,11 +99,19 @@ def test_mitigation_avoided_and_cost(folder):
     assert rows["ev"]["v_avg_cost_pct"] == pytest.approx((15.0 - 14.0) / 15.0 * 100.0)
 
 
-def test_detection_rates_and_lead(folder):
+def test_detection_rates_per_run_and_per_vehicle(folder):
     tables = build(folder)
     by_family = {r["family"]: r for r in detection_attack_rows(tables["beyond_detection"])}
-    assert by_family["ba"]["collided_runs"] == 1 and by_family["ba"]["detected_before_collision"] == 1
-    assert by_family["baseline"]["mean_fpr"] == 0.0
+    ba, base = by_family["ba"], by_family["baseline"]
+    assert ba["detected"] == "2/4" and ba["not_detectable"] == 1 and ba["pre_onset_alarms"] == 1
+    assert ba["tpr_per_vehicle"] == pytest.approx(2 / 4) and ba["tpr_per_run"] == pytest.approx((1.0 + 1 / 3) / 2)
+    assert base["false_positives"] == "1/8"
+    assert base["fpr_per_vehicle"] == pytest.approx(1 / 8) and base["fpr_per_run"] == pytest.approx((0.2 + 0.0) / 2)
+    assert ba["collided_runs"] == 1 and ba["detected_before_collision"] == 1
+    assert ba["collider_warned"] == 1 and ba["median_warning_s"] == pytest.approx(8.9)
+    text = render_sections(folder)
+    assert "| ba | consistency | 2 | 2/4 | 1 | 0.50 | 0.67 | 0/0 | --- | --- | 1 |" in text
+    assert "| baseline | consistency | 2 | 0/0 | 0 | --- | --- | 1/8 | 0.12 | 0.10 | 0 |" in text
 
 
 def test_write_beyond_report(folder):

@@ -226,18 +226,18 @@ def aggregate(summaries: Iterable[Mapping], vehicles: Iterable[Mapping] = ()) ->
     vehicle: the pooled counts (detected / detectable, false positives / negatives).
     """
     rows = list(summaries)
-    attacked = [r for r in rows if _num(r["attacked"]) > 0]
-    baseline = [r for r in rows if _num(r["attacked"]) == 0]
-    tot = lambda key, rs=rows: int(sum(_num(r[key]) for r in rs if not math.isnan(_num(r[key]))))
+    attacked = [r for r in rows if _num(r.get("attacked")) > 0]
+    baseline = [r for r in rows if _num(r.get("attacked")) == 0]
+    tot = lambda key, rs=rows: int(sum(_num(r.get(key)) for r in rs if not math.isnan(_num(r.get(key)))))
     detectable, detected = tot("detectable"), tot("detected")
-    tprs = [_num(r["tpr"]) for r in rows if not math.isnan(_num(r["tpr"]))]
+    tprs = [_num(r.get("tpr")) for r in rows if not math.isnan(_num(r.get("tpr")))]
     out = {
         "runs": len(rows),
         "attacked_runs": len(attacked),
         "baseline_runs": len(baseline),
         "positives": tot("attacked"),
         "not_detectable": tot("not_detectable"),
-        "not_detectable_runs": sum(_num(r["attacked"]) > 0 and _num(r["detectable"]) == 0 for r in rows),
+        "not_detectable_runs": sum(_num(r.get("attacked")) > 0 and _num(r.get("detectable")) == 0 for r in rows),
         "detectable": detectable,
         "detected": detected,
         "tpr_per_vehicle": detected / detectable if detectable else math.nan,
@@ -248,18 +248,18 @@ def aggregate(summaries: Iterable[Mapping], vehicles: Iterable[Mapping] = ()) ->
     for kind, rs in (("attacked", attacked), ("baseline", baseline)):
         neg, fps = tot("negatives", rs), tot("false_positives", rs)
         out[f"fpr_{kind}_per_vehicle"] = fps / neg if neg else math.nan
-        out[f"fpr_{kind}_per_run"] = _mean([_num(r["fpr"]) for r in rs if not math.isnan(_num(r["fpr"]))])
+        out[f"fpr_{kind}_per_run"] = _mean([_num(r.get("fpr")) for r in rs if not math.isnan(_num(r.get("fpr")))])
         out[f"false_positives_{kind}"] = fps
         out[f"negatives_{kind}"] = neg
-    lat = sorted(_num(v["latency_s"]) for v in vehicles
-                 if str(v.get("detectable", "")).lower() == "true" and not math.isnan(_num(v["latency_s"])))
+    lat = sorted(_num(v.get("latency_s")) for v in vehicles
+                 if str(v.get("detectable", "")).lower() == "true" and not math.isnan(_num(v.get("latency_s"))))
     out["median_latency_s"] = _median(lat)  # per detected vehicle
     out["max_latency_s"] = lat[-1] if lat else math.nan
-    out["median_first_latency_s"] = _median([_num(r["latency_s"]) for r in rows if not math.isnan(_num(r["latency_s"]))])  # per run
-    crashed = [r for r in rows if not math.isnan(_num(r["first_collision_s"]))]
-    warned = [_num(r["warning_s"]) for r in crashed if not math.isnan(_num(r["warning_s"]))]
+    out["median_first_latency_s"] = _median([_num(r.get("latency_s")) for r in rows if not math.isnan(_num(r.get("latency_s")))])  # per run
+    crashed = [r for r in rows if not math.isnan(_num(r.get("first_collision_s")))]
+    warned = [_num(r.get("warning_s")) for r in crashed if not math.isnan(_num(r.get("warning_s")))]
     out["collided_runs"] = len(crashed)
-    out["detected_before_collision"] = sum(_num(r["lead_s"]) > 0 for r in crashed)
+    out["detected_before_collision"] = sum(_num(r.get("lead_s")) > 0 for r in crashed)
     out["collider_warned"] = sum(w > 0 for w in warned)
     out["median_warning_s"] = _median(warned)
     out["min_warning_s"] = min(warned) if warned else math.nan

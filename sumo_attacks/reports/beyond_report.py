@@ -53,6 +53,7 @@ class Run:
     powertrain: str
     metrics: dict[str, dict] = field(default_factory=dict)
     detection: dict[str, dict] = field(default_factory=dict)
+    detection_vehicles: list[dict] = field(default_factory=list)  # detection.csv rows
     energy: list[dict] = field(default_factory=list)
     first_collision_s: float | None = None
     collisions: int = 0
@@ -77,6 +78,7 @@ def read_runs(folder: Path) -> dict[str, Run]:
         run = Run(run_dir.name, *parts)
         run.metrics = {r["phase"]: r for r in _read_csv(run_dir / "metrics.csv")}
         run.detection = {r["detector"]: r for r in _read_csv(run_dir / "detection_summary.csv")}
+        run.detection_vehicles = _read_csv(run_dir / "detection.csv")
         run.energy = _read_csv(run_dir / "energy.csv")
         collisions = _read_csv(run_dir / "collisions.csv")
         run.collisions = len(collisions)
@@ -268,37 +270,46 @@ def _pct(value: float, ref: float) -> float:
 
 
 def detection_rows(runs: dict[str, Run]) -> list[dict]:
+    """Per run and detector, its detection_summary.csv row (definitions: sumo_attacks/core/scoring.py)."""
     rows = []
     for r in runs.values():
         for det, d in sorted(r.detection.items()):
             rows.append({
                 "family": r.family, "scenario": r.scenario, "powertrain": r.powertrain, "detector": det,
-                "detected": f"{d['detected']}/{d['attacked']}", "tpr": _num(d["tpr"]),
+                "detected": f"{d['detected']}/{d.get('detectable', d['attacked'])}", "not_detectable": int(_num(d.get("not_detectable")) or 0),
+                "tpr": _num(d["tpr"]),
                 "false_positives": f"{d['false_positives']}/{d['negatives']}", "fpr": _num(d["fpr"]),
-                "latency_s": _num(d["latency_s"]), "collision_after_onset_s": _num(d["collision_after_onset_s"]),
-                "lead_s": _num(d["lead_s"]),
+                "pre_onset_alarms": int(_num(d.get("pre_onset_alarms")) or 0),
+                "latency_s": _num(d["latency_s"]), "median_latency_s": _num(d.get("median_latency_s")),
+                "max_latency_s": _num(d.get("max_latency_s")), "collision_after_onset_s": _num(d["collision_after_onset_s"]),
+                "lead_s": _num(d["lead_s"]), "collider": d.get("collider", ""), "warning_s": _num(d.get("warning_s")),
+                "_summary": d, "_vehicles": [v for v in r.detection_vehicles if v["detector"] == det],
             })
     order = {f: i for i, f in enumerate(_families(runs))}
     return sorted(rows, key=lambda x: (order[x["family"]], x["scenario"], x["powertrain"], x["detector"]))
 
 
 def detection_attack_rows(rows: Sequence[dict]) -> list[dict]:
-    """Per attack family and detector, over its scenarios and powertrains."""
+    """Per attack family and detector, over its scenarios and powertrains: `scoring.aggregate`,
+    per run (mean of the runs' rates) and per vehicle (pooled counts) both."""
+    from sumo_attacks.core.scoring import aggregate
+
     out = []
-    keys = list(dict.fromkeys((r["family"], r["detector"]) for r in rows))
-    for fam, det in keys:
+    for fam, det in dict.fromkeys((r["family"], r["detector"]) for r in rows):
         mine = [r for r in rows if r["family"] == fam and r["detector"] == det]
-        lat = [r["latency_s"] for r in mine if not math.isnan(r["latency_s"])]
-        tprs = [r["tpr"] for r in mine if not math.isnan(r["tpr"])]
-        fprs = [r["fpr"] for r in mine if not math.isnan(r["fpr"])]
-        crashed = [r for r in mine if not math.isnan(r["collision_after_onset_s"])]
-        before = [r for r in crashed if not math.isnan(r["lead_s"]) and r["lead_s"] > 0]
+        a = aggregate([r["_summary"] for r in mine], [v for r in mine for v in r["_vehicles"]])
+        kind = "baseline" if a["attacked_runs"] == 0 else "attacked"
         out.append({
-            "family": fam, "detector": det, "runs": len(mine),
-            "mean_tpr": sum(tprs) / len(tprs) if tprs else math.nan,
-            "mean_fpr": sum(fprs) / len(fprs) if fprs else math.nan,
-            "median_latency_s": _median(lat),
-            "collided_runs": len(crashed), "detected_before_collision": len(before),
+            "family": fam, "detector": det, "runs": a["runs"],
+            "detected": f"{a['detected']}/{a['detectable']}", "not_detectable": a["not_detectable"],
+            "tpr_per_vehicle": a["tpr_per_vehicle"], "tpr_per_run": a["tpr_per_run"],
+            "false_positives": f"{a[f'false_positives_{kind}']}/{a[f'negatives_{kind}']}",
+            "fpr_per_vehicle": a[f"fpr_{kind}_per_vehicle"], "fpr_per_run": a[f"fpr_{kind}_per_run"],
+            "pre_onset_alarms": a["pre_onset_alarms"],
+            "median_latency_s": a["median_latency_s"], "max_latency_s": a["max_latency_s"],
+            "median_first_latency_s": a["median_first_latency_s"],
+            "collided_runs": a["collided_runs"], "detected_before_collision": a["detected_before_collision"],
+            "collider_warned": a["collider_warned"], "median_warning_s": a["median_warning_s"],
         })
     return out
 
@@ -442,10 +453,16 @@ def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, f
               _md(("family", "ev_change_pct", "ev_valid_scenarios", "ice_change_pct", "ice_valid_scenarios", "costlier"),
                   [{**r, "costlier": _costlier(r)} for r in t["beyond_energy_attacks"]], 1), "",
               f"{h} Detection", "",
-              "Per attack and detector over its scenarios and powertrains: mean true/false positive rates over the vehicles, median latency "
-              "after the onset, and in how many of the runs that collided the detector fired before the collision. Baseline rows give the "
-              "false-positive rate on clean data. Per run: beyond_detection.csv.", "",
-              _md(("family", "detector", "runs", "mean_tpr", "mean_fpr", "median_latency_s", "collided_runs", "detected_before_collision"),
+              "Per attack and detector over its scenarios and powertrains (definitions: docs/beyond.md). `detected`: attacked "
+              "vehicle-runs detected inside their window, of those whose data the attack moved beyond the sensor noise; "
+              "`not_detectable`: the others (left out of the TPR). TPR and FPR per vehicle (pooled counts) and per run (mean "
+              "of the runs' rates); the baseline rows' FPR is on clean runs, the attacks' on the clean vehicles of attacked runs. "
+              "`pre_onset`: targets alarmed before the onset. Latency after the onset over the detected vehicles (median, max) "
+              "and of each run's first detection (median); `collider_warned`: runs whose colliding vehicle was alarmed before "
+              "it collided, of `collided_runs` (median warning). Per run: beyond_detection.csv.", "",
+              _md(("family", "detector", "runs", "detected", "not_detectable", "tpr_per_vehicle", "tpr_per_run", "false_positives",
+                   "fpr_per_vehicle", "fpr_per_run", "pre_onset_alarms", "median_latency_s", "max_latency_s", "median_first_latency_s",
+                   "collided_runs", "detected_before_collision", "collider_warned", "median_warning_s"),
                   t["beyond_detection_attacks"]), ""]
     if figure:
         parts += ["Detection time vs time to collision (every run that collided: the bar ends at the first collision, "
@@ -505,7 +522,8 @@ def write_beyond_report(folder: Path) -> dict[str, Path]:
     written: dict[str, Path] = {}
     for name, rows in tables.items():
         if rows:
-            written[name] = write_text_atomic(folder / f"{name}.csv", csv_text(tuple(rows[0]), rows))
+            columns = tuple(c for c in rows[0] if not c.startswith("_"))  # "_" keys: the raw rows behind a table
+            written[name] = write_text_atomic(folder / f"{name}.csv", csv_text(columns, rows))
     fig = plot_detection_vs_collision(tables["beyond_detection"], folder / "figures" / FIGURE_NAME)
     if fig:
         written["figure"] = fig
