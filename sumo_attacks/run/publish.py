@@ -26,7 +26,7 @@ def publish_run(out_dir: Path, work: Path, summary: dict, collisions, measured, 
         if hasattr(observer, "describe"):  # recorded, so run.json says e.g. that a run was mitigated
             summary.setdefault("controllers", []).append(observer.describe())
         if hasattr(observer, "finish"):
-            observer.finish(out_dir, first)
+            observer.finish(out_dir, first, collisions)
     if (work / "fcd.xml").is_file():
         move_atomic(work / "fcd.xml", out_dir / "fcd.xml")
     if (work / "sumo.log").is_file():
