@@ -53,6 +53,12 @@ class AttackController:
     on_release: Callable[[str, float], None] | None = None  # (vid, time_s): stops being commanded (handed back or left)
     select: Callable[[str, object], bool] | None = None  # (vehicle id, session) -> targeted? for vehicles not in `targets`
     emergency_decel_for: Callable[[str], float] | None = None  # per-vehicle xi; default emergency_decel_mps2
+    # "idm": the paper's IDM law with the vType's parameters; "own": SUMO's own car-following model
+    # of the vehicle (getFollowSpeed) fed the corrupted input (docs/porting.md)
+    follow_model: str = "idm"
+    # keep SUMO's junction rules for a commanded vehicle: red lights, lane ends and (safe speed on
+    # while a junction foe is listed) right of way; they never bind on the paper's ring
+    junction_rules: bool = True
 
     _present: set[str] = field(default_factory=set, init=False)
     _history: dict[str, History] = field(default_factory=dict, init=False)
@@ -61,6 +67,7 @@ class AttackController:
     _watching: set[str] = field(default_factory=set, init=False)
     _capped: dict[str, tuple[float, IdmParams]] = field(default_factory=dict, init=False)
     attacked_ever: set[str] = field(default_factory=set, init=False)
+    _mode: dict[str, int] = field(default_factory=dict, init=False)  # speed mode set, when not speed_mode
 
     def __post_init__(self) -> None:
         self._targets = set(self.targets)
@@ -117,6 +124,13 @@ class AttackController:
         if perceived.forced_speed_mps is not None:
             accel = (perceived.forced_speed_mps - now.speed_mps) / dt
             speed = max(0.0, perceived.forced_speed_mps)
+        elif self.follow_model == "own" and fallback is None:
+            leader = now.chain[1].vehicle_id if len(now.chain) > 1 else ""
+            xi = self.emergency_decel_for(vid) if self.emergency_decel_for is not None else self.emergency_decel_mps2
+            speed = session.follow_speed(vid, perceived.speed_mps, perceived.gap_m,
+                                         perceived.speed_mps + perceived.relative_speed_mps, leader, dt)
+            speed = max(0.0, now.speed_mps - xi * dt, speed)  # no harder than the emergency deceleration
+            accel = (speed - now.speed_mps) / dt
         else:
             params = self._params.get(vid)
             if params is None:
@@ -133,6 +147,15 @@ class AttackController:
             raw = idm_acceleration_mps2(params, perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps)
             accel = clamp(raw, -xi, params.accel_mps2)
             speed = max(0.0, now.speed_mps + accel * dt)
+        if self.junction_rules:
+            limit, foe = session.junction_limit(vid, now.speed_mps, dt)
+            if limit is not None and limit < speed:
+                speed = limit
+                accel = (speed - now.speed_mps) / dt
+            mode = self.speed_mode | 1 if foe else self.speed_mode  # safe speed on while a junction foe is listed
+            if self._mode.get(vid, self.speed_mode) != mode:
+                session.take_over(vid, mode)
+                self._mode[vid] = mode
         if not math.isfinite(speed):
             raise ArithmeticError(f"attack {self.attack.name} gave vehicle {vid} a non-finite speed at t={now.time_s}")
         session.command_speed(vid, speed)
@@ -147,6 +170,7 @@ class AttackController:
             self._drop(vid, session)
 
     def _release(self, vid: str, session) -> None:
+        self._mode.pop(vid, None)
         if vid in self._onset:
             session.release(vid)
             del self._onset[vid]
@@ -156,6 +180,7 @@ class AttackController:
     def _drop(self, vid: str, session) -> None:
         """The vehicle left the simulation (arrived, removed): forget it without commanding it."""
         self._present.discard(vid)
+        self._mode.pop(vid, None)
         self._watching.discard(vid)
         self._capped.pop(vid, None)
         if self._onset.pop(vid, None) is not None and self.on_release is not None:

@@ -69,6 +69,7 @@ class AttackEngine(StepListener):
                 lookahead_m=plan.lookahead_m,
                 select=self.selector,
                 emergency_decel_for=None if emergency_decel_mps2 is not None else self._emergency_decel,
+                follow_model=plan.follow_model,
             )
         for observer in self.observers:
             if hasattr(observer, "attach"):

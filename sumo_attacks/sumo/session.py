@@ -17,6 +17,9 @@ from sumo_attacks.core.perception import Perception, VehicleState
 
 BACKENDS = ("libsumo", "traci")
 DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
+FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
+TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
+JUNCTION_FOE_DISTANCE_M = 50.0  # [m] how far ahead junction foes are looked for
 
 
 class SumoSession:
@@ -34,6 +37,8 @@ class SumoSession:
         self._length_m: dict[str, float] = {}
         self._errors: tuple[type[BaseException], ...] = ()
         self._speed_factor: dict[str, float] = {}
+        self._accel_mps2: dict[str, float] = {}
+        self._decel_mps2: dict[str, float] = {}
         self._now_s: float | None = None
         self._step_length_s: float | None = None
         # subscriptions: vehicle id -> the variables subscribed for it (merged by SUMO)
@@ -343,6 +348,57 @@ class SumoSession:
             seen.add(current)
         return Perception(self.time_s, tuple(chain))
 
+    # SUMO's own model of a vehicle, asked about any input ------------------------------------------
+    def _decel(self, vehicle_id: str) -> float:
+        got = self._decel_mps2.get(vehicle_id)
+        if got is None:
+            got = self._decel_mps2[vehicle_id] = self._api.vehicle.getDecel(vehicle_id)
+        return got
+
+    def follow_speed(self, vehicle_id: str, speed_mps: float, gap_m: float, leader_speed_mps: float, leader_id: str,
+                     dt_s: float) -> float:
+        """The speed SUMO's own car-following model of this vehicle (its vType's: Krauss, IDM, ACC, ...)
+        would drive next, given this (possibly corrupted) input: min(v + accel dt, its speed cap,
+        getFollowSpeed(v, gap - minGap, leader speed)). A gap of math.inf is the free road."""
+        v = self._api.vehicle
+        min_gap, _ = self._static(vehicle_id)
+        cap = self.speed_cap_mps(vehicle_id)
+        if cap is None:
+            cap = v.getAllowedSpeed(vehicle_id) * v.getSpeedFactor(vehicle_id)
+        accel = self._accel_mps2.get(vehicle_id)
+        if accel is None:
+            accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
+        decel = self._decel(vehicle_id)
+        if math.isfinite(gap_m):
+            leader_decel = self._decel(leader_id) if leader_id else decel
+            follow = v.getFollowSpeed(vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
+        else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
+            follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
+        return min(speed_mps + accel * dt_s, cap, follow)
+
+    def junction_limit(self, vehicle_id: str, speed_mps: float, dt_s: float) -> tuple[float | None, bool]:
+        """(the highest speed SUMO's junction rules allow this vehicle next, or None when none binds;
+        whether a junction foe is listed ahead). Red (and yellow, where stopping is comfortable)
+        lights and the end of a lane that does not continue give a stop speed, as SUMO computes it."""
+        v = self._api.vehicle
+        limit = None
+        tls = v.getNextTLS(vehicle_id)
+        if tls:
+            _, _, dist_m, state = tls[0]
+            if state in "rRuyY":
+                stop = v.getStopSpeed(vehicle_id, speed_mps, dist_m - TLS_STOP_MARGIN_M)
+                if state in "rRu" or stop >= speed_mps - self._decel(vehicle_id) * dt_s:
+                    limit = stop
+        lane = v.getLaneID(vehicle_id)
+        for entry in v.getBestLanes(vehicle_id):
+            if entry[0] == lane:
+                if not entry[4]:  # the lane ends ahead (a ramp, a lane drop): stop at its end unless changed
+                    stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - v.getLanePosition(vehicle_id))
+                    limit = stop if limit is None else min(limit, stop)
+                break
+        foe = bool(v.getJunctionFoes(vehicle_id, JUNCTION_FOE_DISTANCE_M))
+        return limit, foe
+
     # commanding -------------------------------------------------------------------------------
     def take_over(self, vehicle_id: str, speed_mode: int) -> None:
         self._api.vehicle.setSpeedMode(vehicle_id, speed_mode)
@@ -369,6 +425,8 @@ class SumoSession:
         self._min_gap_m.pop(vehicle_id, None)
         self._length_m.pop(vehicle_id, None)
         self._speed_factor.pop(vehicle_id, None)
+        self._accel_mps2.pop(vehicle_id, None)
+        self._decel_mps2.pop(vehicle_id, None)
         self._watched.discard(vehicle_id)
         self._unsubscribe(vehicle_id)
 
