@@ -23,6 +23,7 @@ from pathlib import Path
 
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.targets import KnownIds
+from sumo_attacks.sumo.input_files import check_sumo_inputs
 from sumo_attacks.sumo.xmlsafe import iter_elements, parse
 
 #: SUMO's default for IDM's acceleration exponent (MSCFModel_IDM)
@@ -153,6 +154,7 @@ def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> Su
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "", "sumocfg file not found")
+    check_sumo_inputs(path, extra_args)  # every XML file SUMO will read: no DOCTYPE, no external reference
     tree = parse(path)
     root = tree.getroot()
     options: dict[str, str] = {}
