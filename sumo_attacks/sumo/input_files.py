@@ -9,7 +9,7 @@ element points at a schema other than SUMO's own (an external reference).
 
 Only the prolog and the root's start tag are read: without a DOCTYPE no entity can be declared,
 so nothing later in the file can expand or fetch anything, and the check costs milliseconds on
-any net size. Gzipped files (which SUMO reads, recognised by content, not by name) are read
+any net size. A file that is not XML at all is left to SUMO, which reports it (exit 1). Gzipped files (which SUMO reads, recognised by content, not by name) are read
 through gzip. Paths resolve as SUMO resolves them: those of a configuration file relative to
 that file's folder, those after `--` relative to the working directory; file lists are
 comma-separated (items may also be separated by spaces when the whole item is not a file).
@@ -77,29 +77,31 @@ def _check(path: Path, named_by: str, seen: set[Path], overridden: dict) -> None
 
 
 def check_xml_prolog(path: Path) -> str | None:
-    """Read `path` up to its root's start tag; refuse a DOCTYPE or a foreign schema. Returns the root tag."""
+    """Read `path` up to its root's start tag; refuse a DOCTYPE or a foreign schema. Returns the root tag.
+
+    A file that is not XML at all is SUMO's to report (it does, exit 1): only a DOCTYPE found in
+    what was read before the parser gave up is refused here.
+    """
     parser = etree.XMLPullParser(events=("start",), resolve_entities=False, no_network=True, load_dtd=False,
                                  dtd_validation=False, huge_tree=False)
-    head = b""  # the first bytes, to name a DOCTYPE the parser stumbled on
-    read = 0
+    head = bytearray()  # what was read (at most _MAX_PROLOG + a chunk), to find a DOCTYPE the parser gave up on
     try:
         for chunk in _chunks(path):
-            if len(head) < _CHUNK:
-                head += chunk[: _CHUNK - len(head)]
-            read += len(chunk)
+            head += chunk
             parser.feed(chunk)
             for _event, element in parser.read_events():
                 _refuse(path, element)
                 return element.tag if isinstance(element.tag, str) else None
-            if read > _MAX_PROLOG:
-                raise ConfigError(str(path), "", f"no root element in the first {_MAX_PROLOG // 1024 // 1024} MiB")
-        parser.close()
-    except etree.XMLSyntaxError as exc:
-        if b"<!DOCTYPE" in head:
-            raise ConfigError(str(path), "DOCTYPE", _REFUSED) from None
-        raise ConfigError(str(path), "", f"not well-formed XML ({_first_line(exc)})") from None
+            if len(head) > _MAX_PROLOG:
+                break
+        else:
+            parser.close()
+    except etree.XMLSyntaxError:
+        pass
     except (OSError, EOFError) as exc:  # unreadable, or a truncated/corrupt .gz
         raise ConfigError(str(path), "", f"cannot read ({_first_line(exc)})") from None
+    if b"<!DOCTYPE" in head:
+        raise ConfigError(str(path), "DOCTYPE", _REFUSED)
     return None
 
 

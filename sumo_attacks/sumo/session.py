@@ -14,6 +14,7 @@ from typing import Any
 
 from sumo_attacks.core.errors import SimulationError
 from sumo_attacks.core.perception import Perception, VehicleState
+from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
 BACKENDS = ("libsumo", "traci")
 DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
@@ -42,12 +43,14 @@ class SumoSession:
         self._used: set[str] = set()  # chain vehicles read since the last step
         self._step_results: dict | None = None  # every subscription's results of this step, one call
         self._fresh: set[str] = set()  # (re)subscribed since the step: not in _step_results yet
+        self.package_versions: dict[str, str | None] = {}  # the SUMO packages and pyarrow, set by start
 
     # lifecycle -------------------------------------------------------------------------------
     def start(self, sumo_args: list[str]) -> None:
         from sumolib import checkBinary
 
-        self._api = importlib.import_module(self.backend)
+        self.package_versions = check_sumo_versions()  # the four SUMO wheels must be one release
+        self._api = import_libsumo() if self.backend == "libsumo" else importlib.import_module(self.backend)
         self._errors = tuple(
             e for e in (getattr(self._api, "TraCIException", None), getattr(getattr(self._api, "exceptions", None), "FatalTraCIError", None)) if e
         )
