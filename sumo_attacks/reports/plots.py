@@ -12,10 +12,9 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.campaigns.sweep import wilson_interval
+from sumo_attacks.core.stats import mean_interval, wilson_interval
 
 KINDS = ("heatmap", "curve", "onset")
-Z_95 = 1.959963984540054
 
 
 def ok_runs(frame):
@@ -66,7 +65,7 @@ def collision_onset(frame, x: str, by: Sequence[str], value: str = "collided"):
 
 
 def aggregate(frame, by: Sequence[str], value: str):
-    """Per group: mean of value and its 95 % interval (Wilson for a yes/no column, normal otherwise)."""
+    """Per group: n, mean of value and its 95 % interval (Wilson for a yes/no column, Student-t otherwise)."""
     if _is_bool(frame[value]):
         out = collision_probability(frame, by, value)
         return out.rename(columns={"p": "mean", "p_low": "low", "p_high": "high"})
@@ -78,9 +77,8 @@ def aggregate(frame, by: Sequence[str], value: str):
         key = key if isinstance(key, tuple) else (key,)
         vals = pd.to_numeric(part[value], errors="coerce").dropna()
         n = int(len(vals))
-        mean = float(vals.mean()) if n else math.nan
-        half = Z_95 * float(vals.std(ddof=1)) / math.sqrt(n) if n > 1 else 0.0
-        rows.append({**dict(zip(by, key)), "n": n, "mean": mean, "low": mean - half, "high": mean + half})
+        mean, low, high = mean_interval(vals.tolist())
+        rows.append({**dict(zip(by, key)), "n": n, "mean": mean, "low": low, "high": high})
     return pd.DataFrame(rows)
 
 
@@ -111,6 +109,14 @@ def filter_rows(frame, where: Sequence[str], source: str = "--where"):
 
 def _label(key: Sequence[Any], by: Sequence[str]) -> str:
     return ", ".join(f"{v}" if b in ("scenario", "powertrain", "attack") else f"{b}={v}" for b, v in zip(by, key))
+
+
+def _n_text(ns) -> str:
+    """The runs behind each point: "n=5", or "n=3-5" when points differ."""
+    ns = [int(n) for n in ns]
+    if not ns:
+        return "n=0"
+    return f"n={min(ns)}" if min(ns) == max(ns) else f"n={min(ns)}-{max(ns)}"
 
 
 def _title(frame, text: str) -> str:
@@ -161,7 +167,7 @@ def plot_heatmap(frame, x: str, y: Sequence[str], value: str, out: Path, source:
     ax.set_ylabel(", ".join(y))
     label = "collision probability" if value == "collided" else value
     fig.colorbar(im, ax=ax, label=label)
-    ax.set_title(_title(frame, label))
+    ax.set_title(_title(frame, f"{label} ({_n_text(table['n'])} runs per cell)"))
     return _save(fig, out)
 
 
@@ -170,7 +176,7 @@ def plot_curve(frame, x: str, value: str, out: Path, groups: Sequence[str] = (),
     _require(frame, [x, value, *groups, *([facet] if facet else [])], source)
     panels = sorted(frame[facet].dropna().unique(), key=str) if facet else [None]
     fig, axes = _figure(len(panels))
-    label = "collision probability (95 % Wilson CI)" if value == "collided" else f"{value} (mean, 95 % CI)"
+    label = "collision probability (95 % Wilson CI)" if value == "collided" else f"{value} (mean, 95 % Student-t CI)"
     for ax, panel in zip(axes, panels):
         part = frame if panel is None else frame[frame[facet] == panel]
         table = aggregate(part, [*groups, x], value)
@@ -179,15 +185,15 @@ def plot_curve(frame, x: str, value: str, out: Path, groups: Sequence[str] = (),
             key = key if isinstance(key, tuple) else (key,)
             line = line.sort_values(x)
             err = [line["mean"] - line["low"], line["high"] - line["mean"]]
-            drawn = ax.errorbar(line[x], line["mean"], yerr=err, marker="o", ms=3, capsize=3, label=_label(key, groups) or value)
+            name = f"{_label(key, groups) or value} ({_n_text(line['n'])})"
+            drawn = ax.errorbar(line[x], line["mean"], yerr=err, marker="o", ms=3, capsize=3, label=name)
             ax.fill_between(line[x], line["low"], line["high"], alpha=0.15, color=drawn[0].get_color())
         ax.set_xlabel(x)
         ax.set_ylabel(label)
         if value == "collided":
             ax.set_ylim(-0.02, 1.02)
         ax.set_title(f"{facet} = {panel}" if panel is not None else _title(frame, value))
-        if groups:
-            ax.legend(fontsize=8)
+        ax.legend(fontsize=8)  # the runs behind each point (n) are in the labels
     for ax in axes[len(panels):]:
         ax.set_visible(False)
     return _save(fig, out)
