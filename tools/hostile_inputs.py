@@ -58,16 +58,24 @@ cases = [
     ("`--window 1_0:20`", ["run", "paper-IV", "--attack", "dpda", "--window", "1_0:20", "--out", "D"]),
     ("`--targets ids:+1`", ["run", "paper-IV", "--attack", "dpda", "--targets", "ids:+1", "--out", "D"]),
     ("unknown attack (`--attack nope`)", ["run", "paper-IV", "--attack", "nope", "--out", "D"]),
+    ("SUMO packages of two releases (a `traci 1.27.0` dist-info first on the path)", ["@mixed", "run", "paper-IV", "--out", "D"]),
 ]
+fake = D / "fake" / "traci-1.27.0.dist-info"
+fake.mkdir(parents=True)
+(fake / "METADATA").write_text("Metadata-Version: 2.1\nName: traci\nVersion: 1.27.0\n")
 print("| input | command | exit | message |\n| --- | --- | --- | --- |")
 for what, args in cases:
+    env = ENV
+    if args[0] == "@mixed":
+        args = args[1:]
+        env = {**ENV, "PYTHONPATH": os.pathsep.join(p for p in (str(D / "fake"), ENV.get("PYTHONPATH", "")) if p)}
     if args[0] == "@tool":
         cmd = [sys.executable, str(ROOT / "tools" / "fcd_metrics.py"), *args[1:]]
         shown = "python tools/fcd_metrics.py " + " ".join(args[1:])
     else:
         cmd = CLI + args
         shown = "sumo-attacks " + " ".join(args)
-    p = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=120)
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
     lines = [l for l in p.stderr.strip().splitlines() if l.strip()]
     msg = lines[-1] if lines else p.stdout.strip().splitlines()[-1]
     assert "Traceback" not in p.stderr, p.stderr
