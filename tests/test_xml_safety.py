@@ -187,6 +187,7 @@ def _run_tool(argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
 def test_every_xml_tool_is_covered():
     """A new XML-reading tool under tools/ must get a hostile-input case here."""
     covered = {"fcd_metrics.py"}
+    covered.add("hostile_inputs.py")  # writes the hostile files itself, reads none a user hands it
     # benchmarks read no XML a user hands them, only what their own runs generate and write
     missing = [p.name for p in _tool_scripts()
                if _reads_xml(p) and p.name not in covered and not p.name.startswith("bench_")]
