@@ -14,6 +14,7 @@ from typing import Any
 
 from sumo_attacks.core.errors import SimulationError
 from sumo_attacks.core.perception import Perception, VehicleState
+from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
 BACKENDS = ("libsumo", "traci")
 DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
@@ -51,12 +52,14 @@ class SumoSession:
         # did: kept in every subscribe, and put back when we let the vehicle go
         self._theirs: dict[str, frozenset[int]] = {}
         self.adopted = False  # True when the simulation was started by someone else (attach)
+        self.package_versions: dict[str, str | None] = {}  # the SUMO packages and pyarrow, set by start
 
     # lifecycle -------------------------------------------------------------------------------
     def start(self, sumo_args: list[str]) -> None:
         from sumolib import checkBinary
 
-        self._api = importlib.import_module(self.backend)
+        self.package_versions = check_sumo_versions()  # the four SUMO wheels must be one release
+        self._api = import_libsumo() if self.backend == "libsumo" else importlib.import_module(self.backend)
         self._errors = _error_types(self._api)
         binary = checkBinary("sumo-gui" if self.gui else "sumo")
         if self.gui:
