@@ -1,9 +1,13 @@
-"""Where a sweep's runs execute: a local process pool (default) or a Dask distributed cluster.
+"""Where a campaign's runs execute: local worker processes (default) or a Dask distributed cluster.
 
-libsumo holds one simulation per process, so every run is one task in a worker process
-(never a thread), workers are started with 'forkserver' (or 'spawn'), never forked from a
-process that may hold a simulation. Each executor yields one results row per run as runs
-finish, in completion order; a failing run yields a failed row and the others go on.
+The one process pool of the code base: sweeps, `reproduce` and `beyond` all run here. libsumo
+holds one simulation per process, in-process, so every run is one task in a worker process
+(never a thread), and workers are started with 'forkserver' (or 'spawn'), never forked from a
+process that may hold a simulation. A task is any picklable object with a `run_id`; the
+executor calls `run_fn(task)` in a worker and yields its result as runs finish (completion
+order). A run that raises, crashes its worker or outlives the per-run timeout yields
+`fail_fn(task, error)` instead (computed in this process) and the others go on: a hung SUMO is
+stopped by killing the worker process that runs it ("timeout after S s").
 """
 
 from __future__ import annotations
@@ -14,63 +18,142 @@ import os
 import threading
 import time
 from collections import deque
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
-from typing import Callable, Iterator, Sequence
+from multiprocessing.connection import wait
+from typing import Any, Callable, Iterable, Iterator
 
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.campaigns.results import RunTask, execute_run, row_from_run_dir, write_failed_run
 
 log = logging.getLogger(__name__)
 
 EXECUTORS = ("local", "dask")
-RunFn = Callable[[RunTask], dict]
+#: [s] default per-run timeout: a paper run takes seconds, a large sumocfg run minutes
+DEFAULT_RUN_TIMEOUT_S = 600.0
+#: [s] how often a worker checks that the process that started it is still alive
+PARENT_POLL_S = 1.0
+#: [s] how long a worker may take to stop after it was told to
+STOP_GRACE_S = 5.0
+#: modules every worker needs, imported once in the forkserver (an ImportError there is ignored)
+PRELOAD = ("sumo_attacks.run.runner", "sumo_attacks.api", "sumo_attacks.campaigns.results", "sumo_attacks.run.detection",
+           "sumo_attacks.run.mitigation", "sumo_attacks.run.devices")
+
+RunFn = Callable[[Any], Any]
+FailFn = Callable[[Any, str], Any]
+#: called with each result; returns further tasks to queue (reproduce's mitigated twins and figures)
+ThenFn = Callable[[Any], Iterable[Any]]
 
 
 def mp_context():
     """'forkserver' where the platform has it (Linux), else 'spawn': no fork of a SUMO process."""
     methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(list(PRELOAD))
+    return ctx
 
 
-PARENT_POLL_S = 1.0
+def check_timeout(timeout_s: float | None) -> float | None:
+    """A per-run timeout in seconds (None or 0: none)."""
+    if timeout_s is None or timeout_s == 0:
+        return None
+    if isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float)) or not timeout_s > 0:
+        raise ConfigError("--run-timeout", str(timeout_s), "expected a number of seconds > 0 (0: no timeout)")
+    return float(timeout_s)
+
+
+def timeout_error(timeout_s: float) -> str:
+    return f"timeout after {timeout_s:g} s"
+
+
+def error_text(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
 
 
 def _exit_with_parent(parent_pid: int) -> None:
-    """Worker initializer: end this worker when the sweep process is gone (killed with SIGKILL).
-
-    ProcessPoolExecutor's workers would otherwise wait on their task queue for ever.
-    """
+    """End this worker when the process that started it is gone (killed with SIGKILL)."""
 
     def watch() -> None:
         while True:
             time.sleep(PARENT_POLL_S)
             try:
                 os.kill(parent_pid, 0)
-            except ProcessLookupError:
-                os._exit(3)
-            except PermissionError:  # the pid now belongs to another user's process: ours is gone
+            except (ProcessLookupError, PermissionError):  # gone (or the pid now belongs to another user)
                 os._exit(3)
 
     threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
 
 
-def _failed(task: RunTask, error: str) -> dict:
-    """Record a run the worker could not report on itself (its process died, or the task broke)."""
-    folder = write_failed_run(task, error)
-    return row_from_run_dir(folder)
+def _worker_main(conn, run_fn: RunFn, parent_pid: int) -> None:
+    """A worker process: receive a task, run it, send ("ok", result) or ("error", text); None stops."""
+    _exit_with_parent(parent_pid)
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        try:
+            reply = ("ok", run_fn(task))
+        except Exception as exc:  # noqa: BLE001 - the task function itself broke: reported, the worker goes on
+            reply = ("error", error_text(exc))
+        conn.send(reply)
+
+
+class _Worker:
+    """One worker process and the task it runs (the watchdog kills it when the task is late)."""
+
+    def __init__(self, ctx, run_fn: RunFn):
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_worker_main, args=(child, run_fn, os.getpid()), name="sumo-attacks-worker")
+        self.process.start()
+        child.close()
+        self.task: Any = None
+        self.deadline = float("inf")
+
+    def give(self, task: Any, timeout_s: float | None) -> None:
+        self.task = task
+        self.deadline = time.monotonic() + timeout_s if timeout_s else float("inf")
+        self.conn.send(task)
+
+    def take(self) -> tuple[Any, tuple[str, Any]]:
+        """(task, reply) of a finished task; reply ("died", text) when the process is gone."""
+        task, self.task, self.deadline = self.task, None, float("inf")
+        try:
+            return task, self.conn.recv()
+        except (EOFError, OSError):
+            self.process.join(STOP_GRACE_S)
+            code = self.process.exitcode
+            return task, ("died", f"WorkerDied: the worker process died while running it (exit code {code}; SUMO crashed?)")
+
+    def kill(self) -> None:
+        if self.process.is_alive():
+            self.process.kill()
+        self.process.join(STOP_GRACE_S)
+        self.conn.close()
+
+    def stop(self) -> None:
+        try:
+            self.conn.send(None)
+        except (OSError, ValueError):
+            pass
+        self.process.join(STOP_GRACE_S)
+        if self.process.is_alive():
+            self.kill()
+        else:
+            self.conn.close()
 
 
 class LocalExecutor:
-    """A pool of `workers` processes; at most one run per worker at a time."""
+    """`workers` worker processes on this machine; at most one run per worker at a time."""
 
     name = "local"
 
-    def __init__(self, workers: int, run_fn: RunFn = execute_run):
-        if workers < 1:
+    def __init__(self, workers: int, run_fn: RunFn, fail_fn: FailFn, timeout_s: float | None = DEFAULT_RUN_TIMEOUT_S):
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ConfigError("--workers", str(workers), "expected a whole number >= 1")
         self.workers = workers
-        self.run_fn = run_fn
+        self.run_fn, self.fail_fn = run_fn, fail_fn
+        self.timeout_s = check_timeout(timeout_s)
 
     def __enter__(self) -> "LocalExecutor":
         return self
@@ -78,72 +161,107 @@ class LocalExecutor:
     def __exit__(self, *exc: object) -> None:
         pass
 
-    def map_unordered(self, tasks: Sequence[RunTask]) -> Iterator[dict]:
+    def map_unordered(self, tasks: Iterable[Any], then: ThenFn | None = None) -> Iterator[Any]:
         pending = deque(tasks)
-        # runs in flight when a worker process died: which one killed it is unknown, so each is
-        # run again alone; one that kills its worker alone is recorded as failed
-        suspects: deque[RunTask] = deque()
+        if not pending:
+            return
         ctx = mp_context()
-        while pending or suspects:
-            solo = bool(suspects)
-            queue = suspects if solo else pending
-            limit = 1 if solo else self.workers
-            pool = ProcessPoolExecutor(
-                max_workers=min(limit, len(queue)), mp_context=ctx,
-                initializer=_exit_with_parent, initargs=(os.getpid(),),
-            )
-            in_flight: dict = {}
-            victims: list[RunTask] = []
-            try:
-                while (queue or in_flight) and not victims:
-                    while queue and len(in_flight) < limit:
-                        task = queue.popleft()
-                        in_flight[pool.submit(self.run_fn, task)] = task
-                    done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        task = in_flight.pop(future)
-                        try:
-                            yield future.result()
-                        except BrokenProcessPool:
-                            victims.append(task)
-                        except Exception as exc:  # noqa: BLE001 - the task function itself broke
-                            yield _failed(task, f"{type(exc).__name__}: {exc}")
-                victims.extend(in_flight.values())  # a dead worker breaks the pool: all in flight are lost
-            finally:
-                pool.shutdown(wait=True, cancel_futures=True)
-            if solo:
-                for task in victims:
-                    log.warning("run %s failed: its worker process died while running it alone", task.run_id)
-                    yield _failed(task, "WorkerDied: the worker process died while running it (SUMO crashed?)")
-            else:
-                suspects.extend(victims)
+        idle: list[_Worker] = []
+        busy: dict[Any, _Worker] = {}  # conn -> worker
+        try:
+            while pending or busy:
+                while pending and len(busy) < self.workers:
+                    worker = idle.pop() if idle else _Worker(ctx, self.run_fn)
+                    worker.give(pending.popleft(), self.timeout_s)
+                    busy[worker.conn] = worker
+                deadline = min(w.deadline for w in busy.values())
+                ready = wait(list(busy), timeout=max(0.0, deadline - time.monotonic()) if deadline != float("inf") else None)
+                results = []
+                for conn in ready:
+                    worker = busy.pop(conn)
+                    task, (status, value) = worker.take()
+                    if status == "ok":
+                        results.append(value)
+                        idle.append(worker)
+                    else:
+                        if status == "died":
+                            log.warning("run %s failed: %s", task.run_id, value)
+                            worker.kill()
+                        else:
+                            idle.append(worker)
+                        results.append(self.fail_fn(task, value))
+                now = time.monotonic()
+                for conn, worker in list(busy.items()):
+                    if worker.deadline <= now:  # hung (or far too slow): only killing its process stops libsumo
+                        busy.pop(conn)
+                        task = worker.task
+                        worker.kill()
+                        log.warning("run %s failed: %s", task.run_id, timeout_error(self.timeout_s))
+                        results.append(self.fail_fn(task, timeout_error(self.timeout_s)))
+                for result in results:
+                    if then is not None:
+                        pending.extend(then(result))
+                    yield result
+        finally:
+            for worker in list(busy.values()):
+                worker.kill()
+            for worker in idle:
+                worker.stop()
+
+
+def run_in_child(run_fn: RunFn, fail_fn: FailFn, task: Any, timeout_s: float | None) -> Any:
+    """Run one task in a fresh worker process with the timeout (for an executor whose own workers
+    are not ours to kill, such as Dask's); in this process when it may not start children."""
+    if multiprocessing.current_process().daemon:  # a daemonic Dask worker: no timeout possible
+        log.warning("run %s runs without its timeout: the worker process is daemonic "
+                    "(set distributed.worker.daemon: false)", getattr(task, "run_id", "?"))
+        try:
+            return run_fn(task)
+        except Exception as exc:  # noqa: BLE001
+            return fail_fn(task, error_text(exc))
+    worker = _Worker(mp_context(), run_fn)
+    try:
+        worker.give(task, timeout_s)
+        remaining = worker.deadline - time.monotonic()
+        if not wait([worker.conn], timeout=remaining if remaining != float("inf") else None):
+            worker.kill()
+            return fail_fn(task, timeout_error(timeout_s))
+        _, (status, value) = worker.take()
+        return value if status == "ok" else fail_fn(task, value)
+    finally:
+        worker.stop()
 
 
 class DaskExecutor:
     """Runs on a Dask distributed cluster: an existing one (`scheduler`) or a LocalCluster.
 
     The cluster's workers must see `--out` at the same path (one machine, or a shared
-    filesystem). A LocalCluster has `workers` single-threaded worker processes.
+    filesystem). A LocalCluster has `workers` single-threaded worker processes. Each run is a
+    child process of its Dask worker, so the timeout can kill it (the workers of an existing
+    cluster need `distributed.worker.daemon: false` for that).
     """
 
     name = "dask"
 
-    def __init__(self, workers: int, scheduler: str | None = None, run_fn: RunFn = execute_run):
+    def __init__(self, workers: int, run_fn: RunFn, fail_fn: FailFn, scheduler: str | None = None,
+                 timeout_s: float | None = DEFAULT_RUN_TIMEOUT_S):
         try:
-            import distributed  # noqa: F401
+            import distributed  # noqa: F401 - optional dependency, checked before anything runs
         except ImportError:
             raise ConfigError("--executor", "dask", "needs the dask distributed package: pip install 'dask[distributed]'") from None
-        if workers < 1:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ConfigError("--workers", str(workers), "expected a whole number >= 1")
         self.workers = workers
         self.scheduler = scheduler
-        self.run_fn = run_fn
+        self.run_fn, self.fail_fn = run_fn, fail_fn
+        self.timeout_s = check_timeout(timeout_s)
         self._cluster = None
         self._client = None
         self._logger_level = logging.NOTSET
 
     def __enter__(self) -> "DaskExecutor":
-        from distributed import Client, LocalCluster
+        import dask
+        from distributed import Client, LocalCluster  # optional dependency: imported only when used
 
         # distributed logs every worker start and stop at INFO; keep the terminal for the progress
         # bar unless the root logger asks for more (--debug)
@@ -158,13 +276,14 @@ class DaskExecutor:
             except (OSError, TimeoutError) as exc:
                 raise ConfigError("--scheduler", self.scheduler, f"cannot reach the Dask scheduler ({exc})") from None
         else:
-            self._cluster = LocalCluster(
-                n_workers=self.workers,
-                threads_per_worker=1,  # libsumo: one simulation per process at a time
-                processes=True,
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+            with dask.config.set({"distributed.worker.daemon": False}):  # a run is a child process of its worker
+                self._cluster = LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,  # libsumo: one simulation per process at a time
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
             self._client = Client(self._cluster)
         return self
 
@@ -178,37 +297,48 @@ class DaskExecutor:
             self._client = self._cluster = None
             logging.getLogger("distributed").setLevel(self._logger_level)
 
-    def map_unordered(self, tasks: Sequence[RunTask]) -> Iterator[dict]:
+    def map_unordered(self, tasks: Iterable[Any], then: ThenFn | None = None) -> Iterator[Any]:
         from distributed import as_completed
 
         if self._client is None:
             raise RuntimeError("use DaskExecutor as a context manager")
-        by_key = {}
-        futures = []
-        for task in tasks:
+        by_key: dict[str, Any] = {}
+        futures: list = []
+
+        def submit(task: Any):
             # key = run id: the scheduler never runs the same run twice at once
-            future = self._client.submit(self.run_fn, task, key=f"sumo-attacks-{task.run_id}", pure=False)
+            future = self._client.submit(run_in_child, self.run_fn, self.fail_fn, task, self.timeout_s,
+                                         key=f"sumo-attacks-{task.run_id}", pure=False)
             by_key[future.key] = task
             futures.append(future)
+            return future
+
+        queue = as_completed([submit(t) for t in tasks])
         try:
-            for future in as_completed(futures):
+            for future in queue:
                 task = by_key[future.key]
                 try:
-                    yield future.result()
+                    result = future.result()
                 except Exception as exc:  # noqa: BLE001 - KilledWorker, a lost worker, ...
-                    yield _failed(task, f"{type(exc).__name__}: {exc}")
+                    result = self.fail_fn(task, error_text(exc))
                 future.release()
+                if then is not None:
+                    for more in then(result):
+                        queue.add(submit(more))
+                yield result
         finally:
             for future in futures:
                 if not future.done():
                     future.cancel()
 
 
-def make_executor(kind: str, workers: int, scheduler: str | None = None, run_fn: RunFn = execute_run):
+def make_executor(kind: str, workers: int, run_fn: RunFn, fail_fn: FailFn, scheduler: str | None = None,
+                  timeout_s: float | None = DEFAULT_RUN_TIMEOUT_S):
+    """The executor of `kind` ("local" or "dask"), checked before anything runs."""
     if kind not in EXECUTORS:
         raise ConfigError("--executor", kind, f"expected one of {', '.join(EXECUTORS)}")
     if scheduler and kind != "dask":
         raise ConfigError("--scheduler", scheduler, "needs --executor dask")
     if kind == "dask":
-        return DaskExecutor(workers, scheduler, run_fn)
-    return LocalExecutor(workers, run_fn)
+        return DaskExecutor(workers, run_fn, fail_fn, scheduler, timeout_s)
+    return LocalExecutor(workers, run_fn, fail_fn, timeout_s)

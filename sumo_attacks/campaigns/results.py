@@ -9,7 +9,6 @@ rebuilt from the run folders, one row per run, and replaced atomically.
 
 from __future__ import annotations
 
-import csv
 import gzip
 import json
 import math
@@ -21,6 +20,12 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
+
+from sumo_attacks.campaigns.penetration import resolve_settings
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.reports.run_folder import RunFolder, number
+from sumo_attacks.run.outputs import json_text
+from sumo_attacks.run.runner import run_settings
 
 RESULTS_FILE = "results.parquet"
 RUNS_DIR = "runs"
@@ -59,10 +64,7 @@ def run_dir(out_dir: Path, run_id: str) -> Path:
 
 
 def read_run_json(folder: Path) -> dict | None:
-    try:
-        return json.loads((Path(folder) / "run.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
+    return RunFolder(folder).summary
 
 
 def is_finished(folder: Path) -> bool:
@@ -110,12 +112,6 @@ def _sweep_block(task: RunTask, resolved: Mapping[str, Any] | None) -> dict:
     }
 
 
-def _json(data: dict) -> str:
-    from sumo_attacks.run.outputs import json_text
-
-    return json_text(data)
-
-
 def _handle_fcd(folder: Path, mode: str) -> None:
     fcd = folder / "fcd.xml"
     if not fcd.is_file() or mode == "keep":
@@ -153,13 +149,19 @@ def write_failed_run(task: RunTask, error: str, details: str = "", resolved: Map
     return _finish_failed(task, tmp, error, details, resolved)
 
 
+def failed_row(task: RunTask, error: str) -> dict:
+    """The results row of a run its worker could not report on (the process died or timed out):
+    the failed run is recorded in its folder first (the executors' `fail_fn` of a sweep)."""
+    return row_from_run_dir(write_failed_run(task, error))
+
+
 def _finish_failed(task: RunTask, tmp: Path, error: str, details: str, resolved) -> Path:
     for path in list(tmp.iterdir()):
         if path.name != "sumo.log":  # keep SUMO's own log: it usually says why
             shutil.rmtree(path) if path.is_dir() else path.unlink()
     (tmp / "error.txt").write_text(details or error, encoding="utf-8")
     data = {"status": STATUS_FAILED, "error": error, "sweep": _sweep_block(task, resolved)}
-    (tmp / "run.json").write_text(_json(data), encoding="utf-8")
+    (tmp / "run.json").write_text(json_text(data), encoding="utf-8")
     final = run_dir(Path(task.out_dir), task.run_id)
     publish(tmp, final)
     return final
@@ -170,9 +172,6 @@ def execute_run(task: RunTask) -> dict:
 
     Any exception (bad input only found now, SUMO failing) makes a failed run, not an error.
     """
-    from sumo_attacks import api
-    from sumo_attacks.campaigns.sweep import resolve_settings
-
     root = runs_dir(Path(task.out_dir))
     root.mkdir(parents=True, exist_ok=True)
     tmp = root / f".{task.run_id}.part-{uuid.uuid4().hex[:8]}"
@@ -180,19 +179,14 @@ def execute_run(task: RunTask) -> dict:
     resolved = None
     try:
         resolved = resolve_settings(task.settings, task.source)
-        if "sumocfg" in resolved:
-            from sumo_attacks.campaigns.sweep import run_sumocfg
-
-            run_sumocfg(resolved, tmp)
-        else:
-            api.run(resolved, tmp)
+        run_settings(resolved, tmp, task.source)
         summary = read_run_json(tmp)
         if summary is None:
             raise RuntimeError("the run wrote no run.json")
         _handle_fcd(tmp, task.fcd)
         summary["status"] = STATUS_OK
         summary["sweep"] = _sweep_block(task, resolved)
-        (tmp / "run.json").write_text(_json(summary), encoding="utf-8")
+        (tmp / "run.json").write_text(json_text(summary), encoding="utf-8")
         final = run_dir(Path(task.out_dir), task.run_id)
         publish(tmp, final)
     except Exception as exc:  # noqa: BLE001 - isolation: one run's failure must not stop the sweep
@@ -220,31 +214,13 @@ def _cell_text(value: Any) -> str:
     return str(value)
 
 
-def _number(text: str) -> float:
-    try:
-        return float(text) if text != "" else math.nan
-    except ValueError:
-        return math.nan
-
-
-def _read_metrics(folder: Path) -> list[dict]:
-    return _read_csv(Path(folder) / "metrics.csv")
-
-
-def _read_csv(path: Path) -> list[dict]:
-    if not path.is_file():
-        return []
-    with path.open(encoding="utf-8", newline="") as fh:
-        return list(csv.DictReader(fh))
-
-
 def row_from_run_dir(folder: Path) -> dict:
     """One results row from a published run folder (the same for a fresh or a resumed run)."""
-    folder = Path(folder)
-    data = read_run_json(folder) or {}
+    run = RunFolder(folder)
+    data = run.summary or {}
     sweep = data.get("sweep") or {}
     row: dict[str, Any] = {
-        "run_id": sweep.get("run_id", folder.name),
+        "run_id": sweep.get("run_id", run.name),
         "status": data.get("status", STATUS_FAILED),
         "error": data.get("error") if data.get("status") != STATUS_OK else None,
     }
@@ -263,18 +239,18 @@ def row_from_run_dir(folder: Path) -> dict:
         row["collided"] = first is not None
         row["collisions"] = int(data.get("collisions", 0))
         row["wall_time_s"] = data.get("wall_time_s")
-        for m in _read_metrics(folder):
+        for m in run.metrics:
             # sumocfg runs have a group column: "all" vehicles (plain names) and "targeted" ones
             group = m.get("group") or "all"
             prefix = f"{m['phase']}_" if group == "all" else f"{group}_{m['phase']}_"
             for metric in PHASE_METRICS + DEVICE_METRICS:
                 if metric in m:
-                    row[prefix + metric] = (m[metric] == "true") if metric == "valid" else _number(m[metric])
+                    row[prefix + metric] = (m[metric] == "true") if metric == "valid" else number(m[metric])
         # detection (runs with `detection` or `mitigation`): per detector, e.g. consistency_latency_s
-        for d in _read_csv(folder / "detection_summary.csv"):
+        for d in run.detection:
             for metric in DETECTION_METRICS:
                 if metric in d:
-                    row[f"{d['detector']}_{metric}"] = _number(d[metric])
+                    row[f"{d['detector']}_{metric}"] = number(d[metric])
     else:
         row["first_collision_s"] = math.nan
         row["collided"] = None
@@ -327,8 +303,6 @@ def write_results(rows: Sequence[Mapping[str, Any]], out_dir: Path, meta: Mappin
 def read_results(path: Path):
     """A results.parquet as a DataFrame, and the sweep metadata stored with it."""
     import pyarrow.parquet as pq
-
-    from sumo_attacks.core.errors import ConfigError
 
     path = Path(path)
     if path.is_dir():

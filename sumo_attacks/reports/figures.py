@@ -7,12 +7,11 @@ first collision marked. Matplotlib runs on the Agg backend (files only, no displ
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 from sumo_attacks.campaigns.experiments import BASELINE, POWERTRAINS, TABLE_FAMILY, family
+from sumo_attacks.reports.run_folder import RunFolder, Series
 
 #: (family key, scenario) of every figure: the baseline in Scenario III and each attack in the
 #: scenario the paper shows it in; then the alternative readings, in the same scenario
@@ -33,45 +32,9 @@ ACC_COLOR = "#5a5a5a"  # ACC vehicles not attacked
 HDV_COLOR = "#b4b4b4"  # human-driven vehicles
 
 
-@dataclass
-class Series:
-    """One run's per-vehicle time series."""
-
-    times: dict[str, list[float]]
-    gaps: dict[str, list[float]]
-    speeds: dict[str, list[float]]
-    attacked: tuple[str, ...]
-    types: dict[str, str]  # vehicle id -> vType id
-    under_attack: bool  # False for the baseline: `attacked` are then the scenario's target positions
-    window_s: tuple[float, float] | None
-    first_collision_s: float | None
-    first_collider: str | None
-
-
 def read_series(run_dir: Path) -> Series:
     """The time series of one run folder (fcd.xml streamed, run.json, collisions.csv)."""
-    from sumo_attacks.sumo.fcd import iter_fcd
-
-    run_dir = Path(run_dir)
-    summary = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
-    times: dict[str, list[float]] = {}
-    gaps: dict[str, list[float]] = {}
-    speeds: dict[str, list[float]] = {}
-    types: dict[str, str] = {}
-    for s in iter_fcd(run_dir / "fcd.xml"):
-        if s.vehicle_id not in types:
-            types[s.vehicle_id] = s.vehicle_type
-        times.setdefault(s.vehicle_id, []).append(s.time_s)
-        speeds.setdefault(s.vehicle_id, []).append(s.speed_mps)
-        gaps.setdefault(s.vehicle_id, []).append(float("nan") if s.gap_m is None else s.gap_m)
-    collider = None
-    lines = (run_dir / "collisions.csv").read_text(encoding="utf-8").splitlines()
-    if len(lines) > 1:
-        collider = lines[1].split(",")[1]
-    attack = summary.get("attack", {}).get("name", "none")
-    window = tuple(summary["window_s"]) if attack != "none" and summary.get("window_s") else None
-    attacked = tuple(summary.get("attacked", ()))
-    return Series(times, gaps, speeds, attacked, types, attack != "none", window, summary.get("first_collision_s"), collider)
+    return RunFolder(run_dir).series()
 
 
 def _vehicle_order(ids) -> list[str]:
@@ -116,7 +79,7 @@ def _panel(ax, series: Series, values: dict[str, list[float]], ylabel: str, titl
 
 def plot_figure(ev_dir: Path, ice_dir: Path, out_path: Path, title: str) -> Path:
     """One 2x2 figure: (a) EV spacing, (b) EV speed, (c) ICE spacing, (d) ICE speed."""
-    import matplotlib
+    import matplotlib  # heavy (~0.5 s) and only needed to draw: not imported by the report or the runs
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

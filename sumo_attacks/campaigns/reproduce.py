@@ -1,0 +1,290 @@
+"""Running the catalog: the whole reproduction (`reproduce`) and the beyond-the-paper runs (`run_beyond`).
+
+Both run on the sweep's executor (sumo_attacks/campaigns/executors.py): one worker process per
+simulation at a time, a crashed or hung run reported as failed while the others finish. Every
+run goes through `run_settings`, into DIR/runs/<id>/.
+
+`reproduce`: every run carries SUMO's SSM and energy devices and, except the alternative
+readings, the detectors, so metrics.csv has the device columns and each run of the paper's
+families its detection_summary.csv. With mitigation "collided" (the default), each run of the
+six attacks of the paper's tables (TABLE_FAMILY) that collided is run again with the mitigation
+(its consistency detector on the attacked vehicles) into DIR/mitigated/<id>/, queued as soon as
+it has finished; "all" does so for every run of those six, "off" for none. A figure is queued as
+soon as both its powertrains' runs are done; the report is written last.
+
+`run_beyond`: every experiment with devices and detection into DIR/runs/<id>/ and (attacks) with
+the mitigation into DIR/mitigated/<id>/.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from tqdm import tqdm
+
+from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S, error_text, make_executor
+from sumo_attacks.campaigns.experiments import BASELINE, POWERTRAINS, TABLE_FAMILY, Experiment, paper_experiments
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.reports import figures as figs
+from sumo_attacks.reports import paper_report as report
+from sumo_attacks.run.outputs import json_text, write_text_atomic
+from sumo_attacks.run.runner import run_settings
+
+log = logging.getLogger(__name__)
+
+MITIGATION_CHOICES = ("collided", "all", "off")
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """What a worker reports back (small and picklable; the files are in run_dir)."""
+
+    id: str
+    run_dir: str
+    first_collision_s: float | None
+    wall_time_s: float
+    error: str | None = None
+    cpu_s: float = 0.0  # CPU time of the worker for this run (SUMO runs in-process through libsumo)
+    mitigated: bool = False  # a mitigated twin (DIR/mitigated/<id>/)
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One run of an experiment: its flat settings and folder."""
+
+    id: str
+    run_dir: str
+    settings: dict
+    mitigated: bool = False
+
+    @property
+    def run_id(self) -> str:  # unique among a campaign's tasks (a twin shares its run's id)
+        return f"{'mitigated' if self.mitigated else 'runs'}/{self.id}"
+
+
+@dataclass(frozen=True)
+class FigureTask:
+    job: tuple  # (ev_dir, ice_dir, out_path, title): sumo_attacks.reports.figures.figure_jobs
+
+    @property
+    def run_id(self) -> str:
+        return f"figures/{Path(self.job[2]).name}"
+
+
+@dataclass(frozen=True)
+class FigureRecord:
+    path: str | None  # None when the figure failed (logged; the report goes on)
+    cpu_s: float
+
+
+def reproduce_task(experiment: Experiment, out_dir: Path, mitigate: bool = False) -> RunTask:
+    """A run of the reproduction: devices and detection (the alternative readings: devices only);
+    the mitigated twin needs neither the devices nor the full detection, and pays for neither."""
+    settings = {**experiment.settings(), "devices": not mitigate, "detection": experiment.family.paper,
+                "mitigation": mitigate, "lean_mitigation": True}
+    folder = Path(out_dir) / ("mitigated" if mitigate else "runs") / experiment.id
+    return RunTask(experiment.id, str(folder), settings, mitigate)
+
+
+def beyond_task(experiment: Experiment, out_dir: Path, mitigate: bool = False) -> RunTask:
+    """A run of `sumo-attacks beyond`: devices and detection; the mitigated twin without the devices
+    (only V_avg and collisions are compared)."""
+    settings = {**experiment.settings(), "devices": not mitigate, "detection": True, "mitigation": mitigate}
+    folder = Path(out_dir) / ("mitigated" if mitigate else "runs") / experiment.id
+    return RunTask(experiment.id, str(folder), settings, mitigate)
+
+
+def run_job(task: RunTask | FigureTask) -> RunRecord | FigureRecord:
+    """In a worker: one run (through run_settings) or one figure."""
+    cpu = time.process_time()
+    if isinstance(task, FigureTask):
+        try:
+            path = figs.plot_job(task.job)
+        except Exception as exc:  # noqa: BLE001 - a figure that fails is logged; the report goes on
+            log.warning("figure %s failed: %s", Path(task.job[2]).name, error_text(exc))
+            path = None
+        return FigureRecord(path, time.process_time() - cpu)
+    started = time.perf_counter()
+    try:
+        result = run_settings(task.settings, Path(task.run_dir))
+    except Exception as exc:  # noqa: BLE001 - reported per run; the campaign goes on and names the failure
+        return RunRecord(task.id, task.run_dir, None, time.perf_counter() - started, error_text(exc),
+                         time.process_time() - cpu, task.mitigated)
+    return RunRecord(task.id, task.run_dir, result.first_collision_s, time.perf_counter() - started, None,
+                     time.process_time() - cpu, task.mitigated)
+
+
+def failed_job(task: RunTask | FigureTask, error: str) -> RunRecord | FigureRecord:
+    """A task whose worker died or timed out (the executors' `fail_fn`)."""
+    if isinstance(task, FigureTask):
+        log.warning("figure %s failed: %s", Path(task.job[2]).name, error)
+        return FigureRecord(None, 0.0)
+    return RunRecord(task.id, task.run_dir, None, 0.0, error, 0.0, task.mitigated)
+
+
+def default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _check(out_dir: Path, experiments: Sequence[Experiment], workers: int | None) -> int:
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError("--out", str(out_dir), "exists and is not a folder")
+    if not experiments:
+        raise ConfigError("experiments", "", "nothing to run")
+    ids = [e.id for e in experiments]
+    if len(set(ids)) != len(ids):
+        raise ConfigError("experiments", "id", "duplicate experiment ids")
+    workers = default_workers() if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError("--workers", str(workers), "expected at least 1")
+    return workers
+
+
+# --------------------------------------------------------------------------- the whole reproduction
+
+def wants_mitigation(experiment: Experiment, record: RunRecord, mitigation: str) -> bool:
+    """Whether the reproduction runs this experiment again with mitigation (paper attacks only)."""
+    if mitigation == "off" or record.error or experiment.family.key not in TABLE_FAMILY.values():
+        return False  # the six attacks of the paper's tables (not the baseline, other delays or alternative readings)
+    return mitigation == "all" or record.first_collision_s is not None
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    out_dir: Path
+    records: list[RunRecord]
+    figures: list[str]
+    report: Path
+    wall_time_s: float
+    cpu_s: float  # CPU time of all runs and figures, in whichever process they ran
+    mitigated: list[RunRecord] = ()  # the mitigated twins (DIR/mitigated/<id>/)
+
+    @property
+    def failed(self) -> list[RunRecord]:
+        return [r for r in self.records if r.error]
+
+
+def reproduce(
+    out_dir: Path,
+    *,
+    workers: int | None = None,
+    experiments: Sequence[Experiment] | None = None,
+    figures: bool = True,
+    progress: bool = True,
+    mitigation: str = "collided",
+    executor: str = "local",
+    scheduler: str | None = None,
+    run_timeout_s: float | None = DEFAULT_RUN_TIMEOUT_S,
+) -> Reproduction:
+    """Run the experiments (default: all of `paper_experiments()`), their mitigated twins (see
+    the module docstring), draw the figures whose runs exist, and write DIR/report.md with every
+    table as DIR/<table>.csv (and the beyond-the-paper tables, sumo_attacks/reports/beyond_report.py)."""
+    started = time.perf_counter()
+    out_dir = Path(out_dir)
+    experiments = list(paper_experiments() if experiments is None else experiments)
+    workers = _check(out_dir, experiments, workers)
+    if mitigation not in MITIGATION_CHOICES:
+        raise ConfigError("--mitigation", str(mitigation), f"expected one of {', '.join(MITIGATION_CHOICES)}")
+    engine = make_executor(executor, min(workers, len(experiments)), run_job, failed_job, scheduler, run_timeout_s)
+    by_id = {e.id: e for e in experiments}
+    ids = set(by_id)
+    wanted = [(key, scenario) for key, scenario in figs.FIGURES
+              if all(f"{key}_{scenario}_{pt}" in ids for pt in POWERTRAINS)] if figures else []
+    done: set[str] = set()
+
+    def then(rec: RunRecord | FigureRecord) -> list:
+        # a mitigated twin or a figure is queued as soon as its runs are done, so no worker idles at the end
+        if not isinstance(rec, RunRecord) or rec.mitigated:
+            return []
+        more: list = []
+        if wants_mitigation(by_id[rec.id], rec, mitigation):
+            more.append(reproduce_task(by_id[rec.id], out_dir, mitigate=True))
+        if not rec.error:
+            done.add(rec.id)
+        for key, scenario in list(wanted):
+            jobs = figs.figure_jobs(out_dir, done, ((key, scenario),))
+            if jobs:
+                wanted.remove((key, scenario))
+                more.append(FigureTask(jobs[0]))
+        return more
+
+    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
+    records: dict[str, RunRecord] = {}
+    twins: list[RunRecord] = []
+    finished: dict[str, float] = {}  # figure path -> CPU s
+    bar = tqdm(total=len(experiments), desc="reproduce", unit="run", file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    try:
+        with engine:
+            for rec in engine.map_unordered([reproduce_task(e, out_dir) for e in experiments], then):
+                if isinstance(rec, FigureRecord):
+                    if rec.path is not None:
+                        finished[rec.path] = rec.cpu_s
+                elif rec.mitigated:
+                    twins.append(rec)
+                else:
+                    records[rec.id] = rec
+                    bar.update(1)
+    finally:
+        bar.close()
+    runs = [records[e.id] for e in experiments]
+    order = {figs.figure_name(k, s): i for i, (k, s) in enumerate(figs.FIGURES)}
+    drawn = sorted(finished, key=lambda f: order.get(Path(f).name, len(order)))
+    outcomes = report.load_outcomes(out_dir, experiments, {r.id: r.error for r in runs if r.error})
+    mitigated = sorted(twins, key=lambda r: r.id)
+    cpu_s = sum(r.cpu_s for r in runs) + sum(r.cpu_s for r in mitigated) + sum(finished.values())
+    wall = time.perf_counter() - started
+    written = report.write_report(out_dir, outcomes, drawn, wall)
+    _write_timing(out_dir, workers, wall, runs, finished, mitigated)
+    return Reproduction(out_dir, runs, drawn, written["report"], wall, cpu_s, mitigated)
+
+
+def _write_timing(out_dir: Path, workers: int, wall_s: float, records: Sequence[RunRecord], figures_cpu: dict[str, float],
+                  mitigated: Sequence[RunRecord] = ()) -> None:
+    """DIR/reproduce.json: where the time went (wall and CPU per run, mitigated twin and figure)."""
+    def entry(r: RunRecord) -> dict[str, Any]:
+        return {"wall_s": round(r.wall_time_s, 3), "cpu_s": round(r.cpu_s, 3), "first_collision_s": r.first_collision_s, "error": r.error}
+
+    data = {
+        "workers": workers,
+        "wall_time_s": round(wall_s, 3),
+        "cpu_s": round(sum(r.cpu_s for r in records) + sum(r.cpu_s for r in mitigated) + sum(figures_cpu.values()), 3),
+        "runs": {r.id: entry(r) for r in records},
+        "mitigated": {r.id: entry(r) for r in mitigated},
+        "figures": {Path(f).name: {"cpu_s": round(c, 3)} for f, c in figures_cpu.items()},
+    }
+    write_text_atomic(Path(out_dir) / "reproduce.json", json_text(data))
+
+
+# --------------------------------------------------------------------------- beyond the paper
+
+def run_beyond(out_dir: Path, experiments: Sequence[Experiment], *, workers: int = 2, mitigation: bool = True,
+               progress: bool = True, executor: str = "local", scheduler: str | None = None,
+               run_timeout_s: float | None = DEFAULT_RUN_TIMEOUT_S) -> list[RunRecord]:
+    """Every experiment into DIR/runs/<id>/ and (attacks) mitigated into DIR/mitigated/<id>/;
+    the records sorted (runs first, then the twins, each by id)."""
+    out_dir = Path(out_dir)
+    experiments = list(experiments)
+    workers = _check(out_dir, experiments, workers)
+    tasks = [beyond_task(e, out_dir) for e in experiments]
+    if mitigation:
+        tasks += [beyond_task(e, out_dir, mitigate=True) for e in experiments if e.family.key != BASELINE.key]
+    engine = make_executor(executor, min(workers, len(tasks)), run_job, failed_job, scheduler, run_timeout_s)
+    records = []
+    bar = tqdm(total=len(tasks), desc="beyond", unit="run", file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    try:
+        with engine:
+            for rec in engine.map_unordered(tasks):
+                records.append(rec)
+                bar.update(1)
+    finally:
+        bar.close()
+    return sorted(records, key=lambda r: (r.mitigated, r.id))

@@ -1,0 +1,141 @@
+"""The one reader of a run folder (what `sumo-attacks run` and every campaign write, docs/outputs.md).
+
+`RunFolder(path)` reads each file the first time it is asked for and keeps it: run.json, the
+metrics.csv rows, collisions.csv, detection_summary.csv, mitigation.csv, energy.csv and, for the
+figures, the per-vehicle time series of fcd.xml (streamed). The paper report, the beyond report,
+a sweep's results table and the figures all read run folders through it.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+from sumo_attacks.sumo.fcd import iter_fcd
+
+
+def read_csv_rows(path: Path) -> list[dict]:
+    """The rows of a CSV file as dicts ([] when the file does not exist)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with path.open(encoding="utf-8", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def number(text: str | None) -> float:
+    """A CSV cell as a float; NaN for an empty or unreadable cell."""
+    try:
+        return float(text) if text not in (None, "") else math.nan
+    except ValueError:
+        return math.nan
+
+
+@dataclass
+class Series:
+    """One run's per-vehicle time series (for the figures)."""
+
+    times: dict[str, list[float]]
+    gaps: dict[str, list[float]]
+    speeds: dict[str, list[float]]
+    attacked: tuple[str, ...]
+    types: dict[str, str]  # vehicle id -> vType id
+    under_attack: bool  # False for the baseline: `attacked` are then the scenario's target positions
+    window_s: tuple[float, float] | None
+    first_collision_s: float | None
+    first_collider: str | None
+
+
+class RunFolder:
+    """A run folder, read lazily; every property reads its file once."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+
+    @property
+    def name(self) -> str:
+        return self.path.name
+
+    @property
+    def finished(self) -> bool:
+        """run.json is written last: a folder without it holds no finished run."""
+        return (self.path / "run.json").is_file()
+
+    @cached_property
+    def summary(self) -> dict | None:
+        """run.json, or None when it is missing or unreadable."""
+        try:
+            data = json.loads((self.path / "run.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        return data if isinstance(data, dict) else None
+
+    @cached_property
+    def metrics(self) -> list[dict]:
+        """metrics.csv: one row per phase (and group, for sumocfg runs), cells as text."""
+        return read_csv_rows(self.path / "metrics.csv")
+
+    @cached_property
+    def metrics_by_phase(self) -> dict[str, dict]:
+        return {r["phase"]: r for r in self.metrics}
+
+    @cached_property
+    def collisions(self) -> list[dict]:
+        """collisions.csv: one row per collision event, in time order."""
+        return read_csv_rows(self.path / "collisions.csv")
+
+    @cached_property
+    def detection(self) -> list[dict]:
+        """detection_summary.csv: one row per detector."""
+        return read_csv_rows(self.path / "detection_summary.csv")
+
+    @cached_property
+    def mitigation(self) -> list[dict]:
+        return read_csv_rows(self.path / "mitigation.csv")
+
+    @cached_property
+    def energy(self) -> list[dict]:
+        return read_csv_rows(self.path / "energy.csv")
+
+    @property
+    def first_collision_s(self) -> float | None:
+        """As run.json records it."""
+        return (self.summary or {}).get("first_collision_s")
+
+    @property
+    def first_pair(self) -> tuple[str, str] | None:
+        """(collider, victim) of the first collision."""
+        rows = self.collisions
+        return (rows[0]["collider"], rows[0]["victim"]) if rows else None
+
+    def series(self) -> Series:
+        """The per-vehicle time series of fcd.xml (streamed, not kept), with run.json's attack and window."""
+        summary = self.summary or {}
+        times: dict[str, list[float]] = {}
+        gaps: dict[str, list[float]] = {}
+        speeds: dict[str, list[float]] = {}
+        types: dict[str, str] = {}
+        for s in iter_fcd(self.path / "fcd.xml"):
+            if s.vehicle_id not in types:
+                types[s.vehicle_id] = s.vehicle_type
+            times.setdefault(s.vehicle_id, []).append(s.time_s)
+            speeds.setdefault(s.vehicle_id, []).append(s.speed_mps)
+            gaps.setdefault(s.vehicle_id, []).append(float("nan") if s.gap_m is None else s.gap_m)
+        pair = self.first_pair
+        attack = summary.get("attack", {}).get("name", "none")
+        window = tuple(summary["window_s"]) if attack != "none" and summary.get("window_s") else None
+        attacked = tuple(summary.get("attacked", ()))
+        return Series(times, gaps, speeds, attacked, types, attack != "none", window, summary.get("first_collision_s"),
+                      pair[0] if pair else None)
+
+
+def run_folders(folder: Path) -> list[RunFolder]:
+    """The finished run folders directly under folder, by name."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    return [RunFolder(p) for p in sorted(folder.iterdir()) if (p / "run.json").is_file()]
