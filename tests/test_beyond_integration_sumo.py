@@ -76,7 +76,7 @@ def test_sweep_carries_the_device_and_detection_columns(tmp_path):
 
 
 def test_sumocfg_sweep_refuses_the_ring_only_switches(tmp_path):
-    from sumo_attacks.campaigns.sweep import check_sumocfg
+    from sumo_attacks.campaigns.sumocfg_settings import check_sumocfg
 
     cfg = tmp_path / "x.sumocfg"
     cfg.write_text("<configuration/>")

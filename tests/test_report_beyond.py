@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from sumo_attacks.reports.beyond_report import (
-    build, detection_attack_rows, energy_rows, mitigation_rows, read_runs, ssm_attack_rows, ssm_rows, write_beyond_report,
+from sumo_attacks.reports.beyond_report import write_beyond_report
+from sumo_attacks.reports.beyond_tables import (
+    build, detection_attack_rows, energy_rows, mitigation_rows, read_runs, ssm_attack_rows, ssm_rows,
 )
 
 METRICS = "phase,start_s,end_s,v_avg_mps,vsd_mean_mps,ssd_mean_m,thw_mean_s,valid,min_ttc_s,max_drac_mps2,min_ttc_fleet_s,acc_kwh_per_100km,acc_l_per_100km,hdv_l_per_100km\n"
@@ -108,7 +109,7 @@ def test_split_settings_takes_the_beyond_keys_and_refuses_non_booleans():
 
 def test_paper_shorter_ttc_column_beside_the_ssm_one(folder):
     from sumo_attacks.core import paper_data as paper
-    from sumo_attacks.reports.beyond_report import paper_mark, ssm_paper_rows
+    from sumo_attacks.reports.beyond_tables import paper_mark, ssm_paper_rows
 
     marks = paper.risk_classification()
     for attack in ("dpda", "fa", "ba", "pa"):
@@ -124,7 +125,7 @@ def test_paper_shorter_ttc_column_beside_the_ssm_one(folder):
 
 
 def test_costlier_powertrain_ignores_changes_within_the_tolerance():
-    from sumo_attacks.reports.beyond_report import ENERGY_TOLERANCE_PCT, _costlier
+    from sumo_attacks.reports.beyond_tables import ENERGY_TOLERANCE_PCT, _costlier
 
     assert _costlier({"ev_change_pct": -11.1, "ice_change_pct": 51.4}) == "ice"
     assert _costlier({"ev_change_pct": 12.0, "ice_change_pct": 4.1}) == "ev"

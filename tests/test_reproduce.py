@@ -10,11 +10,13 @@ import pytest
 
 from sumo_attacks.core import paper_data as paper
 from sumo_attacks.campaigns.experiments import (
-    ALTERNATIVES, PAPER_FAMILIES, POWERTRAINS, SCENARIOS, Experiment, family, paper_experiments, reproduce, select,
+    ALTERNATIVES, PAPER_FAMILIES, POWERTRAINS, SCENARIOS, Experiment, family, paper_experiments, select,
 )
-from sumo_attacks.reports.paper_report import (
-    MISSING, Outcome, Results, attack_performance_rows, build_tables, cell, claims, comparison_marks,
-    render_markdown, risk_class, risk_rows, write_report,
+from sumo_attacks.campaigns.reproduce import reproduce
+from sumo_attacks.reports.paper_claims import claims
+from sumo_attacks.reports.paper_report import build_tables, render_markdown, write_report
+from sumo_attacks.reports.paper_tables import (
+    MISSING, Outcome, Results, attack_performance_rows, cell, comparison_marks, risk_class, risk_rows,
 )
 
 PHASE_END = {"pre": 60.0, "during": 90.0, "post": 120.0}

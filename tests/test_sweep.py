@@ -10,16 +10,10 @@ import pytest
 from sumo_attacks.cli import main
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.campaigns.results import results_frame
-from sumo_attacks.campaigns.sweep import (
-    SampleParam,
-    SampleSpec,
-    draw_fleet,
-    load_sweep,
-    parse_sweep,
-    resolve_settings,
-    run_id,
-    wilson_interval,
-)
+from sumo_attacks.campaigns.penetration import draw_fleet, resolve_settings
+from sumo_attacks.campaigns.run_ids import run_id
+from sumo_attacks.campaigns.stats import wilson_interval
+from sumo_attacks.campaigns.sweep_file import SampleParam, SampleSpec, load_sweep, parse_sweep
 
 SHORT = 'simulation.duration_s = 20.0\nwindow = "5:10"\nphases.pre = [0.0, 5.0]\nphases.during = [5.0, 10.0]\nphases.post = [10.0, 20.0]\n'
 

@@ -10,7 +10,7 @@ import pytest
 
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.campaigns.executors import LocalExecutor
-from sumo_attacks.campaigns.results import RESULTS_FILE, RunTask, execute_run, read_results
+from sumo_attacks.campaigns.results import RESULTS_FILE, RunTask, execute_run, failed_row, read_results
 from sumo_attacks.campaigns.sweep import load_sweep, run_sweep
 
 pytestmark = pytest.mark.sumo
@@ -92,7 +92,7 @@ def test_a_run_that_kills_its_worker_is_failed_and_the_others_finish(tmp_path, s
     sweep = load_sweep(write(tmp_path, f'[base]\nattack = "dpda"\n{SHORT}[grid]\nscenario = ["{good}", "{doomed}"]\ndelay_s = [1.0, 2.0]\n'))
     out = tmp_path / "out"
     tasks = [RunTask(r.run_id, r.settings, r.swept, str(out), "keep", sweep.source) for r in sweep.runs()]
-    rows = {row["run_id"]: row for row in LocalExecutor(2, run_fn=crash_if_doomed).map_unordered(tasks)}
+    rows = {row["run_id"]: row for row in LocalExecutor(2, crash_if_doomed, failed_row).map_unordered(tasks)}
     assert len(rows) == 4
     for rid, row in rows.items():
         if "doomed" in rid:

@@ -33,6 +33,7 @@ from sumo_attacks.campaigns.experiments import BASELINE, POWERTRAINS, TABLE_FAMI
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.reports import figures as figs
 from sumo_attacks.reports import paper_report as report
+from sumo_attacks.reports.paper_tables import load_outcomes
 from sumo_attacks.run.outputs import json_text, write_text_atomic
 from sumo_attacks.run.runner import run_settings
 
@@ -238,7 +239,7 @@ def reproduce(
     runs = [records[e.id] for e in experiments]
     order = {figs.figure_name(k, s): i for i, (k, s) in enumerate(figs.FIGURES)}
     drawn = sorted(finished, key=lambda f: order.get(Path(f).name, len(order)))
-    outcomes = report.load_outcomes(out_dir, experiments, {r.id: r.error for r in runs if r.error})
+    outcomes = load_outcomes(out_dir, experiments, {r.id: r.error for r in runs if r.error})
     mitigated = sorted(twins, key=lambda r: r.id)
     cpu_s = sum(r.cpu_s for r in runs) + sum(r.cpu_s for r in mitigated) + sum(finished.values())
     wall = time.perf_counter() - started

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S
+
 
 def register(sub) -> None:
     p = sub.add_parser("beyond", help="runs with SUMO's SSM/emission devices, detectors and mitigation; write beyond.md, CSVs and a figure")
@@ -13,15 +15,17 @@ def register(sub) -> None:
     p.add_argument("--only", metavar="FAMILY[,FAMILY...]", help="only these families, e.g. baseline,ba,eventual-stop (default: all)")
     p.add_argument("--scenarios", metavar="S[,S...]", default="I,II,III,IV", help="paper scenarios (default: I,II,III,IV)")
     p.add_argument("--no-mitigation", action="store_true", help="skip the mitigated twins")
+    p.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S, metavar="S",
+                   help=f"stop a run after S seconds and report it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")
     p.add_argument("--report-only", action="store_true", help="only (re)write the report from the runs in DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=handle)
 
 
 def handle(args: argparse.Namespace) -> int:
-    from sumo_attacks.campaigns.beyond import beyond_experiments, beyond_families, run_beyond
+    from sumo_attacks.campaigns.experiments import SCENARIOS, beyond_experiments, beyond_families
+    from sumo_attacks.campaigns.reproduce import run_beyond
     from sumo_attacks.core.errors import ConfigError
-    from sumo_attacks.campaigns.experiments import SCENARIOS
     from sumo_attacks.reports.beyond_report import write_beyond_report
 
     if args.workers < 1:
@@ -40,7 +44,8 @@ def handle(args: argparse.Namespace) -> int:
     failed = []
     if not args.report_only:
         records = run_beyond(args.out, beyond_experiments(families, scenarios), workers=args.workers,
-                             mitigation=not args.no_mitigation, progress=not args.no_progress)
+                             mitigation=not args.no_mitigation, progress=not args.no_progress,
+                             run_timeout_s=args.run_timeout)
         failed = [r for r in records if r.error]
         for r in failed:
             print(f"failed: {'mitigated/' if r.mitigated else ''}{r.id}: {r.error}")

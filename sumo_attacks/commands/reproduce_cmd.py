@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S
+
 
 def register(sub) -> None:
     p = sub.add_parser("reproduce", help="run every experiment of the paper in parallel; write report.md, CSVs and figures")
@@ -15,6 +17,8 @@ def register(sub) -> None:
     p.add_argument("--mitigation", choices=("collided", "all", "off"), default="collided",
                    help="run the six attacks of the paper's tables again with the mitigation: where they collided "
                         "(default), always, or never (docs/beyond.md)")
+    p.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S, metavar="S",
+                   help=f"stop a run after S seconds and report it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=handle)
@@ -22,7 +26,8 @@ def register(sub) -> None:
 
 def handle(args: argparse.Namespace) -> int:
     from sumo_attacks.core.errors import ConfigError
-    from sumo_attacks.campaigns.experiments import family, paper_experiments, reproduce, select
+    from sumo_attacks.campaigns.experiments import family, paper_experiments, select
+    from sumo_attacks.campaigns.reproduce import reproduce
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", str(args.workers), "expected at least 1")
@@ -36,7 +41,8 @@ def handle(args: argparse.Namespace) -> int:
                 raise ConfigError("--only", k, exc.problem) from None
         experiments = select(experiments, keys)
     result = reproduce(args.out, workers=args.workers, experiments=experiments,
-                       figures=not args.no_figures, progress=not args.no_progress, mitigation=args.mitigation)
+                       figures=not args.no_figures, progress=not args.no_progress, mitigation=args.mitigation,
+                       run_timeout_s=args.run_timeout)
     failed = result.failed
     failed = failed + [r for r in result.mitigated if r.error]
     print(f"{len(result.records)} runs and {len(result.mitigated)} mitigated ({len(failed)} failed), {len(result.figures)} figures, "

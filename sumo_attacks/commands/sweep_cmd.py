@@ -6,6 +6,8 @@ import argparse
 import os
 from pathlib import Path
 
+from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S
+
 
 def register(sub) -> None:
     p = sub.add_parser("sweep", help="run a parameter sweep (a SWEEP.toml, or a bundled study such as dpda-delay)")
@@ -15,6 +17,8 @@ def register(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue a sweep in DIR: skip finished runs, rerun the others")
     p.add_argument("--executor", choices=("local", "dask"), default="local", help="local process pool (default) or Dask distributed")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)")
+    p.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S, metavar="S",
+                   help=f"stop a run after S seconds and record it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")
     p.add_argument("--dry-run", action="store_true", help="check the sweep file and list its runs; run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=handle)
@@ -43,6 +47,7 @@ def handle(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         progress=not args.no_progress,
         runs=runs,
+        run_timeout_s=args.run_timeout,
     )
     print(
         f"{sweep.name}: {outcome.total} runs ({outcome.ok} ok, {outcome.failed} failed, {outcome.skipped} already done) "

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.campaigns.sweep import wilson_interval
+from sumo_attacks.campaigns.stats import wilson_interval
 
 KINDS = ("heatmap", "curve", "onset")
 Z_95 = 1.959963984540054
