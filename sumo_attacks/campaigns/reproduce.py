@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -126,6 +127,8 @@ def failed_job(task: RunTask | FigureTask, error: str) -> RunRecord | FigureReco
     if isinstance(task, FigureTask):
         log.warning("figure %s failed: %s", Path(task.job[2]).name, error)
         return FigureRecord(None, 0.0)
+    for work in Path(task.run_dir).glob(".run-*"):  # the killed run's working folder (sumo_attacks/run/runner.py)
+        shutil.rmtree(work, ignore_errors=True)
     return RunRecord(task.id, task.run_dir, None, 0.0, error, 0.0, task.mitigated)
 
 

@@ -151,8 +151,16 @@ def write_failed_run(task: RunTask, error: str, details: str = "", resolved: Map
 
 def failed_row(task: RunTask, error: str) -> dict:
     """The results row of a run its worker could not report on (the process died or timed out):
-    the failed run is recorded in its folder first (the executors' `fail_fn` of a sweep)."""
-    return row_from_run_dir(write_failed_run(task, error))
+    the failed run is recorded in its folder first (the executors' `fail_fn` of a sweep). The
+    temporary folder the worker left behind becomes the failed run's folder: SUMO's log in it
+    usually says why."""
+    root = runs_dir(Path(task.out_dir))
+    leftovers = sorted(root.glob(f".{task.run_id}.part-*")) if root.is_dir() else []
+    if not leftovers:
+        return row_from_run_dir(write_failed_run(task, error))
+    for other in leftovers[1:]:
+        shutil.rmtree(other, ignore_errors=True)
+    return row_from_run_dir(_finish_failed(task, leftovers[0], error, "", None))
 
 
 def _finish_failed(task: RunTask, tmp: Path, error: str, details: str, resolved) -> Path:

@@ -1,0 +1,78 @@
+"""The executor every campaign runs on: a run that hangs is killed at its timeout, one that kills
+its worker or raises is reported, and the others finish."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks.campaigns.executors import LocalExecutor, check_timeout
+from sumo_attacks.core.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Task:
+    run_id: str
+
+
+def work(task: Task) -> str:
+    if task.run_id == "hang":
+        time.sleep(120)  # a hung SUMO: nothing short of killing the process stops it
+    if task.run_id == "crash":
+        os._exit(7)  # SUMO dying hard takes its process with it
+    if task.run_id == "raise":
+        raise ValueError("bad input found late")
+    return f"{task.run_id} ok in {os.getpid()}"
+
+
+def failed(task: Task, error: str) -> str:
+    return f"{task.run_id} failed: {error}"
+
+
+def test_a_hung_run_is_killed_at_its_timeout_and_the_others_finish():
+    started = time.monotonic()
+    results = list(LocalExecutor(2, work, failed, timeout_s=3).map_unordered([Task("hang"), Task("a"), Task("b"), Task("c")]))
+    assert time.monotonic() - started < 60
+    assert sorted(r.split(" in ")[0] for r in results) == ["a ok", "b ok", "c ok", "hang failed: timeout after 3 s"]
+
+
+def test_a_crash_or_an_exception_fails_that_run_only():
+    results = list(LocalExecutor(2, work, failed, timeout_s=60).map_unordered([Task("crash"), Task("raise"), Task("a"), Task("b")]))
+    by_id = {r.split(" ")[0]: r for r in results}
+    assert by_id["crash"].startswith("crash failed: WorkerDied") and "exit code 7" in by_id["crash"]
+    assert by_id["raise"] == "raise failed: ValueError: bad input found late"
+    assert by_id["a"].startswith("a ok") and by_id["b"].startswith("b ok")
+
+
+def test_results_can_queue_more_tasks_and_workers_are_reused():
+    def then(result: str):
+        rid = result.split(" ")[0]
+        return [Task(rid + "+")] if len(rid) < 3 else []
+
+    results = list(LocalExecutor(1, work, failed).map_unordered([Task("a")], then))
+    assert [r.split(" ")[0] for r in results] == ["a", "a+", "a++"]
+    assert len({r.split(" in ")[1] for r in results}) == 1  # one worker process did all three
+
+
+def test_timeout_must_be_positive():
+    assert check_timeout(0) is None and check_timeout(None) is None and check_timeout(2) == 2.0
+    with pytest.raises(ConfigError):
+        check_timeout(-1)
+
+
+@pytest.mark.sumo
+def test_a_sweep_run_over_its_timeout_is_a_failed_run(tmp_path: Path):
+    from sumo_attacks.campaigns.results import read_run_json
+    from sumo_attacks.campaigns.sweep import parse_sweep, run_sweep
+
+    sweep = parse_sweep({"base": {"scenario": "paper-IV", "attack": "dpda", "simulation.duration_s": 120.0},
+                         "grid": {"delay_s": [1.0]}}, "timeout.toml")
+    outcome = run_sweep(sweep, tmp_path / "out", workers=1, progress=False, run_timeout_s=0.5)
+    assert (outcome.ok, outcome.failed) == (0, 1)
+    (folder,) = (tmp_path / "out" / "runs").iterdir()  # the killed worker's temporary folder became it
+    data = read_run_json(folder)
+    assert data["status"] == "failed" and data["error"] == "timeout after 0.5 s"
