@@ -203,8 +203,19 @@ class LocalExecutor:
                         pending.extend(then(result))
                     yield result
         finally:
+            # stopped early (Ctrl-C, SIGTERM, the consumer gone): the runs in flight finish and
+            # publish, within their timeout; a second interrupt kills them
             for worker in list(busy.values()):
-                worker.kill()
+                left = worker.deadline - time.monotonic()
+                try:
+                    ready = wait([worker.conn], timeout=None if left == float("inf") else max(0.0, left))
+                except KeyboardInterrupt:
+                    ready = []
+                if ready:
+                    worker.take()
+                    worker.stop()
+                else:
+                    worker.kill()
             for worker in idle:
                 worker.stop()
 
