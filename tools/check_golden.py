@@ -19,7 +19,7 @@ from pathlib import Path
 
 from sumo_attacks.campaigns.executors import make_executor
 from sumo_attacks.campaigns.experiments import paper_experiments
-from sumo_attacks.campaigns.reproduce import RunTask, default_workers, failed_job, reproduce, run_job
+from sumo_attacks.campaigns.reproduce import ExperimentTask, default_workers, failed_job, reproduce, run_job
 
 GOLDEN = Path(__file__).resolve().parent.parent / "tests" / "golden" / "ring"
 #: golden folder -> the folder of the fresh outputs under DIR
@@ -52,7 +52,7 @@ def compare(out: Path, sets) -> list[str]:
 
 def run_plain(out: Path, workers: int) -> list[str]:
     experiments = paper_experiments()
-    tasks = [RunTask(e.id, str(out / "plain" / e.id), e.settings()) for e in experiments]
+    tasks = [ExperimentTask(e.id, str(out / "plain" / e.id), e.settings()) for e in experiments]
     with make_executor("local", workers, run_job, failed_job) as engine:
         return [f"plain/{r.id}: {r.error}" for r in engine.map_unordered(tasks) if r.error]
 

@@ -57,7 +57,7 @@ class RunRecord:
 
 
 @dataclass(frozen=True)
-class RunTask:
+class ExperimentTask:
     """One run of an experiment: its flat settings and folder."""
 
     id: str
@@ -85,24 +85,24 @@ class FigureRecord:
     cpu_s: float
 
 
-def reproduce_task(experiment: Experiment, out_dir: Path, mitigate: bool = False) -> RunTask:
+def reproduce_task(experiment: Experiment, out_dir: Path, mitigate: bool = False) -> ExperimentTask:
     """A run of the reproduction: devices and detection (the alternative readings: devices only);
     the mitigated twin needs neither the devices nor the full detection, and pays for neither."""
     settings = {**experiment.settings(), "devices": not mitigate, "detection": experiment.family.paper,
                 "mitigation": mitigate, "lean_mitigation": True}
     folder = Path(out_dir) / ("mitigated" if mitigate else "runs") / experiment.id
-    return RunTask(experiment.id, str(folder), settings, mitigate)
+    return ExperimentTask(experiment.id, str(folder), settings, mitigate)
 
 
-def beyond_task(experiment: Experiment, out_dir: Path, mitigate: bool = False) -> RunTask:
+def beyond_task(experiment: Experiment, out_dir: Path, mitigate: bool = False) -> ExperimentTask:
     """A run of `sumo-attacks beyond`: devices and detection; the mitigated twin without the devices
     (only V_avg and collisions are compared)."""
     settings = {**experiment.settings(), "devices": not mitigate, "detection": True, "mitigation": mitigate}
     folder = Path(out_dir) / ("mitigated" if mitigate else "runs") / experiment.id
-    return RunTask(experiment.id, str(folder), settings, mitigate)
+    return ExperimentTask(experiment.id, str(folder), settings, mitigate)
 
 
-def run_job(task: RunTask | FigureTask) -> RunRecord | FigureRecord:
+def run_job(task: ExperimentTask | FigureTask) -> RunRecord | FigureRecord:
     """In a worker: one run (through run_settings) or one figure."""
     cpu = time.process_time()
     if isinstance(task, FigureTask):
@@ -122,7 +122,7 @@ def run_job(task: RunTask | FigureTask) -> RunRecord | FigureRecord:
                      time.process_time() - cpu, task.mitigated)
 
 
-def failed_job(task: RunTask | FigureTask, error: str) -> RunRecord | FigureRecord:
+def failed_job(task: ExperimentTask | FigureTask, error: str) -> RunRecord | FigureRecord:
     """A task whose worker died or timed out (the executors' `fail_fn`)."""
     if isinstance(task, FigureTask):
         log.warning("figure %s failed: %s", Path(task.job[2]).name, error)
