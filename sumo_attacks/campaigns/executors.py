@@ -5,8 +5,9 @@ holds one simulation per process, in-process, so every run is one task in a work
 (never a thread), and workers are started with 'forkserver' (or 'spawn'), never forked from a
 process that may hold a simulation. A task is any picklable object with a `run_id`; the
 executor calls `run_fn(task)` in a worker and yields its result as runs finish (completion
-order). A run that raises, crashes its worker or outlives the per-run timeout yields
-`fail_fn(task, error)` instead (computed in this process) and the others go on: a hung SUMO is
+order). A run that raises, kills its worker twice (it is run once more after the first death:
+a worker may also die from outside, such as the OOM killer) or outlives the per-run timeout
+yields `fail_fn(task, error)` instead (computed in this process) and the others go on: a hung SUMO is
 stopped by killing the worker process that runs it ("timeout after S s").
 """
 
@@ -168,6 +169,7 @@ class LocalExecutor:
         ctx = mp_context()
         idle: list[_Worker] = []
         busy: dict[Any, _Worker] = {}  # conn -> worker
+        retried: set[str] = set()  # runs whose worker died once: run again (it may have been killed from outside)
         try:
             while pending or busy:
                 while pending and len(busy) < self.workers:
@@ -183,12 +185,17 @@ class LocalExecutor:
                     if status == "ok":
                         results.append(value)
                         idle.append(worker)
-                    else:
-                        if status == "died":
-                            log.warning("run %s failed: %s", task.run_id, value)
-                            worker.kill()
+                    elif status == "died":
+                        worker.kill()
+                        if task.run_id not in retried:
+                            retried.add(task.run_id)
+                            log.warning("run %s: its worker process died; running it again", task.run_id)
+                            pending.appendleft(task)
                         else:
-                            idle.append(worker)
+                            log.warning("run %s failed: %s", task.run_id, value)
+                            results.append(self.fail_fn(task, value))
+                    else:
+                        idle.append(worker)
                         results.append(self.fail_fn(task, value))
                 now = time.monotonic()
                 for conn, worker in list(busy.items()):
