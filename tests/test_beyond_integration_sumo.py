@@ -76,10 +76,10 @@ def test_sweep_carries_the_device_and_detection_columns(tmp_path):
 
 
 def test_sumocfg_sweep_refuses_the_ring_only_switches(tmp_path):
-    from sumo_attacks.campaigns.sweep import check_sumocfg
+    from sumo_attacks.run.runner import check_settings
 
     cfg = tmp_path / "x.sumocfg"
     cfg.write_text("<configuration/>")
     with pytest.raises(ConfigError) as exc:
-        check_sumocfg({"sumocfg": str(cfg), "targets": "fraction:0.1", "window": "1:2", "devices": True}, "sweep.toml")
-    assert exc.value.field == "devices"
+        check_settings({"sumocfg": str(cfg), "targets": "fraction:0.1", "window": "1:2", "devices": True}, "sweep.toml")
+    assert "only for the ring scenarios" in exc.value.problem

@@ -1,4 +1,4 @@
-"""`truth`: the control run. The vehicles are taken over through the whole control path (perceive,
+"""`truth`: the control run (the paper's attack-free law, Eq. IDM, with delta = 0). The vehicles are taken over through the whole control path (perceive,
 command, hand back) and receive their true perception, so every attack result on a user's network
 can be set against what the takeover alone does (docs/porting.md: step one of porting)."""
 

@@ -31,6 +31,7 @@ DEFAULT_LOOKAHEAD_M = 1000.0
 
 #: switches of the beyond-the-paper instruments (docs/beyond.md), true/false
 BEYOND_KEYS = ("devices", "detection", "mitigation", "lean_mitigation")
+SUMOCFG_KEY = "sumocfg"
 #: keys of a ring scenario run
 RING_KEYS = ("scenario", "powertrain")
 #: keys of a run on a user's .sumocfg
