@@ -27,6 +27,7 @@ from typing import Iterator, Sequence
 from lxml import etree
 
 from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.sumo.options import options_from_args
 
 #: SUMO options whose value is an XML file (or a list of them) that SUMO reads, and their aliases
 INPUT_OPTIONS: dict[str, tuple[str, ...]] = {
@@ -48,9 +49,8 @@ _MAX_PROLOG = 4 * 1024 * 1024  # a prolog (comments included) longer than this i
 def check_sumo_inputs(cfg_path: Path, extra_args: Sequence[str] = ()) -> None:
     """Refuse (ConfigError naming the file) any input of the configuration that is not plain XML."""
     cfg_path = Path(cfg_path)
-    from sumo_attacks.sumo.sumocfg import _options_from_args  # sumocfg imports this module
 
-    cli = {_ALIAS[k]: v for k, v in _options_from_args(list(extra_args)).items() if k in _ALIAS}
+    cli = {_ALIAS[k]: v for k, v in options_from_args(list(extra_args)).items() if k in _ALIAS}
     seen: set[Path] = set()
     for name, value in cli.items():
         for f in _split_files(value, Path.cwd()):

@@ -24,6 +24,7 @@ from pathlib import Path
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.targets import KnownIds
 from sumo_attacks.sumo.input_files import check_sumo_inputs
+from sumo_attacks.sumo.options import options_from_args as _options_from_args
 from sumo_attacks.sumo.xmlsafe import iter_elements, parse
 
 #: SUMO's default for IDM's acceleration exponent (MSCFModel_IDM)
@@ -216,32 +217,6 @@ def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> Su
         known_ids=known,
         demand=tuple(demand),
     )
-
-
-def _options_from_args(args: list[str]) -> dict[str, str]:
-    """`--end 600`, `-e 600` and `--end=600` from the options after `--`."""
-    out: dict[str, str] = {}
-    i = 0
-    while i < len(args):
-        a = args[i]
-        if a.startswith("-") and len(a) > 1:
-            name = a.lstrip("-")
-            if "=" in name:
-                key, _, value = name.partition("=")
-                out[key] = value
-            elif i + 1 < len(args) and not (args[i + 1].startswith("-") and len(args[i + 1]) > 1 and not _is_number(args[i + 1])):
-                out[name] = args[i + 1]
-                i += 1
-        i += 1
-    return out
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-        return True
-    except ValueError:
-        return False
 
 
 def _read_demand(files: tuple[Path, ...]) -> tuple[dict, set, KnownIds, list]:
