@@ -281,6 +281,11 @@ def validate(data: dict, source: str, overridden: set[str] | None = None) -> Sce
         phases.append(Phase(phase_name, start, end))
     if not phases:
         raise check.fail("phases", "expected at least one phase, e.g. during = [60.0, 90.0]")
+    during = [ph for ph in phases if ph.name == "during"]
+    if during and (during[0].start_s, during[0].end_s) != window:
+        raise check.fail("phases.during", f"[{during[0].start_s:g}, {during[0].end_s:g}] is not the attack window "
+                         f"attack.window_s = [{window[0]:g}, {window[1]:g}] (the during phase is the window: give only the "
+                         "window and the phases follow it, or set both)")
     # chronological, not table order: run.json stores tables with sorted keys, and a rerun from
     # it must write metrics.csv rows in the same order
     phases.sort(key=lambda ph: (ph.start_s, ph.end_s, ph.name))
@@ -352,8 +357,38 @@ def apply_overrides(data: dict, overrides: dict[str, Any]) -> tuple[dict, set[st
 def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario:
     path = resolve_scenario_path(name_or_path)
     data = load_toml(path)
+    original = copy.deepcopy(data)
     data, paths = apply_overrides(data, overrides or {})
+    if "attack.window_s" in paths and not any(p == "phases" or p.startswith("phases.") for p in paths):
+        data = phases_following_window(original, data)
     return validate(data, str(path), paths)
+
+
+def phases_following_window(original: dict, data: dict) -> dict:
+    """A new window moves the phases with it: `during` becomes the window, `pre` and `post` keep
+    their lengths before and after it (cut at 0 and at the run's end, dropped when empty). Only
+    when the file's own `during` phase was its window; otherwise the phases are the file's."""
+    phases = original.get("phases")
+    window = original.get("attack", {}).get("window_s")
+    new = data.get("attack", {}).get("window_s")
+    if not (isinstance(phases, dict) and phases.get("during") == window and isinstance(new, list) and len(new) == 2):
+        return data
+    try:
+        start, end = float(new[0]), float(new[1])
+        duration = float(data.get("simulation", {}).get("duration_s", end))
+        pre_len = float(window[0]) - float(phases["pre"][0]) if "pre" in phases else 0.0
+        post_len = float(phases["post"][1]) - float(window[1]) if "post" in phases else 0.0
+    except (TypeError, ValueError, KeyError, IndexError):
+        return data  # malformed: validation names the field
+    out = copy.deepcopy(data)
+    moved: dict[str, list[float]] = {}
+    if "pre" in phases and max(0.0, start - pre_len) < start:
+        moved["pre"] = [max(0.0, start - pre_len), start]
+    moved["during"] = [start, end]
+    if "post" in phases and end < min(duration, end + post_len):
+        moved["post"] = [end, min(duration, end + post_len)]
+    out["phases"] = {**{k: v for k, v in phases.items() if k not in ("pre", "during", "post")}, **moved}
+    return out
 
 
 def from_dict(data: dict, source: str = "run.json") -> Scenario:
