@@ -36,10 +36,14 @@ SUMOCFG_KEY = "sumocfg"
 RING_KEYS = ("scenario", "powertrain")
 #: keys of a run on a user's .sumocfg
 SUMOCFG_KEYS = ("sumocfg", "sumo_args", "intermittent", "random_onset", "fcd_scope", "fcd_radius_m", "no_fcd")
+#: the V2X message logs (docs/messages.md): `messages` = "veremi" or absent, and their rate
+MESSAGE_KEYS = ("messages", "message_rate_hz")
+MESSAGE_FORMATS = ("veremi",)
+DEFAULT_MESSAGE_RATE_HZ = 10.0  # [Hz]
 #: the `run` options: every one is a settings key and a sweep key
 RUN_KEYS = RING_KEYS + SUMOCFG_KEYS + (
     "attack", "targets", "window", "seed", "backend", "gui", "lookahead_m", "follow_model",
-) + BEYOND_KEYS
+) + BEYOND_KEYS + MESSAGE_KEYS
 
 
 @dataclass(frozen=True)
@@ -92,6 +96,8 @@ class RunConfig:
     mitigation: bool = False
     lean_mitigation: bool = False
     control_baseline: bool = False  # take the targets over even with the `none` attack (tests)
+    messages: str = ""  # "veremi": V2X message logs into DIR/messages/ (docs/messages.md); "" none
+    message_rate_hz: float = DEFAULT_MESSAGE_RATE_HZ
 
     @property
     def is_ring(self) -> bool:
@@ -117,6 +123,8 @@ class RunConfig:
         for key in ("backend", "gui", "fcd_scope", "fcd_radius_m", "devices", "detection", "mitigation", "lean_mitigation",
                     "control_baseline"):
             out[key] = getattr(self, key)
+        if self.messages:
+            out["messages"], out["message_rate_hz"] = self.messages, self.message_rate_hz
         return out
 
     @classmethod
@@ -127,7 +135,7 @@ class RunConfig:
         flags = {}
         for key, kind in (("backend", str), ("gui", bool), ("fcd_scope", str), ("fcd_radius_m", (int, float)),
                           ("devices", bool), ("detection", bool), ("mitigation", bool), ("lean_mitigation", bool),
-                          ("control_baseline", bool)):
+                          ("control_baseline", bool), ("messages", str), ("message_rate_hz", (int, float))):
             if key in record:
                 value = record[key]
                 if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
@@ -179,6 +187,10 @@ class RunConfig:
         if self.plan.follow_model not in FOLLOW_MODELS:
             raise ConfigError("--follow-model", self.plan.follow_model, f"expected one of {', '.join(FOLLOW_MODELS)}")
         build_attack(self.plan.attack, self.plan.params_dict)
+        if self.messages and self.messages not in MESSAGE_FORMATS:
+            raise ConfigError("--messages", self.messages, f"expected one of {', '.join(MESSAGE_FORMATS)}")
+        if not (math.isfinite(self.message_rate_hz) and self.message_rate_hz > 0):
+            raise ConfigError("--message-rate", f"{self.message_rate_hz:g}", "expected a rate > 0 in Hz")
         if not self.is_ring:
             if self.devices or self.detection or self.mitigation:
                 raise ConfigError("--devices/--detect/--mitigate", "", "only for the ring scenarios so far (not with --sumocfg)")
@@ -237,6 +249,14 @@ def from_settings(settings: Mapping[str, Any], source: str = "settings", field_o
     backend = settings.get("backend", "traci" if flags["gui"] else "libsumo")
     common = dict(backend=backend, gui=flags["gui"], devices=flags["devices"], detection=flags["detection"],
                   mitigation=flags["mitigation"], lean_mitigation=flags["lean_mitigation"])
+    messages = settings.get("messages") or ""
+    if not isinstance(messages, str) or (messages and messages not in MESSAGE_FORMATS):
+        raise ConfigError(source, field_of("messages"), f"expected one of {', '.join(MESSAGE_FORMATS)}, got {messages!r}")
+    if messages:
+        common["messages"] = messages
+        common["message_rate_hz"] = _number(settings, "message_rate_hz", DEFAULT_MESSAGE_RATE_HZ, source, field_of)
+        if common["message_rate_hz"] <= 0:
+            raise ConfigError(source, field_of("message_rate_hz"), f"expected a rate > 0 in Hz, got {common['message_rate_hz']:g}")
     follow_model = settings.get("follow_model", "idm" if has_ring else "own")
     if has_ring:
         config = _ring_config(settings, source, field_of, follow_model, common)
@@ -254,7 +274,7 @@ def _ring_config(settings: dict, source: str, field_of, follow_model: str, commo
             raise ConfigError(source, field_of(key), "only with a sumocfg (the ring scenarios take their settings from the scenario file)")
     overrides: dict[str, Any] = {}
     for key, value in settings.items():
-        if key in ("scenario", "backend", "gui", "follow_model") + BEYOND_KEYS:
+        if key in ("scenario", "backend", "gui", "follow_model") + BEYOND_KEYS + MESSAGE_KEYS:
             continue
         if key == "powertrain":
             overrides["fleet.powertrain"] = value

@@ -119,11 +119,16 @@ class RingSource:
             args += self.devices.sumo_args(work, targets)
         types = fleet_types(scenario)
         end = sim.duration_s - 1e-9
+        from sumo_attacks.run.instruments import outcome_observers
+
+        receivers = sorted({str(k) for k in scenario.fleet.acc_vehicles} | set(targets), key=lambda v: (len(v), v))
+        outcome = outcome_observers(self.config, fcd_file=work / "fcd.xml", collisions_file=work / "collisions.xml",
+                                    receivers=receivers, idm_for=lambda vid: types[vid].idm)
         return Prepared(
             sumo_args=args,
             finished=lambda session: session.time_s >= end,
             collisions_file=work / "collisions.xml",
-            observers=self._observers(),
+            observers=self._observers() + outcome,
             engine_options={"targets": targets, "idm_for": lambda vid: types[vid].idm,
                             "emergency_decel_mps2": sim.emergency_decel_mps2},
         )
@@ -229,7 +234,11 @@ class SumocfgSource:
                 return True
             return session.expected_vehicles() <= 0 and t > begin  # all have left and none is to come, as sumo ends
 
-        return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file,
+        from sumo_attacks.run.instruments import outcome_observers
+
+        outcome = outcome_observers(config, fcd_file=work / "fcd.xml" if self.fcd_scope != "none" else None,
+                                    collisions_file=collision_file)
+        return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file, observers=outcome,
                         engine_options={"delta_of": cfg.delta_of})
 
     def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:

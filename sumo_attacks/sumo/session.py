@@ -216,6 +216,13 @@ class SumoSession:
     def speed_mps(self, vehicle_id: str) -> float:
         return self._api.vehicle.getSpeed(vehicle_id)
 
+    def kinematics(self, vehicle_id: str) -> tuple[float, float, float, float]:
+        """(x m, y m, angle deg: SUMO's, 0 north and clockwise, acceleration m/s^2) of one vehicle
+        (the V2X message logs, sumo_attacks/run/messages.py)."""
+        v = self._api.vehicle
+        x, y = v.getPosition(vehicle_id)
+        return x, y, v.getAngle(vehicle_id), v.getAcceleration(vehicle_id)
+
     def _static(self, vehicle_id: str) -> tuple[float, float]:
         if vehicle_id not in self._min_gap_m:
             self._min_gap_m[vehicle_id] = self._api.vehicle.getMinGap(vehicle_id)

@@ -1,0 +1,107 @@
+"""Severity of one run (ComFASE/SUFI classes, sumo_attacks/core/severity.py), as a step observer.
+
+It watches what the attack controller hands the taken-over vehicles (`on_command`): the run
+*deviates* from the attack-free one as soon as one of them receives anything but the truth or is
+forced to a speed (the controller with true data follows SUMO's own IDM to 1e-9 m/s,
+tests/test_controller_sumo.py, so a run whose attack never changed an input is the attack-free
+run). The peak deceleration is the largest deceleration of any vehicle in SUMO's FCD
+(`acceleration`) from the attack's first onset to the end; without FCD, the largest commanded
+deceleration of the taken-over vehicles. A collision of the run is the class `collision`.
+Written as `severity.csv` (one row) and a `severity` entry of run.json's `controllers`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sumo_attacks.core import severity
+from sumo_attacks.core.perception import Perceived, Perception
+from sumo_attacks.run.outputs import csv_text, write_text_atomic
+
+SEVERITY_FILE = "severity.csv"
+SEVERITY_COLUMNS = ("severity", "peak_decel_mps2", "peak_decel_source", "collided", "deviated", "onset_s",
+                    "negligible_decel_mps2", "benign_decel_mps2")
+#: |received - truth| above this is a deviation (SUMO's own noise-free numbers agree to far less)
+DEVIATION_TOLERANCE = 1e-9
+
+
+@dataclass
+class SeverityObserver:
+    fcd_file: Path | None  # the run's FCD (in the work folder); None or missing: commanded decelerations
+    collisions_file: Path | None
+    onset_s: float | None  # the first window's start (None: from the run's start)
+    thresholds: severity.SeverityThresholds = field(default_factory=severity.SeverityThresholds)
+
+    deviated: bool = field(default=False, init=False)
+    _commanded_decel: float = field(default=0.0, init=False)
+    _result: dict | None = field(default=None, init=False)
+
+    def attach(self, controller) -> None:
+        if controller is None:
+            return
+        previous = controller.on_command
+
+        def on_command(vid: str, truth: Perception, received: Perceived, accel: float) -> None:
+            self.observe(truth, received, accel)
+            if previous is not None:
+                previous(vid, truth, received, accel)
+
+        controller.on_command = on_command
+
+    def observe(self, truth: Perception, received: Perceived, accel: float) -> None:
+        if not self.deviated:
+            t = Perceived.truth(truth)
+            self.deviated = received.forced_speed_mps is not None or any(
+                not (a == b or abs(a - b) <= DEVIATION_TOLERANCE)
+                for a, b in ((received.speed_mps, t.speed_mps), (received.gap_m, t.gap_m),
+                             (received.relative_speed_mps, t.relative_speed_mps)))
+        if -accel > self._commanded_decel:
+            self._commanded_decel = -accel
+
+    def after_step(self, session) -> None:
+        pass
+
+    def result(self) -> dict:
+        if self._result is None:
+            collided = False
+            if self.collisions_file is not None and Path(self.collisions_file).is_file():
+                from sumo_attacks.sumo.fcd import read_collisions
+
+                collided = bool(read_collisions(Path(self.collisions_file)))
+            if self.fcd_file is not None and Path(self.fcd_file).is_file():
+                peak, source = peak_decel_from_fcd(Path(self.fcd_file), self.onset_s), "fcd"
+            else:
+                peak, source = self._commanded_decel, "commanded"
+            th = self.thresholds
+            self._result = {
+                "severity": severity.classify(peak, collided, self.deviated, th), "peak_decel_mps2": peak,
+                "peak_decel_source": source, "collided": collided, "deviated": self.deviated,
+                "onset_s": self.onset_s if self.onset_s is not None else math.nan,
+                "negligible_decel_mps2": th.negligible_decel_mps2, "benign_decel_mps2": th.benign_decel_mps2,
+            }
+        return self._result
+
+    def describe(self) -> dict:
+        return {"kind": "severity", **self.result()}
+
+    def finish(self, out_dir: Path, first_collision_s: float | None, collisions=()) -> None:
+        write_text_atomic(Path(out_dir) / SEVERITY_FILE, csv_text(SEVERITY_COLUMNS, [self.result()]))
+
+
+def peak_decel_from_fcd(path: Path, since_s: float | None) -> float:
+    """The largest deceleration (m/s^2, >= 0) of any vehicle in an FCD file at or after `since_s`."""
+    from sumo_attacks.sumo.fcd import _vehicles_with_time
+
+    since = -math.inf if since_s is None else since_s - 1e-9
+    lowest = 0.0
+    for time_s, element in _vehicles_with_time(path):
+        if time_s < since:
+            continue
+        a = element.get("acceleration")
+        if a:
+            value = float(a)
+            if value < lowest:
+                lowest = value
+    return -lowest
