@@ -13,3 +13,6 @@ COMMANDS.extend([sweep_cmd, plot_cmd])
 from sumo_attacks.commands import beyond_cmd  # noqa: E402  (issue 7: docs/beyond.md)
 
 COMMANDS.append(beyond_cmd)
+from sumo_attacks.commands import detect_cmd  # noqa: E402  (issue 16: docs/messages.md)
+
+COMMANDS.append(detect_cmd)

@@ -17,7 +17,7 @@ OPTION_OF = {
     "window": "--window", "intermittent": "--intermittent", "random_onset": "--random-onset", "no_fcd": "--no-fcd",
     "fcd_scope": "--fcd-scope", "fcd_radius_m": "--fcd-radius", "lookahead_m": "--lookahead", "follow_model": "--follow-model",
     "devices": "--devices", "detection": "--detect", "mitigation": "--mitigate", "gui": "--gui", "seed": "--seed",
-    "backend": "--backend", "sumo_args": "--",
+    "backend": "--backend", "sumo_args": "--", "messages": "--messages", "message_rate_hz": "--message-rate",
 }
 
 
@@ -53,6 +53,10 @@ def register(sub) -> None:
     p.add_argument("--mitigate", action="store_true",
                    help="(ring) fall back to a sensor-only IDM while the consistency detector alarms (implies --detect): "
                         "mitigation.csv")
+    p.add_argument("--messages", choices=("veremi",),
+                   help="write the V2X messages the ACC vehicles receive, labelled, into DIR/messages/ "
+                        "in the VeReMi Extension layout (docs/messages.md)")
+    p.add_argument("--message-rate", type=float, metavar="HZ", help="beacon rate of --messages in Hz (default 10)")
     p.add_argument("--gui", action="store_true", help="watch the run in sumo-gui (implies --backend traci)")
     p.add_argument("--seed", type=int, metavar="N", help="SUMO's random seed")
     p.add_argument("--backend", choices=("libsumo", "traci"), help="how to talk to SUMO (default libsumo; traci with --gui)")
@@ -77,7 +81,8 @@ def settings_from(args: argparse.Namespace) -> dict:
     for key, value in (("powertrain", args.powertrain), ("attack", args.attack), ("targets", args.targets), ("window", args.window),
                        ("intermittent", args.intermittent), ("random_onset", args.random_onset), ("fcd_scope", args.fcd_scope),
                        ("fcd_radius_m", args.fcd_radius), ("lookahead_m", args.lookahead), ("follow_model", args.follow_model),
-                       ("seed", args.seed), ("backend", args.backend)):
+                       ("seed", args.seed), ("backend", args.backend), ("messages", args.messages),
+                       ("message_rate_hz", args.message_rate)):
         if value is not None:
             settings[key] = value
     for key, flag in (("no_fcd", args.no_fcd), ("devices", args.devices), ("detection", args.detect),

@@ -21,7 +21,8 @@ from sumo_attacks.core.errors import ConfigError
 
 #: the outputs a rerun must reproduce exactly (the last four only from runs with SUMO's devices,
 #: detection or mitigation, docs/beyond.md)
-COMPARED_FILES = ("metrics.csv", "collisions.csv", "energy.csv", "detection.csv", "detection_summary.csv", "mitigation.csv")
+COMPARED_FILES = ("metrics.csv", "collisions.csv", "energy.csv", "detection.csv", "detection_summary.csv", "mitigation.csv",
+                  "severity.csv")
 BACKENDS = ("libsumo", "traci")
 
 

@@ -1,0 +1,262 @@
+"""Reading V2X message logs in the VeReMi Extension layout and scoring the registered detectors on them.
+
+`read_log(folder)` turns a log (ours from `--messages veremi`, or a VeReMi Extension download)
+into per-stream lists of `LogMessage`: each type 3 record, with the ground truth of its
+messageID, as the `Observation` a detector sees in a run (sumo_attacks/detectors/base.py).
+`score_logs(folders)` feeds every registered detector with them and gives, per attacker type
+and detector, the rows of `scores.csv` (docs/messages.md, column by column). Pure: no SUMO.
+
+Streams: in our logs one per receiver (the in-run detectors watch one vehicle each; so the two
+paths see the same stream); in a foreign log, where a receiver hears many senders, one per
+(receiver, sender). Our logs carry the gaps and the speed the ACC used (`gap`, `ownSpd`);
+without them the gap is the distance between the two positions minus `DEFAULT_LENGTH_M`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from sumo_attacks.core import scoring, severity
+from sumo_attacks.core.attacker_types import GENUINE, code_name
+from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.idm import IdmParams
+from sumo_attacks.core.perception import Perceived, Perception, VehicleState
+from sumo_attacks.detectors import Detector, Observation, build_detector
+from sumo_attacks.detectors.base import registered
+from sumo_attacks.detectors.sensor import OnboardSensor
+
+DEFAULT_LENGTH_M = 5.0  # [m] vehicle length assumed when a log has no gaps (VeReMi: positions only)
+#: IDM parameters of a receiver whose log does not give them (the paper's ICE-ACC vType)
+DEFAULT_IDM = IdmParams(2.0, 3.0, 4.0, 2.0, 1.5, 30.0)
+SCORES_FILE = "scores.csv"
+SCORE_COLUMNS = (
+    "attacker_type", "attack", "detector", "positives", "negatives", "tp", "fp", "fn", "precision", "recall", "f1",
+    "weighted_recall", "weighted_f1", "attacked_streams", "detectable", "detected", "tpr", "first_latency_s",
+    "median_latency_s", "negative_streams", "false_positive_streams", "fpr",
+)
+
+
+@dataclass(frozen=True)
+class LogMessage:
+    stream: str
+    message_id: int
+    code: int  # attackerType of its ground truth
+    observation: Observation
+    forced: bool = False
+    weight: float = 1.0  # 1 + the rank of its consequence's severity class (1 without consequences)
+    collision_s: float = math.nan
+
+
+def log_folder(path: Path) -> Path:
+    """The folder holding the trace files: `path` itself or its `messages/` (a run folder)."""
+    path = Path(path)
+    if (path / "messages").is_dir():
+        return path / "messages"
+    if not path.is_dir():
+        raise ConfigError(str(path), "LOGS", "not a folder")
+    return path
+
+
+def _jsonl(path: Path) -> Iterable[dict]:
+    with open(path, encoding="utf-8") as f:
+        for n, line in enumerate(f, 1):
+            if not line.strip():
+                continue
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise ConfigError(str(path), f"line {n}", f"not a JSON object ({exc.msg})") from None
+            if not isinstance(record, dict):
+                raise ConfigError(str(path), f"line {n}", "not a JSON object")
+            yield record
+
+
+def _vec(record: dict, key: str, path: Path) -> list[float]:
+    value = record.get(key)
+    if not isinstance(value, list) or len(value) < 2 or not all(isinstance(x, (int, float)) for x in value):
+        raise ConfigError(str(path), key, f"expected a list of numbers [x, y, z], got {value!r} (messageID {record.get('messageID')})")
+    return [float(x) for x in value]
+
+
+def _norm(v: Sequence[float]) -> float:
+    return math.hypot(v[0], v[1])
+
+
+def _number(record: dict, key: str, path: Path) -> float:
+    value = record.get(key)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(str(path), key, f"expected a number, got {value!r}")
+    return float(value)
+
+
+def read_log(path: Path, prefix: str = "") -> list[LogMessage]:
+    """Every type 3 record of one log as a LogMessage, stream by stream, in time order."""
+    folder = log_folder(path)
+    traces = sorted(folder.glob("traceJSON-*.json"))
+    truths = sorted(folder.glob("traceGroundTruthJSON*.json"))
+    if not traces or not truths:
+        raise ConfigError(str(folder), "LOGS", "expected traceJSON-*.json and traceGroundTruthJSON-*.json files (VeReMi Extension layout)")
+    ours = (folder / "receivers.json").is_file()
+    receivers, idm = {}, {}
+    if ours:
+        meta = json.loads((folder / "receivers.json").read_text(encoding="utf-8"))
+        for vid, info in (meta.get("receivers") or {}).items():
+            receivers[info["file"]] = vid
+            if info.get("idm"):
+                idm[vid] = IdmParams(**info["idm"])
+    truth: dict[int, dict] = {}
+    for tpath in truths:
+        for r in _jsonl(tpath):
+            if r.get("type") == 4:
+                truth[int(_number(r, "messageID", tpath))] = r
+    weights, crashes = _consequences(folder / "consequences.csv")
+    out: list[LogMessage] = []
+    for tpath in traces:
+        receiver = receivers.get(tpath.name) or _receiver_of(tpath.name)
+        own_pos, own_speed = None, None
+        records = sorted(_jsonl(tpath), key=lambda r: (float(r.get("rcvTime", 0.0)), r.get("type", 0)))
+        for r in records:
+            kind = r.get("type")
+            if kind == 2:
+                own_pos, own_speed = _vec(r, "pos", tpath), _norm(_vec(r, "spd", tpath))
+                continue
+            if kind != 3:
+                continue
+            mid = int(_number(r, "messageID", tpath))
+            gt = truth.get(mid)
+            if gt is None:
+                raise ConfigError(str(tpath), "messageID", f"{mid} has no type 4 record in the ground truth")
+            t = _number(r, "rcvTime", tpath)
+            sender = str(r.get("sender", ""))
+            pos, gt_pos = _vec(r, "pos", tpath), _vec(gt, "pos", tpath)
+            if own_pos is None and ("gap" not in gt or "gap" not in r):
+                continue  # no own position yet to range from
+            own_true = float(gt["ownSpd"]) if "ownSpd" in gt else own_speed
+            gap_true = float(gt["gap"]) if "gap" in gt else math.dist(gt_pos[:2], own_pos[:2]) - DEFAULT_LENGTH_M
+            gap_rx = float(r["gap"]) if "gap" in r else math.dist(pos[:2], own_pos[:2]) - DEFAULT_LENGTH_M
+            own_rx = float(r["ownSpd"]) if "ownSpd" in r else own_true
+            leader_true, leader_rx = _norm(_vec(gt, "spd", tpath)), _norm(_vec(r, "spd", tpath))
+            stream = prefix + (receiver if ours else f"{receiver}<-{sender}")
+            chain = (VehicleState(receiver, own_true, gap_true, DEFAULT_LENGTH_M),
+                     VehicleState(sender, leader_true, math.inf, DEFAULT_LENGTH_M))
+            obs = Observation(t, receiver, Perception(t, chain), Perceived(own_rx, gap_rx, leader_rx - own_rx),
+                              idm.get(receiver, DEFAULT_IDM))
+            out.append(LogMessage(stream, mid, int(gt.get("attackerType", GENUINE)), obs, bool(gt.get("forced", False)),
+                                  weights.get(mid, 1.0), crashes.get(mid, math.nan)))
+    return out
+
+
+def _receiver_of(name: str) -> str:
+    m = re.match(r"traceJSON-([^-]+)-", name)
+    return m.group(1) if m else name
+
+
+def _consequences(path: Path) -> tuple[dict[int, float], dict[int, float]]:
+    weights, crashes = {}, {}
+    if not path.is_file():
+        return weights, crashes
+    with open(path, encoding="utf-8", newline="") as f:
+        for row in csv.DictReader(f):
+            mid = int(row["messageID"])
+            weights[mid] = 1.0 + severity.rank(row["severity"])
+            if row.get("collision_s") not in (None, "", "nan"):
+                crashes[mid] = float(row["collision_s"])
+    return weights, crashes
+
+
+# ------------------------------------------------------------------------------ scoring
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if b else math.nan
+
+
+def _f1(p: float, r: float) -> float:
+    return 2 * p * r / (p + r) if p + r > 0 and not (math.isnan(p) or math.isnan(r)) else math.nan
+
+
+def score_messages(messages: Sequence[LogMessage], detectors: Sequence[Detector] | None = None) -> list[dict]:
+    """The scores.csv rows: per attacker type present (0 alone when the log has no attack) and detector."""
+    if detectors is None:
+        detectors = [build_detector(name) for name in registered()]
+    streams: dict[str, list[LogMessage]] = {}
+    for m in messages:
+        streams.setdefault(m.stream, []).append(m)
+    for s in streams.values():
+        s.sort(key=lambda m: m.observation.time_s)
+    codes = sorted({m.code for m in messages} - {GENUINE}) or [GENUINE]
+    crash = min((m.collision_s for m in messages if not math.isnan(m.collision_s)), default=None)
+    sensor = OnboardSensor()
+    sigmas = (sensor.gap_noise_m, sensor.speed_noise_mps, sensor.own_speed_noise_mps)
+    rows = []
+    for det in detectors:
+        flagged: dict[int, bool] = {}
+        episodes: dict[str, list[scoring.Episode]] = {}
+        for name, stream in streams.items():
+            monitor = det.monitor(name)
+            on_since, eps = None, []
+            for m in stream:
+                on = monitor.update(m.observation)
+                flagged[m.message_id] = on
+                t = m.observation.time_s
+                if on and on_since is None:
+                    on_since = (t, monitor.reason)
+                elif not on and on_since is not None:
+                    eps.append(scoring.Episode(on_since[0], t, on_since[1]))
+                    on_since = None
+            if on_since is not None:
+                eps.append(scoring.Episode(on_since[0], None, on_since[1]))
+            episodes[name] = eps
+        negatives = [m for m in messages if m.code == GENUINE]
+        fp = sum(flagged[m.message_id] for m in negatives)
+        for code in codes:
+            pos = [m for m in messages if m.code == code] if code != GENUINE else []
+            tp = sum(flagged[m.message_id] for m in pos)
+            precision, recall = _ratio(tp, tp + fp), _ratio(tp, len(pos))
+            wsum = sum(m.weight for m in pos)
+            wrecall = _ratio(sum(m.weight for m in pos if flagged[m.message_id]), wsum)
+            vehicles = []
+            for name, stream in streams.items():
+                ours = [m for m in stream if m.code == code] if code != GENUINE else []
+                attacked_any = any(m.code != GENUINE for m in stream)
+                run_end = stream[-1].observation.time_s
+                if ours:
+                    onset = ours[0].observation.time_s
+                    after = [m.observation.time_s for m in stream if m.observation.time_s > ours[-1].observation.time_s and m.code == GENUINE]
+                    dev = scoring.Deviation(forced=any(m.forced for m in ours))
+                    for m in ours:
+                        o = m.observation
+                        d = scoring.input_deviation(o.truth.gap_m, o.truth.leader_speed_mps, o.truth.speed_mps, o.received.gap_m,
+                                                    o.received_leader_speed_mps, o.received.speed_mps)
+                        dev = scoring.Deviation(max(dev.gap_m, d[0]), max(dev.leader_speed_mps, d[1]), max(dev.own_speed_mps, d[2]), dev.forced)
+                    vehicles.append(scoring.score_vehicle(name, episodes[name], attacked=True, detectable=dev.detectable(*sigmas),
+                                                          onset_s=onset, end_s=after[0] if after else None, run_end_s=run_end,
+                                                          first_collision_s=crash))
+                elif not attacked_any:
+                    vehicles.append(scoring.score_vehicle(name, episodes[name], attacked=False, run_end_s=run_end,
+                                                          first_collision_s=crash))
+            run = scoring.score_run(vehicles, first_collision_s=crash)
+            rows.append({
+                "attacker_type": code, "attack": code_name(code), "detector": det.name, "positives": len(pos),
+                "negatives": len(negatives), "tp": tp, "fp": fp, "fn": len(pos) - tp, "precision": precision, "recall": recall,
+                "f1": _f1(precision, recall), "weighted_recall": wrecall, "weighted_f1": _f1(precision, wrecall),
+                "attacked_streams": run.attacked, "detectable": run.detectable, "detected": run.detected, "tpr": run.tpr,
+                "first_latency_s": run.latency_s, "median_latency_s": run.median_latency_s, "negative_streams": run.negatives,
+                "false_positive_streams": run.false_positives, "fpr": run.fpr,
+            })
+    return rows
+
+
+def score_logs(paths: Sequence[Path], detectors: Sequence[Detector] | None = None) -> list[dict]:
+    """Score the detectors over one or several logs (pooled; streams kept apart per log)."""
+    messages: list[LogMessage] = []
+    for i, path in enumerate(paths):
+        messages += read_log(Path(path), prefix=f"{i}:" if len(paths) > 1 else "")
+    if not messages:
+        raise ConfigError(str(paths[0]), "LOGS", "holds no type 3 record")
+    return score_messages(messages, detectors)
