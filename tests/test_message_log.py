@@ -1,0 +1,106 @@
+"""`sumo-attacks detect` on a small hand-written log in the VeReMi Extension layout (no SUMO)."""
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks.cli import main
+from sumo_attacks.core.attacker_types import attacker_type
+from sumo_attacks.detectors import build_detector
+from sumo_attacks.run.message_log import read_log, score_logs
+
+
+def _write(folder: Path, fake_from: float = 2.0, fake_gap_m: float = 40.0, with_ext: bool = True) -> None:
+    """Receiver 7 follows sender 8 on a straight road (y = 0, heading east) at 10 m/s, 20 m gap.
+    From `fake_from` s the beacons put the sender `fake_gap_m` ahead (a ConstPosOffset, code 2)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    trace, truth = [], []
+    mid = 0
+    for k in range(40):  # 10 Hz for 4 s
+        t = round(k * 0.1, 3)
+        own_x = 10.0 * t
+        sender_x = own_x + 20.0 + 5.0  # gap 20 m, vehicle length 5 m
+        trace.append({"type": 2, "rcvTime": t, "pos": [own_x, 0.0, 0.0], "pos_noise": [0, 0, 0], "spd": [10.0, 0.0, 0.0],
+                      "spd_noise": [0, 0, 0], "acl": [0, 0, 0], "acl_noise": [0, 0, 0], "hed": [1, 0, 0], "hed_noise": [0, 0, 0]})
+        mid += 1
+        fake = t >= fake_from
+        claimed_x = own_x + fake_gap_m + 5.0 if fake else sender_x
+        rec = {"type": 3, "rcvTime": t, "sendTime": t, "sender": 8, "senderPseudo": 18, "messageID": mid,
+               "pos": [claimed_x, 0.0, 0.0], "pos_noise": [0, 0, 0], "spd": [10.0, 0.0, 0.0], "spd_noise": [0, 0, 0],
+               "acl": [0, 0, 0], "acl_noise": [0, 0, 0], "hed": [1, 0, 0], "hed_noise": [0, 0, 0]}
+        gt = {"type": 4, "sendTime": t, "sender": 8, "senderPseudo": 18, "messageID": mid, "pos": [sender_x, 0.0, 0.0],
+              "pos_noise": [0, 0, 0], "spd": [10.0, 0.0, 0.0], "spd_noise": [0, 0, 0], "acl": [0, 0, 0],
+              "acl_noise": [0, 0, 0], "hed": [1, 0, 0], "hed_noise": [0, 0, 0], "attackerType": 2 if fake else 0}
+        if with_ext:
+            rec["gap"] = (fake_gap_m if fake else 20.0)
+            gt["gap"] = 20.0
+        trace.append(rec)
+        truth.append(gt)
+    (folder / "traceJSON-7-13-A0-0-0.json").write_text("".join(json.dumps(r) + "\n" for r in trace))
+    (folder / "traceGroundTruthJSON-0.json").write_text("".join(json.dumps(r) + "\n" for r in truth))
+
+
+def test_reader_ranges_positions_without_our_fields(tmp_path):
+    _write(tmp_path / "log", with_ext=False)
+    messages = read_log(tmp_path / "log")
+    assert len(messages) == 40
+    first, last = messages[0], messages[-1]
+    assert first.observation.truth.gap_m == pytest.approx(20.0) and first.observation.received.gap_m == pytest.approx(20.0)
+    assert last.code == 2 and last.observation.received.gap_m == pytest.approx(40.0)
+    assert last.stream == "7<-8"
+
+
+def test_scores_of_a_position_offset(tmp_path):
+    _write(tmp_path / "log")
+    rows = score_logs([tmp_path / "log"], [build_detector("consistency")])
+    (row,) = rows
+    assert row["attacker_type"] == 2 and row["attack"] == "ConstPosOffset"
+    assert row["positives"] == 20 and row["negatives"] == 20
+    # consistency: 3 inconsistent samples in a row raise the alarm, so the first two fakes are missed
+    assert row["fp"] == 0 and row["tp"] == 18 and row["fn"] == 2
+    assert row["precision"] == 1.0 and row["recall"] == pytest.approx(0.9)
+    assert row["tpr"] == 1.0 and row["first_latency_s"] == pytest.approx(0.2)
+
+
+def test_a_fake_within_the_noise_is_not_detectable(tmp_path):
+    _write(tmp_path / "log", fake_gap_m=20.1)  # 0.1 m: inside the 0.5 m sensor noise
+    (row,) = score_logs([tmp_path / "log"], [build_detector("consistency")])
+    assert row["detectable"] == 0 and row["tp"] == 0
+
+
+def test_detect_cli_writes_scores(tmp_path):
+    _write(tmp_path / "log")
+    assert main(["detect", str(tmp_path / "log"), "--out", str(tmp_path / "out")]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "out" / "scores.csv")))
+    assert {r["detector"] for r in rows} >= {"consistency", "plausibility", "residual"}
+
+
+def test_detect_cli_bad_input(tmp_path, capsys):
+    _write(tmp_path / "log")
+    path = tmp_path / "log" / "traceJSON-7-13-A0-0-0.json"
+    path.write_text(path.read_text() + "{not json\n")
+    assert main(["detect", str(tmp_path / "log"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "traceJSON-7-13-A0-0-0.json" in err and "line 81" in err and err.count("\n") == 1
+    (tmp_path / "log" / "traceGroundTruthJSON-0.json").write_text("")
+    path.write_text(path.read_text().replace("{not json\n", ""))
+    assert main(["detect", str(tmp_path / "log"), "--out", str(tmp_path / "out")]) == 2
+    assert "has no type 4 record" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("attack, params, code", [
+    ("none", {}, 0), ("dpda", {}, 20), ("pa", {}, 21), ("fa", {}, 22), ("ba", {}, 23), ("ava", {}, 24), ("ma", {}, 25),
+    ("constant", {"falsify": "speed"}, 5), ("constant", {}, 1), ("offset", {"gap_offset_m": 0.0}, 6), ("offset", {}, 2),
+    ("random", {"mode": "offset", "falsify": "speed"}, 8), ("eventual_stop", {}, 9), ("replay", {}, 11), ("dos", {}, 13),
+])
+def test_attacker_types(attack, params, code):
+    assert attacker_type(attack, params) == code
+
+
+def test_every_registered_attack_has_a_code():
+    from sumo_attacks.attacks import registered
+
+    for name in registered():
+        assert isinstance(attacker_type(name), int)

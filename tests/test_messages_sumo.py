@@ -1,0 +1,82 @@
+"""`--messages veremi` on short ring runs: the logs' layout, labels, and `detect` agreeing with `--detect`."""
+
+import csv
+import json
+
+import pytest
+
+from sumo_attacks.run.message_log import score_logs
+from sumo_attacks.run.runner import run_settings
+
+pytestmark = pytest.mark.sumo
+
+TYPE2_KEYS = {"type", "rcvTime", "pos", "pos_noise", "spd", "spd_noise", "acl", "acl_noise", "hed", "hed_noise"}
+TYPE3_KEYS = TYPE2_KEYS | {"sendTime", "sender", "senderPseudo", "messageID", "gap", "ownSpd"}
+TYPE4_KEYS = (TYPE3_KEYS - {"rcvTime"}) | {"attackerType", "receiver", "forced"}
+WINDOW = (20.0, 40.0)
+
+
+def _run(tmp_path, attack, rate_hz=10.0, **params):
+    out = tmp_path / attack
+    settings = {"scenario": "paper-IV", "attack": attack, "window": f"{WINDOW[0]:g}:{WINDOW[1]:g}",
+                "simulation.duration_s": 50.0, "phases.pre": [10.0, 20.0], "phases.during": [20.0, 40.0],
+                "phases.post": [40.0, 50.0], "detection": True, "messages": "veremi", "message_rate_hz": rate_hz, **params}
+    return run_settings(settings, out), out
+
+
+def _lines(path):
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def dpda(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("msg"), "dpda", delay_s=6.0)
+
+
+def test_logs_parse_with_documented_keys_and_labels(dpda):
+    result, out = dpda
+    folder = out / "messages"
+    truth = {r["messageID"]: r for r in _lines(folder / "traceGroundTruthJSON-0.json")}
+    assert all(set(r) >= TYPE4_KEYS and r["type"] == 4 for r in truth.values())
+    targets = set(result.attacked)
+    assert targets  # the scenario's targets were taken over
+    seen = 0
+    for trace in folder.glob("traceJSON-*.json"):
+        receiver = trace.name.split("-")[1]
+        for r in _lines(trace):
+            assert r["type"] in (2, 3)
+            assert set(r) == (TYPE2_KEYS if r["type"] == 2 else TYPE3_KEYS)
+            if r["type"] == 3:
+                seen += 1
+                gt = truth[r["messageID"]]  # every type 3 record has its ground truth
+                assert gt["receiver"] == receiver and gt["sender"] == r["sender"]
+                manipulated = receiver in targets and WINDOW[0] - 1e-9 <= r["rcvTime"] < WINDOW[1] - 1e-9
+                assert gt["attackerType"] == (20 if manipulated else 0), (receiver, r["rcvTime"])
+    assert seen == len(truth)
+    rows = list(csv.DictReader(open(folder / "consequences.csv")))
+    assert {int(r["messageID"]) for r in rows} == set(truth)
+    severity = list(csv.DictReader(open(out / "severity.csv")))[0]
+    assert severity["deviated"] == "true" and float(severity["peak_decel_mps2"]) > 0
+
+
+def _in_run_tpr(out):
+    return {r["detector"]: float(r["tpr"]) for r in csv.DictReader(open(out / "detection_summary.csv"))}
+
+
+# at the step rate (30 Hz) the logs hold the in-run detectors' very stream; at 10 Hz the detectors
+# see every third sample (FA's residual then sums too little: 2 of 3 targets, against 3 in-run)
+@pytest.mark.parametrize("attack, params, rate_hz", [("dpda", {"delay_s": 6.0}, 10.0), ("ba", {}, 10.0), ("fa", {}, 30.0)])
+def test_detect_over_logs_reproduces_in_run_tpr(tmp_path, attack, params, rate_hz):
+    _, out = _run(tmp_path, attack, rate_hz, **params)
+    in_run = _in_run_tpr(out)
+    over_logs = {r["detector"]: r["tpr"] for r in score_logs([out]) if r["detector"] in in_run}
+    assert set(over_logs) == set(in_run)
+    for name, tpr in in_run.items():
+        assert over_logs[name] == pytest.approx(tpr, abs=0.01), name
+
+
+def test_baseline_logs_are_all_genuine(tmp_path):
+    result, out = _run(tmp_path, "none")
+    truth = _lines(out / "messages" / "traceGroundTruthJSON-0.json")
+    assert truth and all(r["attackerType"] == 0 for r in truth)
+    assert list(csv.DictReader(open(out / "severity.csv")))[0]["severity"] == "non-effective"
