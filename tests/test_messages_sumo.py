@@ -80,3 +80,40 @@ def test_baseline_logs_are_all_genuine(tmp_path):
     truth = _lines(out / "messages" / "traceGroundTruthJSON-0.json")
     assert truth and all(r["attackerType"] == 0 for r in truth)
     assert list(csv.DictReader(open(out / "severity.csv")))[0]["severity"] == "non-effective"
+
+
+ATTACHED = """
+import sys
+import libsumo as traci
+import sumo_attacks
+cfg, out = sys.argv[1:]
+traci.start(["sumo", "-c", cfg, "--collision.action", "warn", "--collision.mingap-factor", "0", "--seed", "7"])
+attack = sumo_attacks.attach(traci, attack="ba", params={"hidden": 2}, targets="fraction:0.3,type:acc",
+                             windows=[(40, 60)], seed=7, out=out, messages="veremi")
+while traci.simulation.getTime() < 70:
+    traci.simulationStep()
+attack.detach()
+traci.close()
+"""
+
+
+def _all_ba_inside_window(folder):
+    truth = _lines(folder / "traceGroundTruthJSON-0.json")
+    assert truth
+    assert all(r["attackerType"] == 23 and 40 - 1e-9 <= r["sendTime"] < 60 for r in truth)
+    return truth
+
+
+def test_sumocfg_run_and_attach_write_logs(highway, tmp_path):
+    import subprocess
+    import sys
+
+    result = run_settings({"sumocfg": str(highway), "attack": "ba", "hidden": 2, "targets": "fraction:0.3,type:acc",
+                           "window": "40:60", "seed": 7, "messages": "veremi", "sumo_args": ["--end", "70"]}, tmp_path / "run")
+    truth = _all_ba_inside_window(tmp_path / "run" / "messages")
+    assert {r["receiver"] for r in truth} <= set(result.attacked)
+    proc = subprocess.run([sys.executable, "-c", ATTACHED, str(highway), str(tmp_path / "attached")], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    _all_ba_inside_window(tmp_path / "attached" / "messages")
+    assert (tmp_path / "attached" / "messages" / "consequences.csv").is_file()

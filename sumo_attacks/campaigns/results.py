@@ -247,6 +247,10 @@ def row_from_run_dir(folder: Path) -> dict:
         row["collided"] = first is not None
         row["collisions"] = int(data.get("collisions", 0))
         row["wall_time_s"] = data.get("wall_time_s")
+        # severity (ComFASE/SUFI classes, sumo_attacks/run/severity.py): recorded by every run
+        sev = next((c for c in data.get("controllers") or () if isinstance(c, dict) and c.get("kind") == "severity"), None)
+        row["severity"] = sev.get("severity") if sev else None
+        row["peak_decel_mps2"] = number(sev.get("peak_decel_mps2")) if sev else math.nan
         for m in run.metrics:
             # sumocfg runs have a group column: "all" vehicles (plain names) and "targeted" ones
             group = m.get("group") or "all"

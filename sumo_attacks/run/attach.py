@@ -68,6 +68,7 @@ class Attachment:
         if self._metrics is not None:
             engine.observers.append(self._metrics)
         self.detached = False
+        self.message_log = None  # a MessageLogObserver when attach(..., messages="veremi")
 
     @property
     def attacked(self) -> list[str]:
@@ -109,6 +110,8 @@ class Attachment:
         phases = phases_for(plan.schedule, self.begin_s, end_s + step)
         rows = [dict(m.row(), group="targeted", vehicles=m.vehicles) for m in self._metrics.result(phases, first)]
         write_text_atomic(out / "metrics.csv", csv_text(SUMOCFG_METRICS_COLUMNS, rows))
+        if self.message_log is not None:
+            self.message_log.finish(out, first, collisions)
         summary = {
             "package": "sumo-attacks", "package_version": __version__, "sumo_version": self._session.version_or_blank,
             "backend": self._session.backend, "attached": True, "begin_s": self.begin_s, "end_s": end_s,
@@ -133,10 +136,13 @@ def attach(
     lookahead_m: float = DEFAULT_LOOKAHEAD_M,
     plan: str | Path | None = None,
     out: str | Path | None = None,
+    messages: str | None = None,
+    message_rate_hz: float = 10.0,
 ) -> Attachment:
     """Attach an attack to the simulation behind `conn` (the `traci` module, a traci.Connection or
     the `libsumo` module). Keyword arguments mirror `sumo-attacks run --sumocfg`; `plan` names a
-    plan file (docs/porting.md) that gives them instead."""
+    plan file (docs/porting.md) that gives them instead. `messages="veremi"` (with `out`) writes the
+    V2X message logs of the taken-over vehicles into out/messages/ at `message_rate_hz` (docs/messages.md)."""
     if plan is not None:
         from sumo_attacks.run.plan_file import load_plan
 
@@ -146,9 +152,22 @@ def attach(
     else:
         attack_plan = make_plan(attack, params, targets, windows, seed, intermittent=intermittent, random_onset=random_onset,
                                 follow_model=follow_model, lookahead_m=lookahead_m)
+    if messages is not None and (messages != "veremi" or out is None):
+        raise ConfigError("attach", "messages", f"expected 'veremi' together with out=DIR, got {messages!r} (out={out!r})")
+    if isinstance(message_rate_hz, bool) or not isinstance(message_rate_hz, (int, float)) or not message_rate_hz > 0:
+        raise ConfigError("attach", "message_rate_hz", f"expected a rate > 0 in Hz, got {message_rate_hz!r}")
     session = SumoSession.adopt(conn)
     engine = AttackEngine(session, attack_plan)
     attachment = Attachment(session, engine, Path(out) if out is not None else None)
+    if messages is not None:
+        from sumo_attacks.core.attacker_types import attacker_type
+        from sumo_attacks.run.messages import MessageLogObserver
+
+        log = MessageLogObserver(code=attacker_type(attack_plan.attack, attack_plan.params_dict), rate_hz=float(message_rate_hz),
+                                 lookahead_m=attack_plan.lookahead_m, idm_for=engine._idm_from_sumo)
+        log.attach(engine.controller)
+        engine.observers.append(log)
+        attachment.message_log = log
     engine.attach()
     return attachment
 
