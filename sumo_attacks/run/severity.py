@@ -13,6 +13,7 @@ Written as `severity.csv` (one row) and a `severity` entry of run.json's `contro
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -90,18 +91,32 @@ class SeverityObserver:
         write_text_atomic(Path(out_dir) / SEVERITY_FILE, csv_text(SEVERITY_COLUMNS, [self.result()]))
 
 
-def peak_decel_from_fcd(path: Path, since_s: float | None) -> float:
-    """The largest deceleration (m/s^2, >= 0) of any vehicle in an FCD file at or after `since_s`."""
-    from sumo_attacks.sumo.fcd import _vehicles_with_time
+_TIME = re.compile(r'<timestep\s+time="([^"]+)"')
+_CHUNK, _OVERLAP = 1 << 22, 64
+_DECEL = re.compile(r'acceleration="-([0-9.]+)')
 
+
+def peak_decel_from_fcd(path: Path, since_s: float | None) -> float:
+    """The largest deceleration (m/s^2, >= 0) of any vehicle in an FCD file at or after `since_s`.
+
+    A line scan, not an XML parse (a tenth of the time on a ring run): the file is the run's own,
+    written by SUMO into the work folder one element per line, never a user's file."""
     since = -math.inf if since_s is None else since_s - 1e-9
-    lowest = 0.0
-    for time_s, element in _vehicles_with_time(path):
-        if time_s < since:
-            continue
-        a = element.get("acceleration")
-        if a:
-            value = float(a)
-            if value < lowest:
-                lowest = value
-    return -lowest
+    peak = 0.0
+    on = since == -math.inf
+    with open(path, encoding="utf-8", errors="replace") as f:
+        if not on:
+            for line in f:
+                m = _TIME.search(line)
+                if m is not None and float(m.group(1)) >= since:
+                    break
+        tail = ""
+        while True:
+            chunk = f.read(_CHUNK)
+            if not chunk:
+                break
+            text = tail + chunk  # the overlap may count a value twice: harmless for a maximum
+            for value in _DECEL.findall(text):
+                peak = max(peak, float(value))
+            tail = text[-_OVERLAP:]
+    return peak
