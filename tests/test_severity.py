@@ -32,3 +32,15 @@ def test_thresholds_are_parameters():
 
 def test_ranks_increase():
     assert [severity.rank(c) for c in severity.CLASSES] == [0, 1, 2, 3, 4]
+
+
+def test_sweep_results_carry_the_severity_column(tmp_path):
+    import json
+
+    from sumo_attacks.campaigns.results import row_from_run_dir
+
+    (tmp_path / "run.json").write_text(json.dumps({
+        "status": "ok", "first_collision_s": None, "collisions": 0,
+        "controllers": [{"kind": "detection"}, {"kind": "severity", "severity": "benign", "peak_decel_mps2": 3.5}]}))
+    row = row_from_run_dir(tmp_path)
+    assert row["severity"] == "benign" and row["peak_decel_mps2"] == 3.5
