@@ -5,6 +5,7 @@ and the attacks of installed packages that declare the entry-point group `sumo_a
 from sumo_attacks.attacks.base import Attack, build_attack, parameters, register, registered
 from sumo_attacks.attacks import none, truth, dpda, pa, fa, ba, ava, ma  # noqa: F401  (registration)
 from sumo_attacks.attacks import constant, offset, random_falsification, eventual_stop, replay, dos, intermittent  # noqa: F401,E501  (V2X attacks, docs/beyond.md)
+from sumo_attacks.attacks import accel_falsification, msg_delay, packet_loss, jamming  # noqa: F401,E402  (CACC V2V attacks, docs/cacc.md)
 
 from sumo_attacks.core.registry import load_entry_points  # noqa: E402
 

@@ -31,6 +31,7 @@ class Perception:
 
     time_s: float
     chain: tuple[VehicleState, ...]
+    position_m: float = math.nan  # own lane position, read only for attacks that ask (`needs_position`)
 
     @property
     def speed_mps(self) -> float:
@@ -68,6 +69,8 @@ class Perceived:
     gap_m: float
     relative_speed_mps: float
     forced_speed_mps: float | None = None
+    # the leader's acceleration as received over V2V (CACC); None: not corrupted, the truth is used
+    leader_accel_mps2: float | None = None
 
     @classmethod
     def truth(cls, p: Perception) -> "Perceived":

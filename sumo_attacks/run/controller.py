@@ -60,6 +60,9 @@ class AttackController:
     # while a junction foe is listed) right of way; they never bind on the paper's ring
     junction_rules: bool = True
 
+    # follow_model "cacc": a sumo_attacks.run.cacc_control.CaccControl (the CACC law, fallback to ACC)
+    cacc: object | None = None
+
     _present: set[str] = field(default_factory=set, init=False)
     _history: dict[str, History] = field(default_factory=dict, init=False)
     _onset: dict[str, Perception] = field(default_factory=dict, init=False)
@@ -98,6 +101,8 @@ class AttackController:
                 continue
             self._watching.add(vid)
             now = session.perceive(vid, self.attack.vehicles_ahead, self.lookahead_m)
+            if now is not None and getattr(self.attack, "needs_position", False):
+                now = dataclasses.replace(now, position_m=session.position_m(vid))
             if now is None:  # left the simulation within this step (not yet in the arrived list)
                 if vid in self._onset:
                     session.release_if_present(vid)  # e.g. teleporting: hand it back should it reappear
@@ -124,6 +129,9 @@ class AttackController:
         if perceived.forced_speed_mps is not None:
             accel = (perceived.forced_speed_mps - now.speed_mps) / dt
             speed = max(0.0, perceived.forced_speed_mps)
+        elif self.follow_model == "cacc":
+            speed = self.cacc.command(vid, now, perceived, history, session, dt)
+            accel = (speed - now.speed_mps) / dt
         elif self.follow_model == "own" and fallback is None:
             leader = now.chain[1].vehicle_id if len(now.chain) > 1 else ""
             xi = self.emergency_decel_for(vid) if self.emergency_decel_for is not None else self.emergency_decel_mps2

@@ -403,6 +403,10 @@ class SumoSession:
         return limit, foe
 
     # commanding -------------------------------------------------------------------------------
+    def position_m(self, vehicle_id: str) -> float:
+        """The vehicle's position on its current lane (jamming areas on the platoon road)."""
+        return self._api.vehicle.getLanePosition(vehicle_id)
+
     def take_over(self, vehicle_id: str, speed_mode: int) -> None:
         self._api.vehicle.setSpeedMode(vehicle_id, speed_mode)
 
