@@ -103,7 +103,7 @@ def handle(args: argparse.Namespace) -> int:
     first = "none" if result.first_collision_s is None else f"{result.first_collision_s:.3f} s"
     if config.is_ring:
         scenario = config.scenario
-        print(f"{scenario.name} [{scenario.fleet.powertrain}, attack {scenario.attack.name}]: "
+        print(f"{scenario.name} [{getattr(scenario, 'fleet', None) and scenario.fleet.powertrain or 'cacc'}, attack {scenario.attack.name}]: "
               f"first collision {first}; outputs in {result.out_dir}")
     else:
         print(f"{config.sumocfg} [attack {config.plan.attack}, {len(result.attacked)} vehicles attacked, "

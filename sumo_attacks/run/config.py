@@ -26,7 +26,7 @@ from sumo_attacks.core.targets import TargetSpec, parse_targets
 
 BACKENDS = ("libsumo", "traci")
 FCD_SCOPES = ("all", "attacked", "none")
-FOLLOW_MODELS = ("idm", "own")
+FOLLOW_MODELS = ("idm", "own", "cacc")  # cacc: the [platoon] scenarios (run/platoon.py)
 DEFAULT_LOOKAHEAD_M = 1000.0
 
 #: switches of the beyond-the-paper instruments (docs/beyond.md), true/false
@@ -190,7 +190,7 @@ def plan_of_scenario(scenario, follow_model: str = "idm") -> AttackPlan:
     return AttackPlan(
         attack=scenario.attack.name, params=scenario.attack.params, targets="ids:" + ",".join(scenario.attack.targets),
         windows_s=(tuple(scenario.attack.window_s),), seed=sim.seed, lookahead_m=sim.lookahead_m, speed_mode=sim.speed_mode,
-        follow_model=follow_model,
+        follow_model=getattr(scenario, "follow_model", follow_model),  # a platoon scenario fixes its own
     )
 
 

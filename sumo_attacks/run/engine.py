@@ -44,6 +44,7 @@ class AttackEngine(StepListener):
         delta_of: Callable[[str], float] | None = None,
         observers: Sequence = (),
         control_baseline: bool = False,
+        cacc=None,
     ):
         """`targets` fixes the targeted ids (the ring); otherwise the plan's target spec selects
         vehicles as they depart. `idm_for` gives a vehicle's IDM parameters (default: read from
@@ -70,6 +71,7 @@ class AttackEngine(StepListener):
                 select=self.selector,
                 emergency_decel_for=None if emergency_decel_mps2 is not None else self._emergency_decel,
                 follow_model=plan.follow_model,
+                cacc=cacc,
             )
         for observer in self.observers:
             if hasattr(observer, "attach"):

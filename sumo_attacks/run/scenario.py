@@ -353,8 +353,16 @@ def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) ->
     path = resolve_scenario_path(name_or_path)
     data = load_toml(path)
     data, paths = apply_overrides(data, overrides or {})
+    if "platoon" in data:  # a CACC platoon scenario (sumo_attacks/run/platoon.py)
+        from sumo_attacks.run.platoon import validate_platoon
+
+        return validate_platoon(data, str(path))
     return validate(data, str(path), paths)
 
 
 def from_dict(data: dict, source: str = "run.json") -> Scenario:
+    if "platoon" in data:
+        from sumo_attacks.run.platoon import validate_platoon
+
+        return validate_platoon(data, source)
     return validate(data, source)

@@ -46,6 +46,10 @@ class Measured:
 
 
 def source_for(config: RunConfig, devices=None):
+    if getattr(config.scenario, "follow_model", None) == "cacc":  # a [platoon] scenario (run/platoon.py)
+        from sumo_attacks.run.platoon import PlatoonSource
+
+        return PlatoonSource(config)
     return RingSource(config, devices) if config.is_ring else SumocfgSource(config)
 
 
