@@ -150,7 +150,8 @@ def validate_platoon(data: dict, source: str) -> PlatoonScenario:
     phases_table = data.get("phases", {"pre": [0.0, window[0]], "during": list(window), "post": [window[1], sim["duration_s"]]})
     if not isinstance(phases_table, dict):
         raise ConfigError(source, "phases", "expected a table")
-    phases = tuple(Phase(k, *_interval(v, source, f"phases.{k}", sim["duration_s"])) for k, v in phases_table.items())
+    phases = tuple(sorted((Phase(k, *_interval(v, source, f"phases.{k}", sim["duration_s"])) for k, v in phases_table.items()),
+                          key=lambda ph: (ph.start_s, ph.end_s, ph.name)))  # run.json sorts its keys
     if name != "none" or params:
         from sumo_attacks.attacks import build_attack
 
