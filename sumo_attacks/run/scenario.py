@@ -359,6 +359,10 @@ def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) ->
     data = load_toml(path)
     original = copy.deepcopy(data)
     data, paths = apply_overrides(data, overrides or {})
+    if "platoon" in data:  # a CACC platoon scenario (sumo_attacks/run/platoon.py)
+        from sumo_attacks.run.platoon import validate_platoon
+
+        return validate_platoon(data, str(path))
     if "attack.window_s" in paths and not any(p == "phases" or p.startswith("phases.") for p in paths):
         data = phases_following_window(original, data)
     return validate(data, str(path), paths)
@@ -392,4 +396,8 @@ def phases_following_window(original: dict, data: dict) -> dict:
 
 
 def from_dict(data: dict, source: str = "run.json") -> Scenario:
+    if "platoon" in data:
+        from sumo_attacks.run.platoon import validate_platoon
+
+        return validate_platoon(data, source)
     return validate(data, source)
