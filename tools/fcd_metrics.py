@@ -14,7 +14,7 @@ import math
 import sys
 from pathlib import Path
 
-from sumo_attacks.run.scenario import Phase
+from sumo_attacks.core.schedule import Phase
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.run.metrics import metrics_from_fcd
 from sumo_attacks.run.outputs import metrics_csv

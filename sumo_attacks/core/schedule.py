@@ -25,6 +25,18 @@ from sumo_attacks.core.errors import ConfigError
 
 
 @dataclass(frozen=True)
+class Phase:
+    """A named span of a run the metrics are measured over, half-open [start_s, end_s)."""
+
+    name: str
+    start_s: float
+    end_s: float
+
+    def contains(self, time_s: float) -> bool:
+        return self.start_s <= time_s < self.end_s
+
+
+@dataclass(frozen=True)
 class Schedule:
     windows: tuple[tuple[float, float], ...]
 

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from sumo_attacks.run.scenario import Phase, Scenario
+from sumo_attacks.core.schedule import Phase
+from sumo_attacks.run.scenario import Scenario
 from sumo_attacks.run.outputs import csv_text, write_text_atomic
 from sumo_attacks.sumo.vehicle_types import HUMAN_TYPE
 from sumo_attacks.sumo.xmlsafe import iter_elements, parse

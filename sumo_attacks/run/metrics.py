@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from sumo_attacks.run.scenario import Phase
+from sumo_attacks.core.schedule import Phase
 
 MIN_SPEED_FOR_THW_MPS = 0.1
 

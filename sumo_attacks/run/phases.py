@@ -9,7 +9,7 @@ post = [last window end, end].
 from __future__ import annotations
 
 from sumo_attacks.core.schedule import Schedule
-from sumo_attacks.run.scenario import Phase
+from sumo_attacks.core.schedule import Phase
 
 
 class WindowsPhase:

@@ -112,7 +112,7 @@ def _table(data: dict, name: str, defaults: dict, source: str, positive: tuple[s
 
 def validate_platoon(data: dict, source: str) -> PlatoonScenario:
     """Check a platoon scenario dict whole and freeze it (ConfigError naming the file and field)."""
-    from sumo_attacks.run.scenario import Phase
+    from sumo_attacks.core.schedule import Phase
 
     for section in data:
         if section not in ("scenario", "platoon", "attack", "simulation", "phases"):
@@ -271,7 +271,7 @@ class PlatoonSource:
 
     def prepare(self, work: Path):
         from sumo_attacks.run.cacc_control import CaccControl
-        from sumo_attacks.run.sources import COLLISION_OPTIONS, Prepared, fcd_options
+        from sumo_attacks.run.source_base import COLLISION_OPTIONS, Prepared, fcd_options
         from sumo_attacks.sumo.platoon_road import PlatoonLayout, platoon_routes_xml, write_straight_net
 
         sc, p, sim = self.scenario, self.scenario.platoon, self.scenario.simulation
@@ -302,7 +302,7 @@ class PlatoonSource:
 
     def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first):
         from sumo_attacks.run.metrics import metrics_from_fcd
-        from sumo_attacks.run.sources import Measured
+        from sumo_attacks.run.source_base import Measured
         from sumo_attacks.sumo.fcd import read_collisions
 
         collisions_file = work / "collisions.xml"

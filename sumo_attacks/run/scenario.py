@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.schedule import Phase  # noqa: F401  (re-exported: a scenario's phases)
 from sumo_attacks.sumo.network import RingSpec
 from sumo_attacks.core.resources import resolve_toml, scenarios_dir
 from sumo_attacks.core.tomlio import load_toml, load_toml_text
@@ -22,16 +23,6 @@ POWERTRAINS = ("ev", "ice")
 SUMO_TIME_RESOLUTION_S = 0.001  # SUMO keeps time in whole milliseconds
 #: longest simulation accepted (~116 days): keeps SUMO's --end and the ring routes' repeat count in range
 MAX_DURATION_S = 1e7
-
-
-@dataclass(frozen=True)
-class Phase:
-    name: str
-    start_s: float
-    end_s: float
-
-    def contains(self, time_s: float) -> bool:
-        return self.start_s <= time_s < self.end_s
 
 
 @dataclass(frozen=True)

@@ -16,34 +16,11 @@ from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.schedule import check_within
 from sumo_attacks.run.config import RunConfig
 from sumo_attacks.run.metrics import PhaseMetrics
+from sumo_attacks.run.source_base import COLLISION_OPTIONS, Measured, Prepared, fcd_options  # noqa: F401  (the sources' parts)
 from sumo_attacks.run.phases import phases_for
 from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES
 
 log = logging.getLogger(__name__)
-
-#: options every run gives SUMO (docs/porting.md lists them for `attach` users)
-COLLISION_OPTIONS = ("--collision.action", "warn", "--collision.mingap-factor", "0")
-
-
-@dataclass
-class Prepared:
-    sumo_args: list[str]
-    finished: Callable[[Any], bool]  # (session) -> the run is over
-    collisions_file: Path
-    observers: list = field(default_factory=list)
-    engine_options: dict = field(default_factory=dict)
-
-
-@dataclass
-class Measured:
-    metrics: list[PhaseMetrics]
-    targeted: list[PhaseMetrics]
-    attacked: Sequence[str]
-    device_rows: list[dict] | None = None
-    energy_rows: list[dict] = field(default_factory=list)
-    metrics_rows: list[dict] | None = None  # rows with extra columns (sumocfg: group, vehicles)
-    devices: Any = None
-
 
 def source_for(config: RunConfig, devices=None):
     if getattr(config.scenario, "follow_model", None) == "cacc":  # a [platoon] scenario (run/platoon.py)
@@ -51,14 +28,6 @@ def source_for(config: RunConfig, devices=None):
 
         return PlatoonSource(config)
     return RingSource(config, devices) if config.is_ring else SumocfgSource(config)
-
-
-def fcd_options(path: Path, lookahead_m: float, extra_attributes: Sequence[str] = ()) -> list[str]:
-    return [
-        "--fcd-output", str(path),
-        "--fcd-output.attributes", ",".join(FCD_ATTRIBUTES + tuple(extra_attributes)),
-        "--fcd-output.max-leader-distance", f"{lookahead_m:g}",
-    ]
 
 
 # ---------------------------------------------------------------------------------------- the ring
