@@ -24,7 +24,7 @@ from sumo_attacks import __version__
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.schedule import parse_schedule
 from sumo_attacks.core.targets import parse_targets
-from sumo_attacks.run.config import DEFAULT_LOOKAHEAD_M, FOLLOW_MODELS, AttackPlan
+from sumo_attacks.run.config import DEFAULT_LOOKAHEAD_M, FOLLOW_MODELS, SUMOCFG_SPEED_MODE, AttackPlan
 from sumo_attacks.run.engine import AttackEngine
 from sumo_attacks.run.metrics import PhaseAccumulator
 from sumo_attacks.run.phases import phases_for
@@ -178,5 +178,5 @@ def make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | None
     spec = parse_targets(targets, seed or 0)
     built = build_attack(attack, dict(params or {}))
     return AttackPlan(attack=built.name, params=tuple(sorted(dict(params or {}).items())), targets=spec.text,
-                      windows_s=schedule.windows, seed=seed, lookahead_m=float(lookahead_m), speed_mode=0,
+                      windows_s=schedule.windows, seed=seed, lookahead_m=float(lookahead_m), speed_mode=SUMOCFG_SPEED_MODE,
                       follow_model=follow_model)

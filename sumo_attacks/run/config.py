@@ -28,6 +28,9 @@ BACKENDS = ("libsumo", "traci")
 FCD_SCOPES = ("all", "attacked", "none")
 FOLLOW_MODELS = ("idm", "own")
 DEFAULT_LOOKAHEAD_M = 1000.0
+#: speed mode of a commanded vehicle on a user's network: bits 3 (right of way) and 4 (red lights) on,
+#: safe speed (bit 0) off so the corrupted car-following can collide (docs/porting.md: measured)
+SUMOCFG_SPEED_MODE = 24
 
 #: switches of the beyond-the-paper instruments (docs/beyond.md), true/false
 BEYOND_KEYS = ("devices", "detection", "mitigation", "lean_mitigation")
@@ -323,7 +326,7 @@ def _sumocfg_config(settings: dict, source: str, field_of, follow_model: str, co
     params = tuple(sorted((k, v) for k, v in settings.items() if k not in known))
     plan = AttackPlan(
         attack=str(settings.get("attack", "none")), params=params, targets=spec.text, windows_s=schedule.windows, seed=seed,
-        lookahead_m=_number(settings, "lookahead_m", DEFAULT_LOOKAHEAD_M, source, field_of), speed_mode=0,
+        lookahead_m=_number(settings, "lookahead_m", DEFAULT_LOOKAHEAD_M, source, field_of), speed_mode=SUMOCFG_SPEED_MODE,
         follow_model=follow_model,
     )
     return RunConfig(plan=plan, sumocfg=str(path), sumo_args=tuple(sumo_args), fcd_scope=fcd_scope,

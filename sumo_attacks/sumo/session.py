@@ -399,8 +399,23 @@ class SumoSession:
                     stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - v.getLanePosition(vehicle_id))
                     limit = stop if limit is None else min(limit, stop)
                 break
-        foe = bool(v.getJunctionFoes(vehicle_id, JUNCTION_FOE_DISTANCE_M))
+        foe = bool(v.getJunctionFoes(vehicle_id, JUNCTION_FOE_DISTANCE_M)) or self._minor_link_ahead(vehicle_id)
         return limit, foe
+
+    def _minor_link_ahead(self, vehicle_id: str) -> bool:
+        """The next link, within JUNCTION_FOE_DISTANCE_M, must yield (a minor link, a permissive 'g'
+        green). getJunctionFoes does not list the foes a yielding vehicle waits for (measured)."""
+        v = self._api.vehicle
+        links = v.getNextLinks(vehicle_id)
+        if not links:
+            return False
+        has_prio, state = links[0][1], links[0][5]
+        if has_prio and state != "g":
+            return False
+        lane = v.getLaneID(vehicle_id)
+        if lane.startswith(":"):  # inside the junction: the link was passed
+            return False
+        return self._api.lane.getLength(lane) - v.getLanePosition(vehicle_id) <= JUNCTION_FOE_DISTANCE_M
 
     # commanding -------------------------------------------------------------------------------
     def take_over(self, vehicle_id: str, speed_mode: int) -> None:
