@@ -40,6 +40,7 @@ class SumoSession:
         self._speed_factor: dict[str, float] = {}
         self._accel_mps2: dict[str, float] = {}
         self._decel_mps2: dict[str, float] = {}
+        self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
         self._now_s: float | None = None
         self._step_length_s: float | None = None
         # subscriptions: vehicle id -> the variables subscribed for it (merged by SUMO)
@@ -406,16 +407,20 @@ class SumoSession:
         """The next link, within JUNCTION_FOE_DISTANCE_M, must yield (a minor link, a permissive 'g'
         green). getJunctionFoes does not list the foes a yielding vehicle waits for (measured)."""
         v = self._api.vehicle
+        lane = v.getLaneID(vehicle_id)
+        if lane.startswith(":"):  # inside the junction: still yielding if it entered through a minor link
+            return vehicle_id in self._yielding
+        self._yielding.discard(vehicle_id)
         links = v.getNextLinks(vehicle_id)
         if not links:
             return False
         has_prio, state = links[0][1], links[0][5]
         if has_prio and state != "g":
             return False
-        lane = v.getLaneID(vehicle_id)
-        if lane.startswith(":"):  # inside the junction: the link was passed
+        if self._api.lane.getLength(lane) - v.getLanePosition(vehicle_id) > JUNCTION_FOE_DISTANCE_M:
             return False
-        return self._api.lane.getLength(lane) - v.getLanePosition(vehicle_id) <= JUNCTION_FOE_DISTANCE_M
+        self._yielding.add(vehicle_id)
+        return True
 
     # commanding -------------------------------------------------------------------------------
     def take_over(self, vehicle_id: str, speed_mode: int) -> None:
@@ -445,6 +450,7 @@ class SumoSession:
         self._speed_factor.pop(vehicle_id, None)
         self._accel_mps2.pop(vehicle_id, None)
         self._decel_mps2.pop(vehicle_id, None)
+        self._yielding.discard(vehicle_id)
         self._watched.discard(vehicle_id)
         self._unsubscribe(vehicle_id)
 
