@@ -33,6 +33,8 @@ def register(sub) -> None:
     p.add_argument("--targets", metavar="SPEC",
                    help="attacked vehicles: ids:1,5,6 (ring); with --sumocfg also type:TYPEID, fraction:0.05, fraction:0.1,type:T")
     p.add_argument("--window", metavar="START:END[,START:END]", help="attack window(s) in seconds, e.g. 60:90 or 60:90,120:150")
+    p.add_argument("--plan", type=Path, metavar="FILE",
+                   help="(--sumocfg) a plan file: attack, params, targets, windows, follow model, outputs (docs/porting.md); options given here win")
     p.add_argument("--intermittent", metavar="ON:PERIOD", help="(--sumocfg) on for ON s at the start of every PERIOD s within --window")
     p.add_argument("--random-onset", metavar="DURATION", help="(--sumocfg) one DURATION s window at a seeded random start within --window")
     p.add_argument("--no-fcd", action="store_true", help="(--sumocfg) write no FCD (and no metrics.csv): fastest")
@@ -86,6 +88,12 @@ def settings_from(args: argparse.Namespace) -> dict:
             settings[key] = True
     if getattr(args, "sumo_args", None):
         settings["sumo_args"] = list(args.sumo_args)
+    if getattr(args, "plan", None) is not None:
+        if args.sumocfg is None:
+            raise ConfigError("--plan", str(args.plan), "only with --sumocfg (a ring scenario file holds its own plan)")
+        from sumo_attacks.run.plan_file import load_plan
+
+        settings = {**load_plan(args.plan).settings, **settings}
     if settings.get("gui") and settings.get("backend") == "libsumo":
         raise ConfigError("--gui", "", "needs the traci backend (sumo-gui runs as its own process)")
     if args.sumocfg is not None and args.powertrain:

@@ -6,6 +6,8 @@ SPEC is a comma-separated list of clauses; a vehicle is targeted when it meets e
     type:TYPEID            the vehicle's vType id is TYPEID (the concrete type SUMO drew)
     fraction:0.05          a seeded random draw keeps this share of the vehicles meeting the rest
     fraction:0.1,type:ICE-ACC   10 % of the vehicles of type ICE-ACC
+    param                  the vehicle, or its vType, has <param key="sumo-attacks.target" value="true"/>
+    param:KEY              the same with another parameter key (value true, 1 or yes)
 
 The draw is decided per vehicle from (seed, vehicle id) alone, when the vehicle appears: the
 same vehicles are drawn whatever the order they depart in, with or without an attack, and on
@@ -23,8 +25,11 @@ from typing import Iterable
 
 from sumo_attacks.core.errors import ConfigError
 
-KEYS = ("ids", "type", "fraction")
-SPEC_HELP = "expected ids:ID[,ID...], type:TYPEID, fraction:F or a combination such as fraction:0.1,type:ICE-ACC"
+KEYS = ("ids", "type", "fraction", "param")
+SPEC_HELP = "expected ids:ID[,ID...], type:TYPEID, fraction:F, param[:KEY] or a combination such as fraction:0.1,type:ICE-ACC"
+#: the SUMO parameter (on a vehicle or vType) that marks a target, for the `param` clause
+TARGET_PARAM_KEY = "sumo-attacks.target"
+TRUE_VALUES = ("true", "1", "yes")
 
 
 @dataclass(frozen=True)
@@ -34,6 +39,7 @@ class TargetSpec:
     fraction: float | None = None
     seed: int = 0
     text: str = ""
+    param_key: str | None = None  # `param`: targeted when this vehicle/vType parameter is true
 
     @property
     def needs_type(self) -> bool:
@@ -47,7 +53,9 @@ class TargetSpec:
         u = int.from_bytes(digest[:8], "big") / 2.0**64  # uniform in [0, 1)
         return u < self.fraction
 
-    def matches(self, vehicle_id: str, type_id: str | None = None) -> bool:
+    def matches(self, vehicle_id: str, type_id: str | None = None, param_value: str | None = None) -> bool:
+        if self.param_key is not None and (param_value or "").strip().lower() not in TRUE_VALUES:
+            return False
         if self.ids is not None and vehicle_id not in self.ids:
             return False
         if self.type_id is not None and type_id != self.type_id:
@@ -55,7 +63,7 @@ class TargetSpec:
         return self.drawn(vehicle_id)
 
     def with_seed(self, seed: int) -> "TargetSpec":
-        return TargetSpec(self.ids, self.type_id, self.fraction, seed, self.text)
+        return TargetSpec(self.ids, self.type_id, self.fraction, seed, self.text, self.param_key)
 
     def validate(self, known_types: Iterable[str] | None, known_ids: "KnownIds | None", source: str) -> None:
         """A type not among the network's vTypes, or ids not in its route files, is bad input."""
@@ -89,6 +97,8 @@ def parse_targets(text: str, seed: int = 0) -> TargetSpec:
     current: str | None = None
     for token in (t.strip() for t in text.split(",")):
         key, sep, value = token.partition(":")
+        if token == "param":
+            key, sep, value = "param", ":", TARGET_PARAM_KEY
         if sep and key in KEYS:
             if key in clauses:
                 raise ConfigError("--targets", text, f"clause {key}: given twice")
@@ -100,7 +110,11 @@ def parse_targets(text: str, seed: int = 0) -> TargetSpec:
             raise ConfigError("--targets", text, SPEC_HELP)
     if not clauses:
         raise ConfigError("--targets", text, SPEC_HELP)
-    ids = type_id = fraction = None
+    ids = type_id = fraction = param_key = None
+    if "param" in clauses:
+        if len(clauses["param"]) != 1:
+            raise ConfigError("--targets", text, "param: needs one parameter key (or none: sumo-attacks.target)")
+        param_key = clauses["param"][0]
     if "ids" in clauses:
         if not clauses["ids"]:
             raise ConfigError("--targets", text, "ids: needs at least one vehicle id")
@@ -117,7 +131,7 @@ def parse_targets(text: str, seed: int = 0) -> TargetSpec:
             raise ConfigError("--targets", text, "fraction: needs a number in (0, 1]") from None
         if not (math.isfinite(fraction) and 0 < fraction <= 1):
             raise ConfigError("--targets", text, f"fraction: needs a number in (0, 1], got {fraction:g}")
-    return TargetSpec(ids, type_id, fraction, seed, text)
+    return TargetSpec(ids, type_id, fraction, seed, text, param_key)
 
 
 class TargetSelector:
@@ -136,7 +150,8 @@ class TargetSelector:
         if not spec.drawn(vehicle_id):
             return False
         type_id = session.vehicle_type(vehicle_id) if spec.needs_type else None
-        if not spec.matches(vehicle_id, type_id):
+        param_value = session.target_parameter(vehicle_id, spec.param_key) if spec.param_key is not None else None
+        if not spec.matches(vehicle_id, type_id, param_value):
             return False
         self.matched.append(vehicle_id)
         return True

@@ -352,6 +352,14 @@ class SumoSession:
             seen.add(current)
         return Perception(self.time_s, tuple(chain))
 
+    def target_parameter(self, vehicle_id: str, key: str) -> str:
+        """The vehicle's SUMO parameter `key` (`<param key=... value=...>`), else its vType's, else ''."""
+        v = self._api.vehicle
+        value = v.getParameter(vehicle_id, key)
+        if not value:
+            value = self._api.vehicletype.getParameter(v.getTypeID(vehicle_id), key)
+        return value
+
     # SUMO's own model of a vehicle, asked about any input ------------------------------------------
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
