@@ -13,6 +13,7 @@ import math
 from typing import Any
 
 from sumo_attacks.core.errors import SimulationError
+from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
@@ -40,6 +41,7 @@ class SumoSession:
         self._speed_factor: dict[str, float] = {}
         self._accel_mps2: dict[str, float] = {}
         self._decel_mps2: dict[str, float] = {}
+        self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
         self._now_s: float | None = None
         self._step_length_s: float | None = None
@@ -396,7 +398,8 @@ class SumoSession:
         limit = None
         tls = v.getNextTLS(vehicle_id)
         if tls:
-            _, _, dist_m, state = tls[0]
+            tls_id, link, dist_m, state = tls[0]
+            state = self._tls_state_next_step(tls_id, link, state, dt_s)
             if state in "rRuyY":
                 stop = v.getStopSpeed(vehicle_id, speed_mps, dist_m - TLS_STOP_MARGIN_M)
                 if state in "rRu" or stop >= speed_mps - self._decel(vehicle_id) * dt_s:
@@ -408,8 +411,54 @@ class SumoSession:
                     stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - v.getLanePosition(vehicle_id))
                     limit = stop if limit is None else min(limit, stop)
                 break
+        slower = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s)
+        if slower is not None:
+            limit = slower if limit is None else min(limit, slower)
         foe = bool(v.getJunctionFoes(vehicle_id, JUNCTION_FOE_DISTANCE_M)) or self._minor_link_ahead(vehicle_id)
         return limit, foe
+
+    def _tls_state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
+        """The light's state in the step the command is driven in: SUMO switches lights before it moves
+        the vehicles, so a vehicle held at red would start one step late at green (measured)."""
+        tl = self._api.trafficlight
+        if tl.getNextSwitch(tls_id) > self.time_s + dt_s + 1e-6:
+            return state
+        program = tl.getProgram(tls_id)
+        key = (tls_id, program)
+        phases = self._tls_phases.get(key)
+        if phases is None:
+            logic = next((p for p in tl.getAllProgramLogics(tls_id) if p.programID == program), None)
+            phases = self._tls_phases[key] = tuple(logic.phases) if logic is not None else ()
+        if not phases:
+            return state
+        phase = phases[tl.getPhase(tls_id) % len(phases)]
+        following = phases[(phase.next[0] if phase.next else tl.getPhase(tls_id) + 1) % len(phases)]
+        return following.state[link] if link < len(following.state) else state
+
+    def _slower_lanes_limit(self, vehicle_id: str, speed_mps: float, dt_s: float) -> float | None:
+        """SUMO's braking for a slower lane ahead (a turn inside a junction, a ramp): the approach speed
+        of core/approach.py to every slower lane within braking distance, as MSVehicle::planMove does."""
+        v, lanes = self._api.vehicle, self._api.lane
+        decel = self._decel(vehicle_id)
+        factor = self._speed_factor.get(vehicle_id) or v.getSpeedFactor(vehicle_id)
+        max_speed = v.getMaxSpeed(vehicle_id)
+        lane = v.getLaneID(vehicle_id)
+        seen = lanes.getLength(lane) - v.getLanePosition(vehicle_id)
+        horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
+        floor = max(0.0, speed_mps - decel * dt_s)
+        limit = None
+        for link in v.getNextLinks(vehicle_id):
+            if seen > horizon:
+                break
+            for next_lane in (link[4], link[0]):  # the internal lane through the junction, then the next lane
+                if not next_lane:
+                    continue
+                target = min(lanes.getMaxSpeed(next_lane) * factor, max_speed)
+                if target < speed_mps:
+                    approach = max(free_speed_mps(speed_mps, decel, seen, target, dt_s), floor)
+                    limit = approach if limit is None else min(limit, approach)
+                seen += lanes.getLength(next_lane)
+        return limit
 
     def _minor_link_ahead(self, vehicle_id: str) -> bool:
         """The next link, within JUNCTION_FOE_DISTANCE_M, must yield (a minor link, a permissive 'g'

@@ -1,0 +1,213 @@
+"""Porting fidelity (issue 11): on a user's network the attack, not the plug-in, causes what is measured.
+
+The networks are generated here, small enough for seconds per run: a 3x3 traffic-light grid
+(netgenerate, randomTrips), a motorway with an on-ramp that ends and trucks (netconvert from
+hand-written nodes and edges), a straight road for trajectory comparison and a one-junction
+traffic light. All at 1 s steps. `none` is plain SUMO (nothing is commanded) with the same target
+draw; `truth` takes the same vehicles over and feeds them the truth.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+from sumo_attacks.run.runner import run_settings
+from sumo_attacks.sumo.fcd import iter_fcd
+
+pytestmark = pytest.mark.sumo
+
+SPEED_TOLERANCE = 0.02  # taken-over vehicles' mean speed within 2 % of plain SUMO's (issue 11)
+TRAJECTORY_TOLERANCE_MPS = 0.05  # own-model trajectories within 0.05 m/s of plain SUMO's (issue 11)
+
+
+def _binary(name: str) -> str:
+    from sumolib import checkBinary
+
+    return checkBinary(name)
+
+
+def _sumocfg(folder: Path, net: str, routes: str, end_s: float, additional: str = "") -> Path:
+    extra = f'<additional-files value="{additional}"/>' if additional else ""
+    cfg = folder / "scenario.sumocfg"
+    cfg.write_text(f"""<configuration>
+  <input><net-file value="{net}"/><route-files value="{routes}"/>{extra}</input>
+  <time><begin value="0"/><end value="{end_s:g}"/><step-length value="1"/></time>
+</configuration>
+""", encoding="utf-8")
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def tls_grid(tmp_path_factory) -> Path:
+    """netgenerate 3x3 traffic-light grid, 150 m blocks, 1 lane; 150 randomTrips vehicles in 300 s; sigma 0."""
+    d = tmp_path_factory.mktemp("tls_grid")
+    subprocess.run([_binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "150", "--default.lanenumber", "1",
+                    "--tls.guess", "true", "--default-junction-type", "traffic_light", "-o", "grid.net.xml"],
+                   cwd=d, check=True, capture_output=True)
+    import sumo
+
+    random_trips = Path(sumo.__file__).parent / "tools" / "randomTrips.py"
+    subprocess.run([sys.executable, str(random_trips), "-n", "grid.net.xml", "-b", "0", "-e", "300", "-p", "2", "--seed", "42",
+                    "-r", "grid.rou.xml", "-o", "grid.trips.xml"], cwd=d, check=True, capture_output=True)
+    (d / "det.add.xml").write_text('<additional><vType id="DEFAULT_VEHTYPE" sigma="0" speedDev="0"/></additional>')
+    return _sumocfg(d, "grid.net.xml", "grid.rou.xml", 600, "det.add.xml")
+
+
+@pytest.fixture(scope="module")
+def onramp_highway(tmp_path_factory) -> Path:
+    """A 2-lane motorway, an on-ramp joining a 3-lane section whose right lane ends; Krauss cars and trucks, sigma 0."""
+    d = tmp_path_factory.mktemp("onramp")
+    (d / "hw.nod.xml").write_text('<nodes><node id="A" x="0" y="0"/><node id="B" x="600" y="0"/><node id="C" x="800" y="0"/>'
+                                  '<node id="D" x="1400" y="0"/><node id="R" x="350" y="-60"/></nodes>')
+    (d / "hw.edg.xml").write_text('<edges><edge id="AB" from="A" to="B" numLanes="2" speed="33.33" priority="10"/>'
+                                  '<edge id="RB" from="R" to="B" numLanes="1" speed="22.22" priority="5"/>'
+                                  '<edge id="BC" from="B" to="C" numLanes="3" speed="33.33" priority="10"/>'
+                                  '<edge id="CD" from="C" to="D" numLanes="2" speed="33.33" priority="10"/></edges>')
+    (d / "hw.con.xml").write_text('<connections><connection from="AB" to="BC" fromLane="0" toLane="1"/>'
+                                  '<connection from="AB" to="BC" fromLane="1" toLane="2"/>'
+                                  '<connection from="RB" to="BC" fromLane="0" toLane="0"/>'
+                                  '<connection from="BC" to="CD" fromLane="1" toLane="0"/>'
+                                  '<connection from="BC" to="CD" fromLane="2" toLane="1"/></connections>')
+    subprocess.run([_binary("netconvert"), "-n", "hw.nod.xml", "-e", "hw.edg.xml", "-x", "hw.con.xml", "-o", "hw.net.xml"],
+                   cwd=d, check=True, capture_output=True)
+    (d / "hw.rou.xml").write_text(
+        '<routes><vType id="car" sigma="0" speedDev="0" accel="2.6" decel="4.5" maxSpeed="33"/>'
+        '<vType id="truck" vClass="truck" sigma="0" speedDev="0" length="12" minGap="3" accel="1.1" decel="4" maxSpeed="25"/>'
+        '<route id="m" edges="AB BC CD"/><route id="ramp" edges="RB BC CD"/>'
+        '<flow id="mc" type="car" route="m" begin="0" end="240" vehsPerHour="1800" departLane="random" departSpeed="max"/>'
+        '<flow id="mt" type="truck" route="m" begin="0" end="240" vehsPerHour="400" departLane="0" departSpeed="max"/>'
+        '<flow id="rc" type="car" route="ramp" begin="0" end="240" vehsPerHour="600" departSpeed="max"/></routes>')
+    return _sumocfg(d, "hw.net.xml", "hw.rou.xml", 400)
+
+
+def _run(cfg: Path, out: Path, attack: str, **settings):
+    return run_settings({"sumocfg": str(cfg), "attack": attack, "seed": 7, "targets": "fraction:0.3", "window": "0:300",
+                         **settings}, out)
+
+
+def _during(result):
+    (during,) = [m for m in result.targeted_metrics if m.phase == "during"]
+    return during
+
+
+@pytest.fixture(scope="module")
+def grid_runs(tls_grid, tmp_path_factory):
+    d = tmp_path_factory.mktemp("grid_runs")
+    return {a: _run(tls_grid, d / a, a) for a in ("none", "truth", "ba")}
+
+
+@pytest.fixture(scope="module")
+def highway_runs(onramp_highway, tmp_path_factory):
+    d = tmp_path_factory.mktemp("highway_runs")
+    return {a: _run(onramp_highway, d / a, a) for a in ("none", "truth", "ba")}
+
+
+@pytest.mark.parametrize("runs", ["grid_runs", "highway_runs"])
+def test_truth_has_the_collisions_and_speed_of_plain_sumo(runs, request):
+    runs = request.getfixturevalue(runs)
+    plain, truth = runs["none"], runs["truth"]
+    assert truth.attacked and set(truth.attacked) <= set(plain.summary["targeted"])
+    assert len(plain.collisions) == 0
+    assert len(truth.collisions) == 0
+    v_plain, v_truth = _during(plain).v_avg_mps, _during(truth).v_avg_mps
+    assert abs(v_truth - v_plain) <= SPEED_TOLERANCE * v_plain, (v_plain, v_truth)
+
+
+@pytest.mark.parametrize("runs", ["grid_runs", "highway_runs"])
+def test_blinding_still_causes_collisions_in_excess_of_the_truth_control(runs, request):
+    runs = request.getfixturevalue(runs)
+    excess = len(runs["ba"].collisions) - len(runs["truth"].collisions)
+    assert excess > 0
+
+
+# ------------------------------------------------------------------ own model: trajectories
+
+@pytest.fixture(scope="module")
+def straight_road(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("straight")
+    (d / "st.nod.xml").write_text('<nodes><node id="A" x="0" y="0"/><node id="B" x="1500" y="0"/></nodes>')
+    (d / "st.edg.xml").write_text('<edges><edge id="AB" from="A" to="B" numLanes="1" speed="30"/></edges>')
+    subprocess.run([_binary("netconvert"), "-n", "st.nod.xml", "-e", "st.edg.xml", "-o", "st.net.xml"],
+                   cwd=d, check=True, capture_output=True)
+    return d
+
+
+def _straight_cfg(folder: Path, car_following: str) -> Path:
+    """A truck that stops 20 s at 700 m and cars behind it of one car-following model; no randomness."""
+    d = folder / car_following
+    d.mkdir()
+    (d / "st.rou.xml").write_text(
+        f'<routes><vType id="car" carFollowModel="{car_following}" sigma="0" speedDev="0" accel="2.6" decel="4.5" maxSpeed="33"/>'
+        f'<vType id="lead" carFollowModel="Krauss" sigma="0" speedDev="0" length="12" accel="1.1" decel="4" maxSpeed="22"/>'
+        '<route id="r" edges="AB"/>'
+        '<vehicle id="L" type="lead" route="r" depart="0" departSpeed="0"><stop lane="AB_0" endPos="700" duration="20"/></vehicle>'
+        + "".join(f'<vehicle id="c{i}" type="car" route="r" depart="{3 + 3 * i}" departSpeed="max"/>' for i in range(6))
+        + "</routes>")
+    return _sumocfg(d, str(folder / "st.net.xml"), "st.rou.xml", 200)
+
+
+def _speeds(fcd: Path) -> dict[tuple[str, float], float]:
+    return {(s.vehicle_id, s.time_s): s.speed_mps for s in iter_fcd(fcd)}
+
+
+@pytest.mark.parametrize("car_following", ["Krauss", "IDM"])
+def test_own_model_takeover_follows_plain_sumo_trajectories(car_following, straight_road, tmp_path):
+    cfg = _straight_cfg(straight_road, car_following)
+    spec = "type:car"
+    plain = run_settings({"sumocfg": str(cfg), "attack": "none", "targets": spec, "window": "0:200"}, tmp_path / "plain")
+    taken = run_settings({"sumocfg": str(cfg), "attack": "truth", "targets": spec, "window": "0:200", "follow_model": "own"},
+                         tmp_path / "truth")
+    assert len(taken.attacked) == 6
+    a, b = _speeds(plain.out_dir / "fcd.xml"), _speeds(taken.out_dir / "fcd.xml")
+    cars = [k for k in a if k[0].startswith("c")]
+    assert len(cars) > 300 and set(cars) <= set(b)
+    worst = max(abs(a[k] - b[k]) for k in cars)
+    assert worst <= TRAJECTORY_TOLERANCE_MPS, worst
+    assert max(a[k] for k in cars) > 20 and min(a[k] for k in cars) < 1  # the cars both cruised and queued
+
+
+# ------------------------------------------------------------------ a red light on one junction
+
+@pytest.fixture(scope="module")
+def one_light(tmp_path_factory) -> Path:
+    """A cross with a traffic light whose approach from the west is red from t = 0 to 60 s."""
+    d = tmp_path_factory.mktemp("one_light")
+    (d / "x.nod.xml").write_text('<nodes><node id="W" x="-400" y="0"/><node id="C" x="0" y="0" type="traffic_light"/>'
+                                 '<node id="E" x="300" y="0"/><node id="N" x="0" y="300"/><node id="S" x="0" y="-300"/></nodes>')
+    (d / "x.edg.xml").write_text('<edges><edge id="WC" from="W" to="C" speed="16.67"/><edge id="CE" from="C" to="E" speed="16.67"/>'
+                                 '<edge id="NC" from="N" to="C" speed="16.67"/><edge id="CS" from="C" to="S" speed="16.67"/></edges>')
+    subprocess.run([_binary("netconvert"), "-n", "x.nod.xml", "-e", "x.edg.xml", "-o", "x.net.xml", "--no-turnarounds", "true"],
+                   cwd=d, check=True, capture_output=True)
+    from sumolib.net import readNet
+
+    logic = readNet(str(d / "x.net.xml"), withPrograms=True).getTLS("C")
+    size = len(logic.getConnections())
+    # every link of the west approach red, the others green, for 60 s; then all green
+    west = {c[2] for c in logic.getConnections() if c[0].getEdge().getID() == "WC"}
+    red = "".join("r" if i in west else "G" for i in range(size))
+    (d / "tls.add.xml").write_text(f'<additional><tlLogic id="C" type="static" programID="red" offset="0">'
+                                   f'<phase duration="60" state="{red}"/><phase duration="60" state="{"G" * size}"/>'
+                                   f'</tlLogic></additional>')
+    (d / "x.rou.xml").write_text('<routes><vType id="car" sigma="0" speedDev="0"/><route id="r" edges="WC CE"/>'
+                                 '<vehicle id="ego" type="car" route="r" depart="0" departSpeed="max"/></routes>')
+    return _sumocfg(d, "x.net.xml", "x.rou.xml", 120, "tls.add.xml")
+
+
+@pytest.mark.parametrize("attack", ["truth", "ba"])
+def test_taken_over_vehicle_stops_at_a_red_light_its_attack_does_not_hide(attack, one_light, tmp_path):
+    result = run_settings({"sumocfg": str(one_light), "attack": attack, "targets": "ids:ego", "window": "0:120"},
+                          tmp_path / attack)
+    assert result.attacked == ("ego",) or list(result.attacked) == ["ego"]
+    rows = defaultdict(list)
+    for s in iter_fcd(result.out_dir / "fcd.xml"):
+        rows[s.vehicle_id].append(s)
+    ego = rows["ego"]
+    during_red = [s for s in ego if s.time_s < 60]
+    assert all(s.lane == "WC_0" for s in during_red)  # never entered the junction on red
+    assert min(s.speed_mps for s in during_red) < 0.1  # it stopped (the road is clear: only the light stops it)
+    assert any(s.lane == "CE_0" for s in ego)  # and went on at green
