@@ -210,4 +210,7 @@ def test_taken_over_vehicle_stops_at_a_red_light_its_attack_does_not_hide(attack
     during_red = [s for s in ego if s.time_s < 60]
     assert all(s.lane == "WC_0" for s in during_red)  # never entered the junction on red
     assert min(s.speed_mps for s in during_red) < 0.1  # it stopped (the road is clear: only the light stops it)
+    # as SUMO brakes for red: within the vType's decel (4.5 m/s^2), not SUMO's last-moment hard stop of speed mode bit 4
+    decel = max(a.speed_mps - b.speed_mps for a, b in zip(during_red, during_red[1:]))
+    assert 1.0 < decel <= 4.5 + 1e-6, decel
     assert any(s.lane == "CE_0" for s in ego)  # and went on at green
