@@ -155,7 +155,7 @@ def _speeds(fcd: Path) -> dict[tuple[str, float], float]:
     return {(s.vehicle_id, s.time_s): s.speed_mps for s in iter_fcd(fcd)}
 
 
-@pytest.mark.parametrize("car_following", ["Krauss", "IDM"])
+@pytest.mark.parametrize("car_following", ["Krauss", "IDM", "ACC", "CACC"])
 def test_own_model_takeover_follows_plain_sumo_trajectories(car_following, straight_road, tmp_path):
     cfg = _straight_cfg(straight_road, car_following)
     spec = "type:car"

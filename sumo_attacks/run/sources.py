@@ -230,7 +230,8 @@ class SumocfgSource:
             return session.expected_vehicles() <= 0 and t > begin  # all have left and none is to come, as sumo ends
 
         return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file,
-                        engine_options={"delta_of": cfg.delta_of})
+                        engine_options={"delta_of": cfg.delta_of,
+                                        "model_of": lambda t: cfg.vtypes[t].car_follow_model if t in cfg.vtypes else None})
 
     def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:
         targeted_ids = engine.targeted

@@ -21,7 +21,10 @@ BACKENDS = ("libsumo", "traci")
 DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
 FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
 TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
-JUNCTION_FOE_DISTANCE_M = 50.0  # [m] how far ahead junction foes are looked for
+JUNCTION_FOE_DISTANCE_M = 50.0
+#: car-following models whose free road in SUMO is the generic one (accelerate at accel up to the cap)
+#: rather than their own law at a far leader: SUMO's ACC (measured, docs/porting.md)
+GENERIC_FREE_ROAD_MODELS = frozenset({"ACC"})  # [m] how far ahead junction foes are looked for
 
 
 class SumoSession:
@@ -41,6 +44,8 @@ class SumoSession:
         self._speed_factor: dict[str, float] = {}
         self._accel_mps2: dict[str, float] = {}
         self._decel_mps2: dict[str, float] = {}
+        self.model_of = None  # vType id -> carFollowModel name (or None), when the input files are known
+        self._free_road_generic: dict[str, bool] = {}
         self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
         self._now_s: float | None = None
@@ -386,9 +391,18 @@ class SumoSession:
         if math.isfinite(gap_m):
             leader_decel = self._decel(leader_id) if leader_id else decel
             follow = v.getFollowSpeed(vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
+        elif self._generic_free_road(vehicle_id):
+            follow = cap
         else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
             follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
         return min(speed_mps + accel * dt_s, cap, follow)
+
+    def _generic_free_road(self, vehicle_id: str) -> bool:
+        got = self._free_road_generic.get(vehicle_id)
+        if got is None:
+            model = self.model_of(self._api.vehicle.getTypeID(vehicle_id)) if self.model_of is not None else None
+            got = self._free_road_generic[vehicle_id] = model in GENERIC_FREE_ROAD_MODELS
+        return got
 
     def junction_limit(self, vehicle_id: str, speed_mps: float, dt_s: float) -> tuple[float | None, bool]:
         """(the highest speed SUMO's junction rules allow this vehicle next, or None when none binds;
@@ -508,6 +522,7 @@ class SumoSession:
         self._accel_mps2.pop(vehicle_id, None)
         self._decel_mps2.pop(vehicle_id, None)
         self._yielding.discard(vehicle_id)
+        self._free_road_generic.pop(vehicle_id, None)
         self._watched.discard(vehicle_id)
         self._unsubscribe(vehicle_id)
 
