@@ -154,3 +154,20 @@ def test_attach_takes_a_plan_file(marked_road, tmp_path):
         libsumo.close()
     assert sorted(attachment.attacked) == ["m0", "p1"]
     assert (tmp_path / "att" / "run.json").is_file()
+
+
+@pytest.mark.sumo
+def test_a_sweep_base_takes_its_defaults_from_a_plan_file(marked_road, tmp_path):
+    from sumo_attacks.campaigns.sweep_file import load_sweep
+
+    _write(tmp_path, 'attack = "ba"\ntargets = "param"\nwindow = "0:60"\nseed = 3\n[params]\nhidden = 1\n')
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(f'[base]\nplan = "plan.toml"\nsumocfg = "{marked_road.name}"\nseed = 5\n[grid]\nattack = ["truth", "ba"]\n')
+    runs = load_sweep(sweep).expand()
+    settings = [r.settings for r in runs]
+    assert [s["attack"] for s in settings] == ["truth", "ba"]  # the grid overrides the plan
+    assert all(s["seed"] == 5 and s["targets"] == "param" and s["window"] == "0:60" for s in settings)  # [base] wins, plan fills in
+    sweep.write_text('[base]\nplan = "missing.toml"\nsumocfg = "x.sumocfg"\n')
+    with pytest.raises(ConfigError) as err:
+        load_sweep(sweep)
+    assert err.value.source == str(sweep) and err.value.field == "base.plan"

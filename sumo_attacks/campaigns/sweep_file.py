@@ -264,17 +264,19 @@ def parse_sweep(data: dict, source: str) -> Sweep:
         raise ConfigError(source, "sweep.name", f"expected a non-empty string, got {name!r}")
 
     origin: dict[str, str] = {}
-    base = data.get("base", {})
+    base = dict(data.get("base", {}))
+    if PLAN_KEY in base:  # a plan file's settings are the base's defaults (sumo_attacks/run/plan_file.py)
+        base = _with_plan(base, source, origin)
     for key, value in base.items():
         _check_key(source, "base", key)
         _check_value(source, f"base.{key}", value)
-        origin[key] = "base"
+        origin.setdefault(key, "base")
 
     grid = []
     for key, values in data.get("grid", {}).items():
         path = f"grid.{key}"
         _check_key(source, "grid", key)
-        if key in origin:
+        if key in origin and origin[key] != "plan":
             raise ConfigError(source, path, "also set in [base]; give it in one table")
         if not isinstance(values, list) or not values:
             raise ConfigError(source, path, f"expected a non-empty list of values, got {values!r}")
@@ -309,6 +311,25 @@ def parse_sweep(data: dict, source: str) -> Sweep:
     return sweep
 
 
+PLAN_KEY = "plan"
+
+
+def _with_plan(base: dict, source: str, origin: dict[str, str]) -> dict:
+    from sumo_attacks.run.plan_file import load_plan
+
+    value = base.pop(PLAN_KEY)
+    if not isinstance(value, str) or not value:
+        raise ConfigError(source, f"base.{PLAN_KEY}", f"expected the path of a plan file, got {value!r}")
+    try:
+        plan = load_plan(Path(value))
+    except ConfigError as exc:
+        raise ConfigError(source, f"base.{PLAN_KEY}", str(exc)) from None
+    for key in plan.settings:
+        if key not in base:
+            origin[key] = "plan"
+    return {**plan.settings, **base}
+
+
 def _flatten(table: dict, prefix: str = "", leaf=lambda value: not isinstance(value, dict)) -> dict:
     """Nested TOML tables as dotted keys: `simulation.duration_s = 60` unquoted is one setting."""
     out: dict = {}
@@ -339,6 +360,9 @@ def _relative_paths(data: dict, folder: Path) -> dict:
     """Scenario / sumocfg paths in a sweep file are relative to the file's folder."""
 
     def fix(key: str, value: Any) -> Any:
+        if key == PLAN_KEY and isinstance(value, str):
+            p = Path(value)
+            return str(p if p.is_absolute() else (folder / p))
         if key in ("scenario", SUMOCFG_KEY) and isinstance(value, str) and ("/" in value or value.endswith((".toml", ".sumocfg"))):
             p = Path(value)
             return str(p if p.is_absolute() else (folder / p))
