@@ -7,6 +7,9 @@ vehicle's own vType parameters on the corrupted input, clamps it to [xi, rho] =
 that disables SUMO's safe-speed check (so SUMO does not quietly prevent the collision the
 corrupted controller causes). When the window closes the vehicle is handed back to SUMO's own
 IDM with the default speed mode. Vehicles not targeted are never touched.
+With `follow_model="own"` (user networks) SUMO's own model of the vehicle takes the corrupted
+input instead of the IDM law, and `junction_rules` keep SUMO's red lights, lane ends, slower lanes
+and right of way (sumo/session.py: junction_limit; docs/porting.md has the measurements).
 
 Latency: the controller runs after SUMO's step to time t and commands the speed SUMO applies
 over the step t -> t + dt. SUMO's own IDM works the same way (the speed of the next step is
