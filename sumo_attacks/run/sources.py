@@ -212,7 +212,8 @@ class SumocfgSource:
         outcome = outcome_observers(config, fcd_file=work / "fcd.xml" if self.fcd_scope != "none" else None,
                                     collisions_file=collision_file)
         return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file, observers=outcome,
-                        engine_options={"delta_of": cfg.delta_of})
+                        engine_options={"delta_of": cfg.delta_of,
+                                        "model_of": lambda t: cfg.vtypes[t].car_follow_model if t in cfg.vtypes else None})
 
     def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:
         targeted_ids = engine.targeted

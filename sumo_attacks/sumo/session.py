@@ -13,6 +13,7 @@ import math
 from typing import Any
 
 from sumo_attacks.core.errors import SimulationError
+from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
@@ -20,7 +21,10 @@ BACKENDS = ("libsumo", "traci")
 DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
 FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
 TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
-JUNCTION_FOE_DISTANCE_M = 50.0  # [m] how far ahead junction foes are looked for
+JUNCTION_FOE_DISTANCE_M = 50.0
+#: car-following models whose free road in SUMO is the generic one (accelerate at accel up to the cap)
+#: rather than their own law at a far leader: SUMO's ACC (measured, docs/porting.md)
+GENERIC_FREE_ROAD_MODELS = frozenset({"ACC"})  # [m] how far ahead junction foes are looked for
 
 
 class SumoSession:
@@ -40,6 +44,10 @@ class SumoSession:
         self._speed_factor: dict[str, float] = {}
         self._accel_mps2: dict[str, float] = {}
         self._decel_mps2: dict[str, float] = {}
+        self.model_of = None  # vType id -> carFollowModel name (or None), when the input files are known
+        self._free_road_generic: dict[str, bool] = {}
+        self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
+        self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
         self._now_s: float | None = None
         self._step_length_s: float | None = None
         # subscriptions: vehicle id -> the variables subscribed for it (merged by SUMO)
@@ -358,6 +366,14 @@ class SumoSession:
             seen.add(current)
         return Perception(self.time_s, tuple(chain))
 
+    def target_parameter(self, vehicle_id: str, key: str) -> str:
+        """The vehicle's SUMO parameter `key` (`<param key=... value=...>`), else its vType's, else ''."""
+        v = self._api.vehicle
+        value = v.getParameter(vehicle_id, key)
+        if not value:
+            value = self._api.vehicletype.getParameter(v.getTypeID(vehicle_id), key)
+        return value
+
     # SUMO's own model of a vehicle, asked about any input ------------------------------------------
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
@@ -382,9 +398,18 @@ class SumoSession:
         if math.isfinite(gap_m):
             leader_decel = self._decel(leader_id) if leader_id else decel
             follow = v.getFollowSpeed(vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
+        elif self._generic_free_road(vehicle_id):
+            follow = cap
         else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
             follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
         return min(speed_mps + accel * dt_s, cap, follow)
+
+    def _generic_free_road(self, vehicle_id: str) -> bool:
+        got = self._free_road_generic.get(vehicle_id)
+        if got is None:
+            model = self.model_of(self._api.vehicle.getTypeID(vehicle_id)) if self.model_of is not None else None
+            got = self._free_road_generic[vehicle_id] = model in GENERIC_FREE_ROAD_MODELS
+        return got
 
     def junction_limit(self, vehicle_id: str, speed_mps: float, dt_s: float) -> tuple[float | None, bool]:
         """(the highest speed SUMO's junction rules allow this vehicle next, or None when none binds;
@@ -394,7 +419,8 @@ class SumoSession:
         limit = None
         tls = v.getNextTLS(vehicle_id)
         if tls:
-            _, _, dist_m, state = tls[0]
+            tls_id, link, dist_m, state = tls[0]
+            state = self._tls_state_next_step(tls_id, link, state, dt_s)
             if state in "rRuyY":
                 stop = v.getStopSpeed(vehicle_id, speed_mps, dist_m - TLS_STOP_MARGIN_M)
                 if state in "rRu" or stop >= speed_mps - self._decel(vehicle_id) * dt_s:
@@ -406,8 +432,73 @@ class SumoSession:
                     stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - v.getLanePosition(vehicle_id))
                     limit = stop if limit is None else min(limit, stop)
                 break
-        foe = bool(v.getJunctionFoes(vehicle_id, JUNCTION_FOE_DISTANCE_M))
+        slower = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s)
+        if slower is not None:
+            limit = slower if limit is None else min(limit, slower)
+        foe = bool(v.getJunctionFoes(vehicle_id, JUNCTION_FOE_DISTANCE_M)) or self._minor_link_ahead(vehicle_id)
         return limit, foe
+
+    def _tls_state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
+        """The light's state in the step the command is driven in: SUMO switches lights before it moves
+        the vehicles, so a vehicle held at red would start one step late at green (measured)."""
+        tl = self._api.trafficlight
+        if tl.getNextSwitch(tls_id) > self.time_s + dt_s + 1e-6:
+            return state
+        program = tl.getProgram(tls_id)
+        key = (tls_id, program)
+        phases = self._tls_phases.get(key)
+        if phases is None:
+            logic = next((p for p in tl.getAllProgramLogics(tls_id) if p.programID == program), None)
+            phases = self._tls_phases[key] = tuple(logic.phases) if logic is not None else ()
+        if not phases:
+            return state
+        phase = phases[tl.getPhase(tls_id) % len(phases)]
+        following = phases[(phase.next[0] if phase.next else tl.getPhase(tls_id) + 1) % len(phases)]
+        return following.state[link] if link < len(following.state) else state
+
+    def _slower_lanes_limit(self, vehicle_id: str, speed_mps: float, dt_s: float) -> float | None:
+        """SUMO's braking for a slower lane ahead (a turn inside a junction, a ramp): the approach speed
+        of core/approach.py to every slower lane within braking distance, as MSVehicle::planMove does."""
+        v, lanes = self._api.vehicle, self._api.lane
+        decel = self._decel(vehicle_id)
+        factor = self._speed_factor.get(vehicle_id) or v.getSpeedFactor(vehicle_id)
+        max_speed = v.getMaxSpeed(vehicle_id)
+        lane = v.getLaneID(vehicle_id)
+        seen = lanes.getLength(lane) - v.getLanePosition(vehicle_id)
+        horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
+        floor = max(0.0, speed_mps - decel * dt_s)
+        limit = None
+        for link in v.getNextLinks(vehicle_id):
+            if seen > horizon:
+                break
+            for next_lane in (link[4], link[0]):  # the internal lane through the junction, then the next lane
+                if not next_lane:
+                    continue
+                target = min(lanes.getMaxSpeed(next_lane) * factor, max_speed)
+                if target < speed_mps:
+                    approach = max(free_speed_mps(speed_mps, decel, seen, target, dt_s), floor)
+                    limit = approach if limit is None else min(limit, approach)
+                seen += lanes.getLength(next_lane)
+        return limit
+
+    def _minor_link_ahead(self, vehicle_id: str) -> bool:
+        """The next link, within JUNCTION_FOE_DISTANCE_M, must yield (a minor link, a permissive 'g'
+        green). getJunctionFoes does not list the foes a yielding vehicle waits for (measured)."""
+        v = self._api.vehicle
+        lane = v.getLaneID(vehicle_id)
+        if lane.startswith(":"):  # inside the junction: still yielding if it entered through a minor link
+            return vehicle_id in self._yielding
+        self._yielding.discard(vehicle_id)
+        links = v.getNextLinks(vehicle_id)
+        if not links:
+            return False
+        has_prio, state = links[0][1], links[0][5]
+        if has_prio and state != "g":
+            return False
+        if self._api.lane.getLength(lane) - v.getLanePosition(vehicle_id) > JUNCTION_FOE_DISTANCE_M:
+            return False
+        self._yielding.add(vehicle_id)
+        return True
 
     # commanding -------------------------------------------------------------------------------
     def position_m(self, vehicle_id: str) -> float:
@@ -441,6 +532,8 @@ class SumoSession:
         self._speed_factor.pop(vehicle_id, None)
         self._accel_mps2.pop(vehicle_id, None)
         self._decel_mps2.pop(vehicle_id, None)
+        self._yielding.discard(vehicle_id)
+        self._free_road_generic.pop(vehicle_id, None)
         self._watched.discard(vehicle_id)
         self._unsubscribe(vehicle_id)
 
