@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import math
-import re
 
-from sumo_attacks.core.schedule import parse_window  # noqa: F401  (re-exported for the commands)
-from sumo_attacks.core.targets import parse_ring_targets  # noqa: F401
 from sumo_attacks.run.scenario import parse_value
 from sumo_attacks.core.errors import ConfigError
 

@@ -5,7 +5,6 @@ simulation, its outputs in --out. With --sumocfg the user's own SUMO configurati
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from sumo_attacks.commands.options import parse_sets

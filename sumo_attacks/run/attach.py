@@ -22,9 +22,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from sumo_attacks import __version__
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.core.schedule import parse_schedule
-from sumo_attacks.core.targets import parse_targets
-from sumo_attacks.run.config import DEFAULT_LOOKAHEAD_M, FOLLOW_MODELS, SUMOCFG_SPEED_MODE, AttackPlan
+from sumo_attacks.run.config import DEFAULT_LOOKAHEAD_M, make_plan
 from sumo_attacks.run.engine import AttackEngine
 from sumo_attacks.run.metrics import PhaseAccumulator
 from sumo_attacks.run.phases import phases_for
@@ -170,32 +168,3 @@ def attach(
         attachment.message_log = log
     engine.attach()
     return attachment
-
-
-def make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | None, windows, seed: int | None, *,
-              intermittent=None, random_onset=None, follow_model: str = "own", lookahead_m: float = DEFAULT_LOOKAHEAD_M,
-              source: str = "attach") -> AttackPlan:
-    """A validated AttackPlan from attach's keyword arguments."""
-    from sumo_attacks.attacks import build_attack
-
-    if not isinstance(attack, str):
-        raise ConfigError(source, "attack", f"expected an attack name, got {attack!r}")
-    if not isinstance(targets, str) or not targets:
-        raise ConfigError(source, "targets", "required: a target spec such as fraction:0.05 or ids:veh1,veh2")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        raise ConfigError(source, "seed", f"expected a whole number, got {seed!r}")
-    if follow_model not in FOLLOW_MODELS:
-        raise ConfigError(source, "follow_model", f"expected one of {', '.join(FOLLOW_MODELS)}, got {follow_model!r}")
-    try:
-        pairs = [(float(a), float(b)) for a, b in (windows or ())]
-    except (TypeError, ValueError):
-        raise ConfigError(source, "windows", f"expected (start, end) pairs in seconds, got {windows!r}") from None
-    if not pairs:
-        raise ConfigError(source, "windows", "required: at least one (start, end) window in seconds")
-    text = ",".join(f"{a!r}:{b!r}" for a, b in pairs)
-    schedule = parse_schedule(text, intermittent, None if random_onset is None else str(random_onset), seed or 0)
-    spec = parse_targets(targets, seed or 0)
-    built = build_attack(attack, dict(params or {}))
-    return AttackPlan(attack=built.name, params=tuple(sorted(dict(params or {}).items())), targets=spec.text,
-                      windows_s=schedule.windows, seed=seed, lookahead_m=float(lookahead_m), speed_mode=SUMOCFG_SPEED_MODE,
-                      follow_model=follow_model)

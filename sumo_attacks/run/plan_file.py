@@ -60,7 +60,7 @@ def load_plan(path: str | Path) -> PlanFile:
 
 
 def parse_plan(data: Mapping[str, Any], path: Path) -> PlanFile:
-    from sumo_attacks.run.attach import make_plan
+    from sumo_attacks.run.config import make_plan
 
     source = str(path)
     if not isinstance(data, Mapping):

@@ -8,9 +8,8 @@ measured afterwards. The runner (sumo_attacks/run/runner.py) is the same for bot
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Sequence
 
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.schedule import check_within
@@ -18,7 +17,6 @@ from sumo_attacks.run.config import RunConfig
 from sumo_attacks.run.metrics import PhaseMetrics
 from sumo_attacks.run.source_base import COLLISION_OPTIONS, Measured, Prepared, fcd_options  # noqa: F401  (the sources' parts)
 from sumo_attacks.run.phases import phases_for
-from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES
 
 log = logging.getLogger(__name__)
 
