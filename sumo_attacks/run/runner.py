@@ -8,6 +8,7 @@ does in a user's own TraCI script through `sumo_attacks.attach`.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import time
@@ -25,6 +26,7 @@ from sumo_attacks.run.publish import publish_run
 from sumo_attacks.run.sources import source_for
 from sumo_attacks.sumo.fcd import Collision, read_collisions
 from sumo_attacks.sumo.session import SumoSession
+from sumo_attacks.sumo.versions import check_sumo_versions
 
 OUTPUT_FILES = ("fcd.xml", "collisions.csv", "metrics.csv", "run.json", "sumo.log")
 
@@ -49,13 +51,16 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
     """Run `config` and write its outputs into out_dir (run.json last: docs/outputs.md).
 
     `observers` are extra step observers (with `after_step(session)`, and optionally
-    `attach(controller)`, `describe()`, `finish(out_dir, first_collision_s)`); `devices` a
-    `sumo_attacks.run.devices.Devices` other than the default one `config.devices` switches on.
+    `attach(controller)`, `describe()`, `finish(folder, first_collision_s)`, which writes into the
+    staging folder that becomes out_dir); `devices` a `sumo_attacks.run.devices.Devices` other than
+    the default one `config.devices` switches on.
     """
     config.check()
     source = source_for(config, devices=devices)
+    package_versions = check_sumo_versions()  # before any folder is made: the four SUMO wheels must agree
     out_dir = prepare_out_dir(out_dir)
-    work = Path(tempfile.mkdtemp(prefix=".run-", dir=out_dir))
+    # the pid names the process whose run it is (sumo_attacks/run/isolation.py finds SUMO's log by it)
+    work = Path(tempfile.mkdtemp(prefix=f".run-{os.getpid()}-", dir=out_dir))
     started = time.perf_counter()
     try:
         prepared = source.prepare(work)
@@ -82,6 +87,7 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
             "package": "sumo-attacks",
             "package_version": __version__,
             "sumo_version": sumo_version,
+            "package_versions": package_versions,
             "backend": config.backend,
             **source.describe(engine, prepared, step_length_s, last_time_s),
             "attack": {"name": engine.attack.name, "params": _params(engine.attack)},
