@@ -19,6 +19,7 @@ from sumo_attacks.campaigns import results
 from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S, make_executor
 from sumo_attacks.campaigns.sweep_file import RunSpec, Sweep, load_sweep, parse_sweep  # noqa: F401 - the sweep API in one place
 from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.sumo.versions import check_sumo_versions
 from sumo_attacks.run.outputs import write_text_atomic
 
 RESULTS_REFRESH_S = 30.0  # results.parquet is rewritten this often while a sweep runs
@@ -83,6 +84,7 @@ def run_sweep(
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError("--out", str(out_dir), "exists and is not a folder")
     engine = make_executor(executor, workers, results.execute_run, results.failed_row, scheduler, run_timeout_s)  # checks the options before any write
+    check_sumo_versions()  # once, before any write: the four SUMO packages must be one release
     out_dir.mkdir(parents=True, exist_ok=True)
     with _DirLock(out_dir):
         root = results.runs_dir(out_dir)

@@ -22,6 +22,8 @@ def handle(args: argparse.Namespace) -> int:
     from sumo_attacks.run.rerun import rerun
 
     report = rerun(args.run_dir, args.out, args.backend)
+    if report.version_changes:
+        sys.stderr.write(f"sumo-attacks: note: package versions differ from the run's: {'; '.join(report.version_changes)}\n")
     if report.identical:
         print(f"identical: {', '.join(report.compared)} of {report.original} reproduced in {report.rerun}")
         return 0

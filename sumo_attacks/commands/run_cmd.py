@@ -95,11 +95,11 @@ def settings_from(args: argparse.Namespace) -> dict:
 
 def handle(args: argparse.Namespace) -> int:
     from sumo_attacks.run.config import from_settings
-    from sumo_attacks.run.runner import run
+    from sumo_attacks.run import isolation
 
     settings = settings_from(args)
     config = from_settings(settings, "", lambda key: OPTION_OF.get(key, f"--set {key}"))
-    result = run(config, args.out)
+    result = isolation.run_isolated(config, args.out)  # in a child process: a SUMO crash is an error, not our death
     first = "none" if result.first_collision_s is None else f"{result.first_collision_s:.3f} s"
     if config.is_ring:
         scenario = config.scenario

@@ -21,6 +21,9 @@ class ConfigError(SumoAttacksError, ValueError):
         where = f"{source}: {field}" if source and field else (source or field)
         super().__init__(f"{where}: {problem}")
 
+    def __reduce__(self):  # pickled across processes (sumo_attacks/run/isolation.py) with its three parts
+        return (type(self), (self.source, self.field, self.problem))
+
 
 class SimulationError(SumoAttacksError, RuntimeError):
     """SUMO failed while running a simulation (crash, libsumo exception, bad net at load)."""

@@ -8,13 +8,15 @@ files are read again: they must not have changed). The rerun goes into a fresh f
 original, and `metrics.csv` and `collisions.csv` must come out byte-identical (a file the
 original run did not write, e.g. metrics.csv of a run without FCD, is not compared). A run with
 SUMO's devices, the detectors or the mitigation recorded them in run.json (`devices`,
-`controllers`); the rerun applies them again, and their CSVs are compared too.
+`controllers`); the rerun applies them again, and their CSVs are compared too. The versions of
+SUMO's packages and pyarrow the run recorded (`package_versions`) are compared with the rerun's,
+and the report names every one that changed (a likely reason for outputs that differ).
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from sumo_attacks.core.errors import ConfigError
@@ -33,10 +35,23 @@ class RerunReport:
     differing: tuple[str, ...]
     sumo_version_then: str
     sumo_version_now: str
+    #: run.json's `package_versions` (SUMO's four packages and pyarrow), of the run and of the rerun
+    package_versions_then: dict = field(default_factory=dict)
+    package_versions_now: dict = field(default_factory=dict)
 
     @property
     def identical(self) -> bool:
         return not self.differing
+
+    @property
+    def version_changes(self) -> tuple[str, ...]:
+        """'libsumo 1.27.0 then, 1.28.0 now' for every package whose version differs (a run
+        recorded before run.json had `package_versions` has nothing to compare)."""
+        if not self.package_versions_then:
+            return ()
+        names = sorted(set(self.package_versions_then) | set(self.package_versions_now))
+        return tuple(f"{n} {self.package_versions_then.get(n)} then, {self.package_versions_now.get(n)} now"
+                     for n in names if self.package_versions_then.get(n) != self.package_versions_now.get(n))
 
 
 def read_record(run_dir: Path) -> dict:
@@ -60,6 +75,8 @@ def read_record(run_dir: Path) -> dict:
         raise ConfigError(str(path), "status", f"the run did not succeed ({status!r}): there are no outputs to compare")
     if not isinstance(record.get("run_config"), dict):
         raise ConfigError(str(path), "run_config", "missing or not an object (the run's description)")
+    if not isinstance(record.get("package_versions", {}), dict):
+        raise ConfigError(str(path), "package_versions", "expected an object (package name -> version)")
     backend = record.get("backend", "libsumo")
     if backend not in BACKENDS:
         raise ConfigError(str(path), "backend", f"expected one of {', '.join(BACKENDS)}, got {backend!r}")
@@ -98,7 +115,7 @@ def differing_files(a: Path, b: Path, names: tuple[str, ...] = COMPARED_FILES) -
 
 def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None) -> RerunReport:
     """Run again what run_dir/run.json describes, into a fresh folder, and compare the outputs."""
-    from sumo_attacks.run.runner import run
+    from sumo_attacks.run import isolation
 
     run_dir = Path(run_dir)
     record = read_record(run_dir)
@@ -114,7 +131,7 @@ def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None
         raise ConfigError("--out", str(out_dir), "exists and is not an empty folder (a rerun goes into a fresh one)")
     if out_dir.resolve() == run_dir.resolve():
         raise ConfigError("--out", str(out_dir), "is the original run's folder")
-    result = run(config.replace(backend=backend, gui=False), out_dir)
+    result = isolation.run_isolated(config.replace(backend=backend, gui=False), out_dir)
     return RerunReport(
         original=run_dir,
         rerun=result.out_dir,
@@ -122,4 +139,6 @@ def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None
         differing=differing_files(run_dir, result.out_dir),
         sumo_version_then=str(record.get("sumo_version", "")),
         sumo_version_now=str(result.summary.get("sumo_version", "")),
+        package_versions_then=dict(record.get("package_versions") or {}),
+        package_versions_now=dict(result.summary.get("package_versions") or {}),
     )

@@ -1,0 +1,122 @@
+"""One run in a child process of its own, so that SUMO crashing under it is an error, not a dead CLI.
+
+libsumo runs SUMO inside the Python process: a segmentation fault or an abort in SUMO (a
+hostile or broken input SUMO does not survive) ends the whole process. `run_isolated` runs
+`sumo_attacks.run.runner.run` in a child process and turns the child's death into a
+SimulationError (exit code 1) that says SUMO crashed, by which signal, and where SUMO's log is.
+The run folder is left as it was: a crashed run never reaches publishing
+(sumo_attacks/run/publish.py), so the previous complete run, if any, is still there, and a
+fresh folder holds no run.json (unfinished).
+
+The child is forked when this process has not loaded libsumo (the CLI never has: it is cheap,
+about a millisecond, and the child inherits the already imported modules), and started through
+the forkserver otherwise (a process that holds a simulation is never forked). The child dies
+with its parent (Linux PR_SET_PDEATHSIG), so killing the CLI stops its run too.
+
+`sumo_attacks.attach` runs in the user's own process and is not isolated: a SUMO crash there
+ends the user's process, as it would without the plug-in.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import multiprocessing
+import os
+import pickle
+import signal
+import sys
+import traceback
+from pathlib import Path
+from typing import Sequence
+
+from sumo_attacks.core.errors import SimulationError, SumoAttacksError
+
+#: [s] how long an interrupted child may take to clean up before it is killed
+STOP_GRACE_S = 5.0
+_PR_SET_PDEATHSIG = 1
+
+
+def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=None):
+    """`runner.run(config, out_dir, ...)` in a child process; its RunResult, or its error raised here."""
+    out_dir = Path(out_dir)
+    ctx = _context()
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child_main, args=(send, config, out_dir, tuple(observers), devices, os.getpid()),
+                        name="sumo-attacks-run")
+    child.start()
+    send.close()
+    try:
+        try:
+            status, value = receive.recv()
+        except (EOFError, OSError):  # the child is gone without a word: SUMO took it down
+            child.join()
+            raise _death(child.exitcode, child.pid, out_dir) from None
+        child.join()
+    except KeyboardInterrupt:
+        child.join(STOP_GRACE_S)  # it got the same SIGINT and cleans up its work folder
+        if child.is_alive():
+            child.kill()
+            child.join()
+        raise
+    finally:
+        receive.close()
+    if status == "ok":
+        return value
+    if status == "error":
+        raise value
+    raise RuntimeError(f"the run failed in its process:\n{value}")
+
+
+def _context():
+    if "libsumo" not in sys.modules and "fork" in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("fork")
+    from sumo_attacks.campaigns.executors import mp_context
+
+    return mp_context()
+
+
+def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int) -> None:
+    _die_with_parent(parent_pid)
+    from sumo_attacks.run.runner import run
+
+    try:
+        reply = ("ok", run(config, out_dir, observers=observers, devices=devices))
+    except KeyboardInterrupt:
+        os._exit(130)
+    except SumoAttacksError as exc:
+        reply = ("error", exc)
+    except Exception:  # noqa: BLE001 - a bug, not a bad input: its traceback goes to the parent
+        reply = ("bug", traceback.format_exc())
+    try:
+        send.send(reply)
+    except (pickle.PicklingError, TypeError, AttributeError):
+        exc = reply[1]
+        send.send(("error", SimulationError(str(exc))) if reply[0] == "error" else ("bug", f"unpicklable result: {exc!r}"))
+    send.close()
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Ask the kernel to kill this process when its parent dies (Linux); elsewhere nothing."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the request took effect
+        os._exit(1)
+
+
+def _death(exitcode: int | None, pid: int | None, out_dir: Path) -> SimulationError:
+    """The one-line error of a child that died without reporting."""
+    if exitcode is not None and exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        how = f"SUMO crashed: the run's process was killed by {name}"
+    else:
+        how = f"SUMO crashed: the run's process exited with code {exitcode} without a result"
+    logs = sorted(out_dir.glob(f".run-{pid}-*/sumo.log"))
+    where = f"SUMO's log: {logs[0]}" if logs else "SUMO wrote no log file (its messages, if any, are above)"
+    state = "keeps its previous run" if (out_dir / "run.json").is_file() else "holds no finished run"
+    return SimulationError(f"{how}; {where}; {out_dir} {state}")
