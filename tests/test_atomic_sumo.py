@@ -2,9 +2,11 @@
 finished run already in the same folder.
 
 Two ways of killing: from outside at a moment while SUMO steps (`sumo-attacks run` as a
-subprocess, SIGKILL to its process group), and from inside at each rename that publishes an
-output (a wrapper kills its own process just before the k-th rename into the out folder), so
-every point of the publication sequence is hit deterministically.
+subprocess, SIGKILL to its process group), and from inside at each step that publishes (a
+wrapper kills its own process just before the k-th rename of a file or folder under the out
+folder, and just before and just after the folder swap), so every point of the publication
+sequence is hit deterministically. The wrapper runs the run in its own process (the CLI runs it
+in a child process, sumo_attacks/run/isolation.py; tests/test_isolation_sumo.py kills that one).
 """
 
 from __future__ import annotations
@@ -37,18 +39,32 @@ KILL_AT_RENAME = textwrap.dedent(
     from pathlib import Path
     out, k = Path(sys.argv[1]).resolve(), int(sys.argv[2])
     count = 0
-    real_replace = os.replace
-    def replace(src, dst, *args, **kwargs):
+    def step():
         global count
-        if Path(dst).resolve().parent == out:
-            count += 1
-            if count == k:
-                os.kill(os.getpid(), signal.SIGKILL)
-        return real_replace(src, dst, *args, **kwargs)
-    os.replace = replace
+        count += 1
+        if count == k:
+            os.kill(os.getpid(), signal.SIGKILL)
+    def under_out(*paths):
+        return any(out == Path(p).resolve() or out in Path(p).resolve().parents for p in paths)
+    def counted(real):
+        def rename(src, dst, *args, **kwargs):
+            if under_out(src, dst):
+                step()
+            return real(src, dst, *args, **kwargs)
+        return rename
+    os.replace, os.rename = counted(os.replace), counted(os.rename)
+    import sumo_attacks.run.isolation as isolation, sumo_attacks.run.publish as publish, sumo_attacks.run.runner as runner
+    isolation.run_isolated = runner.run  # the run in this process, so that this process is the one killed
+    real_exchange = publish.exchange_folders
+    def exchange(a, b):
+        step()  # just before the swap ...
+        swapped = real_exchange(a, b)
+        step()  # ... and just after it, before the previous contents are removed
+        return swapped
+    publish.exchange_folders = exchange
     from sumo_attacks.cli import main
     code = main(sys.argv[3:])
-    sys.stderr.write(f"renames-into-out={count}\\n")
+    sys.stderr.write(f"publishing-steps={count}\\n")
     sys.exit(code)
     """
 )
@@ -160,35 +176,40 @@ def _kill_at_rename(k: int, out: Path) -> subprocess.CompletedProcess:
                           cwd=ROOT, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
 
 
-def test_sigkill_at_every_publishing_rename(references, tmp_path):
-    """Killed before each rename into the out folder: no mixed set of files looks finished."""
+def _is_run(now: dict[str, bytes], run: dict[str, bytes]) -> bool:
+    """`now` is exactly the files of `run` (fcd.xml up to SUMO's header comment; run.json and
+    sumo.log name paths and times)."""
+    return set(now) == set(run) and all(_same(n, now[n], run[n]) for n in run if n not in ("run.json", "sumo.log"))
+
+
+def test_sigkill_at_every_publishing_step(references, tmp_path):
+    """Killed before each rename under the out folder and around the folder swap: the folder holds
+    the previous complete run or the new complete run, never a mix and never neither."""
     counting = tmp_path / "count"
     done = _kill_at_rename(0, counting)
     assert done.returncode == 0, done.stderr
-    renames = int(done.stderr.strip().splitlines()[-1].split("=")[1])
-    assert renames >= len(RESULT_FILES)  # each result is published by a rename
+    steps = int(done.stderr.strip().splitlines()[-1].split("=")[1])
+    assert steps >= len(RESULT_FILES) + 2  # each result is written by a rename, then the swap (before, after)
     for name in ("metrics.csv", "collisions.csv", "fcd.xml"):
         assert _same(name, _results(counting)[name], references["short"][name])
-    for k in range(1, renames + 1):
+    outcomes = []
+    for k in range(1, steps + 1):
         out = tmp_path / f"k{k}"
         _finished_run(PREVIOUS, out)
         previous = _results(out)
         killed = _kill_at_rename(k, out)
         assert killed.returncode == -signal.SIGKILL, (k, killed.stderr)
         now = _results(out)
-        # the killed run never looks finished ...
-        assert now.get("run.json") in (None, previous["run.json"]), k
-        _assert_nothing_new_looks_complete(out, previous, references["short"])
-        # ... and no visible CSV is cut short
-        for name in ("metrics.csv", "collisions.csv"):
-            if name in now:
-                assert now[name].endswith(b"\n") and now[name].startswith(previous[name].split(b"\n")[0])
+        if now == previous:
+            outcomes.append("previous")
+        else:
+            assert _is_run(now, references["short"]), (k, sorted(now))
+            outcomes.append("new")
         shutil.rmtree(out)
+    # the swap is the one moment the folder changes: before it the previous run, after it the new one
+    assert outcomes == ["previous"] * (steps - 1) + ["new"], outcomes
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: runner._publish unlinks the previous run.json first and then "
-                   "replaces the files one by one, so a kill while publishing loses the previous run (it is "
-                   "marked unfinished, never mixed); fixing it needs a change in runner.py")
 def test_previous_run_survives_a_kill_while_publishing(tmp_path):
     out = tmp_path / "out"
     _finished_run(PREVIOUS, out)
