@@ -11,7 +11,8 @@ fresh folder holds no run.json (unfinished).
 The child is forked when this process has not loaded libsumo (the CLI never has: it is cheap,
 about a millisecond, and the child inherits the already imported modules), and started through
 the forkserver otherwise (a process that holds a simulation is never forked). The child dies
-with its parent (Linux PR_SET_PDEATHSIG), so killing the CLI stops its run too.
+with the process that started it (Linux PR_SET_PDEATHSIG; a forkserver child polls for it), so
+killing the CLI stops its run too.
 
 `sumo_attacks.attach` runs in the user's own process and is not isolated: a SUMO crash there
 ends the user's process, as it would without the plug-in.
@@ -25,19 +26,40 @@ import os
 import pickle
 import signal
 import sys
+import threading
+import time
 import traceback
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 from sumo_attacks.core.errors import SimulationError, SumoAttacksError
 
 #: [s] how long an interrupted child may take to clean up before it is killed
 STOP_GRACE_S = 5.0
+#: [s] how often a forkserver child checks that the process that started its run is alive
+PARENT_POLL_S = 1.0
 _PR_SET_PDEATHSIG = 1
 
 
-def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=None):
-    """`runner.run(config, out_dir, ...)` in a child process; its RunResult, or its error raised here."""
+@dataclass(frozen=True)
+class IsolatedRun:
+    """The child's RunResult with the same fields (sumo_attacks/run/runner.py), as plain data: taking
+    a RunResult back would import the runner (traci, sumolib) into this process, 0.3 s of the 5 %."""
+
+    out_dir: Path
+    metrics: list
+    collisions: list
+    first_collision_s: float | None
+    attacked: tuple[str, ...]
+    wall_time_s: float
+    summary: dict
+    targeted_metrics: list = field(default_factory=list)
+    config: Any = None
+
+
+def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=None) -> IsolatedRun:
+    """`runner.run(config, out_dir, ...)` in a child process; its result, or its error raised here."""
     out_dir = Path(out_dir)
     ctx = _context()
     receive, send = ctx.Pipe(duplex=False)
@@ -51,7 +73,7 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
         except (EOFError, OSError):  # the child is gone without a word: SUMO took it down
             child.join()
             raise _death(child.exitcode, child.pid, out_dir) from None
-        child.join()
+        # no join: the child is exiting (its teardown overlaps with ours); multiprocessing reaps it
     except KeyboardInterrupt:
         child.join(STOP_GRACE_S)  # it got the same SIGINT and cleans up its work folder
         if child.is_alive():
@@ -70,9 +92,10 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
 def _context():
     if "libsumo" not in sys.modules and "fork" in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("fork")
-    from sumo_attacks.campaigns.executors import mp_context
-
-    return mp_context()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["sumo_attacks.run.runner"])
+    return ctx
 
 
 def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int) -> None:
@@ -80,7 +103,8 @@ def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int
     from sumo_attacks.run.runner import run
 
     try:
-        reply = ("ok", run(config, out_dir, observers=observers, devices=devices))
+        result = run(config, out_dir, observers=observers, devices=devices)
+        reply = ("ok", IsolatedRun(**{f.name: getattr(result, f.name) for f in fields(IsolatedRun)}))
     except KeyboardInterrupt:
         os._exit(130)
     except SumoAttacksError as exc:
@@ -96,14 +120,27 @@ def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int
 
 
 def _die_with_parent(parent_pid: int) -> None:
-    """Ask the kernel to kill this process when its parent dies (Linux); elsewhere nothing."""
-    if sys.platform.startswith("linux"):
+    """End this process when the one that started the run dies: the kernel's PR_SET_PDEATHSIG when
+    that is our parent (fork, Linux), else a thread that polls it (a forkserver child)."""
+    if os.getppid() == parent_pid and sys.platform.startswith("linux"):
         try:
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
         except (OSError, AttributeError):
             pass
-    if os.getppid() != parent_pid:  # the parent died before the request took effect
-        os._exit(1)
+        else:
+            if os.getppid() != parent_pid:  # the parent died before the request took effect
+                os._exit(1)
+            return
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            try:
+                os.kill(parent_pid, 0)
+            except (ProcessLookupError, PermissionError):
+                os._exit(1)
+
+    threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
 
 
 def _death(exitcode: int | None, pid: int | None, out_dir: Path) -> SimulationError:
@@ -115,7 +152,7 @@ def _death(exitcode: int | None, pid: int | None, out_dir: Path) -> SimulationEr
             name = f"signal {-exitcode}"
         how = f"SUMO crashed: the run's process was killed by {name}"
     else:
-        how = f"SUMO crashed: the run's process exited with code {exitcode} without a result"
+        how = f"the run's process ended with exit code {exitcode} and no result (SUMO crashed?)"
     logs = sorted(out_dir.glob(f".run-{pid}-*/sumo.log"))
     where = f"SUMO's log: {logs[0]}" if logs else "SUMO wrote no log file (its messages, if any, are above)"
     state = "keeps its previous run" if (out_dir / "run.json").is_file() else "holds no finished run"
