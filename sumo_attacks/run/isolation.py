@@ -44,8 +44,8 @@ _PR_SET_PDEATHSIG = 1
 
 @dataclass(frozen=True)
 class IsolatedRun:
-    """The child's RunResult with the same fields (sumo_attacks/run/runner.py), as plain data: taking
-    a RunResult back would import the runner (traci, sumolib) into this process, 0.3 s of the 5 %."""
+    """The child's RunResult (sumo_attacks/run/runner.py) with the same fields. Not a RunResult:
+    unpickling one would import the runner (traci, sumolib) here too, 0.3 s measured."""
 
     out_dir: Path
     metrics: list
@@ -65,6 +65,8 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
     receive, send = ctx.Pipe(duplex=False)
     child = ctx.Process(target=_child_main, args=(send, config, out_dir, tuple(observers), devices, os.getpid()),
                         name="sumo-attacks-run")
+    for stream in (sys.stdout, sys.stderr):  # a forked child would write what is still buffered again
+        stream.flush()
     child.start()
     send.close()
     try:
