@@ -1,0 +1,161 @@
+"""One run in a child process of its own, so that SUMO crashing under it is an error, not a dead CLI.
+
+libsumo runs SUMO inside the Python process: a segmentation fault or an abort in SUMO (a
+hostile or broken input SUMO does not survive) ends the whole process. `run_isolated` runs
+`sumo_attacks.run.runner.run` in a child process and turns the child's death into a
+SimulationError (exit code 1) that says SUMO crashed, by which signal, and where SUMO's log is.
+The run folder is left as it was: a crashed run never reaches publishing
+(sumo_attacks/run/publish.py), so the previous complete run, if any, is still there, and a
+fresh folder holds no run.json (unfinished).
+
+The child is forked when this process has not loaded libsumo (the CLI never has: it is cheap,
+about a millisecond, and the child inherits the already imported modules), and started through
+the forkserver otherwise (a process that holds a simulation is never forked). The child dies
+with the process that started it (Linux PR_SET_PDEATHSIG; a forkserver child polls for it), so
+killing the CLI stops its run too.
+
+`sumo_attacks.attach` runs in the user's own process and is not isolated: a SUMO crash there
+ends the user's process, as it would without the plug-in.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import multiprocessing
+import os
+import pickle
+import signal
+import sys
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Sequence
+
+from sumo_attacks.core.errors import SimulationError, SumoAttacksError
+
+#: [s] how long an interrupted child may take to clean up before it is killed
+STOP_GRACE_S = 5.0
+#: [s] how often a forkserver child checks that the process that started its run is alive
+PARENT_POLL_S = 1.0
+_PR_SET_PDEATHSIG = 1
+
+
+@dataclass(frozen=True)
+class IsolatedRun:
+    """The child's RunResult (sumo_attacks/run/runner.py) with the same fields. Not a RunResult:
+    unpickling one would import the runner (traci, sumolib) here too, 0.3 s measured."""
+
+    out_dir: Path
+    metrics: list
+    collisions: list
+    first_collision_s: float | None
+    attacked: tuple[str, ...]
+    wall_time_s: float
+    summary: dict
+    targeted_metrics: list = field(default_factory=list)
+    config: Any = None
+
+
+def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=None) -> IsolatedRun:
+    """`runner.run(config, out_dir, ...)` in a child process; its result, or its error raised here."""
+    out_dir = Path(out_dir)
+    ctx = _context()
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child_main, args=(send, config, out_dir, tuple(observers), devices, os.getpid()),
+                        name="sumo-attacks-run")
+    for stream in (sys.stdout, sys.stderr):  # a forked child would write what is still buffered again
+        stream.flush()
+    child.start()
+    send.close()
+    try:
+        try:
+            status, value = receive.recv()
+        except (EOFError, OSError):  # the child is gone without a word: SUMO took it down
+            child.join()
+            raise _death(child.exitcode, child.pid, out_dir) from None
+        # no join: the child is exiting (its teardown overlaps with ours); multiprocessing reaps it
+    except KeyboardInterrupt:
+        child.join(STOP_GRACE_S)  # it got the same SIGINT and cleans up its work folder
+        if child.is_alive():
+            child.kill()
+            child.join()
+        raise
+    finally:
+        receive.close()
+    if status == "ok":
+        return value
+    if status == "error":
+        raise value
+    raise RuntimeError(f"the run failed in its process:\n{value}")
+
+
+def _context():
+    if "libsumo" not in sys.modules and "fork" in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("fork")
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["sumo_attacks.run.runner"])
+    return ctx
+
+
+def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int) -> None:
+    _die_with_parent(parent_pid)
+    from sumo_attacks.run.runner import run
+
+    try:
+        result = run(config, out_dir, observers=observers, devices=devices)
+        reply = ("ok", IsolatedRun(**{f.name: getattr(result, f.name) for f in fields(IsolatedRun)}))
+    except KeyboardInterrupt:
+        os._exit(130)
+    except SumoAttacksError as exc:
+        reply = ("error", exc)
+    except Exception:  # noqa: BLE001 - a bug, not a bad input: its traceback goes to the parent
+        reply = ("bug", traceback.format_exc())
+    try:
+        send.send(reply)
+    except (pickle.PicklingError, TypeError, AttributeError):
+        exc = reply[1]
+        send.send(("error", SimulationError(str(exc))) if reply[0] == "error" else ("bug", f"unpicklable result: {exc!r}"))
+    send.close()
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """End this process when the one that started the run dies: the kernel's PR_SET_PDEATHSIG when
+    that is our parent (fork, Linux), else a thread that polls it (a forkserver child)."""
+    if os.getppid() == parent_pid and sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+        else:
+            if os.getppid() != parent_pid:  # the parent died before the request took effect
+                os._exit(1)
+            return
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            try:
+                os.kill(parent_pid, 0)
+            except (ProcessLookupError, PermissionError):
+                os._exit(1)
+
+    threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
+
+
+def _death(exitcode: int | None, pid: int | None, out_dir: Path) -> SimulationError:
+    """The one-line error of a child that died without reporting."""
+    if exitcode is not None and exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        how = f"SUMO crashed: the run's process was killed by {name}"
+    else:
+        how = f"the run's process ended with exit code {exitcode} and no result (SUMO crashed?)"
+    logs = sorted(out_dir.glob(f".run-{pid}-*/sumo.log"))
+    where = f"SUMO's log: {logs[0]}" if logs else "SUMO wrote no log file (its messages, if any, are above)"
+    state = "keeps its previous run" if (out_dir / "run.json").is_file() else "holds no finished run"
+    return SimulationError(f"{how}; {where}; {out_dir} {state}")
