@@ -14,7 +14,9 @@ import pytest
 from sumo_attacks.attacks import build_attack
 from sumo_attacks.attacks.base import MAX_VEHICLES_PARAM, Attack, param
 from sumo_attacks.cli import main
-from sumo_attacks.commands.options import parse_ring_targets, parse_sets, parse_window
+from sumo_attacks.commands.options import parse_sets
+from sumo_attacks.core.schedule import parse_window
+from sumo_attacks.core.targets import parse_ring_targets
 from sumo_attacks.run.scenario import MAX_DURATION_S, apply_overrides, load_scenario
 from sumo_attacks.core.errors import ConfigError, SumoAttacksError
 

@@ -13,18 +13,15 @@ import math
 from typing import Any
 
 from sumo_attacks.core.errors import SimulationError
-from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.perception import Perception, VehicleState
+from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line, traci_constants
+from sumo_attacks.sumo.own_model import OwnModel
 from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
 BACKENDS = ("libsumo", "traci")
 DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
-FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
-TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
-JUNCTION_FOE_DISTANCE_M = 50.0
 #: car-following models whose free road in SUMO is the generic one (accelerate at accel up to the cap)
 #: rather than their own law at a far leader: SUMO's ACC (measured, docs/porting.md)
-GENERIC_FREE_ROAD_MODELS = frozenset({"ACC"})  # [m] how far ahead junction foes are looked for
 
 
 class SumoSession:
@@ -42,12 +39,8 @@ class SumoSession:
         self._length_m: dict[str, float] = {}
         self._errors: tuple[type[BaseException], ...] = ()
         self._speed_factor: dict[str, float] = {}
-        self._accel_mps2: dict[str, float] = {}
-        self._decel_mps2: dict[str, float] = {}
         self.model_of = None  # vType id -> carFollowModel name (or None), when the input files are known
-        self._free_road_generic: dict[str, bool] = {}
-        self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
-        self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
+        self.own_model = OwnModel(self)
         self._now_s: float | None = None
         self._step_length_s: float | None = None
         # subscriptions: vehicle id -> the variables subscribed for it (merged by SUMO)
@@ -68,14 +61,14 @@ class SumoSession:
 
         self.package_versions = check_sumo_versions()  # the four SUMO wheels must be one release
         self._api = import_libsumo() if self.backend == "libsumo" else importlib.import_module(self.backend)
-        self._errors = _error_types(self._api)
+        self._errors = error_types(self._api)
         binary = checkBinary("sumo-gui" if self.gui else "sumo")
         if self.gui:
             # start stepping at once (sumo-gui otherwise waits for its play button) and close at the end
             sumo_args = [*sumo_args, "--start", "true", "--quit-on-end", "true"]
         try:
             if self.backend == "traci":
-                self._api = _connect_traci(self._api, [binary, *sumo_args])
+                self._api = connect_traci(self._api, [binary, *sumo_args])
             else:
                 self._api.start([binary, *sumo_args])
         except Exception as exc:  # libsumo raises its own error type when the net or routes are bad
@@ -85,7 +78,7 @@ class SumoSession:
                 except Exception:
                     pass
             self._api = None
-            raise SimulationError(f"SUMO could not start: {_first_line(exc)}") from exc
+            raise SimulationError(f"SUMO could not start: {first_line(exc)}") from exc
 
     def close(self) -> None:
         self._now_s = self._step_length_s = None
@@ -127,7 +120,7 @@ class SumoSession:
         except SimulationError:
             raise
         except Exception as exc:
-            raise SimulationError(f"SUMO failed during a step: {_first_line(exc)}") from exc
+            raise SimulationError(f"SUMO failed during a step: {first_line(exc)}") from exc
 
     def begin_step(self) -> None:
         """Called first thing after each SUMO step: forget the previous step's readings."""
@@ -164,13 +157,13 @@ class SumoSession:
             try:
                 session._api = connection.getConnection()
             except Exception as exc:
-                raise SimulationError(f"traci has no open connection to attach to ({_first_line(exc)}): call traci.start first") from exc
+                raise SimulationError(f"traci has no open connection to attach to ({first_line(exc)}): call traci.start first") from exc
         elif hasattr(connection, "simulationStep") and hasattr(connection, "vehicle") and hasattr(connection, "addStepListener"):
             session = cls("traci")
             session._api = connection
         else:
             raise TypeError(f"attach needs the traci module, a traci.Connection or the libsumo module, got {type(connection).__name__}")
-        session._errors = _error_types(connection if name else __import__("traci"))
+        session._errors = error_types(connection if name else __import__("traci"))
         session.adopted = True
         return session
 
@@ -218,7 +211,7 @@ class SumoSession:
             "min_gap_m": v.getMinGap(vehicle_id),
             "tau_s": v.getTau(vehicle_id),
             "max_speed_mps": v.getMaxSpeed(vehicle_id),
-            "delta": _float_or(v.getParameter(vehicle_id, "carFollowModel.delta"), math.nan),
+            "delta": float_or(v.getParameter(vehicle_id, "carFollowModel.delta"), math.nan),
         }
 
     def speed_mps(self, vehicle_id: str) -> float:
@@ -257,7 +250,7 @@ class SumoSession:
         have = self._subscribed.get(vehicle_id, frozenset())
         if variables <= have:
             return
-        tc = _constants()
+        tc = traci_constants()
         if vehicle_id not in self._subscribed and self.adopted:
             theirs = self._api.vehicle.getSubscriptionResults(vehicle_id)
             if theirs:
@@ -313,7 +306,7 @@ class SumoSession:
 
     def watch(self, vehicle_id: str, lookahead_m: float) -> None:
         """Subscribe one attacked vehicle: its speed, its lane's allowed speed and its leader."""
-        tc = _constants()
+        tc = traci_constants()
         self._watched.add(vehicle_id)
         try:
             self._subscribe(vehicle_id, frozenset((tc.VAR_SPEED, tc.VAR_ALLOWED_SPEED, tc.VAR_LEADER)), lookahead_m)
@@ -325,7 +318,7 @@ class SumoSession:
         """The lane's speed limit for this vehicle times its speedFactor (SUMO's cap on its desired
         speed), from the subscription of a watched vehicle; None when it is not watched or gone."""
         results = self._subscription_results(vehicle_id) if vehicle_id in self._watched else None
-        allowed = results.get(_constants().VAR_ALLOWED_SPEED) if results else None
+        allowed = results.get(traci_constants().VAR_ALLOWED_SPEED) if results else None
         if allowed is None:
             return None
         factor = self._speed_factor.get(vehicle_id)
@@ -342,7 +335,7 @@ class SumoSession:
         reads it, and searching its leader would cost a lookup per step). None when the vehicle
         is no longer in the simulation.
         """
-        tc = _constants()
+        tc = traci_constants()
         self.watch(vehicle_id, lookahead_m)
         with_leader = frozenset((tc.VAR_SPEED, tc.VAR_LEADER))
         speed_only = frozenset((tc.VAR_SPEED,))
@@ -374,131 +367,13 @@ class SumoSession:
             value = self._api.vehicletype.getParameter(v.getTypeID(vehicle_id), key)
         return value
 
-    # SUMO's own model of a vehicle, asked about any input ------------------------------------------
-    def _decel(self, vehicle_id: str) -> float:
-        got = self._decel_mps2.get(vehicle_id)
-        if got is None:
-            got = self._decel_mps2[vehicle_id] = self._api.vehicle.getDecel(vehicle_id)
-        return got
-
+    # SUMO's own model of a vehicle, asked about any input (sumo_attacks/sumo/own_model.py) ----------
     def follow_speed(self, vehicle_id: str, speed_mps: float, gap_m: float, leader_speed_mps: float, leader_id: str,
                      dt_s: float) -> float:
-        """The speed SUMO's own car-following model of this vehicle (its vType's: Krauss, IDM, ACC, ...)
-        would drive next, given this (possibly corrupted) input: min(v + accel dt, its speed cap,
-        getFollowSpeed(v, gap - minGap, leader speed)). A gap of math.inf is the free road."""
-        v = self._api.vehicle
-        min_gap, _ = self._static(vehicle_id)
-        cap = self.speed_cap_mps(vehicle_id)
-        if cap is None:
-            cap = v.getAllowedSpeed(vehicle_id) * v.getSpeedFactor(vehicle_id)
-        accel = self._accel_mps2.get(vehicle_id)
-        if accel is None:
-            accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
-        decel = self._decel(vehicle_id)
-        if math.isfinite(gap_m):
-            leader_decel = self._decel(leader_id) if leader_id else decel
-            follow = v.getFollowSpeed(vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
-        elif self._generic_free_road(vehicle_id):
-            follow = cap
-        else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
-            follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
-        return min(speed_mps + accel * dt_s, cap, follow)
-
-    def _generic_free_road(self, vehicle_id: str) -> bool:
-        got = self._free_road_generic.get(vehicle_id)
-        if got is None:
-            model = self.model_of(self._api.vehicle.getTypeID(vehicle_id)) if self.model_of is not None else None
-            got = self._free_road_generic[vehicle_id] = model in GENERIC_FREE_ROAD_MODELS
-        return got
+        return self.own_model.follow_speed(vehicle_id, speed_mps, gap_m, leader_speed_mps, leader_id, dt_s)
 
     def junction_limit(self, vehicle_id: str, speed_mps: float, dt_s: float) -> tuple[float | None, bool]:
-        """(the highest speed SUMO's junction rules allow this vehicle next, or None when none binds;
-        whether a junction foe is listed ahead). Red (and yellow, where stopping is comfortable)
-        lights and the end of a lane that does not continue give a stop speed, as SUMO computes it."""
-        v = self._api.vehicle
-        limit = None
-        tls = v.getNextTLS(vehicle_id)
-        if tls:
-            tls_id, link, dist_m, state = tls[0]
-            state = self._tls_state_next_step(tls_id, link, state, dt_s)
-            if state in "rRuyY":
-                stop = v.getStopSpeed(vehicle_id, speed_mps, dist_m - TLS_STOP_MARGIN_M)
-                if state in "rRu" or stop >= speed_mps - self._decel(vehicle_id) * dt_s:
-                    limit = stop
-        lane = v.getLaneID(vehicle_id)
-        for entry in v.getBestLanes(vehicle_id):
-            if entry[0] == lane:
-                if not entry[4]:  # the lane ends ahead (a ramp, a lane drop): stop at its end unless changed
-                    stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - v.getLanePosition(vehicle_id))
-                    limit = stop if limit is None else min(limit, stop)
-                break
-        slower = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s)
-        if slower is not None:
-            limit = slower if limit is None else min(limit, slower)
-        foe = bool(v.getJunctionFoes(vehicle_id, JUNCTION_FOE_DISTANCE_M)) or self._minor_link_ahead(vehicle_id)
-        return limit, foe
-
-    def _tls_state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
-        """The light's state in the step the command is driven in: SUMO switches lights before it moves
-        the vehicles, so a vehicle held at red would start one step late at green (measured)."""
-        tl = self._api.trafficlight
-        if tl.getNextSwitch(tls_id) > self.time_s + dt_s + 1e-6:
-            return state
-        program = tl.getProgram(tls_id)
-        key = (tls_id, program)
-        phases = self._tls_phases.get(key)
-        if phases is None:
-            logic = next((p for p in tl.getAllProgramLogics(tls_id) if p.programID == program), None)
-            phases = self._tls_phases[key] = tuple(logic.phases) if logic is not None else ()
-        if not phases:
-            return state
-        phase = phases[tl.getPhase(tls_id) % len(phases)]
-        following = phases[(phase.next[0] if phase.next else tl.getPhase(tls_id) + 1) % len(phases)]
-        return following.state[link] if link < len(following.state) else state
-
-    def _slower_lanes_limit(self, vehicle_id: str, speed_mps: float, dt_s: float) -> float | None:
-        """SUMO's braking for a slower lane ahead (a turn inside a junction, a ramp): the approach speed
-        of core/approach.py to every slower lane within braking distance, as MSVehicle::planMove does."""
-        v, lanes = self._api.vehicle, self._api.lane
-        decel = self._decel(vehicle_id)
-        factor = self._speed_factor.get(vehicle_id) or v.getSpeedFactor(vehicle_id)
-        max_speed = v.getMaxSpeed(vehicle_id)
-        lane = v.getLaneID(vehicle_id)
-        seen = lanes.getLength(lane) - v.getLanePosition(vehicle_id)
-        horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
-        floor = max(0.0, speed_mps - decel * dt_s)
-        limit = None
-        for link in v.getNextLinks(vehicle_id):
-            if seen > horizon:
-                break
-            for next_lane in (link[4], link[0]):  # the internal lane through the junction, then the next lane
-                if not next_lane:
-                    continue
-                target = min(lanes.getMaxSpeed(next_lane) * factor, max_speed)
-                if target < speed_mps:
-                    approach = max(free_speed_mps(speed_mps, decel, seen, target, dt_s), floor)
-                    limit = approach if limit is None else min(limit, approach)
-                seen += lanes.getLength(next_lane)
-        return limit
-
-    def _minor_link_ahead(self, vehicle_id: str) -> bool:
-        """The next link, within JUNCTION_FOE_DISTANCE_M, must yield (a minor link, a permissive 'g'
-        green). getJunctionFoes does not list the foes a yielding vehicle waits for (measured)."""
-        v = self._api.vehicle
-        lane = v.getLaneID(vehicle_id)
-        if lane.startswith(":"):  # inside the junction: still yielding if it entered through a minor link
-            return vehicle_id in self._yielding
-        self._yielding.discard(vehicle_id)
-        links = v.getNextLinks(vehicle_id)
-        if not links:
-            return False
-        has_prio, state = links[0][1], links[0][5]
-        if has_prio and state != "g":
-            return False
-        if self._api.lane.getLength(lane) - v.getLanePosition(vehicle_id) > JUNCTION_FOE_DISTANCE_M:
-            return False
-        self._yielding.add(vehicle_id)
-        return True
+        return self.own_model.junction_limit(vehicle_id, speed_mps, dt_s)
 
     # commanding -------------------------------------------------------------------------------
     def position_m(self, vehicle_id: str) -> float:
@@ -530,60 +405,6 @@ class SumoSession:
         self._min_gap_m.pop(vehicle_id, None)
         self._length_m.pop(vehicle_id, None)
         self._speed_factor.pop(vehicle_id, None)
-        self._accel_mps2.pop(vehicle_id, None)
-        self._decel_mps2.pop(vehicle_id, None)
-        self._yielding.discard(vehicle_id)
-        self._free_road_generic.pop(vehicle_id, None)
+        self.own_model.forget(vehicle_id)
         self._watched.discard(vehicle_id)
         self._unsubscribe(vehicle_id)
-
-
-def _error_types(api) -> tuple[type[BaseException], ...]:
-    return tuple(
-        e for e in (getattr(api, "TraCIException", None), getattr(getattr(api, "exceptions", None), "FatalTraCIError", None)) if e
-    )
-
-
-def _constants():
-    import traci.constants
-
-    return traci.constants
-
-
-def _connect_traci(traci_module, cmd: list[str]):
-    """A private traci connection (not traci's global default one) to a fresh sumo process.
-
-    traci.start would register a process-wide "default" connection and poll for it once a
-    second, printing "Retrying"; this connects every 20 ms, quietly, and a failed start leaves
-    nothing registered that would block the next one.
-    """
-    import contextlib
-    import io
-    import subprocess
-
-    from sumolib.miscutils import getFreeSocketPort
-
-    port = getFreeSocketPort()
-    proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.DEVNULL)
-    try:
-        with contextlib.redirect_stdout(io.StringIO()):
-            connection = traci_module.connect(port, numRetries=1500, proc=proc, waitBetweenRetries=0.02)
-        # sumo accepts the connection before it loads its inputs: a bad net shows up here
-        connection.getVersion()
-        return connection
-    except BaseException:
-        proc.kill()
-        proc.wait()
-        raise
-
-
-def _float_or(text: str, default: float) -> float:
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return default
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    return text.splitlines()[0]

@@ -1,0 +1,166 @@
+"""SUMO's own model of a simulation's vehicles, asked about any input, corrupted or not.
+
+The controller of a taken-over vehicle asks it for the speed the vehicle's own car-following
+model (its vType's: Krauss, IDM, ACC, CACC, ...) would drive next on the input the attack made
+it perceive (`follow_speed`), and for the speed SUMO's junction rules allow it (`junction_limit`:
+red lights, yielding links, lane ends, slower lanes ahead). docs/porting.md has what was
+measured behind each rule.
+"""
+
+from __future__ import annotations
+
+import math
+
+from sumo_attacks.core.approach import free_speed_mps
+
+FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
+TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
+JUNCTION_FOE_DISTANCE_M = 50.0
+GENERIC_FREE_ROAD_MODELS = frozenset({"ACC"})  # [m] how far ahead junction foes are looked for
+
+
+class OwnModel:
+    """The vehicle-model questions of one SumoSession (composition: the session owns one)."""
+
+    def __init__(self, session):
+        self._session = session
+        self._accel_mps2: dict[str, float] = {}
+        self._decel_mps2: dict[str, float] = {}
+        self._free_road_generic: dict[str, bool] = {}
+        self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
+        self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
+
+    @property
+    def _api(self):
+        return self._session._api
+
+    def forget(self, vehicle_id: str) -> None:
+        self._accel_mps2.pop(vehicle_id, None)
+        self._decel_mps2.pop(vehicle_id, None)
+        self._yielding.discard(vehicle_id)
+        self._free_road_generic.pop(vehicle_id, None)
+
+    def _decel(self, vehicle_id: str) -> float:
+        got = self._decel_mps2.get(vehicle_id)
+        if got is None:
+            got = self._decel_mps2[vehicle_id] = self._api.vehicle.getDecel(vehicle_id)
+        return got
+
+    def follow_speed(self, vehicle_id: str, speed_mps: float, gap_m: float, leader_speed_mps: float, leader_id: str,
+                     dt_s: float) -> float:
+        """The speed SUMO's own car-following model of this vehicle (its vType's: Krauss, IDM, ACC, ...)
+        would drive next, given this (possibly corrupted) input: min(v + accel dt, its speed cap,
+        getFollowSpeed(v, gap - minGap, leader speed)). A gap of math.inf is the free road."""
+        v = self._api.vehicle
+        min_gap, _ = self._session._static(vehicle_id)
+        cap = self._session.speed_cap_mps(vehicle_id)
+        if cap is None:
+            cap = v.getAllowedSpeed(vehicle_id) * v.getSpeedFactor(vehicle_id)
+        accel = self._accel_mps2.get(vehicle_id)
+        if accel is None:
+            accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
+        decel = self._decel(vehicle_id)
+        if math.isfinite(gap_m):
+            leader_decel = self._decel(leader_id) if leader_id else decel
+            follow = v.getFollowSpeed(vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
+        elif self._generic_free_road(vehicle_id):
+            follow = cap
+        else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
+            follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
+        return min(speed_mps + accel * dt_s, cap, follow)
+
+    def _generic_free_road(self, vehicle_id: str) -> bool:
+        got = self._free_road_generic.get(vehicle_id)
+        if got is None:
+            model = self._session.model_of(self._api.vehicle.getTypeID(vehicle_id)) if self._session.model_of is not None else None
+            got = self._free_road_generic[vehicle_id] = model in GENERIC_FREE_ROAD_MODELS
+        return got
+
+    def junction_limit(self, vehicle_id: str, speed_mps: float, dt_s: float) -> tuple[float | None, bool]:
+        """(the highest speed SUMO's junction rules allow this vehicle next, or None when none binds;
+        whether a junction foe is listed ahead). Red (and yellow, where stopping is comfortable)
+        lights and the end of a lane that does not continue give a stop speed, as SUMO computes it."""
+        v = self._api.vehicle
+        limit = None
+        tls = v.getNextTLS(vehicle_id)
+        if tls:
+            tls_id, link, dist_m, state = tls[0]
+            state = self._tls_state_next_step(tls_id, link, state, dt_s)
+            if state in "rRuyY":
+                stop = v.getStopSpeed(vehicle_id, speed_mps, dist_m - TLS_STOP_MARGIN_M)
+                if state in "rRu" or stop >= speed_mps - self._decel(vehicle_id) * dt_s:
+                    limit = stop
+        lane = v.getLaneID(vehicle_id)
+        for entry in v.getBestLanes(vehicle_id):
+            if entry[0] == lane:
+                if not entry[4]:  # the lane ends ahead (a ramp, a lane drop): stop at its end unless changed
+                    stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - v.getLanePosition(vehicle_id))
+                    limit = stop if limit is None else min(limit, stop)
+                break
+        slower = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s)
+        if slower is not None:
+            limit = slower if limit is None else min(limit, slower)
+        foe = bool(v.getJunctionFoes(vehicle_id, JUNCTION_FOE_DISTANCE_M)) or self._minor_link_ahead(vehicle_id)
+        return limit, foe
+
+    def _tls_state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
+        """The light's state in the step the command is driven in: SUMO switches lights before it moves
+        the vehicles, so a vehicle held at red would start one step late at green (measured)."""
+        tl = self._api.trafficlight
+        if tl.getNextSwitch(tls_id) > self._session.time_s + dt_s + 1e-6:
+            return state
+        program = tl.getProgram(tls_id)
+        key = (tls_id, program)
+        phases = self._tls_phases.get(key)
+        if phases is None:
+            logic = next((p for p in tl.getAllProgramLogics(tls_id) if p.programID == program), None)
+            phases = self._tls_phases[key] = tuple(logic.phases) if logic is not None else ()
+        if not phases:
+            return state
+        phase = phases[tl.getPhase(tls_id) % len(phases)]
+        following = phases[(phase.next[0] if phase.next else tl.getPhase(tls_id) + 1) % len(phases)]
+        return following.state[link] if link < len(following.state) else state
+
+    def _slower_lanes_limit(self, vehicle_id: str, speed_mps: float, dt_s: float) -> float | None:
+        """SUMO's braking for a slower lane ahead (a turn inside a junction, a ramp): the approach speed
+        of core/approach.py to every slower lane within braking distance, as MSVehicle::planMove does."""
+        v, lanes = self._api.vehicle, self._api.lane
+        decel = self._decel(vehicle_id)
+        factor = self._session._speed_factor.get(vehicle_id) or v.getSpeedFactor(vehicle_id)
+        max_speed = v.getMaxSpeed(vehicle_id)
+        lane = v.getLaneID(vehicle_id)
+        seen = lanes.getLength(lane) - v.getLanePosition(vehicle_id)
+        horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
+        floor = max(0.0, speed_mps - decel * dt_s)
+        limit = None
+        for link in v.getNextLinks(vehicle_id):
+            if seen > horizon:
+                break
+            for next_lane in (link[4], link[0]):  # the internal lane through the junction, then the next lane
+                if not next_lane:
+                    continue
+                target = min(lanes.getMaxSpeed(next_lane) * factor, max_speed)
+                if target < speed_mps:
+                    approach = max(free_speed_mps(speed_mps, decel, seen, target, dt_s), floor)
+                    limit = approach if limit is None else min(limit, approach)
+                seen += lanes.getLength(next_lane)
+        return limit
+
+    def _minor_link_ahead(self, vehicle_id: str) -> bool:
+        """The next link, within JUNCTION_FOE_DISTANCE_M, must yield (a minor link, a permissive 'g'
+        green). getJunctionFoes does not list the foes a yielding vehicle waits for (measured)."""
+        v = self._api.vehicle
+        lane = v.getLaneID(vehicle_id)
+        if lane.startswith(":"):  # inside the junction: still yielding if it entered through a minor link
+            return vehicle_id in self._yielding
+        self._yielding.discard(vehicle_id)
+        links = v.getNextLinks(vehicle_id)
+        if not links:
+            return False
+        has_prio, state = links[0][1], links[0][5]
+        if has_prio and state != "g":
+            return False
+        if self._api.lane.getLength(lane) - v.getLanePosition(vehicle_id) > JUNCTION_FOE_DISTANCE_M:
+            return False
+        self._yielding.add(vehicle_id)
+        return True
