@@ -311,23 +311,72 @@ def test_results_parquet_round_trip(tmp_path):
     assert frame.loc[frame["run_id"] == "zz_failed", "error"].item() == "SimulationError: boom"
 
 
+# What synthetic_rows() makes each plot show, worked out by hand from its rule
+# (collided = seed <= pct // 25, one more seed for ICE; the failed run left out):
+# ev 0/5, 2/5, 4/5 and ice 1/5, 3/5, 5/5 at 10, 50 and 100 %, for both attacks.
+HAND_RATES = {"ev": [0.0, 0.4, 0.8], "ice": [0.2, 0.6, 1.0]}
+PCTS = [10.0, 50.0, 100.0]
+
+
+def _captured_figures(monkeypatch) -> list:
+    """The figures the plot functions close after saving, kept open to read back what was drawn."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    kept: list = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    return kept
+
+
+def _lines(ax) -> dict[str, tuple[list, list]]:
+    """label -> (x, y) of each errorbar line of an axes."""
+    out = {}
+    for container in ax.containers:
+        line = container.lines[0]
+        out[container.get_label().split(" (")[0]] = (list(line.get_xdata()), list(line.get_ydata()))
+    return out
+
+
 @pytest.mark.parametrize(
-    "args",
+    ("args", "kind"),
     [
-        ["--kind", "curve", "--x", "acc_penetration_pct", "--y", "powertrain", "--facet", "attack"],
-        ["--kind", "heatmap", "--x", "acc_penetration_pct", "--y", "attack", "--y", "powertrain"],
-        ["--kind", "onset", "--x", "acc_penetration_pct", "--y", "attack"],
-        ["--kind", "curve", "--value", "during_v_avg_mps", "--where", "attack=pa"],
+        (["--kind", "curve", "--x", "acc_penetration_pct", "--y", "powertrain", "--facet", "attack"], "curve"),
+        (["--kind", "heatmap", "--x", "acc_penetration_pct", "--y", "attack", "--y", "powertrain"], "heatmap"),
+        (["--kind", "onset", "--x", "acc_penetration_pct", "--y", "attack"], "onset"),
+        (["--kind", "curve", "--value", "during_v_avg_mps", "--where", "attack=pa"], "speed"),
     ],
 )
-def test_plot_command_writes_a_png(tmp_path, capsys, args):
+def test_plot_command_draws_the_results(tmp_path, capsys, monkeypatch, args, kind):
     from sumo_attacks.campaigns.results import write_results
 
     write_results(synthetic_rows(), tmp_path, {"swept": ["attack", "powertrain", "acc_penetration_pct", "seed"]})
+    figures = _captured_figures(monkeypatch)
     out = tmp_path / "fig.png"
     assert main(["plot", str(tmp_path / "results.parquet"), "--out", str(out), *args]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "wrote" in capsys.readouterr().out
+    (fig,) = figures
+    axes = [ax for ax in fig.axes if ax.get_visible() and ax.get_label() != "<colorbar>"]
+    if kind == "curve":  # one panel per attack, one line per powertrain
+        assert sorted(ax.get_title() for ax in axes) == ["attack = dpda", "attack = pa"]
+        for ax in axes:
+            lines = _lines(ax)
+            assert sorted(lines) == ["powertrain=ev", "powertrain=ice"] or sorted(lines) == ["ev", "ice"], lines
+            for name, (x, y) in lines.items():
+                assert x == PCTS and y == pytest.approx(HAND_RATES[name.split("=")[-1]])
+    elif kind == "heatmap":  # rows attack x powertrain, columns the penetrations
+        grid = axes[0].images[0].get_array()
+        assert [t.get_text() for t in axes[0].get_yticklabels()] == ["dpda, ev", "dpda, ice", "pa, ev", "pa, ice"]
+        assert [v for row in grid.tolist() for v in row] == pytest.approx((HAND_RATES["ev"] + HAND_RATES["ice"]) * 2)
+    elif kind == "onset":  # ICE collides at 10 % for both attacks
+        assert [p.get_height() for p in axes[0].patches] == [10.0, 10.0]
+    else:  # during_v_avg_mps = 15 - pct / 100, the same for every seed
+        lines = _lines(axes[0])
+        assert lines  # one line per remaining group (the default axes split by powertrain)
+        for x, y in lines.values():
+            assert x == PCTS and y == pytest.approx([14.9, 14.5, 14.0])
 
 
 def test_plot_curve_table_has_wilson_intervals(tmp_path, capsys):
