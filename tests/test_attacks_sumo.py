@@ -34,6 +34,15 @@ RUNS = {
 }
 
 
+GOLDEN = Path(__file__).parent / "golden" / "ring" / "plain"
+
+
+def golden_first(run_id: str) -> tuple[float, str, str]:
+    """(time_s, collider, victim) of the first collision in the golden collisions.csv of a catalog run."""
+    row = (GOLDEN / run_id / "collisions.csv").read_text().splitlines()[1].split(",")
+    return float(row[0]), row[1], row[2]
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("attacks")
@@ -44,12 +53,12 @@ def runs(tmp_path_factory):
 @pytest.mark.parametrize("powertrain", ["ev", "ice"])
 def test_ba_collides_in_scenario_i(runs, powertrain):
     r = runs[f"ba_I_{powertrain}"]
-    assert r.first_collision_s is not None
-    assert 60.0 < r.first_collision_s <= 120.0  # not before the attack
-    assert runs[f"baseline_I_{powertrain}"].first_collision_s is None
     first = r.collisions[0]
+    # the golden first collision (tests/golden/ring/plain), to the millisecond SUMO keeps
+    assert (r.first_collision_s, first.collider, first.victim) == (pytest.approx(golden_first(f"ba_I_{powertrain}")[0], abs=5e-4),
+                                                                  *golden_first(f"ba_I_{powertrain}")[1:])
     assert first.collider == "1"  # the attacked vehicle runs into a vehicle it was made blind to
-    assert first.victim in {"10", "9"}
+    assert runs[f"baseline_I_{powertrain}"].first_collision_s is None
 
 
 @pytest.mark.sumo
@@ -67,8 +76,9 @@ def test_ava_does_not_collide_in_scenario_iv(runs, powertrain):
 @pytest.mark.parametrize("powertrain", ["ev", "ice"])
 def test_dpda_6s_collides_in_scenario_iv(runs, powertrain):
     r = runs[f"dpda6_IV_{powertrain}"]
-    assert r.first_collision_s is not None
     assert 60.0 + 6.0 < r.first_collision_s < 90.0  # within the window, after the first stale message
+    t, collider, victim = golden_first(f"dpda-6s_IV_{powertrain}")
+    assert (r.first_collision_s, r.collisions[0].collider, r.collisions[0].victim) == (pytest.approx(t, abs=5e-4), collider, victim)
     assert {c.collider for c in r.collisions} & {"1", "5", "6"}
     assert runs[f"baseline_IV_{powertrain}"].first_collision_s is None
 
