@@ -47,11 +47,21 @@ def test_ssm_ttc_drops_and_drac_rises_under_attack(ev_stop):
     assert float(m["during"]["min_ttc_fleet_s"]) <= during_ttc
 
 
+GOLDEN = Path(__file__).parent / "golden" / "ring" / "reproduce"
+
+
+def golden_pre(run_id: str) -> dict:
+    """The pre-phase (30-60 s) row of a golden reproduction run: before the attack starts at 60 s
+    every run of a scenario and powertrain is the baseline's, so its energy is the baseline's."""
+    return {r["phase"]: r for r in rows(GOLDEN / run_id / "metrics.csv")}["pre"]
+
+
 def test_energy_positive_in_cruise_and_regeneration_under_braking(ev_stop):
     m = {r["phase"]: r for r in rows(ev_stop / "metrics.csv")}
     pre = float(m["pre"]["acc_kwh_per_100km"])
-    assert 3.0 < pre < 40.0  # an EV on a flat road near 15 m/s
-    assert 2.0 < float(m["pre"]["hdv_l_per_100km"]) < 20.0  # petrol HDVs
+    golden = golden_pre("baseline_I_ev")
+    assert pre == pytest.approx(float(golden["acc_kwh_per_100km"]), rel=1e-6)  # 10.26 kWh/100 km, an EV near 15 m/s
+    assert float(m["pre"]["hdv_l_per_100km"]) == pytest.approx(float(golden["hdv_l_per_100km"]), rel=1e-6)  # petrol HDVs
     assert m["pre"]["acc_l_per_100km"] == ""  # no ICE-ACC in an EV run
     energy = [r for r in rows(ev_stop / ENERGY_FILE) if r["vehicle_id"] == "1"]
     by_phase = {r["phase"]: r for r in energy}
@@ -67,7 +77,7 @@ def test_ice_fleet_fuel_columns(tmp_path):
     run_scenario(scenario, tmp_path, devices=Devices(ssm=False))
     m = {r["phase"]: r for r in rows(tmp_path / "metrics.csv")}
     assert m["pre"]["acc_kwh_per_100km"] == "" and m["pre"]["min_ttc_s"] == ""
-    assert 2.0 < float(m["pre"]["acc_l_per_100km"]) < 20.0
+    assert float(m["pre"]["acc_l_per_100km"]) == pytest.approx(float(golden_pre("baseline_I_ice")["acc_l_per_100km"]), rel=1e-6)
 
 
 def test_devices_do_not_change_the_motion(tmp_path):

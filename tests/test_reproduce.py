@@ -207,8 +207,43 @@ def test_experiment_list_is_the_papers():
 
 # --------------------------------------------------------------------------- reduced real reproduction
 
+GOLDEN = Path(__file__).parent / "golden" / "ring" / "reproduce"
+
+
 def _metrics(run_dir: Path) -> dict:
     return {r["phase"]: r for r in csv.DictReader(open(run_dir / "metrics.csv"))}
+
+
+def _assert_figure_draws_the_runs(runs: Path, out: Path) -> None:
+    """The BA figure, drawn again in this process and read back before it is closed: the attacked
+    vehicle's speed line is its FCD (every PLOT_EVERY-th sample), the collision marker sits at
+    collisions.csv's first collision."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sumo_attacks.reports import figures as figs
+    from sumo_attacks.sumo.fcd import iter_fcd
+
+    kept: list = []
+    original_close = plt.close
+    plt.close = lambda fig=None: kept.append(fig)
+    try:
+        figs.plot_figure(runs / "ba_I_ev", runs / "ba_I_ice", out, "BA, Scenario I")
+    finally:
+        plt.close = original_close
+    (fig,) = kept
+    for row, pt in enumerate(POWERTRAINS):
+        speed_ax = fig.axes[2 * row + 1]
+        (line,) = [ln for ln in speed_ax.lines if ln.get_label() == "veh 1 (attacked)"]
+        fcd = [(s.time_s, s.speed_mps) for s in iter_fcd(runs / f"ba_I_{pt}" / "fcd.xml") if s.vehicle_id == "1"]
+        assert list(line.get_xdata()) == pytest.approx([t for t, _ in fcd][::figs.PLOT_EVERY])
+        assert list(line.get_ydata()) == pytest.approx([v for _, v in fcd][::figs.PLOT_EVERY])
+        first = float(list(csv.DictReader(open(runs / f"ba_I_{pt}" / "collisions.csv")))[0]["time_s"])
+        (marker,) = [ln for ln in speed_ax.lines if ln.get_label().startswith("first collision")]
+        assert marker.get_xdata()[0] == pytest.approx(first, abs=0.034) and f"{first:.2f} s" in marker.get_label()
+    original_close(fig)
 
 
 @pytest.mark.sumo
@@ -221,6 +256,7 @@ def test_reduced_reproduction_agrees_with_its_runs(tmp_path):
     assert [Path(f).name for f in result.figures] == ["ba_I.png"]
     png = tmp_path / "figures" / "ba_I.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    _assert_figure_draws_the_runs(tmp_path / "runs", tmp_path / "redrawn.png")
     # the CSV tables carry the runs' own numbers
     base = [r for r in csv.DictReader(open(tmp_path / "baseline.csv")) if r["scenario"] == "I"]
     assert len(base) == 2 * 3 * 4
@@ -263,13 +299,14 @@ def test_reduced_reproduction_beyond_sections_agree_with_the_runs(tmp_path):
         assert (run / "energy.csv").is_file() and (run / "detection_summary.csv").is_file()
     # SSM: the per-scenario table is the runs' during-phase min TTC; the paper column row follows the collisions
     ssm = {r["family"]: r for r in csv.DictReader(open(tmp_path / "beyond_ssm.csv"))}
-    firsts = {}
+    closeness = {}  # (first collision, min TTC): the earlier collision, else the smaller minimum TTC
     for pt in POWERTRAINS:
         m = _metrics(tmp_path / "runs" / f"ba_I_{pt}")["during"]
         assert float(ssm["ba"][f"{pt}_min_ttc_s"]) == pytest.approx(float(m["min_ttc_s"]))
-        firsts[pt] = float(list(csv.DictReader(open(tmp_path / "runs" / f"ba_I_{pt}" / "collisions.csv")))[0]["time_s"])
-    expected = "ev" if firsts["ev"] < firsts["ice"] else "ice" if firsts["ice"] < firsts["ev"] else None
-    assert ssm["ba"]["shorter_ttc"] == (expected or ssm["ba"]["shorter_ttc"])
+        first = float(list(csv.DictReader(open(tmp_path / "runs" / f"ba_I_{pt}" / "collisions.csv")))[0]["time_s"])
+        closeness[pt] = (first, float(m["min_ttc_s"]))
+    expected = "ev" if closeness["ev"] < closeness["ice"] else "ice" if closeness["ice"] < closeness["ev"] else "tie"
+    assert ssm["ba"]["shorter_ttc"] == expected
     paper_row = list(csv.DictReader(open(tmp_path / "beyond_ssm_paper.csv")))
     assert [r["attack"] for r in paper_row] == ["ba"] and paper_row[0]["paper_shorter_ttc"] == "ev"
     md = (tmp_path / "report.md").read_text()
@@ -282,7 +319,10 @@ def test_reduced_reproduction_beyond_sections_agree_with_the_runs(tmp_path):
     km = sum(float(r["distance_m"]) for r in rows) / 1000.0
     energy = {(r["family"], r["powertrain"]): r for r in csv.DictReader(open(tmp_path / "beyond_energy.csv"))}
     assert float(energy[("ba", "ev")]["baseline_per_100km"]) == pytest.approx(kwh / km * 100.0)
-    assert 3.0 < kwh / km * 100.0 < 40.0
+    # the distance-weighted mean of the during and post rates: between the golden rates of the two phases
+    golden = {r["phase"]: float(r["acc_kwh_per_100km"]) for r in csv.DictReader(open(GOLDEN / "baseline_I_ev" / "metrics.csv"))}
+    low, high = sorted((golden["during"], golden["post"]))
+    assert low - 1e-6 <= kwh / km * 100.0 <= high + 1e-6
     assert "## Energy cost of each attack, EV vs ICE" in md
     # mitigation: both BA runs collided, so both were run again with the mitigation
     assert sorted(r.id for r in result.mitigated) == ["ba_I_ev", "ba_I_ice"]
