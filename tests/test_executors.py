@@ -4,6 +4,7 @@ its worker or raises is reported, and the others finish."""
 from __future__ import annotations
 
 import os
+import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,10 @@ def work(task: Task) -> str:
         time.sleep(120)  # a hung SUMO: nothing short of killing the process stops it
     if task.run_id == "crash":
         os._exit(7)  # SUMO dying hard takes its process with it
+    if task.run_id == "sigkill" or (task.run_id.startswith("once:") and not Path(task.run_id[5:]).exists()):
+        if task.run_id.startswith("once:"):
+            Path(task.run_id[5:]).touch()
+        os.kill(os.getpid(), signal.SIGKILL)  # killed from outside (the OOM killer, a user)
     if task.run_id == "raise":
         raise ValueError("bad input found late")
     return f"{task.run_id} ok in {os.getpid()}"
@@ -46,6 +51,17 @@ def test_a_crash_or_an_exception_fails_that_run_only():
     assert by_id["crash"].startswith("crash failed: WorkerDied") and "exit code 7" in by_id["crash"]
     assert by_id["raise"] == "raise failed: ValueError: bad input found late"
     assert by_id["a"].startswith("a ok") and by_id["b"].startswith("b ok")
+
+
+def test_a_worker_killed_by_sigkill_is_retried_once_then_reported_with_the_signal(tmp_path):
+    once = f"once:{tmp_path / 'killed-once'}"
+    results = list(LocalExecutor(2, work, failed, timeout_s=60).map_unordered([Task("sigkill"), Task(once), Task("a")]))
+    by_id = {r.split(" ")[0]: r for r in results}
+    # killed every time: reported after its second attempt, with the signal as the exit code (-9)
+    assert by_id["sigkill"].startswith("sigkill failed: WorkerDied") and "exit code -9" in by_id["sigkill"]
+    # killed on its first attempt only: the retry succeeds
+    assert by_id[once].startswith(f"{once} ok"), by_id[once]
+    assert by_id["a"].startswith("a ok") and len(results) == 3
 
 
 def test_results_can_queue_more_tasks_and_workers_are_reused():

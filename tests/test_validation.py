@@ -5,7 +5,6 @@ net, a vehicle that vanishes) come out as clear errors, not tracebacks."""
 from __future__ import annotations
 
 import math
-import signal
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -494,10 +493,6 @@ def test_lookahead_is_validated_before_sumo_starts(tmp_path, capsys):
             "--lookahead=nan", "--out", str(tmp_path / "out")]
     line = _one_line_error(capsys, argv, code=2)
     assert "--lookahead" in line
-
-
-def test_sigkill_constant_is_what_the_atomic_tests_expect():
-    assert signal.SIGKILL.value == 9  # POSIX; test_atomic_sumo relies on returncode -9
 
 
 # --------------------------------------------------------------------------- sweep files
