@@ -48,13 +48,41 @@ def test_same_config_and_seed_give_identical_outputs(original, tmp_path, backend
     assert json.loads((again / "run.json").read_text())["backend"] == backend
 
 
+#: what may differ between two run.json files of the same configuration
+VOLATILE_RECORD_KEYS = ("wall_time_s",)
+
+
+def _without_seeds(node, seeds: list):
+    """node with every "seed" value collected into seeds and replaced by None (and the volatile keys dropped)."""
+    if isinstance(node, dict):
+        out = {}
+        for key, value in node.items():
+            if key == "seed":
+                seeds.append(value)
+                out[key] = None
+            elif key not in VOLATILE_RECORD_KEYS:
+                out[key] = _without_seeds(value, seeds)
+        return out
+    if isinstance(node, list):
+        return [_without_seeds(v, seeds) for v in node]
+    return node
+
+
 def test_another_seed_is_recorded_and_changes_nothing_else(original, tmp_path):
-    """run.json records the seed the run used (the rerun takes it from there)."""
+    """run.json records the seed the run used everywhere it records one (the rerun takes it from
+    there), and differs from the seed-42 record in nothing else; the deterministic ring (speedDev 0,
+    sigma 0) drives the same, so metrics.csv and collisions.csv are the same bytes."""
     other = tmp_path / "seed7"
     _run(other, "--seed", "7")
     record = json.loads((other / "run.json").read_text())
     assert record["seed"] == 7 and record["config"]["simulation"]["seed"] == 7
-    assert json.loads((original / "run.json").read_text())["seed"] == 42
+    seeds_7, seeds_42 = [], []
+    rest_7 = _without_seeds(record, seeds_7)
+    rest_42 = _without_seeds(json.loads((original / "run.json").read_text()), seeds_42)
+    assert set(seeds_7) == {7} and set(seeds_42) == {42} and len(seeds_7) == len(seeds_42) >= 3
+    assert rest_7 == rest_42
+    for name in COMPARED:
+        assert (other / name).read_bytes() == (original / name).read_bytes(), name
 
 
 def test_run_json_holds_everything_a_rerun_needs(original):
