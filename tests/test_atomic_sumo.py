@@ -254,7 +254,7 @@ def _assert_every_visible_run_is_finished(out: Path) -> None:
 
 @pytest.fixture(scope="module")
 def sweep_reference(tmp_path_factory):
-    pytest.importorskip("sumo_attacks.campaigns.sweep")
+    import sumo_attacks.campaigns.sweep  # noqa: F401 - a missing sweep module fails, it is not skipped
     base = tmp_path_factory.mktemp("sweep-ref")
     study = base / "study.toml"
     study.write_text(SWEEP_TOML, encoding="utf-8")

@@ -232,10 +232,6 @@ def test_rerun_of_a_sumocfg_run(ring_sumocfg, tmp_path, capsys, backend):
 
 
 def test_rerun_of_a_sweep_run(tmp_path, capsys):
-    try:
-        import sumo_attacks.campaigns.sweep  # noqa: F401
-    except ImportError:
-        pytest.skip("no sweeps yet")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nattack = "dpda"\nsimulation.duration_s = 100.0\n'
                      'phases.post = [90.0, 100.0]\n\n[grid]\ndelay_s = [6.0]\n\n[output]\nfcd = "drop"\n', encoding="utf-8")

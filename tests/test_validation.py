@@ -513,7 +513,6 @@ SWEEP_CASES = [
 
 @pytest.mark.parametrize(("tail", "field", "words"), SWEEP_CASES)
 def test_sweep_file_errors_name_file_and_field(tmp_path, capsys, tail, field, words):
-    pytest.importorskip("sumo_attacks.campaigns.sweep")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nattack = "dpda"\n' + tail + "\n", encoding="utf-8")
     out = tmp_path / "out"
@@ -523,7 +522,6 @@ def test_sweep_file_errors_name_file_and_field(tmp_path, capsys, tail, field, wo
 
 
 def test_sweep_boolean_for_a_bool_parameter_only(tmp_path, capsys):
-    pytest.importorskip("sumo_attacks.campaigns.sweep")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nattack = "ba"\n[grid]\ninclude_lengths = [1]\n', encoding="utf-8")
     line = _one_line_error(capsys, ["sweep", str(study), "--out", str(tmp_path / "o"), "--dry-run"])
@@ -531,7 +529,6 @@ def test_sweep_boolean_for_a_bool_parameter_only(tmp_path, capsys):
 
 
 def test_sweep_backend_is_validated(tmp_path, capsys):
-    pytest.importorskip("sumo_attacks.campaigns.sweep")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nbackend = "gpu"\n', encoding="utf-8")
     line = _one_line_error(capsys, ["sweep", str(study), "--out", str(tmp_path / "o"), "--dry-run"])

@@ -212,8 +212,7 @@ def _fcd_metrics_argv(script: Path, fcd_path: Path, out: Path) -> list[str]:
 @pytest.mark.parametrize("name", HOSTILE_NAMES)
 def test_fcd_metrics_tool_refuses_hostile_xml(hostile, name, tmp_path):
     script = TOOLS / "fcd_metrics.py"
-    if not script.is_file():
-        pytest.skip("tools/fcd_metrics.py does not exist yet")
+    assert script.is_file(), "tools/fcd_metrics.py is gone: its hostile-XML refusal is untested"
     _Recorder.hits.clear()
     started = time.perf_counter()
     proc = _run_tool(_fcd_metrics_argv(script, hostile[name], tmp_path / "out.csv"), tmp_path)
@@ -231,18 +230,20 @@ def test_fcd_metrics_tool_refuses_hostile_xml(hostile, name, tmp_path):
     assert _Recorder.hits == []
 
 
+#: every sumocfg reader of the package (module, function name); a reader removed or renamed
+#: fails these tests instead of turning them into a silent skip
+SUMOCFG_READERS = (("sumo_attacks.sumo.sumocfg", "read_sumocfg"),)
+
+
 def _sumocfg_readers():
-    """The project's sumocfg reader(s), once issue 4 adds them (module, function name)."""
+    """The project's sumocfg reader(s) as (module, function name, function)."""
+    import importlib
+
     found = []
-    for module_name in ("sumo_attacks.sumo.sumocfg", "sumo_attacks.scenario_sumocfg"):
-        try:
-            module = __import__(module_name, fromlist=["*"])
-        except ImportError:
-            continue
-        for fn_name in ("read_sumocfg", "load_sumocfg", "parse_sumocfg", "read", "load"):
-            fn = getattr(module, fn_name, None)
-            if callable(fn):
-                found.append((module_name, fn_name, fn))
+    for module_name, fn_name in SUMOCFG_READERS:
+        fn = getattr(importlib.import_module(module_name), fn_name, None)
+        assert callable(fn), f"{module_name}.{fn_name} is not there any more"
+        found.append((module_name, fn_name, fn))
     return found
 
 
@@ -265,8 +266,6 @@ def _hostile_sumocfg(folder: Path, kind: str) -> Path:
 @pytest.mark.parametrize("kind", ["xxe", "bomb"])
 def test_sumocfg_reader_refuses_hostile_xml(tmp_path, kind):
     readers = _sumocfg_readers()
-    if not readers:
-        pytest.skip("no sumocfg reader in the package yet (issue 4)")
     path = _hostile_sumocfg(tmp_path, kind)
     for module_name, fn_name, fn in readers:
         started = time.perf_counter()
@@ -283,8 +282,6 @@ def test_sumocfg_reader_refuses_hostile_xml(tmp_path, kind):
 def test_sumocfg_reader_refuses_hostile_route_and_additional_files(hostile, tmp_path, kind, slot):
     """A harmless .sumocfg that names a hostile route or additional file: the demand reader refuses it."""
     readers = _sumocfg_readers()
-    if not readers:
-        pytest.skip("no sumocfg reader in the package yet (issue 4)")
     evil = tmp_path / f"evil-{kind}.xml"
     evil.write_text(hostile[kind].read_text(encoding="utf-8").replace("fcd-export", "routes"), encoding="utf-8")
     (tmp_path / "net.net.xml").write_text("<net/>\n", encoding="utf-8")
@@ -315,8 +312,7 @@ def test_cli_sumocfg_refuses_hostile_xml(tmp_path, kind, capsys):
         main(["run", "--help"])
     except SystemExit:
         pass
-    if "--sumocfg" not in capsys.readouterr().out:
-        pytest.skip("`run --sumocfg` does not exist yet (issue 4)")
+    assert "--sumocfg" in capsys.readouterr().out, "`run --sumocfg` is gone from the CLI"
     path = _hostile_sumocfg(tmp_path, kind)
     started = time.perf_counter()
     code = main(["run", "--sumocfg", str(path), "--attack", "dpda", "--targets", "fraction:0.5",
