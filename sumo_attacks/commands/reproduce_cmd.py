@@ -19,6 +19,9 @@ def register(sub) -> None:
                         "(default), always, or never (docs/beyond.md)")
     p.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S, metavar="S",
                    help=f"stop a run after S seconds and report it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")
+    p.add_argument("--robustness", nargs="?", const="all", metavar="NAME[,NAME...]",
+                   help="then rerun the paper's runs under small perturbations (idm+5%%, idm-5%%, step-0.1s, onset-0.5s, "
+                        "onset+0.5s; default: all) and add a `robust` column to claims.csv (sumo_attacks/campaigns/robustness.py)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=handle)
@@ -40,6 +43,7 @@ def handle(args: argparse.Namespace) -> int:
             except ConfigError as exc:
                 raise ConfigError("--only", k, exc.problem) from None
         experiments = select(experiments, keys)
+    perturbations = _perturbations(args.robustness) if args.robustness else ()
     result = reproduce(args.out, workers=args.workers, experiments=experiments,
                        figures=not args.no_figures, progress=not args.no_progress, mitigation=args.mitigation,
                        run_timeout_s=args.run_timeout)
@@ -49,4 +53,30 @@ def handle(args: argparse.Namespace) -> int:
           f"{result.wall_time_s:.1f} s; report in {result.report}")
     for r in failed:
         print(f"failed: {r.id}: {r.error}")
+    if perturbations:
+        from sumo_attacks.campaigns.robustness import check_robustness, write_robustness
+
+        rob = check_robustness(args.out, experiments, perturbations=perturbations, workers=args.workers or 2,
+                               run_timeout_s=args.run_timeout)
+        written = write_robustness(args.out, rob)
+        judged = [c for c in rob.claims if c.survives is not None]
+        print(f"robustness: {sum(bool(c.survives) for c in judged)} of {len(judged)} claims keep their verdict under "
+              f"{len(rob.perturbations)} perturbations ({len(rob.records)} runs, {len(rob.failed)} failed, {rob.wall_time_s:.1f} s); "
+              f"{written['robustness']}")
+        for r in rob.failed:
+            print(f"failed: {r.perturbation}/{r.id}: {r.error}")
+        failed = failed + rob.failed
     return 1 if failed else 0
+
+
+def _perturbations(text: str):
+    from sumo_attacks.campaigns.robustness import PERTURBATIONS, perturbation
+
+    if text == "all":
+        return PERTURBATIONS
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names or len(set(names)) != len(names):
+        from sumo_attacks.core.errors import ConfigError
+
+        raise ConfigError("--robustness", text, "expected perturbation names, each once, e.g. idm+5%,onset+0.5s")
+    return tuple(perturbation(n) for n in names)
