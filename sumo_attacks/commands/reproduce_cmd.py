@@ -54,9 +54,10 @@ def handle(args: argparse.Namespace) -> int:
     for r in failed:
         print(f"failed: {r.id}: {r.error}")
     if perturbations:
+        from sumo_attacks.campaigns.reproduce import default_workers
         from sumo_attacks.campaigns.robustness import check_robustness, write_robustness
 
-        rob = check_robustness(args.out, experiments, perturbations=perturbations, workers=args.workers or 2,
+        rob = check_robustness(args.out, experiments, perturbations=perturbations, workers=args.workers or default_workers(),
                                run_timeout_s=args.run_timeout)
         written = write_robustness(args.out, rob)
         judged = [c for c in rob.claims if c.survives is not None]
