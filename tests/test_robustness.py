@@ -76,6 +76,9 @@ def test_bad_robustness_names_are_refused_before_anything_runs(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--robustness" in err[0] and "onset+9s" in err[0]
     assert not (out / "runs").exists()
+    # the alternative readings alone feed no verdict: nothing to perturb, refused before any run
+    assert main(["reproduce", "--out", str(out), "--only", "fa-hold", "--robustness"]) == 2
+    assert "--robustness" in capsys.readouterr().err and not (out / "runs").exists()
 
 
 def _first(run_dir: Path) -> float | None:

@@ -44,6 +44,8 @@ def handle(args: argparse.Namespace) -> int:
                 raise ConfigError("--only", k, exc.problem) from None
         experiments = select(experiments, keys)
     perturbations = _perturbations(args.robustness) if args.robustness else ()
+    if perturbations and not any(e.family.paper for e in experiments):
+        raise ConfigError("--robustness", args.only or "", "needs at least one of the paper's own families (--only)")
     result = reproduce(args.out, workers=args.workers, experiments=experiments,
                        figures=not args.no_figures, progress=not args.no_progress, mitigation=args.mitigation,
                        run_timeout_s=args.run_timeout)
