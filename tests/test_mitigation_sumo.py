@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+from pathlib import Path
 
 import pytest
 
@@ -34,7 +35,9 @@ def test_baseline_detectors_quiet_on_every_acc_vehicle(tmp_path):
 def test_blinding_detected_before_the_collision(tmp_path):
     scenario = load_scenario("paper-I", {**SHORT, "attack.name": "ba"})
     result = run_scenario(scenario, tmp_path, extra_controllers=[detection_observer(scenario)])
-    assert result.first_collision_s is not None
+    # the window is cut to 60-80 s, after the golden BA I EV collision: the same collision, to the ms
+    golden = (Path(__file__).parent / "golden" / "ring" / "plain" / "ba_I_ev" / "collisions.csv").read_text().splitlines()[1]
+    assert result.first_collision_s == pytest.approx(float(golden.split(",")[0]), abs=5e-4)
     row = summary(tmp_path)["consistency"]
     assert row["detected"] == "1" and row["false_positives"] == "0"
     assert 60.0 <= float(row["detection_s"]) < result.first_collision_s
