@@ -5,7 +5,6 @@ net, a vehicle that vanishes) come out as clear errors, not tracebacks."""
 from __future__ import annotations
 
 import math
-import signal
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -498,10 +497,6 @@ def test_lookahead_is_validated_before_sumo_starts(tmp_path, capsys):
     assert "--lookahead" in line
 
 
-def test_sigkill_constant_is_what_the_atomic_tests_expect():
-    assert signal.SIGKILL.value == 9  # POSIX; test_atomic_sumo relies on returncode -9
-
-
 # --------------------------------------------------------------------------- sweep files
 
 SWEEP_CASES = [
@@ -520,7 +515,6 @@ SWEEP_CASES = [
 
 @pytest.mark.parametrize(("tail", "field", "words"), SWEEP_CASES)
 def test_sweep_file_errors_name_file_and_field(tmp_path, capsys, tail, field, words):
-    pytest.importorskip("sumo_attacks.campaigns.sweep")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nattack = "dpda"\n' + tail + "\n", encoding="utf-8")
     out = tmp_path / "out"
@@ -530,7 +524,6 @@ def test_sweep_file_errors_name_file_and_field(tmp_path, capsys, tail, field, wo
 
 
 def test_sweep_boolean_for_a_bool_parameter_only(tmp_path, capsys):
-    pytest.importorskip("sumo_attacks.campaigns.sweep")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nattack = "ba"\n[grid]\ninclude_lengths = [1]\n', encoding="utf-8")
     line = _one_line_error(capsys, ["sweep", str(study), "--out", str(tmp_path / "o"), "--dry-run"])
@@ -538,7 +531,6 @@ def test_sweep_boolean_for_a_bool_parameter_only(tmp_path, capsys):
 
 
 def test_sweep_backend_is_validated(tmp_path, capsys):
-    pytest.importorskip("sumo_attacks.campaigns.sweep")
     study = tmp_path / "study.toml"
     study.write_text('[base]\nscenario = "paper-IV"\nbackend = "gpu"\n', encoding="utf-8")
     line = _one_line_error(capsys, ["sweep", str(study), "--out", str(tmp_path / "o"), "--dry-run"])
