@@ -179,6 +179,9 @@ class _FakeSession:
     def speed_cap_mps(self, vid):
         return None  # no lane limit below the vType's maxSpeed
 
+    def position_m(self, vid):
+        return 0.0
+
     def junction_limit(self, vid, speed, dt):
         return None, False  # an open road: no light, no lane end, no junction foe
 

@@ -113,7 +113,7 @@ def test_every_run_option_is_a_settings_key():
     parser = build_parser()
     run = parser._subparsers._group_actions[0].choices["run"]
     flags = {opt for action in run._actions for opt in action.option_strings if opt.startswith("--")}
-    flags -= {"--help", "--out", "--set"}
+    flags -= {"--help", "--out", "--set", "--plan"}  # --set and --plan are sources of settings, not settings
     key_of = {flag: key for key, flag in OPTION_OF.items()}
     assert flags <= set(key_of), sorted(flags - set(key_of))
     assert {key_of[f] for f in flags} <= set(RUN_KEYS)

@@ -18,10 +18,12 @@ F2MD_CODES = {
     17: "DataReplaySybil", 18: "DoSRandomSybil", 19: "DoSDisruptiveSybil",
 }
 #: our own codes, from 20 up: the paper's six, then the rest
-OWN_CODES = {20: "DPDA", 21: "PA", 22: "FA", 23: "BA", 24: "AVA", 25: "MA", 26: "Intermittent", 27: "Truth"}
+OWN_CODES = {20: "DPDA", 21: "PA", 22: "FA", 23: "BA", 24: "AVA", 25: "MA", 26: "Intermittent", 27: "Truth",
+             28: "AccelFalsification", 29: "PacketLoss", 30: "Jamming"}
 CODES = {**F2MD_CODES, **OWN_CODES}
 _FIXED = {"dpda": 20, "pa": 21, "fa": 22, "ba": 23, "ava": 24, "ma": 25, "intermittent": 26, "truth": 27,
-          "eventual_stop": 9, "replay": 11, "dos": 13}
+          "eventual_stop": 9, "replay": 11, "dos": 13,
+          "msg_delay": 12, "accel_falsification": 28, "packet_loss": 29, "jamming": 30}
 
 
 def attacker_type(attack: str, params: Mapping[str, Any] | None = None) -> int:

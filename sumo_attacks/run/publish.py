@@ -36,7 +36,8 @@ SUMOCFG_METRICS_COLUMNS = ("group", "phase", "start_s", "end_s", "v_avg_mps", "v
 #: every file a run may write into its folder (sumo_attacks/run/devices.py, detection.py,
 #: mitigation.py); anything else in a run folder is the user's and survives a new run
 RUN_OUTPUTS = frozenset({"run.json", "fcd.xml", "fcd.xml.gz", "collisions.csv", "metrics.csv", "sumo.log", "energy.csv",
-                         "ssm.xml", "emissions.xml", "detection.csv", "detection_summary.csv", "mitigation.csv"})
+                         "ssm.xml", "emissions.xml", "detection.csv", "detection_summary.csv", "mitigation.csv",
+                         "severity.csv", "platoon.csv", "messages", "fcd.csv", "fcd.csv.gz"})
 
 _AT_FDCWD = -100
 _RENAME_EXCHANGE = 2
@@ -111,8 +112,8 @@ def _swap_in(stage: Path, out_dir: Path) -> bool:
 def _carry_user_entries(out_dir: Path, stage: Path) -> None:
     """Hard-link (or copy) into the staging folder what the user keeps in the run folder."""
     for entry in sorted(out_dir.iterdir()):
-        if entry.name.startswith(".") or entry.name in RUN_OUTPUTS:
-            continue  # our own temporaries; the previous run's outputs
+        if entry.name.startswith(".") or entry.name in RUN_OUTPUTS or (stage / entry.name).exists():
+            continue  # our own temporaries; the previous run's outputs; what the new run wrote always wins
         dest = stage / entry.name
         if entry.is_dir() and not entry.is_symlink():
             shutil.copytree(entry, dest, symlinks=True, copy_function=_link_or_copy)
@@ -137,9 +138,14 @@ def _publish_file_by_file(stage: Path, out_dir: Path) -> None:
     for old in RUN_OUTPUTS - set(names):  # the previous run's outputs this run does not write
         if old != "run.json" and (out_dir / old).is_file():
             (out_dir / old).unlink()
+        elif (out_dir / old).is_dir():
+            shutil.rmtree(out_dir / old)
     for name in (*names, "run.json"):
         if (stage / name).is_file():
             move_atomic(stage / name, out_dir / name)
+        elif (stage / name).is_dir():  # e.g. messages/: replaced whole
+            shutil.rmtree(out_dir / name, ignore_errors=True)
+            os.replace(stage / name, out_dir / name)
 
 
 def _umask() -> int:
