@@ -240,15 +240,30 @@ def reproduce(
     finally:
         bar.close()
     runs = [records[e.id] for e in experiments]
-    order = {figs.figure_name(k, s): i for i, (k, s) in enumerate(figs.FIGURES)}
-    drawn = sorted(finished, key=lambda f: order.get(Path(f).name, len(order)))
+    drawn = figs.figure_files(out_dir) if figures else []
     outcomes = load_outcomes(out_dir, experiments, {r.id: r.error for r in runs if r.error})
     mitigated = sorted(twins, key=lambda r: r.id)
     cpu_s = sum(r.cpu_s for r in runs) + sum(r.cpu_s for r in mitigated) + sum(finished.values())
     wall = time.perf_counter() - started
     written = report.write_report(out_dir, outcomes, drawn, wall)
     _write_timing(out_dir, workers, wall, runs, finished, mitigated)
+    if "beyond:figure" in written:  # every figure file the run wrote is counted
+        drawn = drawn + [str(written["beyond:figure"])]
     return Reproduction(out_dir, runs, drawn, written["report"], wall, cpu_s, mitigated)
+
+
+def rewrite_report(out_dir: Path, experiments: Sequence[Experiment] | None = None) -> Path:
+    """report.md and the CSVs again from the runs already in DIR (no simulation): the experiments whose
+    run folders exist, the figures that exist. Returns the report's path."""
+    out_dir = Path(out_dir)
+    if not (out_dir / "runs").is_dir():
+        raise ConfigError("--out", str(out_dir), "holds no runs/ folder of a reproduction")
+    experiments = [e for e in (paper_experiments() if experiments is None else experiments)
+                   if (out_dir / "runs" / e.id / "run.json").is_file()]
+    if not experiments:
+        raise ConfigError("--out", str(out_dir), "holds no finished run of the paper's experiments")
+    outcomes = load_outcomes(out_dir, experiments)
+    return report.write_report(out_dir, outcomes, figs.figure_files(out_dir))["report"]
 
 
 def _write_timing(out_dir: Path, workers: int, wall_s: float, records: Sequence[RunRecord], figures_cpu: dict[str, float],

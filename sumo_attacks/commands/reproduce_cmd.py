@@ -21,6 +21,8 @@ def register(sub) -> None:
                    help=f"stop a run after S seconds and report it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--report-only", action="store_true",
+                   help="no simulation: write report.md and the CSVs again from the runs and figures already in DIR")
     p.set_defaults(handler=handle)
 
 
@@ -29,6 +31,11 @@ def handle(args: argparse.Namespace) -> int:
     from sumo_attacks.campaigns.experiments import family, paper_experiments, select
     from sumo_attacks.campaigns.reproduce import reproduce
 
+    if args.report_only:
+        from sumo_attacks.campaigns.reproduce import rewrite_report
+
+        print(f"report in {rewrite_report(args.out)}")
+        return 0
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", str(args.workers), "expected at least 1")
     experiments = paper_experiments()

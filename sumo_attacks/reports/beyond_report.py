@@ -65,7 +65,10 @@ def _cell(x, digits: int = 2) -> str:
     if isinstance(x, bool):
         return "yes" if x else "no"
     if isinstance(x, float):
-        return "---" if math.isnan(x) else f"{x:.{digits}f}"
+        if math.isnan(x):
+            return "---"
+        text = f"{x:.{digits}f}"
+        return text[1:] if text.startswith("-") and float(text) == 0 else text  # no '-0.00'
     return str(x)
 
 

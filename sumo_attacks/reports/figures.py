@@ -110,6 +110,22 @@ def figure_name(family_key: str, scenario: str) -> str:
     return f"{family_key}_{scenario}.png"
 
 
+def spacetime_name(family_key: str, scenario: str) -> str:
+    return f"{family_key}_{scenario}_spacetime.png"
+
+
+def figure_files(out_dir: Path, figures: Sequence[tuple[str, str]] = FIGURES) -> list[str]:
+    """The figure files of DIR/figures/ that exist, in the report's order: each case's 2x2 figure, then its
+    space-time diagram (the beyond report's figure is not among them: its section embeds it)."""
+    folder = Path(out_dir) / "figures"
+    out = []
+    for key, scenario in figures:
+        for name in (figure_name(key, scenario), spacetime_name(key, scenario)):
+            if (folder / name).is_file():
+                out.append(str(folder / name))
+    return out
+
+
 def figure_jobs(out_dir: Path, available: set[str] | None = None, figures: Sequence[tuple[str, str]] = FIGURES) -> list[tuple]:
     """(ev_dir, ice_dir, out_path, title) of every figure whose two runs exist (ids in `available`)."""
     runs = Path(out_dir) / "runs"

@@ -14,6 +14,7 @@ from typing import Sequence
 from sumo_attacks.campaigns.experiments import ALTERNATIVE_OF, BASELINE, POWERTRAINS, SCENARIOS, TABLE_FAMILY, family
 from sumo_attacks.core import paper_data as paper
 from sumo_attacks.core.tomlio import load_toml_text
+from sumo_attacks.reports.paper_judgement import mark_fragile
 from sumo_attacks.reports.paper_tables import (
     AGREEMENT_REL, ATTACK_LABEL, DPDA_FAMILIES, RISK_FAMILIES, Results, _fmt_time, comparison_rows, rel_diff, risk_rows,
 )
@@ -44,6 +45,7 @@ class Claim:
     measured: str
     hinges_on: str = ""
     alternative: str = ""
+    fragile: str = ""  # collisions within FRAGILE_S of a window edge (sumo_attacks/reports/paper_judgement.py)
 
 
 def _times(results: Results, key: str, scenarios: Sequence[str] = SCENARIOS) -> str:
@@ -205,4 +207,4 @@ def claims(results: Results) -> list[Claim]:
                          not differ, f"{len(comp) - len(differ)} of {len(comp)} marks agree"
                          + ("; differing: " + ", ".join(f"{ATTACK_LABEL[r['attack']]} {r['column']} {r['powertrain'].upper()} ours {r['ours']} paper {r['paper']}" for r in differ) if differ else ""),
                          hinges_on=_hinges("ev-ice-table") if differ else ""))
-    return out
+    return mark_fragile(out, results)

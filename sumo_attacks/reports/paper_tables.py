@@ -135,7 +135,11 @@ def risk_class(collided: dict[str, bool | None]) -> str | None:
 
 def cell(value: float | None, digits: int = 2) -> str:
     """A table cell: the number, or '---' for an invalid phase."""
-    return MISSING if value is None else f"{value:.{digits}f}"
+    if value is None:
+        return MISSING
+    text = f"{value:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text  # no '-0.00'
+
 
 
 def collision_cell(t: float | None) -> str:
