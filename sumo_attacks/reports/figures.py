@@ -1,8 +1,10 @@
 """The paper's 2x2 figures (EV spacing, EV speed, ICE spacing, ICE speed) from the runs' fcd.xml.
 
 One line per vehicle, the attacked vehicles highlighted (in the baseline: the scenario's target
-positions, dashed), ACC and human-driven vehicles in two greys, the attack window shaded and the
-first collision marked. Matplotlib runs on the Agg backend (files only, no display).
+positions, dashed), ACC and human-driven vehicles in two greys, the attack window shaded, the phase
+bounds dotted, the first collision marked; a collided vehicle's curve ends at its first contact (X).
+Each figure case also gets its space-time diagram (sumo_attacks/reports/spacetime.py).
+Matplotlib runs on the Agg backend (files only, no display).
 """
 
 from __future__ import annotations
@@ -45,13 +47,32 @@ def _vehicle_order(ids) -> list[str]:
 PLOT_EVERY = 3
 
 
+def drawn_samples(series: Series, values: dict[str, list[float]], vid: str) -> tuple[list[float], list[float]]:
+    """The (times, values) drawn for one vehicle: every PLOT_EVERY-th sample up to its first contact, and the
+    contact sample itself (a collided vehicle's curve ends there; under collision.action warn SUMO lets it drive
+    on through its leader, which no real vehicle does)."""
+    n = series.until_contact(vid)
+    t, y = series.times[vid][:n], values[vid][:n]
+    idx = list(range(0, len(t), PLOT_EVERY))
+    if vid in series.contacts and t and idx[-1] != len(t) - 1:
+        idx.append(len(t) - 1)
+    return [t[i] for i in idx], [y[i] for i in idx]
+
+
+def phase_bounds(series: Series) -> list[float]:
+    """The distinct phase start and end times inside the run (drawn as dotted lines)."""
+    return sorted({b for start_end in series.phases.values() for b in start_end})
+
+
 def _panel(ax, series: Series, values: dict[str, list[float]], ylabel: str, title: str) -> None:
     if series.window_s:
         ax.axvspan(*series.window_s, color="#f2c6c6", alpha=0.45, lw=0, label="attack window")
+    for i, b in enumerate(phase_bounds(series)):
+        ax.axvline(b, color="#4c72b0", ls=":", lw=0.8, zorder=1, label="phase bounds" if i == 0 else None)
     k = 0
     role = "attacked" if series.under_attack else "target, no attack"
     for vid in _vehicle_order(values):
-        t, y = series.times[vid][::PLOT_EVERY], values[vid][::PLOT_EVERY]
+        t, y = drawn_samples(series, values, vid)
         if vid in series.attacked:
             color = ATTACKED_COLORS[k % len(ATTACKED_COLORS)]
             k += 1
@@ -62,15 +83,18 @@ def _panel(ax, series: Series, values: dict[str, list[float]], ylabel: str, titl
             ax.plot(t, y, color=HDV_COLOR, lw=0.7, zorder=1)
     ax.plot([], [], color=ACC_COLOR, lw=0.8, label="other ACC vehicles")
     ax.plot([], [], color=HDV_COLOR, lw=0.7, label="human-driven vehicles")
+    first = True
+    for vid, tc in sorted(series.contacts.items(), key=lambda kv: kv[1]):
+        if vid not in series.times:
+            continue
+        t, y = drawn_samples(series, values, vid)
+        if t:
+            ax.plot([t[-1]], [y[-1]], marker="X", color="black", ms=7, zorder=5, ls="none",
+                    label="first contact (curve ends)" if first else None)
+            first = False
     if series.first_collision_s is not None:
-        t = series.first_collision_s
-        ax.axvline(t, color="black", ls="--", lw=1.0, zorder=4)
-        vid = series.first_collider
-        if vid in series.times:
-            ts = series.times[vid]
-            i = min(range(len(ts)), key=lambda j: abs(ts[j] - t))
-            ax.plot([ts[i]], [values[vid][i]], marker="X", color="black", ms=8, zorder=5,
-                    label=f"first collision {t:.2f} s (veh {vid})")
+        ax.axvline(series.first_collision_s, color="black", ls="--", lw=1.0, zorder=4,
+                   label=f"first collision {series.first_collision_s:.2f} s (veh {series.first_collider})")
     ax.set_title(title, fontsize=10)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(ylabel)
@@ -142,4 +166,11 @@ def figure_jobs(out_dir: Path, available: set[str] | None = None, figures: Seque
 
 
 def plot_job(job: tuple) -> str:
-    return str(plot_figure(*job))
+    """The case's 2x2 figure and its space-time diagram (figures/<family>_<scenario>_spacetime.png)."""
+    from sumo_attacks.reports.spacetime import plot_ring_case
+
+    ev_dir, ice_dir, out_path, title = job
+    path = plot_figure(*job)
+    out_path = Path(out_path)
+    plot_ring_case(ev_dir, ice_dir, out_path.with_name(f"{out_path.stem}_spacetime.png"), f"{title}: space-time diagram")
+    return str(path)

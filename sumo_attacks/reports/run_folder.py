@@ -11,7 +11,8 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
+import bisect
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
@@ -48,6 +49,18 @@ class Series:
     window_s: tuple[float, float] | None
     first_collision_s: float | None
     first_collider: str | None
+    contacts: dict[str, float] = field(default_factory=dict)  # vehicle -> time of its first contact (collider or victim)
+    phases: dict[str, tuple[float, float]] = field(default_factory=dict)  # phase name -> (start_s, end_s)
+    positions: dict[str, list[float]] = field(default_factory=dict)  # FCD pos on the lane (m)
+    lanes: dict[str, list[str]] = field(default_factory=dict)  # FCD lane id per sample
+
+    def until_contact(self, vid: str) -> int:
+        """How many of vid's samples lie at or before its first contact (all of them without one)."""
+        times = self.times.get(vid, [])
+        t = self.contacts.get(vid)
+        if t is None:
+            return len(times)
+        return bisect.bisect_right(times, t + 1e-9)
 
 
 class RunFolder:
@@ -112,6 +125,17 @@ class RunFolder:
         return (self.summary or {}).get("first_collision_s")
 
     @property
+    def contacts(self) -> dict[str, float]:
+        """vehicle -> time of its first contact, as collider or victim (collisions.csv)."""
+        out: dict[str, float] = {}
+        for row in self.collisions:
+            t = number(row.get("time_s"))
+            for vid in (row.get("collider"), row.get("victim")):
+                if vid and not math.isnan(t) and (vid not in out or t < out[vid]):
+                    out[vid] = t
+        return out
+
+    @property
     def first_pair(self) -> tuple[str, str] | None:
         """(collider, victim) of the first collision."""
         rows = self.collisions
@@ -124,18 +148,26 @@ class RunFolder:
         gaps: dict[str, list[float]] = {}
         speeds: dict[str, list[float]] = {}
         types: dict[str, str] = {}
+        positions: dict[str, list[float]] = {}
+        lanes: dict[str, list[str]] = {}
         for s in iter_fcd(self.path / "fcd.xml"):
             if s.vehicle_id not in types:
                 types[s.vehicle_id] = s.vehicle_type
             times.setdefault(s.vehicle_id, []).append(s.time_s)
             speeds.setdefault(s.vehicle_id, []).append(s.speed_mps)
             gaps.setdefault(s.vehicle_id, []).append(float("nan") if s.gap_m is None else s.gap_m)
+            positions.setdefault(s.vehicle_id, []).append(float("nan") if s.pos_m is None else s.pos_m)
+            lanes.setdefault(s.vehicle_id, []).append(s.lane)
         pair = self.first_pair
         attack = summary.get("attack", {}).get("name", "none")
         window = tuple(summary["window_s"]) if attack != "none" and summary.get("window_s") else None
         attacked = tuple(summary.get("attacked", ()))
+        phases = {}
+        for name, bounds in ((summary.get("config") or {}).get("phases") or {}).items():
+            if isinstance(bounds, (list, tuple)) and len(bounds) == 2:
+                phases[name] = (float(bounds[0]), float(bounds[1]))
         return Series(times, gaps, speeds, attacked, types, attack != "none", window, summary.get("first_collision_s"),
-                      pair[0] if pair else None)
+                      pair[0] if pair else None, self.contacts, phases, positions, lanes)
 
 
 def run_folders(folder: Path) -> list[RunFolder]:
