@@ -95,3 +95,11 @@ def test_spacetime_tool_on_a_general_path(tmp_path, capsys):
     assert out.is_file() and "2 with a contact" in capsys.readouterr().out  # collisions.csv beside the FCD
     assert tool.main(tool.get_options([str(run / "fcd.xml"), "--edges", "nowhere", "--out", str(out)])) == 2
     assert capsys.readouterr().err == "spacetime: error: --edges: nowhere: is not an edge any vehicle of the FCD drives on\n"
+
+
+def test_heatmap_colour_bar_says_what_a_cell_is():
+    from sumo_attacks.reports.plots import heatmap_label
+
+    assert heatmap_label("collided", [1, 1, 1]) == "collided (1 = yes, 0 = no; one run per cell)"
+    assert heatmap_label("collided", [1, 20]) == "share of runs that collided"
+    assert heatmap_label("v_avg_mps", [5]) == "v_avg_mps (mean)"

@@ -152,6 +152,14 @@ def _save(fig, out: Path) -> Path:
     return out
 
 
+def heatmap_label(value: str, ns) -> str:
+    """What a heatmap cell shows: a collision probability only when cells hold several runs; with one
+    deterministic run per cell it is whether that run collided (1) or not (0)."""
+    if value != "collided":
+        return f"{value} (mean)" if max(ns, default=1) > 1 else value
+    return "collided (1 = yes, 0 = no; one run per cell)" if max(ns, default=1) <= 1 else "share of runs that collided"
+
+
 def plot_heatmap(frame, x: str, y: Sequence[str], value: str, out: Path, source: str = "results") -> Path:
     """Mean of value (collision probability for `collided`) over x (columns) and y (rows)."""
     _require(frame, [x, value, *y], source)
@@ -165,7 +173,7 @@ def plot_heatmap(frame, x: str, y: Sequence[str], value: str, out: Path, source:
     ax.set_yticks(range(grid.shape[0]), list(grid.index))
     ax.set_xlabel(x)
     ax.set_ylabel(", ".join(y))
-    label = "collision probability" if value == "collided" else value
+    label = heatmap_label(value, table["n"])
     fig.colorbar(im, ax=ax, label=label)
     ax.set_title(_title(frame, f"{label} ({_n_text(table['n'])} runs per cell)"))
     return _save(fig, out)
