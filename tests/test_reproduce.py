@@ -218,9 +218,12 @@ def test_reduced_reproduction_agrees_with_its_runs(tmp_path):
     result = reproduce(tmp_path, workers=2, experiments=experiments, progress=False)
     assert not result.failed
     assert (tmp_path / "report.md").is_file()
-    assert [Path(f).name for f in result.figures] == ["ba_I.png"]
-    png = tmp_path / "figures" / "ba_I.png"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    names = [Path(f).name for f in result.figures]
+    assert names == ["ba_I.png", "ba_I_spacetime.png", "detection_vs_collision.png"]
+    assert sorted(names) == sorted(p.name for p in (tmp_path / "figures").glob("*.png"))  # the count is the files'
+    for name in names[:2]:
+        png = tmp_path / "figures" / name
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     # the CSV tables carry the runs' own numbers
     base = [r for r in csv.DictReader(open(tmp_path / "baseline.csv")) if r["scenario"] == "I"]
     assert len(base) == 2 * 3 * 4
@@ -237,7 +240,8 @@ def test_reduced_reproduction_agrees_with_its_runs(tmp_path):
         assert _metrics(tmp_path / "runs" / f"ba_I_{pt}")["post"]["valid"] == "false"
     md = (tmp_path / "report.md").read_text()
     ev_t = float(times[("ba", "ev")]["first_collision_s"])
-    assert f"{ev_t:.2f} s (paper 63.03 s)" in md
+    assert f"{ev_t:.2f} s (63.03 s)" in md
+    assert "![" in md and "(figures/ba_I_spacetime.png)" in md and "**Figure 2.** Space-time diagram" in md
     assert "ba-order" in md and not math.isnan(ev_t)
     import json
 

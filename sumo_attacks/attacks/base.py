@@ -14,7 +14,7 @@ import typing
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.errors import ConfigError, did_you_mean
 from sumo_attacks.core.registry import Registry
 from sumo_attacks.core.perception import History, Perceived, Perception
 
@@ -125,17 +125,31 @@ def _coerce(value: Any, kind: type, name: str) -> Any:
     raise ConfigError("attack", name, f"expected {kind.__name__}, got {type(value).__name__} {value!r}")
 
 
-def build_attack(name: str, params: dict[str, Any] | None = None) -> Attack:
-    """An attack instance from its registered name and parameters given by bare name."""
+def canonical_attack_name(name: str) -> str:
+    """The registered name of an attack given in any case (`DPDA` -> `dpda`); unknown names unchanged."""
+    if not isinstance(name, str):
+        return name
     registry = registered()
+    if name in registry:
+        return name
+    folded = {n.lower(): n for n in registry}
+    return folded.get(name.lower(), name)
+
+
+def build_attack(name: str, params: dict[str, Any] | None = None) -> Attack:
+    """An attack instance from its registered name (any case) and parameters given by bare name."""
+    registry = registered()
+    name = canonical_attack_name(name)
     if name not in registry:
-        raise ConfigError("attack", "attack", f"unknown attack {name!r} (registered: {', '.join(registry)})")
+        raise ConfigError("attack", "attack", f"unknown attack {name!r}{did_you_mean(str(name), registry)} "
+                                              f"(registered: {', '.join(registry)})")
     cls = registry[name]
     spec = {p["name"]: p for p in parameters(cls)}
     kwargs = {}
     for key, value in (params or {}).items():
         if key not in spec:
             known = ", ".join(spec) or "none"
-            raise ConfigError("attack", key, f"unknown parameter of attack {name!r} (its parameters: {known})")
+            raise ConfigError("attack", key, f"unknown parameter of attack {name!r}{did_you_mean(key, spec)} "
+                                             f"(its parameters: {known})")
         kwargs[key] = _coerce(value, spec[key]["type"], key)
     return cls(**kwargs)

@@ -30,6 +30,7 @@ from typing import Any, Sequence
 from tqdm import tqdm
 
 from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S, error_text, make_executor
+from sumo_attacks.campaigns.progress import show_progress
 from sumo_attacks.campaigns.experiments import BASELINE, POWERTRAINS, TABLE_FAMILY, Experiment, paper_experiments
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.reports import figures as figs
@@ -225,7 +226,7 @@ def reproduce(
     records: dict[str, RunRecord] = {}
     twins: list[RunRecord] = []
     finished: dict[str, float] = {}  # figure path -> CPU s
-    bar = tqdm(total=len(experiments), desc="reproduce", unit="run", file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    bar = tqdm(total=len(experiments), desc="reproduce", unit="run", file=sys.stderr, disable=not show_progress(progress), dynamic_ncols=True)
     try:
         with engine:
             for rec in engine.map_unordered([reproduce_task(e, out_dir) for e in experiments], then):
@@ -298,7 +299,7 @@ def run_beyond(out_dir: Path, experiments: Sequence[Experiment], *, workers: int
         tasks += [beyond_task(e, out_dir, mitigate=True) for e in experiments if e.family.key != BASELINE.key]
     engine = make_executor(executor, min(workers, len(tasks)), run_job, failed_job, scheduler, run_timeout_s)
     records = []
-    bar = tqdm(total=len(tasks), desc="beyond", unit="run", file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    bar = tqdm(total=len(tasks), desc="beyond", unit="run", file=sys.stderr, disable=not show_progress(progress), dynamic_ncols=True)
     try:
         with engine:
             for rec in engine.map_unordered(tasks):

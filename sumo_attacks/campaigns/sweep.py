@@ -15,6 +15,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from sumo_attacks.campaigns.progress import show_progress
 from sumo_attacks.campaigns import results
 from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S, make_executor
 from sumo_attacks.campaigns.sweep_file import RunSpec, Sweep, load_sweep, parse_sweep  # noqa: F401 - the sweep API in one place
@@ -142,6 +143,6 @@ def _restore_sigterm(previous) -> None:
 
 
 def _progress(total: int, initial: int, enabled: bool):
-    bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", dynamic_ncols=True, mininterval=0.5, disable=not enabled, desc="sweep")
+    bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", dynamic_ncols=True, mininterval=0.5, disable=not show_progress(enabled), desc="sweep")
     bar.set_postfix(ok=0, failed=0, skipped=initial, refresh=False)
     return bar

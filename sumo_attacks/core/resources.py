@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.errors import ConfigError, did_you_mean
 
 _PACKAGE_DIR = Path(__file__).resolve().parent.parent  # sumo_attacks/
 _SOURCE_ROOT = _PACKAGE_DIR.parent
@@ -43,5 +43,5 @@ def resolve_toml(name_or_path: str, folder: Path | None, kind: str) -> Path:
     if folder is not None and (folder / f"{name_or_path}.toml").is_file():
         return folder / f"{name_or_path}.toml"
     names = sorted(p.stem for p in folder.glob("*.toml")) if folder is not None and folder.is_dir() else []
-    raise ConfigError(kind, name_or_path, f"unknown {kind} (bundled: {', '.join(names) or 'none installed'}; "
-                                          "or give a path to a .toml file)")
+    raise ConfigError(kind, name_or_path, f"unknown {kind}{did_you_mean(name_or_path, names)} "
+                                          f"(bundled: {', '.join(names) or 'none installed'}; or give a path to a .toml file)")

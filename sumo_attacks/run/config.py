@@ -222,6 +222,10 @@ def from_settings(settings: Mapping[str, Any], source: str = "settings", field_o
     """The validated RunConfig of a flat settings mapping (nothing is run)."""
     field_of = field_of or (lambda key: key)
     settings = dict(settings)
+    if isinstance(settings.get("attack"), str):  # attack names in any case (`DPDA`)
+        from sumo_attacks.attacks.base import canonical_attack_name
+
+        settings["attack"] = canonical_attack_name(settings["attack"])
     has_ring, has_cfg = "scenario" in settings, "sumocfg" in settings
     if has_ring == has_cfg:
         raise ConfigError(source, "scenario", "give a scenario (paper-I .. paper-IV or a .toml file) or a sumocfg, exactly one")

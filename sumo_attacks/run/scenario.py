@@ -8,6 +8,7 @@ not edit one in place.
 from __future__ import annotations
 
 import copy
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +18,8 @@ from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.sumo.network import RingSpec
 from sumo_attacks.core.resources import resolve_toml, scenarios_dir
 from sumo_attacks.core.tomlio import load_toml, load_toml_text
+
+log = logging.getLogger(__name__)
 
 POWERTRAINS = ("ev", "ice")
 SUMO_TIME_RESOLUTION_S = 0.001  # SUMO keeps time in whole milliseconds
@@ -125,15 +128,50 @@ _REQUIRED = {
 }
 
 
+#: the command-line option that sets a scenario field (others are `--set FIELD=VALUE`)
+OPTION_OF = {"attack.window_s": "--window", "attack.name": "--attack", "attack.targets": "--targets",
+             "fleet.powertrain": "--powertrain", "simulation.seed": "--seed", "simulation.lookahead_m": "--lookahead-m"}
+
+
+def _shown(path: str, value: Any) -> str:
+    """A field's value as the user typed it on the command line (`--window 100:200`)."""
+    if path == "attack.window_s" and isinstance(value, (list, tuple)):
+        return ":".join(f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v) for v in value)
+    if isinstance(value, (list, tuple)):
+        return ",".join(str(v) for v in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def option_text(path: str, value: Any = None) -> str:
+    """`--window 100:200`, `--set delay_s=6`, `--set simulation.seed=3` for an overridden field."""
+    if path in OPTION_OF:
+        return OPTION_OF[path] + ("" if value is None else f" {_shown(path, value)}")
+    key = path[len("attack.params."):] if path.startswith("attack.params.") else path
+    return f"--set {key}" + ("" if value is None else f"={_shown(path, value)}")
+
+
+def _lookup(data: dict, path: str) -> Any:
+    node: Any = data
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
 class _Checker:
-    def __init__(self, source: str, overridden: set[str]):
+    def __init__(self, source: str, overridden: set[str], label: str | None = None, data: dict | None = None):
         self.source = source
         self.overridden = overridden
+        self.label = label or source  # `paper-IV` for a bundled scenario, else the file's path
+        self.data = data or {}
 
-    def fail(self, path: str, problem: str) -> ConfigError:
-        if path in self.overridden:
-            return ConfigError(f"{self.source} (overridden on the command line)", path, problem)
-        return ConfigError(self.source, path, problem)
+    def fail(self, path: str, problem: str, *, cli_problem: str | None = None) -> ConfigError:
+        """The error naming the scenario and, for a field set on the command line, the option as typed."""
+        if path in self.overridden:  # a cli_problem continues the option as a sentence
+            return ConfigError(self.label, option_text(path, _lookup(self.data, path)), cli_problem or problem,
+                               sep=" " if cli_problem else ": ")
+        return ConfigError(self.label, path, problem)
 
     def number(self, value: Any, path: str, *, positive: bool = False, nonneg: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -167,7 +205,8 @@ class _Checker:
         if not start < end:
             raise self.fail(path, f"expected start_s < end_s, got {value!r}")
         if end > duration_s + 1e-9:
-            raise self.fail(path, f"ends at {end:g} s, after the simulation's duration_s = {duration_s:g} s")
+            raise self.fail(path, f"ends at {end:g} s, after the simulation's duration_s = {duration_s:g} s",
+                            cli_problem=f"ends after the run's {duration_s:g} s")
         return start, end
 
 
@@ -181,10 +220,11 @@ def _merge_defaults(data: dict) -> dict:
     return merged
 
 
-def validate(data: dict, source: str, overridden: set[str] | None = None) -> Scenario:
-    """Check a scenario dict whole and freeze it. Raises ConfigError naming source and field."""
-    check = _Checker(source, overridden or set())
+def validate(data: dict, source: str, overridden: set[str] | None = None, label: str | None = None) -> Scenario:
+    """Check a scenario dict whole and freeze it. Raises ConfigError naming the scenario (`label`, default
+    `source`) and the field, or the command-line option for a field in `overridden`."""
     data = _merge_defaults(data)
+    check = _Checker(source, overridden or set(), label, data)
     for section in data:
         if section not in _SCHEMA:
             raise check.fail(section, f"unknown section (expected one of {', '.join(_SCHEMA)})")
@@ -248,7 +288,10 @@ def validate(data: dict, source: str, overridden: set[str] | None = None) -> Sce
         )
     fleet = FleetSpec(vehicles=n, initial_gap_m=gap, acc_vehicles=acc, powertrain=powertrain)
 
-    attack_name = check.string(at["name"], "attack.name")
+    from sumo_attacks.attacks.base import canonical_attack_name
+
+    attack_name = canonical_attack_name(check.string(at["name"], "attack.name"))
+    at["name"] = attack_name  # the registered spelling in run.json too
     targets = _vehicle_numbers(check, at["targets"], "attack.targets", n)
     window = check.interval(at["window_s"], "attack.window_s", duration)
     params = at["params"]
@@ -268,6 +311,7 @@ def validate(data: dict, source: str, overridden: set[str] | None = None) -> Sce
         counted = [p["name"] for p in parameters(type(built)) if p["unit"] == "vehicles"]
         field_name = f"attack.params.{counted[0]}" if len(counted) == 1 else "attack.params"
         raise check.fail(field_name, f"attack {attack_name!r} would read {built.vehicles_ahead} vehicles ahead; the fleet has {n}")
+    _warn_long_delay(check, built, params, window[0])
     attack = AttackSpec(
         name=attack_name,
         targets=tuple(str(k) for k in targets),
@@ -296,6 +340,16 @@ def validate(data: dict, source: str, overridden: set[str] | None = None) -> Sce
         phases=tuple(phases),
         raw=data,
     )
+
+
+def _warn_long_delay(check: _Checker, built, params: dict, onset_s: float) -> None:
+    """A delay longer than the time elapsed at the onset reaches back before the run began: say so."""
+    delay = getattr(built, "delay_s", None)
+    if isinstance(delay, (int, float)) and delay > onset_s:
+        path = "attack.params.delay_s"
+        where = option_text(path, delay) if path in check.overridden else f"{path} = {delay:g}"
+        log.warning("%s: %s is longer than the %g s elapsed at the attack's onset; until %g s the attacked vehicles "
+                    "receive the oldest data recorded", check.label, where, onset_s, delay)
 
 
 def _vehicle_numbers(check: _Checker, value: Any, path: str, n: int) -> tuple[int, ...]:
@@ -353,7 +407,9 @@ def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) ->
     path = resolve_scenario_path(name_or_path)
     data = load_toml(path)
     data, paths = apply_overrides(data, overrides or {})
-    return validate(data, str(path), paths)
+    folder = scenarios_dir()
+    bundled = folder is not None and path.parent.resolve() == folder.resolve() and Path(name_or_path).suffix != ".toml"
+    return validate(data, str(path), paths, label=path.stem if bundled else None)
 
 
 def from_dict(data: dict, source: str = "run.json") -> Scenario:
