@@ -36,12 +36,13 @@ def test_unknown_scenario(capsys, out_dir):
 
 def test_set_seed_not_a_number(capsys, out_dir):
     code, out, err = _run(capsys, ["run", "paper-IV", "--set", "simulation.seed=abc", "--out", str(out_dir)])
-    _assert_one_line_error(code, out, err, "paper-IV.toml", "simulation.seed", "whole number", "overridden")
+    _assert_one_line_error(code, out, err, "error: paper-IV: --set simulation.seed=abc: expected a whole number")
+    assert ".toml" not in err  # the bundled scenario by name, not its installed path
 
 
 def test_set_negative_ring_length(capsys, out_dir):
     code, out, err = _run(capsys, ["run", "paper-IV", "--set", "ring.length_m=-5", "--out", str(out_dir)])
-    _assert_one_line_error(code, out, err, "paper-IV.toml", "ring.length_m", "positive")
+    _assert_one_line_error(code, out, err, "error: paper-IV: --set ring.length_m=-5: expected a positive number")
 
 
 def test_unknown_key_in_scenario_file(capsys, scenario_file, out_dir):
@@ -59,7 +60,7 @@ def test_malformed_toml(capsys, tmp_path, out_dir):
 
 def test_unknown_attack(capsys, out_dir):
     code, out, err = _run(capsys, ["run", "paper-I", "--attack", "teleport", "--out", str(out_dir)])
-    _assert_one_line_error(code, out, err, "paper-I.toml", "attack.name", "teleport")
+    _assert_one_line_error(code, out, err, "error: paper-I: --attack teleport: unknown attack 'teleport' (registered: ")
 
 
 def test_bad_set_syntax(capsys, out_dir):
@@ -92,4 +93,4 @@ def test_console_script_subprocess(tmp_path):
     assert proc.stdout == ""
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "ring.length_m" in lines[0] and "paper-IV.toml" in lines[0]
+    assert len(lines) == 1 and lines[0].endswith("paper-IV: --set ring.length_m=-5: expected a positive number, got -5.0")

@@ -122,8 +122,8 @@ def test_bad_override_is_marked_as_overridden():
     with pytest.raises(ConfigError) as info:
         load_scenario("paper-IV", {"simulation.seed": "abc"})
     err = info.value
-    assert err.field == "simulation.seed"
-    assert "overridden" in err.source and "paper-IV.toml" in err.source
+    assert err.field == "simulation.seed" and err.source == "paper-IV"  # the bundled scenario by name
+    assert str(err) == "paper-IV: --set simulation.seed=abc: expected a whole number, got str 'abc'"  # the option as typed
 
 
 def test_bad_value_in_file_is_not_marked_as_overridden(scenario_file):

@@ -200,8 +200,8 @@ def test_maximum_metadata_is_enforced():
 def test_attack_parameters_on_the_command_line(capsys, tmp_path, no_sumo, sets, field, words):
     argv = ["run", "paper-IV", "--attack", "dpda"] + [x for s in sets for x in ("--set", s)]
     line = _one_line_error(capsys, argv + ["--out", str(tmp_path / "out")])
-    assert "(overridden on the command line)" in line
-    assert f": {field}: " in line and words in line
+    # the bundled scenario by name and the option as typed (not the installed path and the internal field)
+    assert "error: paper-IV: --set delay_s=" in line and words in line and ".toml" not in line and field not in line
 
 
 @pytest.mark.parametrize(
@@ -215,7 +215,7 @@ def test_attack_parameters_on_the_command_line(capsys, tmp_path, no_sumo, sets, 
 def test_leader_chain_deeper_than_the_fleet_is_refused(capsys, tmp_path, no_sumo, attack, sets, field):
     argv = ["run", "paper-IV", "--attack", attack] + [x for s in sets for x in ("--set", s)]
     line = _one_line_error(capsys, argv + ["--out", str(tmp_path / "out")])
-    assert f": {field}: " in line and "the fleet has 10" in line
+    assert f"error: paper-IV: --set {sets[0]}: " in line and "the fleet has 10" in line
 
 
 def test_leader_chain_as_deep_as_the_fleet_is_accepted():
@@ -250,7 +250,9 @@ def test_set_syntax(item):
 def test_ill_typed_set_values(capsys, tmp_path, no_sumo, sets, field, words):
     argv = ["run", "paper-IV"] + [x for s in sets for x in ("--set", s)]
     line = _one_line_error(capsys, argv + ["--out", str(tmp_path / "out")])
-    assert f": {field}: " in line and words in line
+    from sumo_attacks.run.scenario import option_text
+
+    assert f"error: paper-IV: {option_text(field)}" in line and words in line  # attack.targets: --targets ids:1,99
 
 
 def test_set_through_a_value_is_refused(capsys, tmp_path, no_sumo):
@@ -272,11 +274,11 @@ def test_window_accepts_plain_numbers(text, expected):
 
 
 @pytest.mark.parametrize(("window", "words"), [("90:60", "start_s < end_s"), ("60:60", "start_s < end_s"),
-                                               ("60:500", "duration_s"), ("--window=-5:60", ">= 0")])
+                                               ("60:500", "ends after the run's 120 s"), ("--window=-5:60", ">= 0")])
 def test_window_against_the_scenario(capsys, tmp_path, no_sumo, window, words):
     option = [window] if window.startswith("--") else ["--window", window]
     line = _one_line_error(capsys, ["run", "paper-IV", *option, "--out", str(tmp_path / "out")])
-    assert "attack.window_s" in line and words in line
+    assert "error: paper-IV: --window " in line and words in line
 
 
 @pytest.mark.parametrize("text", ["ids:", "ids:a", "ids:1,,2", "ids:1.0", "ids:+1", "ids:1_0", "ids:\u0661", "ids:-1",
@@ -296,7 +298,7 @@ def test_ring_targets_plain_numbers():
                                                 ("ids:5,5", "listed twice")])
 def test_ring_targets_against_the_fleet(capsys, tmp_path, no_sumo, targets, words):
     line = _one_line_error(capsys, ["run", "paper-IV", "--targets", targets, "--out", str(tmp_path / "out")])
-    assert "attack.targets" in line and words in line
+    assert f"error: paper-IV: --targets {targets}: " in line and words in line
 
 
 @pytest.mark.parametrize(("seed", "code"), [("-1", 2), ("2147483648", 2), ("1.5", 2), ("x", 2)])
@@ -307,7 +309,7 @@ def test_seed_option(capsys, tmp_path, no_sumo, seed, code):
 
 def test_unknown_attack_and_unknown_scenario(capsys, tmp_path, no_sumo):
     line = _one_line_error(capsys, ["run", "paper-IV", "--attack", "nope", "--out", str(tmp_path / "o")])
-    assert "attack.name" in line and "unknown attack 'nope'" in line
+    assert "error: paper-IV: --attack nope: unknown attack 'nope'" in line
     line = _one_line_error(capsys, ["run", str(tmp_path / "absent.toml"), "--out", str(tmp_path / "o")])
     assert "absent.toml" in line and "not found" in line
 

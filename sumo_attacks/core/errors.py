@@ -17,12 +17,14 @@ class ConfigError(SumoAttacksError, ValueError):
 
     exit_code = 2
 
-    def __init__(self, source: str, field: str, problem: str, *, sep: str = ": "):
+    def __init__(self, source: str, field: str, problem: str, *, text: str | None = None):
         self.source = source
         self.field = field
         self.problem = problem
         where = f"{source}: {field}" if source and field else (source or field)
-        super().__init__(f"{where}{sep}{problem}")  # sep " " where the problem continues the sentence
+        # `text`: the message as a person reads it, where it differs from source/field/problem
+        # (a field set on the command line is named by the option as typed: `--window 100:200`)
+        super().__init__(text or f"{where}: {problem}")
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:

@@ -130,7 +130,7 @@ _REQUIRED = {
 
 #: the command-line option that sets a scenario field (others are `--set FIELD=VALUE`)
 OPTION_OF = {"attack.window_s": "--window", "attack.name": "--attack", "attack.targets": "--targets",
-             "fleet.powertrain": "--powertrain", "simulation.seed": "--seed", "simulation.lookahead_m": "--lookahead-m"}
+             "fleet.powertrain": "--powertrain"}
 
 
 def _shown(path: str, value: Any) -> str:
@@ -138,7 +138,7 @@ def _shown(path: str, value: Any) -> str:
     if path == "attack.window_s" and isinstance(value, (list, tuple)):
         return ":".join(f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v) for v in value)
     if isinstance(value, (list, tuple)):
-        return ",".join(str(v) for v in value)
+        return ("ids:" if path == "attack.targets" else "") + ",".join(str(v) for v in value)
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
@@ -168,9 +168,10 @@ class _Checker:
 
     def fail(self, path: str, problem: str, *, cli_problem: str | None = None) -> ConfigError:
         """The error naming the scenario and, for a field set on the command line, the option as typed."""
-        if path in self.overridden:  # a cli_problem continues the option as a sentence
-            return ConfigError(self.label, option_text(path, _lookup(self.data, path)), cli_problem or problem,
-                               sep=" " if cli_problem else ": ")
+        if path in self.overridden:  # the message names the option as typed; a cli_problem continues it as a sentence
+            option = option_text(path, _lookup(self.data, path))
+            text = f"{self.label}: {option} {cli_problem}" if cli_problem else f"{self.label}: {option}: {problem}"
+            return ConfigError(self.label, path, problem, text=text)
         return ConfigError(self.label, path, problem)
 
     def number(self, value: Any, path: str, *, positive: bool = False, nonneg: bool = False) -> float:
