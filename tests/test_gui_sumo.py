@@ -19,7 +19,7 @@ def _cli() -> list[str]:
 
 
 @pytest.mark.sumo
-@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs xvfb-run (Debian package xvfb) for a screen")
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="xvfb-run is not installed (Debian package xvfb): sumo-gui has no screen to open on")
 def test_gui_run_gives_the_headless_results(tmp_path):
     gui, headless = tmp_path / "gui", tmp_path / "headless"
     cmd = [*_cli(), "run", "paper-I", "--attack", "ba", *SHORT]

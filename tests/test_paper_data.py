@@ -14,7 +14,7 @@ from sumo_attacks.core import paper_data as paper
 # (default: shared/seed/paper.tex beside the checkout, where the project's machines keep it)
 PAPER_TEX = Path(os.environ.get(
     "SUMO_ATTACKS_PAPER_TEX", str(Path(__file__).resolve().parents[2] / "shared" / "seed" / "paper.tex")))
-needs_tex = pytest.mark.skipif(not PAPER_TEX.is_file(), reason=f"seed paper source {PAPER_TEX} not available")
+needs_tex = pytest.mark.skipif(not PAPER_TEX.is_file(), reason=f"the paper's LaTeX source is not on this machine ({PAPER_TEX}): its numbers cannot be compared with data/paper_results.toml")
 
 METRIC_BY_LATEX = {"V_": "v_avg_mps", "VSD": "vsd_mean_mps", "SSD": "ssd_mean_m", "THW": "thw_mean_s"}
 

@@ -179,7 +179,7 @@ def _comparable(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def test_dask_local_cluster_gives_the_same_results_as_the_local_pool(tmp_path):
-    pytest.importorskip("distributed")
+    pytest.importorskip("distributed", reason="the optional Dask extra is not installed (pip install '.[dask]'); the Dask executor cannot be tested")
     sweep = load_sweep(write(tmp_path, GRID))
     run_sweep(sweep, tmp_path / "local", workers=2, progress=False)
     outcome = run_sweep(sweep, tmp_path / "dask", workers=2, executor="dask", progress=False)
@@ -192,7 +192,7 @@ def test_dask_local_cluster_gives_the_same_results_as_the_local_pool(tmp_path):
 
 
 def test_dask_existing_scheduler(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    distributed = pytest.importorskip("distributed", reason="the optional Dask extra is not installed (pip install '.[dask]'); the Dask executor cannot be tested")
     sweep = load_sweep(write(tmp_path, GRID.replace('powertrain = ["ev", "ice"]', 'powertrain = ["ice"]')))
     run_sweep(sweep, tmp_path / "local", workers=1, progress=False)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
