@@ -21,6 +21,9 @@ def register(sub) -> None:
                    help=f"stop a run after S seconds and report it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--fit", action="store_true",
+                   help="also search, per attack, the reading that reproduces the paper's table best: DIR/fit.csv and a "
+                        "report section (about 40 short runs; sumo_attacks/campaigns/fit.py)")
     p.add_argument("--report-only", action="store_true",
                    help="no simulation: write report.md and the CSVs again from the runs and figures already in DIR")
     p.set_defaults(handler=handle)
@@ -34,6 +37,8 @@ def handle(args: argparse.Namespace) -> int:
     if args.report_only:
         from sumo_attacks.campaigns.reproduce import rewrite_report
 
+        if args.fit:
+            _fit(args)
         print(f"report in {rewrite_report(args.out)}")
         return 0
     if args.workers is not None and args.workers < 1:
@@ -56,4 +61,21 @@ def handle(args: argparse.Namespace) -> int:
           f"{result.wall_time_s:.1f} s; report in {result.report}")
     for r in failed:
         print(f"failed: {r.id}: {r.error}")
+    if args.fit:
+        from sumo_attacks.campaigns.reproduce import rewrite_report
+
+        _fit(args)
+        rewrite_report(args.out, experiments)
     return 1 if failed else 0
+
+
+def _fit(args: argparse.Namespace) -> None:
+    from sumo_attacks.campaigns.fit import run_fit
+
+    if args.workers is not None and args.workers < 1:
+        from sumo_attacks.core.errors import ConfigError
+
+        raise ConfigError("--workers", str(args.workers), "expected at least 1")
+    rows = run_fit(args.out, workers=args.workers or 2, run_timeout_s=args.run_timeout)
+    best = ", ".join(f"{r['attack']}: {r['params']} ({r['residual']})" for r in rows if r["best"] == "yes")
+    print(f"fit: {len(rows)} readings; best: {best}; in {args.out / 'fit.csv'}")

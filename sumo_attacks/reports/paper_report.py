@@ -297,6 +297,12 @@ def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Se
     parts += ["## The paper's claims", "",
               f"Fragile: the claim rests on a collision within {judge.FRAGILE_S:g} s of an edge of the attack window.", "",
               _render_claims(cs), ""]
+    if out_dir is not None:
+        from sumo_attacks.campaigns.fit import render_fit_section  # the fit's own runs and residuals (DIR/fit.csv)
+
+        fit = render_fit_section(out_dir)
+        if fit:
+            parts += [fit]
     if beyond:
         parts += ["# Beyond the paper", "",
                   "Every run above also carried SUMO's SSM device on its attacked vehicles and SUMO's energy models, and "
