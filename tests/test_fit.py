@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 
 from sumo_attacks.campaigns.experiments import Experiment, family
-from sumo_attacks.campaigns.fit import MISS_PENALTY, READINGS, readings, render_fit_section, residual_terms
+from sumo_attacks.campaigns.fit import MISS_PENALTY, READINGS, readings, residual_terms
+from sumo_attacks.reports.fit_report import render_fit_section
 from sumo_attacks.core import paper_data as paper
 from sumo_attacks.reports import paper_judgement as judge
 from sumo_attacks.reports.paper_tables import Outcome

@@ -15,7 +15,7 @@ devices or detectors. Each reading gets a residual, its distance to the paper:
 - the residual is the mean of these terms (0 = every cell at the paper's value).
 
 DIR/fit.csv has one row per reading; report.md's section "Which reading reproduces the paper best"
-shows each attack's best reading beside the default. Not searched (no parameter for them in the
+(sumo_attacks/reports/fit_report.py) shows each attack's best reading beside the default. Not searched (no parameter for them in the
 code): AVA with phi the accumulated heading, DPDA's sampling of floor(t - m), Euler vs ballistic update.
 """
 
@@ -33,8 +33,7 @@ from sumo_attacks.reports import paper_judgement as judge
 from sumo_attacks.reports.paper_tables import METRICS, read_outcome
 from sumo_attacks.run.outputs import csv_text, write_text_atomic
 
-#: a cell or a collision that one side has and the other has not, in units of the cell tolerance
-MISS_PENALTY = 10.0
+from sumo_attacks.reports.fit_report import MISS_PENALTY, render_fit_section  # noqa: F401 - the section lives with the reports
 #: the collision-time scale of the residual [s]
 TIME_SCALE_S = 1.0
 FIT_COLUMNS = ("attack", "reading", "params", "default", "best", "residual", "terms", "ev_first_collision_s",
@@ -144,30 +143,3 @@ def run_fit(out_dir: Path, *, workers: int = 2, attacks: Sequence[str] | None = 
     write_text_atomic(out_dir / "fit.csv", csv_text(FIT_COLUMNS, ({k: ("" if v is None else v) for k, v in r.items()} for r in rows)))
     write_text_atomic(out_dir / "fit.json", f'{{"wall_time_s": {time.perf_counter() - started:.1f}, "runs": {len(tasks)}}}\n')
     return rows
-
-
-def render_fit_section(out_dir: Path) -> str:
-    """The report section from DIR/fit.csv ('' when there is none)."""
-    from sumo_attacks.reports.paper_tables import ATTACK_LABEL, ATTACK_ORDER, md_table
-    from sumo_attacks.reports.run_folder import read_csv_rows
-
-    rows = read_csv_rows(Path(out_dir) / "fit.csv")
-    if not rows:
-        return ""
-    body = []
-    for attack in ATTACK_ORDER:
-        mine = [r for r in rows if r["attack"] == attack]
-        if not mine:
-            continue
-        default = next((r for r in mine if r["default"] == "yes"), None)
-        best = next((r for r in mine if r["best"] == "yes"), None)
-        cell = lambda r: "n/a¹" if r is None or r["residual"] == "" else f"{float(r['residual']):.2f}"  # noqa: E731
-        body.append([ATTACK_LABEL[attack], default["params"] if default else "n/a¹", cell(default),
-                     best["params"] if best else "n/a¹", cell(best), str(len(mine))])
-    return "\n".join([
-        "## Which reading reproduces the paper best", "",
-        "From `reproduce --fit` (DIR/fit.csv, runs in DIR/fit/): each attack's readings run in its table scenario, EV and ICE. "
-        "Residual: the mean, over the paper's during/post cells of its attack table, of |ours - paper| / the cell's tolerance, "
-        f"capped at {MISS_PENALTY:g}, which is also the term for a phase or collision one side has and the other has not, and the collision-time difference in s "
-        "where the paper states a time (sumo_attacks/campaigns/fit.py). 0 is the paper; 1 is at the edge of agreement.", "",
-        md_table(["Attack", "Default reading", "Residual", "Best reading", "Residual", "Readings tried"], body), ""])

@@ -13,6 +13,7 @@ from typing import Iterable, Sequence
 from sumo_attacks.campaigns.experiments import BASELINE, POWERTRAINS, SCENARIOS, TABLE_FAMILY, family
 from sumo_attacks.core import paper_data as paper
 from sumo_attacks.reports import beyond_report as report_beyond
+from sumo_attacks.reports import fit_report
 from sumo_attacks.reports import paper_context as context
 from sumo_attacks.reports import paper_judgement as judge
 from sumo_attacks.reports.paper_claims import Claim, claims
@@ -298,9 +299,7 @@ def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Se
               f"Fragile: the claim rests on a collision within {judge.FRAGILE_S:g} s of an edge of the attack window.", "",
               _render_claims(cs), ""]
     if out_dir is not None:
-        from sumo_attacks.campaigns.fit import render_fit_section  # the fit's own runs and residuals (DIR/fit.csv)
-
-        fit = render_fit_section(out_dir)
+        fit = fit_report.render_fit_section(out_dir)  # DIR/fit.csv of `reproduce --fit`, if any
         if fit:
             parts += [fit]
     if beyond:
