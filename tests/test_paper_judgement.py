@@ -144,3 +144,14 @@ def test_tables_carry_agreement_and_claims_both_kinds(tmp_path):
     assert f"**{n_metric_ok} of {n_metric} reproduced**" in text
     assert "-0.00" not in text and "| |" not in text and "()" not in text
     assert "Li, Liu and Yang" in text and "## Scenarios" in text and "vehicles 5 and 6" in text
+
+
+def test_every_figure_has_a_one_line_caption():
+    from sumo_attacks.reports.paper_context import caption, render_figures
+
+    assert caption("dpda-6s_IV.png").startswith("DPDA (6 s), Scenario IV: spacing and speed")
+    assert caption("ba_I_spacetime.png").startswith("Space-time diagram, BA, Scenario I:")
+    assert "no attack" in caption("baseline_III.png") and "window" not in caption("baseline_III.png")
+    text = render_figures(["figures/ba_I.png", "figures/ba_I_spacetime.png"])
+    assert "**Figure 2.** Space-time diagram, BA" in text and "(figures/ba_I_spacetime.png)" in text
+    assert all("\n" not in caption(n) for n in ("ba_I.png", "ba_I_spacetime.png"))

@@ -80,14 +80,18 @@ def caption(name: str) -> str:
     stem = Path(name).stem
     if stem.endswith("_spacetime"):
         key, scenario = stem[: -len("_spacetime")].rsplit("_", 1)
+        marks = "no attack" if key == "baseline" else "attack window shaded, first contacts marked (X)"
         return (f"Space-time diagram, {family(key).label}, Scenario {scenario}: ring position against time, colour = speed, "
-                f"EV left and ICE right; attack window shaded, collisions marked.")
+                f"EV left and ICE right; {marks}.")
     if "_" in stem:
         key, scenario = stem.rsplit("_", 1)
         try:
             label = family(key).label
         except Exception:  # noqa: BLE001 - a figure of another module (e.g. the beyond report's)
             label = None
+        if label is not None and key == "baseline":
+            return (f"{label}, Scenario {scenario}: spacing and speed of every vehicle, EV (top) and ICE (bottom); "
+                    f"the scenario's target positions dashed (no attack), phase bounds dotted.")
         if label is not None:
             return (f"{label}, Scenario {scenario}: spacing and speed of every vehicle, EV (top) and ICE (bottom); "
                     f"attacked vehicles in colour, phase bounds dotted, attack window shaded, curves end at a vehicle's first contact (X).")
