@@ -67,3 +67,24 @@ def test_fit_section_shows_best_beside_default(tmp_path):
     assert "## Which reading reproduces the paper best" in text
     assert "| AVA | k=0.002 | 3.59 | k=0.2 | 3.39 | 2 |" in text
     assert render_fit_section(tmp_path / "nothing") == ""
+
+
+@pytest.mark.sumo
+def test_fit_runs_the_readings_and_scores_them(tmp_path):
+    """FA only (2 readings, 4 short runs): the residual follows from the runs' own collisions."""
+    import csv
+
+    from sumo_attacks.campaigns.fit import run_fit
+
+    rows = run_fit(tmp_path, workers=2, attacks=["fa"])
+    assert [r["params"] for r in rows] == ["mode=equation", "mode=hold"]
+    assert list(csv.DictReader(open(tmp_path / "fit.csv")))[1]["params"] == "mode=hold"
+    for r in rows:  # the paper: FA in IV collides for both powertrains (ICE 75.8 s, EV 80.23 s)
+        terms = []
+        for pt, t_paper in (("ev", 80.23), ("ice", 75.8)):
+            t = r[f"{pt}_first_collision_s"]
+            terms.append(MISS_PENALTY if t is None else abs(t - t_paper))
+        assert r["residual"] == pytest.approx(sum(terms) / 2, abs=1e-3) and r["terms"] == 2
+    assert sum(r["best"] == "yes" for r in rows) == 1
+    best = next(r for r in rows if r["best"] == "yes")
+    assert best["residual"] == min(r["residual"] for r in rows)
