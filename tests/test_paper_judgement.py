@@ -155,3 +155,7 @@ def test_every_figure_has_a_one_line_caption():
     text = render_figures(["figures/ba_I.png", "figures/ba_I_spacetime.png"])
     assert "**Figure 2.** Space-time diagram, BA" in text and "(figures/ba_I_spacetime.png)" in text
     assert all("\n" not in caption(n) for n in ("ba_I.png", "ba_I_spacetime.png"))
+
+
+def test_the_papers_repeated_collision_time_is_found():
+    assert judge.repeated_stated_times() == ["DPDA IV/ICE and FA IV/EV both at 80.23 s"]

@@ -182,6 +182,18 @@ def pre_phase_inconsistencies() -> list[str]:
     return out
 
 
+def repeated_stated_times() -> list[str]:
+    """First-collision times the paper's text states for two different runs with the same value."""
+    times = paper.collision_times()
+    out = []
+    for i, a in enumerate(times):
+        for b in times[i + 1:]:
+            if abs(a.time_s - b.time_s) < 1e-9 and (a.attack, a.powertrain) != (b.attack, b.powertrain):
+                out.append(f"{ATTACK_LABEL[a.attack]} {a.scenario}/{a.powertrain.upper()} and {ATTACK_LABEL[b.attack]} "
+                           f"{b.scenario}/{b.powertrain.upper()} both at {a.time_s:.2f} s")
+    return out
+
+
 # --------------------------------------------------------------------------- fragile claims
 
 #: claim id -> (family keys, scenarios) whose collision times the claim rests on

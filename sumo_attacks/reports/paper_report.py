@@ -284,6 +284,10 @@ def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Se
                   _render_changes(changes), ""]
     parts += ["## First collision of every run", "", "`ours (paper)`; `no`: no collision in 120 s.", "",
               _render_collisions(tables["collision_times"], results.family_keys()), ""]
+    repeated = judge.repeated_stated_times()
+    if repeated:
+        parts += ["The paper's own inconsistency: its text states the same first-collision time for different runs ("
+                  + "; ".join(repeated) + "); the cells above keep it as printed.", ""]
     if "risk_classification" in tables:
         parts += ["## Risk classification", "",
                   "Per powertrain: Low = no collision in any scenario, Variable = in some, High = in all "
