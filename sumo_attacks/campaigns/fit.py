@@ -27,13 +27,13 @@ from pathlib import Path
 from typing import Sequence
 
 from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S, make_executor
-from sumo_attacks.campaigns.experiments import POWERTRAINS, TABLE_FAMILY, Experiment, Family, family
+from sumo_attacks.campaigns.experiments import POWERTRAINS, Experiment, Family
 from sumo_attacks.core import paper_data as paper
 from sumo_attacks.reports import paper_judgement as judge
 from sumo_attacks.reports.paper_tables import METRICS, read_outcome
 from sumo_attacks.run.outputs import csv_text, write_text_atomic
 
-from sumo_attacks.reports.fit_report import MISS_PENALTY, render_fit_section  # noqa: F401 - the section lives with the reports
+from sumo_attacks.reports.fit_report import MISS_PENALTY  # the residual's penalty, also in the report section
 #: the collision-time scale of the residual [s]
 TIME_SCALE_S = 1.0
 FIT_COLUMNS = ("attack", "reading", "params", "default", "best", "residual", "terms", "ev_first_collision_s",
