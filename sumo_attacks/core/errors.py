@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import difflib
+from typing import Iterable
+
 
 class SumoAttacksError(Exception):
     """Base class of every error the CLI turns into a one-line message."""
@@ -14,12 +17,22 @@ class ConfigError(SumoAttacksError, ValueError):
 
     exit_code = 2
 
-    def __init__(self, source: str, field: str, problem: str):
+    def __init__(self, source: str, field: str, problem: str, *, text: str | None = None):
         self.source = source
         self.field = field
         self.problem = problem
         where = f"{source}: {field}" if source and field else (source or field)
-        super().__init__(f"{where}: {problem}")
+        # `text`: the message as a person reads it, where it differs from source/field/problem
+        # (a field set on the command line is named by the option as typed: `--window 100:200`)
+        super().__init__(text or f"{where}: {problem}")
+
+
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """' (did you mean dpda?)' for a near miss among choices, else ''."""
+    choices = list(choices)
+    lowered = {c.lower(): c for c in choices}
+    close = difflib.get_close_matches(word.lower(), list(lowered), n=1, cutoff=0.6)
+    return f" (did you mean {lowered[close[0]]}?)" if close else ""
 
     def __reduce__(self):  # pickled across processes (sumo_attacks/run/isolation.py) with its three parts
         return (type(self), (self.source, self.field, self.problem))
