@@ -123,7 +123,7 @@ def test_run_json_records_attack_params_targets_and_window(tmp_path, capsys):
 # --------------------------------------------------------------------------- bad input (no SUMO started)
 
 BAD = [
-    (["--attack", "teleport"], ("attack.name", "teleport")),
+    (["--attack", "teleport"], ("--attack", "teleport", "unknown attack")),
     (["--attack", "dpda", "--set", "bogus=1"], ("bogus", "unknown parameter")),
     (["--attack", "dpda", "--set", "delay_s=six"], ("delay_s", "expected float")),
     (["--attack", "ba", "--set", "hidden=1.5"], ("hidden", "expected int")),

@@ -37,7 +37,7 @@ def test_unknown_attack_did_you_mean(capsys, tmp_path):
 def test_unknown_scenario_did_you_mean(capsys, tmp_path):
     line = error_line(capsys, ["run", "papr-IV", "--out", str(tmp_path / "o")])
     assert line == ("sumo-attacks: error: scenario: papr-IV: unknown scenario (did you mean paper-IV?) "
-                    "(bundled: paper-I, paper-II, paper-III, paper-IV; or give a path to a .toml file)")
+                    "(bundled: paper-I, paper-II, paper-III, paper-IV, platoon-cacc; or give a path to a .toml file)")
 
 
 def test_unknown_parameter_did_you_mean(capsys, tmp_path):

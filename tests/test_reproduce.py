@@ -237,10 +237,16 @@ def _assert_figure_draws_the_runs(runs: Path, out: Path) -> None:
     for row, pt in enumerate(POWERTRAINS):
         speed_ax = fig.axes[2 * row + 1]
         (line,) = [ln for ln in speed_ax.lines if ln.get_label() == "veh 1 (attacked)"]
-        fcd = [(s.time_s, s.speed_mps) for s in iter_fcd(runs / f"ba_I_{pt}" / "fcd.xml") if s.vehicle_id == "1"]
-        assert list(line.get_xdata()) == pytest.approx([t for t, _ in fcd][::figs.PLOT_EVERY])
-        assert list(line.get_ydata()) == pytest.approx([v for _, v in fcd][::figs.PLOT_EVERY])
-        first = float(list(csv.DictReader(open(runs / f"ba_I_{pt}" / "collisions.csv")))[0]["time_s"])
+        rows = list(csv.DictReader(open(runs / f"ba_I_{pt}" / "collisions.csv")))
+        contact = min(float(r["time_s"]) for r in rows if "1" in (r["collider"], r["victim"]))
+        # the curve is the FCD's every PLOT_EVERY-th sample up to vehicle 1's first contact, then that contact
+        fcd = [(s.time_s, s.speed_mps) for s in iter_fcd(runs / f"ba_I_{pt}" / "fcd.xml")
+               if s.vehicle_id == "1" and s.time_s <= contact + 1e-9]
+        expected = fcd[::figs.PLOT_EVERY] + ([fcd[-1]] if (len(fcd) - 1) % figs.PLOT_EVERY else [])
+        assert list(line.get_xdata()) == pytest.approx([t for t, _ in expected])
+        assert list(line.get_ydata()) == pytest.approx([v for _, v in expected])
+        assert line.get_xdata()[-1] == pytest.approx(contact, abs=0.034) and contact < 119.0  # it ends at contact, not at the end
+        first = float(rows[0]["time_s"])
         (marker,) = [ln for ln in speed_ax.lines if ln.get_label().startswith("first collision")]
         assert marker.get_xdata()[0] == pytest.approx(first, abs=0.034) and f"{first:.2f} s" in marker.get_label()
     original_close(fig)

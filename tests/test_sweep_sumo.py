@@ -201,8 +201,12 @@ def test_dask_existing_scheduler(tmp_path):
     pd.testing.assert_frame_equal(_comparable(read_results(tmp_path / "local")[0]), _comparable(read_results(tmp_path / "remote")[0]))
 
 
-def test_sweep_command_shows_progress_on_stderr(tmp_path, capsys):
+def test_sweep_command_shows_progress_on_stderr(tmp_path, capsys, monkeypatch):
+    """On a terminal (stderr a tty) the sweep draws its bar; sumo_attacks/campaigns/progress.py."""
+    from sumo_attacks.campaigns import sweep
     from sumo_attacks.cli import main
+
+    monkeypatch.setattr(sweep, "show_progress", lambda requested, stream=None: bool(requested))
 
     path = write(tmp_path, GRID.replace('powertrain = ["ev", "ice"]', 'powertrain = ["ev"]'))
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "2"]) == 0

@@ -186,7 +186,7 @@ def _run_tool(argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
 
 def test_every_xml_tool_is_covered():
     """A new XML-reading tool under tools/ must get a hostile-input case here."""
-    covered = {"fcd_metrics.py"}
+    covered = {"fcd_metrics.py", "spacetime.py"}
     covered.add("hostile_inputs.py")  # writes the hostile files itself, reads none a user hands it
     # benchmarks read no XML a user hands them, only what their own runs generate and write
     missing = [p.name for p in _tool_scripts()
@@ -227,6 +227,22 @@ def test_fcd_metrics_tool_refuses_hostile_xml(hostile, name, tmp_path):
     for produced in tmp_path.iterdir():
         _assert_no_leak(produced.read_text(encoding="utf-8", errors="replace"))
     assert elapsed < MAX_SECONDS + 10  # a Python start-up plus a refusal
+    assert _Recorder.hits == []
+
+
+@pytest.mark.parametrize("name", HOSTILE_NAMES)
+def test_spacetime_tool_refuses_hostile_xml(hostile, name, tmp_path):
+    script = TOOLS / "spacetime.py"
+    assert script.is_file(), "tools/spacetime.py is gone: its hostile-XML refusal is untested"
+    _Recorder.hits.clear()
+    proc = _run_tool([str(script), str(hostile[name]), "--out", str(tmp_path / "st.png")], tmp_path)
+    output = proc.stdout + proc.stderr
+    assert proc.returncode == 2, output
+    assert "Traceback" not in output
+    errors = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(errors) == 1 and hostile[name].name in errors[0], proc.stderr
+    _assert_no_leak(output)
+    assert not (tmp_path / "st.png").exists()
     assert _Recorder.hits == []
 
 

@@ -24,7 +24,15 @@ class ConfigError(SumoAttacksError, ValueError):
         where = f"{source}: {field}" if source and field else (source or field)
         # `text`: the message as a person reads it, where it differs from source/field/problem
         # (a field set on the command line is named by the option as typed: `--window 100:200`)
+        self.text = text
         super().__init__(text or f"{where}: {problem}")
+
+    def __reduce__(self):  # pickled across processes (sumo_attacks/run/isolation.py) whole
+        return (_rebuild_config_error, (type(self), self.source, self.field, self.problem, self.text))
+
+
+def _rebuild_config_error(cls, source, field, problem, text):
+    return cls(source, field, problem, text=text)
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
@@ -33,9 +41,6 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
     lowered = {c.lower(): c for c in choices}
     close = difflib.get_close_matches(word.lower(), list(lowered), n=1, cutoff=0.6)
     return f" (did you mean {lowered[close[0]]}?)" if close else ""
-
-    def __reduce__(self):  # pickled across processes (sumo_attacks/run/isolation.py) with its three parts
-        return (type(self), (self.source, self.field, self.problem))
 
 
 class SimulationError(SumoAttacksError, RuntimeError):
