@@ -26,6 +26,9 @@ from sumo_attacks.core.targets import TargetSpec, parse_targets
 
 BACKENDS = ("libsumo", "traci")
 FCD_SCOPES = ("all", "attacked", "none")
+#: how SUMO writes the run's FCD (fcd.csv is read vectorised, fcd.xml streamed) and what the run folder keeps of it
+FCD_FORMATS = ("csv", "xml")
+FCD_MODES = ("keep", "gzip", "drop")
 FOLLOW_MODELS = ("idm", "own")
 DEFAULT_LOOKAHEAD_M = 1000.0
 
@@ -36,8 +39,10 @@ SUMOCFG_KEY = "sumocfg"
 RING_KEYS = ("scenario", "powertrain")
 #: keys of a run on a user's .sumocfg
 SUMOCFG_KEYS = ("sumocfg", "sumo_args", "intermittent", "random_onset", "fcd_scope", "fcd_radius_m", "no_fcd")
+#: keys of the FCD output, for both sources
+FCD_KEYS = ("fcd", "fcd_format")
 #: the `run` options: every one is a settings key and a sweep key
-RUN_KEYS = RING_KEYS + SUMOCFG_KEYS + (
+RUN_KEYS = RING_KEYS + SUMOCFG_KEYS + FCD_KEYS + (
     "attack", "targets", "window", "seed", "backend", "gui", "lookahead_m", "follow_model",
 ) + BEYOND_KEYS
 
@@ -87,6 +92,8 @@ class RunConfig:
     gui: bool = False
     fcd_scope: str = "all"
     fcd_radius_m: float = 0.0
+    fcd_format: str = "csv"
+    fcd: str = "keep"  # keep | gzip (SUMO writes fcd.csv.gz / fcd.xml.gz) | drop (measured, then deleted)
     devices: bool = False
     detection: bool = False
     mitigation: bool = False
@@ -114,8 +121,8 @@ class RunConfig:
         else:
             out["sumocfg"] = self.sumocfg
             out["sumo_args"] = list(self.sumo_args)
-        for key in ("backend", "gui", "fcd_scope", "fcd_radius_m", "devices", "detection", "mitigation", "lean_mitigation",
-                    "control_baseline"):
+        for key in ("backend", "gui", "fcd_scope", "fcd_radius_m", "fcd_format", "fcd", "devices", "detection", "mitigation",
+                    "lean_mitigation", "control_baseline"):
             out[key] = getattr(self, key)
         return out
 
@@ -126,6 +133,7 @@ class RunConfig:
         p = record["plan"]
         flags = {}
         for key, kind in (("backend", str), ("gui", bool), ("fcd_scope", str), ("fcd_radius_m", (int, float)),
+                          ("fcd_format", str), ("fcd", str),
                           ("devices", bool), ("detection", bool), ("mitigation", bool), ("lean_mitigation", bool),
                           ("control_baseline", bool)):
             if key in record:
@@ -172,6 +180,10 @@ class RunConfig:
             raise ConfigError("--gui", "", "needs the traci backend")
         if self.fcd_scope not in FCD_SCOPES:
             raise ConfigError("--fcd-scope", self.fcd_scope, f"expected one of {', '.join(FCD_SCOPES)}")
+        if self.fcd_format not in FCD_FORMATS:
+            raise ConfigError("--fcd-format", self.fcd_format, f"expected one of {', '.join(FCD_FORMATS)}")
+        if self.fcd not in FCD_MODES:
+            raise ConfigError("--fcd", self.fcd, f"expected one of {', '.join(FCD_MODES)}")
         if not (math.isfinite(self.fcd_radius_m) and self.fcd_radius_m >= 0):
             raise ConfigError("--fcd-radius", f"{self.fcd_radius_m:g}", "expected a distance >= 0 in m")
         if not (math.isfinite(self.plan.lookahead_m) and self.plan.lookahead_m > 0):
@@ -225,7 +237,7 @@ def from_settings(settings: Mapping[str, Any], source: str = "settings", field_o
     has_ring, has_cfg = "scenario" in settings, "sumocfg" in settings
     if has_ring == has_cfg:
         raise ConfigError(source, "scenario", "give a scenario (paper-I .. paper-IV or a .toml file) or a sumocfg, exactly one")
-    for key in ("backend", "follow_model", "fcd_scope"):
+    for key in ("backend", "follow_model", "fcd_scope") + FCD_KEYS:
         if key in settings and not isinstance(settings[key], str):
             raise ConfigError(source, field_of(key), f"expected a string, got {settings[key]!r}")
     seed = settings.get("seed")
@@ -236,6 +248,7 @@ def from_settings(settings: Mapping[str, Any], source: str = "settings", field_o
         flags["detection"] = True
     backend = settings.get("backend", "traci" if flags["gui"] else "libsumo")
     common = dict(backend=backend, gui=flags["gui"], devices=flags["devices"], detection=flags["detection"],
+                  fcd_format=settings.get("fcd_format", "csv"), fcd=settings.get("fcd", "keep"),
                   mitigation=flags["mitigation"], lean_mitigation=flags["lean_mitigation"])
     follow_model = settings.get("follow_model", "idm" if has_ring else "own")
     if has_ring:
@@ -254,7 +267,7 @@ def _ring_config(settings: dict, source: str, field_of, follow_model: str, commo
             raise ConfigError(source, field_of(key), "only with a sumocfg (the ring scenarios take their settings from the scenario file)")
     overrides: dict[str, Any] = {}
     for key, value in settings.items():
-        if key in ("scenario", "backend", "gui", "follow_model") + BEYOND_KEYS:
+        if key in ("scenario", "backend", "gui", "follow_model") + BEYOND_KEYS + FCD_KEYS:
             continue
         if key == "powertrain":
             overrides["fleet.powertrain"] = value

@@ -149,18 +149,20 @@ class Devices:
         return args
 
     # after the run ---------------------------------------------------------------------------
-    def measure(self, work: Path, scenario: Scenario, step_length_s: float, first_collision_s: float | None):
+    def measure(self, work: Path, scenario: Scenario, step_length_s: float, first_collision_s: float | None,
+                fcd_path: Path | None = None):
         """(the phase metrics, one dict of DEVICE_COLUMNS per phase, the per-vehicle energy rows).
 
-        With energy from the FCD, the metrics and the energy come from ONE streaming pass over
-        fcd.xml (the metrics exactly as `metrics_from_fcd` computes them)."""
-        if self.energy and self.energy_source == "fcd":
-            metrics, per_vehicle = metrics_and_energy(work / "fcd.xml", scenario.phases, step_length_s,
-                                                      electric_vehicle_types(scenario), first_collision_s)
-        else:
-            from sumo_attacks.run.metrics import metrics_from_fcd
+        With energy from the FCD, the metrics and the energy come from ONE pass over the run's FCD
+        (`fcd_path`, default work/fcd.xml; CSV or XML, sumo_attacks/run/fcd_metrics.py)."""
+        from sumo_attacks.run import fcd_metrics
 
-            metrics = metrics_from_fcd(work / "fcd.xml", scenario.phases, first_collision_s=first_collision_s)
+        fcd_path = fcd_path or work / "fcd.xml"
+        if self.energy and self.energy_source == "fcd":
+            metrics, per_vehicle = fcd_metrics.metrics_and_energy(fcd_path, scenario.phases, step_length_s,
+                                                                  electric_vehicle_types(scenario), first_collision_s)
+        else:
+            metrics = fcd_metrics.phase_metrics(fcd_path, scenario.phases, first_collision_s=first_collision_s)
             per_vehicle = None
         rows, energy_rows = self.phase_columns(work, scenario, step_length_s, per_vehicle)
         return metrics, rows, energy_rows

@@ -27,8 +27,12 @@ def publish_run(out_dir: Path, work: Path, summary: dict, collisions, measured, 
             summary.setdefault("controllers", []).append(observer.describe())
         if hasattr(observer, "finish"):
             observer.finish(out_dir, first, collisions)
-    if (work / "fcd.xml").is_file():
-        move_atomic(work / "fcd.xml", out_dir / "fcd.xml")
+    from sumo_attacks.run.fcd_metrics import FCD_FILES
+
+    for name in FCD_FILES:  # the previous run's FCD, whatever its format, does not outlive it
+        (out_dir / name).unlink(missing_ok=True)
+    if measured.fcd_file is not None:
+        move_atomic(work / measured.fcd_file, out_dir / measured.fcd_file)
     if (work / "sumo.log").is_file():
         move_atomic(work / "sumo.log", out_dir / "sumo.log")
     write_text_atomic(out_dir / "collisions.csv", collisions_csv(collisions))

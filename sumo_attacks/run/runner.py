@@ -26,7 +26,7 @@ from sumo_attacks.run.sources import source_for
 from sumo_attacks.sumo.fcd import Collision, read_collisions
 from sumo_attacks.sumo.session import SumoSession
 
-OUTPUT_FILES = ("fcd.xml", "collisions.csv", "metrics.csv", "run.json", "sumo.log")
+OUTPUT_FILES = ("fcd.csv", "fcd.csv.gz", "fcd.xml", "fcd.xml.gz", "collisions.csv", "metrics.csv", "run.json", "sumo.log")
 
 
 @dataclass(frozen=True)

@@ -43,10 +43,19 @@ class Measured:
     energy_rows: list[dict] = field(default_factory=list)
     metrics_rows: list[dict] | None = None  # rows with extra columns (sumocfg: group, vehicles)
     devices: Any = None
+    fcd_file: str | None = None  # the FCD file of the work folder the run folder keeps (None: none, or dropped)
 
 
 def source_for(config: RunConfig, devices=None):
     return RingSource(config, devices) if config.is_ring else SumocfgSource(config)
+
+
+def kept_fcd(config: RunConfig, work: Path) -> str | None:
+    """The FCD file name to publish, None when the run drops its FCD (`--fcd drop`) or wrote none."""
+    from sumo_attacks.run.fcd_metrics import fcd_file_name
+
+    name = fcd_file_name(config.fcd_format, config.fcd)
+    return name if config.fcd != "drop" and (work / name).is_file() else None
 
 
 def fcd_options(path: Path, lookahead_m: float, extra_attributes: Sequence[str] = ()) -> list[str]:
@@ -114,7 +123,10 @@ class RingSource:
             "--no-step-log", "true",
             "--duration-log.disable", "true",
         ]
-        args += fcd_options(work / "fcd.xml", sim.lookahead_m, self.devices.fcd_attributes() if self.devices else ())
+        from sumo_attacks.run.fcd_metrics import fcd_file_name
+
+        self.fcd_name = fcd_file_name(self.config.fcd_format, self.config.fcd)
+        args += fcd_options(work / self.fcd_name, sim.lookahead_m, self.devices.fcd_attributes() if self.devices else ())
         if self.devices is not None:
             args += self.devices.sumo_args(work, targets)
         types = fleet_types(scenario)
@@ -129,15 +141,16 @@ class RingSource:
         )
 
     def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:
-        from sumo_attacks.run.metrics import metrics_from_fcd
+        from sumo_attacks.run.fcd_metrics import phase_metrics
 
-        scenario = self.scenario
-        if self.devices is not None:  # the metrics and the device columns (one pass over fcd.xml)
-            metrics, device_rows, energy_rows = self.devices.measure(work, scenario, step_length_s, first)
+        scenario, fcd = self.scenario, work / self.fcd_name
+        if self.devices is not None:  # the metrics and the device columns (one pass over the FCD)
+            metrics, device_rows, energy_rows = self.devices.measure(work, scenario, step_length_s, first, fcd_path=fcd)
         else:
-            metrics = metrics_from_fcd(work / "fcd.xml", scenario.phases, first_collision_s=first)
+            metrics = phase_metrics(fcd, scenario.phases, first_collision_s=first)
             device_rows, energy_rows = None, []
-        return Measured(metrics, [], tuple(scenario.attack.targets), device_rows, energy_rows, devices=self.devices)
+        return Measured(metrics, [], tuple(scenario.attack.targets), device_rows, energy_rows, devices=self.devices,
+                        fcd_file=kept_fcd(self.config, work))
 
     def describe(self, engine, prepared: Prepared, step_length_s: float, last_time_s: float) -> dict:
         scenario = self.scenario
@@ -209,8 +222,11 @@ class SumocfgSource:
             if fcd_ids is None:
                 log.warning("--fcd-scope attacked: the vehicles of %s cannot be listed in advance; writing FCD for all", config.sumocfg)
                 self.fcd_scope = "all"
+        from sumo_attacks.run.fcd_metrics import fcd_file_name
+
+        self.fcd_name = fcd_file_name(config.fcd_format, config.fcd)
         if self.fcd_scope != "none":
-            args += fcd_options(work / "fcd.xml", config.plan.lookahead_m)
+            args += fcd_options(work / self.fcd_name, config.plan.lookahead_m)
             if self.fcd_scope == "attacked":
                 # SUMO-native filtering: only the named vehicles carry the fcd device (each row also
                 # carries its leader's id, gap and speed); a radius adds every vehicle around them
@@ -243,10 +259,12 @@ class SumocfgSource:
         if self.fcd_scope != "none":
             # over the targeted vehicles (the spec's draw, the same with and without an attack, so an
             # attacked run and its baseline compare like with like); `attacked` is a subset of them
-            all_metrics, targeted = _metrics(work / "fcd.xml", phases, targeted_ids, first, self.fcd_scope == "all")
+            from sumo_attacks.run.fcd_metrics import metrics_groups
+
+            all_metrics, targeted = metrics_groups(work / self.fcd_name, phases, targeted_ids, first, self.fcd_scope == "all")
             rows = [dict(m.row(), group="targeted", vehicles=m.vehicles) for m in targeted]
             rows += [dict(m.row(), group="all", vehicles=m.vehicles) for m in all_metrics]
-        return Measured(all_metrics, targeted, tuple(engine.attacked), metrics_rows=rows)
+        return Measured(all_metrics, targeted, tuple(engine.attacked), metrics_rows=rows, fcd_file=kept_fcd(self.config, work))
 
     def describe(self, engine, prepared: Prepared, step_length_s: float, last_time_s: float) -> dict:
         config = self.config
@@ -284,15 +302,3 @@ def _may_have_type(spec, written_type: str, cfg) -> bool:
         return True
     return written_type in cfg.distributions
 
-
-def _metrics(fcd: Path, phases, vehicles: Sequence[str], first: float | None, with_all: bool):
-    from sumo_attacks.run.metrics import PhaseAccumulator
-    from sumo_attacks.sumo.fcd import iter_fcd
-
-    everyone = PhaseAccumulator(phases) if with_all else None
-    targeted = PhaseAccumulator(phases, vehicles)
-    for sample in iter_fcd(fcd):
-        targeted.add(sample.time_s, sample.vehicle_id, sample.speed_mps, sample.gap_m)
-        if everyone is not None:
-            everyone.add(sample.time_s, sample.vehicle_id, sample.speed_mps, sample.gap_m)
-    return (everyone.result(first) if everyone else []), targeted.result(first)
