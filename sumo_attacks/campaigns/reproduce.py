@@ -85,19 +85,30 @@ class FigureRecord:
     cpu_s: float
 
 
-def reproduce_task(experiment: Experiment, out_dir: Path, mitigate: bool = False) -> ExperimentTask:
+#: reproduce's default FCD mode: gzipped where a figure reads it, dropped elsewhere (about 15 MB in all)
+FCD_AUTO = "auto"
+
+
+def reproduce_fcd_mode(experiment: Experiment, mitigate: bool, fcd: str = FCD_AUTO) -> str:
+    """keep|gzip|drop for one run of the reproduction; `auto`: gzip for the figures' runs, else drop."""
+    if fcd != FCD_AUTO:
+        return fcd
+    return "gzip" if not mitigate and (experiment.family.key, experiment.scenario) in figs.FIGURES else "drop"
+
+
+def reproduce_task(experiment: Experiment, out_dir: Path, mitigate: bool = False, fcd: str = FCD_AUTO) -> ExperimentTask:
     """A run of the reproduction: devices and detection (the alternative readings: devices only);
     the mitigated twin needs neither the devices nor the full detection, and pays for neither."""
     settings = {**experiment.settings(), "devices": not mitigate, "detection": experiment.family.paper,
-                "mitigation": mitigate, "lean_mitigation": True}
+                "mitigation": mitigate, "lean_mitigation": True, "fcd": reproduce_fcd_mode(experiment, mitigate, fcd)}
     folder = Path(out_dir) / ("mitigated" if mitigate else "runs") / experiment.id
     return ExperimentTask(experiment.id, str(folder), settings, mitigate)
 
 
-def beyond_task(experiment: Experiment, out_dir: Path, mitigate: bool = False) -> ExperimentTask:
+def beyond_task(experiment: Experiment, out_dir: Path, mitigate: bool = False, fcd: str = "gzip") -> ExperimentTask:
     """A run of `sumo-attacks beyond`: devices and detection; the mitigated twin without the devices
     (only V_avg and collisions are compared)."""
-    settings = {**experiment.settings(), "devices": not mitigate, "detection": True, "mitigation": mitigate}
+    settings = {**experiment.settings(), "devices": not mitigate, "detection": True, "mitigation": mitigate, "fcd": fcd}
     folder = Path(out_dir) / ("mitigated" if mitigate else "runs") / experiment.id
     return ExperimentTask(experiment.id, str(folder), settings, mitigate)
 
@@ -188,6 +199,7 @@ def reproduce(
     executor: str = "local",
     scheduler: str | None = None,
     run_timeout_s: float | None = DEFAULT_RUN_TIMEOUT_S,
+    fcd: str = FCD_AUTO,
 ) -> Reproduction:
     """Run the experiments (default: all of `paper_experiments()`), their mitigated twins (see
     the module docstring), draw the figures whose runs exist, and write DIR/report.md with every
@@ -211,7 +223,7 @@ def reproduce(
             return []
         more: list = []
         if wants_mitigation(by_id[rec.id], rec, mitigation):
-            more.append(reproduce_task(by_id[rec.id], out_dir, mitigate=True))
+            more.append(reproduce_task(by_id[rec.id], out_dir, mitigate=True, fcd=fcd))
         if not rec.error:
             done.add(rec.id)
         for key, scenario in list(wanted):
@@ -228,7 +240,7 @@ def reproduce(
     bar = tqdm(total=len(experiments), desc="reproduce", unit="run", file=sys.stderr, disable=not progress, dynamic_ncols=True)
     try:
         with engine:
-            for rec in engine.map_unordered([reproduce_task(e, out_dir) for e in experiments], then):
+            for rec in engine.map_unordered([reproduce_task(e, out_dir, fcd=fcd) for e in experiments], then):
                 if isinstance(rec, FigureRecord):
                     if rec.path is not None:
                         finished[rec.path] = rec.cpu_s
@@ -272,15 +284,15 @@ def _write_timing(out_dir: Path, workers: int, wall_s: float, records: Sequence[
 
 def run_beyond(out_dir: Path, experiments: Sequence[Experiment], *, workers: int = 2, mitigation: bool = True,
                progress: bool = True, executor: str = "local", scheduler: str | None = None,
-               run_timeout_s: float | None = DEFAULT_RUN_TIMEOUT_S) -> list[RunRecord]:
+               run_timeout_s: float | None = DEFAULT_RUN_TIMEOUT_S, fcd: str = "gzip") -> list[RunRecord]:
     """Every experiment into DIR/runs/<id>/ and (attacks) mitigated into DIR/mitigated/<id>/;
     the records sorted (runs first, then the twins, each by id)."""
     out_dir = Path(out_dir)
     experiments = list(experiments)
     workers = _check(out_dir, experiments, workers)
-    tasks = [beyond_task(e, out_dir) for e in experiments]
+    tasks = [beyond_task(e, out_dir, fcd=fcd) for e in experiments]
     if mitigation:
-        tasks += [beyond_task(e, out_dir, mitigate=True) for e in experiments if e.family.key != BASELINE.key]
+        tasks += [beyond_task(e, out_dir, mitigate=True, fcd=fcd) for e in experiments if e.family.key != BASELINE.key]
     engine = make_executor(executor, min(workers, len(tasks)), run_job, failed_job, scheduler, run_timeout_s)
     records = []
     bar = tqdm(total=len(tasks), desc="beyond", unit="run", file=sys.stderr, disable=not progress, dynamic_ncols=True)

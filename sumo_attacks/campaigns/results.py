@@ -9,7 +9,6 @@ rebuilt from the run folders, one row per run, and replaced atomically.
 
 from __future__ import annotations
 
-import gzip
 import json
 import math
 import os
@@ -112,16 +111,6 @@ def _sweep_block(task: RunTask, resolved: Mapping[str, Any] | None) -> dict:
     }
 
 
-def _handle_fcd(folder: Path, mode: str) -> None:
-    fcd = folder / "fcd.xml"
-    if not fcd.is_file() or mode == "keep":
-        return
-    if mode == "gzip":
-        with fcd.open("rb") as src, gzip.open(folder / "fcd.xml.gz", "wb", compresslevel=5) as dst:
-            shutil.copyfileobj(src, dst, 1 << 20)
-    fcd.unlink()
-
-
 def publish(tmp: Path, final: Path) -> None:
     """Rename a complete temporary run folder to its final name (replacing an unfinished one)."""
     while True:
@@ -187,11 +176,11 @@ def execute_run(task: RunTask) -> dict:
     resolved = None
     try:
         resolved = resolve_settings(task.settings, task.source)
-        run_settings(resolved, tmp, task.source)
+        # SUMO writes the FCD as [output] fcd says (.gz itself): no second compression pass here
+        run_settings({"fcd": task.fcd, **resolved}, tmp, task.source)
         summary = read_run_json(tmp)
         if summary is None:
             raise RuntimeError("the run wrote no run.json")
-        _handle_fcd(tmp, task.fcd)
         summary["status"] = STATUS_OK
         summary["sweep"] = _sweep_block(task, resolved)
         (tmp / "run.json").write_text(json_text(summary), encoding="utf-8")

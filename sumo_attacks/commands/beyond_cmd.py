@@ -17,6 +17,8 @@ def register(sub) -> None:
     p.add_argument("--no-mitigation", action="store_true", help="skip the mitigated twins")
     p.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S, metavar="S",
                    help=f"stop a run after S seconds and report it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")
+    p.add_argument("--fcd", choices=("keep", "gzip", "drop"), default="gzip",
+                   help="what the run folders keep of their FCD (default gzip: fcd.csv.gz, written by SUMO)")
     p.add_argument("--report-only", action="store_true", help="only (re)write the report from the runs in DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=handle)
@@ -45,7 +47,7 @@ def handle(args: argparse.Namespace) -> int:
     if not args.report_only:
         records = run_beyond(args.out, beyond_experiments(families, scenarios), workers=args.workers,
                              mitigation=not args.no_mitigation, progress=not args.no_progress,
-                             run_timeout_s=args.run_timeout)
+                             run_timeout_s=args.run_timeout, fcd=args.fcd)
         failed = [r for r in records if r.error]
         for r in failed:
             print(f"failed: {'mitigated/' if r.mitigated else ''}{r.id}: {r.error}")

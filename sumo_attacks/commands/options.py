@@ -22,3 +22,23 @@ def parse_sets(items: list[str] | None) -> dict:
     return out
 
 
+
+
+def add_fcd_options(parser, default_mode: str = "keep") -> None:
+    """--fcd keep|gzip|drop and --fcd-format csv|xml (sumo_attacks/run/config.py: FCD_MODES, FCD_FORMATS)."""
+    parser.add_argument("--fcd", choices=("keep", "gzip", "drop"), default=None,
+                        help=f"what the run folder keeps of the FCD: keep it, keep it gzipped (SUMO writes .gz), or drop it "
+                             f"after the metrics are read (default {default_mode})")
+    parser.add_argument("--fcd-format", choices=("csv", "xml"), default=None,
+                        help="FCD as SUMO's CSV (fcd.csv, read fast; default) or XML (fcd.xml)")
+
+
+def fcd_settings(args, default_mode: str | None = None) -> dict:
+    """The settings keys --fcd and --fcd-format stand for (absent when not given)."""
+    out = {}
+    mode = args.fcd if args.fcd is not None else default_mode
+    if mode is not None:
+        out["fcd"] = mode
+    if args.fcd_format is not None:
+        out["fcd_format"] = args.fcd_format
+    return out

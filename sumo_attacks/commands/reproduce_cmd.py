@@ -19,6 +19,9 @@ def register(sub) -> None:
                         "(default), always, or never (docs/beyond.md)")
     p.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S, metavar="S",
                    help=f"stop a run after S seconds and report it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")
+    p.add_argument("--fcd", choices=("auto", "keep", "gzip", "drop"), default="auto",
+                   help="what the run folders keep of their FCD: auto (default: gzipped fcd.csv.gz for the runs a figure "
+                        "draws, none elsewhere; about 15 MB in all), keep, gzip or drop for every run")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=handle)
@@ -42,7 +45,7 @@ def handle(args: argparse.Namespace) -> int:
         experiments = select(experiments, keys)
     result = reproduce(args.out, workers=args.workers, experiments=experiments,
                        figures=not args.no_figures, progress=not args.no_progress, mitigation=args.mitigation,
-                       run_timeout_s=args.run_timeout)
+                       run_timeout_s=args.run_timeout, fcd=args.fcd)
     failed = result.failed
     failed = failed + [r for r in result.mitigated if r.error]
     print(f"{len(result.records)} runs and {len(result.mitigated)} mitigated ({len(failed)} failed), {len(result.figures)} figures, "

@@ -8,7 +8,7 @@ import argparse
 import math
 from pathlib import Path
 
-from sumo_attacks.commands.options import parse_sets
+from sumo_attacks.commands.options import add_fcd_options, fcd_settings, parse_sets
 from sumo_attacks.core.errors import ConfigError
 
 #: settings key -> the option that sets it (errors name the option)
@@ -17,7 +17,7 @@ OPTION_OF = {
     "window": "--window", "intermittent": "--intermittent", "random_onset": "--random-onset", "no_fcd": "--no-fcd",
     "fcd_scope": "--fcd-scope", "fcd_radius_m": "--fcd-radius", "lookahead_m": "--lookahead", "follow_model": "--follow-model",
     "devices": "--devices", "detection": "--detect", "mitigation": "--mitigate", "gui": "--gui", "seed": "--seed",
-    "backend": "--backend", "sumo_args": "--",
+    "backend": "--backend", "sumo_args": "--", "fcd": "--fcd", "fcd_format": "--fcd-format",
 }
 
 
@@ -40,6 +40,7 @@ def register(sub) -> None:
                    help="(--sumocfg) FCD of all vehicles, or of the targeted ones only (see --fcd-radius)")
     p.add_argument("--fcd-radius", type=float, metavar="M",
                    help="(--sumocfg, --fcd-scope attacked) also record every vehicle within M m of a targeted one")
+    add_fcd_options(p)
     p.add_argument("--lookahead", type=float, metavar="M", help="leader search distance in m (default: the scenario's, or 1000)")
     p.add_argument("--follow-model", choices=("own", "idm"),
                    help="the car-following the attack corrupts: the vehicle's own SUMO model, or the paper's IDM "
@@ -84,6 +85,7 @@ def settings_from(args: argparse.Namespace) -> dict:
                       ("mitigation", args.mitigate), ("gui", args.gui)):
         if flag:
             settings[key] = True
+    settings.update(fcd_settings(args))
     if getattr(args, "sumo_args", None):
         settings["sumo_args"] = list(args.sumo_args)
     if settings.get("gui") and settings.get("backend") == "libsumo":

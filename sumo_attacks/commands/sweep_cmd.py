@@ -19,6 +19,8 @@ def register(sub) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)")
     p.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S, metavar="S",
                    help=f"stop a run after S seconds and record it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")
+    p.add_argument("--fcd", choices=("keep", "gzip", "drop"), default=None,
+                   help="what each run folder keeps of its FCD; overrides the sweep file's [output] fcd")
     p.add_argument("--dry-run", action="store_true", help="check the sweep file and list its runs; run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=handle)
@@ -32,6 +34,10 @@ def handle(args: argparse.Namespace) -> int:
     if workers < 1:
         raise ConfigError("--workers", str(workers), "expected a whole number >= 1")
     sweep = load_sweep(args.sweep)
+    if args.fcd is not None:
+        import dataclasses
+
+        sweep = dataclasses.replace(sweep, fcd=args.fcd)
     runs = sweep.runs()
     if args.dry_run:
         for run in runs:

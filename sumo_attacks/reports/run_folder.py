@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-from sumo_attacks.sumo.fcd import iter_fcd
 
 
 def read_csv_rows(path: Path) -> list[dict]:
@@ -118,13 +117,19 @@ class RunFolder:
         return (rows[0]["collider"], rows[0]["victim"]) if rows else None
 
     def series(self) -> Series:
-        """The per-vehicle time series of fcd.xml (streamed, not kept), with run.json's attack and window."""
+        """The per-vehicle time series of the run's FCD (fcd.csv[.gz] or fcd.xml[.gz], streamed), with run.json's attack and window."""
+        from sumo_attacks.core.errors import ConfigError
+        from sumo_attacks.run.fcd_metrics import find_fcd, iter_samples
+
+        fcd = find_fcd(self.path)
+        if fcd is None:
+            raise ConfigError(str(self.path), "fcd", "the run folder keeps no FCD (run with --fcd keep or gzip)")
         summary = self.summary or {}
         times: dict[str, list[float]] = {}
         gaps: dict[str, list[float]] = {}
         speeds: dict[str, list[float]] = {}
         types: dict[str, str] = {}
-        for s in iter_fcd(self.path / "fcd.xml"):
+        for s in iter_samples(fcd):
             if s.vehicle_id not in types:
                 types[s.vehicle_id] = s.vehicle_type
             times.setdefault(s.vehicle_id, []).append(s.time_s)
