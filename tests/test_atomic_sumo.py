@@ -29,7 +29,7 @@ PREVIOUS = ["run", "paper-IV"]  # the baseline, 120 s
 SHORT = ["run", "paper-IV", "--attack", "dpda", "--set", "delay_s=6",
          "--set", "simulation.duration_s=100", "--set", "phases.post=[90.0, 100.0]"]
 LONG = ["run", "paper-IV", "--attack", "dpda", "--set", "delay_s=6", "--set", "simulation.duration_s=3000"]
-RESULT_FILES = ("fcd.xml", "collisions.csv", "metrics.csv", "run.json")
+RESULT_FILES = ("fcd.csv", "collisions.csv", "metrics.csv", "run.json")
 
 KILL_AT_RENAME = textwrap.dedent(
     """
@@ -86,7 +86,7 @@ def _same(name: str, a: bytes | None, b: bytes | None) -> bool:
     """Equal contents; fcd.xml up to SUMO's header comment (it names the date and the paths)."""
     if a is None or b is None:
         return a is b
-    if name == "fcd.xml":
+    if name == "fcd.csv":
         return _COMMENT.sub(b"", a) == _COMMENT.sub(b"", b)
     return a == b
 
@@ -99,10 +99,10 @@ def _assert_nothing_new_looks_complete(out: Path, previous: dict[str, bytes], ne
         assert same_as is not None, "a run.json that belongs to no finished run"
         for name in RESULT_FILES:
             assert now.get(name) == same_as[name], f"run.json of the previous run beside another {name}"
-    for name in ("metrics.csv", "collisions.csv", "fcd.xml"):
+    for name in ("metrics.csv", "collisions.csv", "fcd.csv"):
         if name in now:
             whole = [previous.get(name)] + ([new.get(name)] if new else [])
-            if new is None and name == "fcd.xml":
+            if new is None and name == "fcd.csv":
                 continue  # an unfinished long run has no reference; its fcd.xml must not be visible (below)
             assert any(_same(name, now[name], w) for w in whole), f"{name} is neither the previous run's nor the new run's (truncated?)"
 
@@ -112,7 +112,7 @@ def _wait_until_stepping(out: Path, proc: subprocess.Popen, min_bytes: int, time
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         assert proc.poll() is None, proc.stderr.read()
-        sizes = [f.stat().st_size for f in out.glob(".run-*/fcd.xml")]
+        sizes = [f.stat().st_size for f in out.glob(".run-*/fcd.csv")]
         if sizes and max(sizes) >= min_bytes:
             return
         time.sleep(0.05)
@@ -124,7 +124,7 @@ def test_sigkill_while_stepping_keeps_the_previous_run(references, tmp_path, bac
     out = tmp_path / "out"
     _finished_run(PREVIOUS, out)
     previous = _results(out)
-    for name in ("metrics.csv", "collisions.csv", "fcd.xml"):
+    for name in ("metrics.csv", "collisions.csv", "fcd.csv"):
         assert _same(name, previous[name], references["previous"][name])
     proc = _cli([*LONG, "--backend", backend, "--out", str(out)])
     try:
@@ -167,7 +167,7 @@ def test_sigkill_at_every_publishing_rename(references, tmp_path):
     assert done.returncode == 0, done.stderr
     renames = int(done.stderr.strip().splitlines()[-1].split("=")[1])
     assert renames >= len(RESULT_FILES)  # each result is published by a rename
-    for name in ("metrics.csv", "collisions.csv", "fcd.xml"):
+    for name in ("metrics.csv", "collisions.csv", "fcd.csv"):
         assert _same(name, _results(counting)[name], references["short"][name])
     for k in range(1, renames + 1):
         out = tmp_path / f"k{k}"

@@ -83,12 +83,12 @@ def test_nothing_changes_before_the_window_opens(runs, name):
     scenario = RUNS[name]["scenario"].split("-")[1]
     baseline = runs[f"baseline_{scenario}_{RUNS[name]['powertrain']}"]
     attacked = runs[name]
-    before = _samples_before(attacked.out_dir / "fcd.xml", 60.0)
+    before = _samples_before(attacked.out_dir / "fcd.csv", 60.0)
     assert len(before) > 1000
-    assert before == _samples_before(baseline.out_dir / "fcd.xml", 60.0)
+    assert before == _samples_before(baseline.out_dir / "fcd.csv", 60.0)
     # and the attack does change the trajectory once the window is open
-    after = [(s.time_s, s.vehicle_id, s.speed_mps) for s in iter_fcd(attacked.out_dir / "fcd.xml") if 60.0 <= s.time_s < 90.0]
-    base_after = [(s.time_s, s.vehicle_id, s.speed_mps) for s in iter_fcd(baseline.out_dir / "fcd.xml") if 60.0 <= s.time_s < 90.0]
+    after = [(s.time_s, s.vehicle_id, s.speed_mps) for s in iter_fcd(attacked.out_dir / "fcd.csv") if 60.0 <= s.time_s < 90.0]
+    base_after = [(s.time_s, s.vehicle_id, s.speed_mps) for s in iter_fcd(baseline.out_dir / "fcd.csv") if 60.0 <= s.time_s < 90.0]
     assert after != base_after
 
 
@@ -106,8 +106,8 @@ def test_run_json_records_attack_params_targets_and_window(tmp_path, capsys):
     # the window was honoured: nothing differs from the unattacked run before 50 s
     base = tmp_path / "base"
     assert main(["run", "paper-IV", "--powertrain", "ice", "--out", str(base)]) == 0
-    assert _samples_before(out / "fcd.xml", 50.0) == _samples_before(base / "fcd.xml", 50.0)
-    assert _samples_before(out / "fcd.xml", 60.0) != _samples_before(base / "fcd.xml", 60.0)
+    assert _samples_before(out / "fcd.csv", 50.0) == _samples_before(base / "fcd.csv", 50.0)
+    assert _samples_before(out / "fcd.csv", 60.0) != _samples_before(base / "fcd.csv", 60.0)
 
 
 # --------------------------------------------------------------------------- bad input (no SUMO started)

@@ -55,7 +55,7 @@ def test_pre_phase_matches_paper(baseline_runs, name, powertrain):
 @pytest.mark.parametrize(("name", "powertrain"), RUNS)
 def test_output_contract(baseline_runs, name, powertrain):
     out = baseline_runs[(name, powertrain)]
-    for filename in ("fcd.xml", "collisions.csv", "metrics.csv", "run.json", "sumo.log"):
+    for filename in ("fcd.csv", "collisions.csv", "metrics.csv", "run.json", "sumo.log"):
         assert (out / filename).is_file(), filename
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")], "temporary files left behind"
 
@@ -88,7 +88,7 @@ def test_fcd_has_every_vehicle_every_step(baseline_runs):
 
     out = baseline_runs[("paper-IV", "ice")]
     per_time: dict[float, int] = {}
-    for s in iter_fcd(out / "fcd.xml"):
+    for s in iter_fcd(out / "fcd.csv"):
         per_time[s.time_s] = per_time.get(s.time_s, 0) + 1
     assert set(per_time.values()) == {10}
     assert len(per_time) == pytest.approx(120.0 / 0.033, abs=2)

@@ -45,7 +45,7 @@ def test_controlled_baseline_equals_uncontrolled(tmp_path, powertrain):
         out = tmp_path / f"controlled-{controlled}"
         result = run_scenario(scenario, out, control_baseline=controlled, extra_controllers=[recorder])
         assert result.first_collision_s is None
-        runs[controlled] = (recorder.speeds, _fcd_speeds(out / "fcd.xml", targets))
+        runs[controlled] = (recorder.speeds, _fcd_speeds(out / "fcd.csv", targets))
 
     (free_live, free_fcd), (ctl_live, ctl_fcd) = runs[False], runs[True]
     start, end = scenario.attack.window_s

@@ -74,14 +74,16 @@ def test_devices_do_not_change_the_motion(tmp_path):
     scenario = load_scenario("paper-I", {**SHORT, "attack.name": "ba"})
     run_scenario(scenario, tmp_path / "plain")
     run_scenario(scenario, tmp_path / "devices", devices=Devices())
-    body = lambda p: [line for line in p.read_text().splitlines() if not line.lstrip().startswith(("<!--", "<?xml")) and "generated on" not in line]
-    plain, with_devices = body(tmp_path / "plain" / "fcd.xml"), body(tmp_path / "devices" / "fcd.xml")
-    fcd = lambda lines: [l for l in lines if "<timestep" in l or "<vehicle" in l]
-    # with the energy columns SUMO appends the fuel and electricity attributes to each sample;
-    # everything before them (the trajectory) must be byte-identical
-    energy_attrs = re.compile(r' fuel="[^"]*" electricity="[^"]*"')
-    assert all(energy_attrs.search(l) for l in fcd(with_devices) if "<vehicle" in l)
-    assert fcd(plain) == [energy_attrs.sub("", l) for l in fcd(with_devices)] and len(fcd(plain)) > 1000
+    def fcd(path):
+        with path.open(newline="") as f:
+            return list(csv.DictReader(f, delimiter=";"))
+
+    plain, with_devices = fcd(tmp_path / "plain" / "fcd.csv"), fcd(tmp_path / "devices" / "fcd.csv")
+    # with the energy columns SUMO adds the fuel and electricity columns to each sample;
+    # every other column (the trajectory) must be identical
+    energy_cols = ("vehicle_fuel", "vehicle_electricity")
+    assert all(r[c] != "" for r in with_devices for c in energy_cols)
+    assert plain == [{k: v for k, v in r.items() if k not in energy_cols} for r in with_devices] and len(plain) > 1000
     base = [r for r in rows(tmp_path / "plain" / "metrics.csv")]
     dev = [{k: r[k] for k in METRICS_COLUMNS} for r in rows(tmp_path / "devices" / "metrics.csv")]
     assert base == dev

@@ -67,7 +67,7 @@ def test_one_vehicle_by_hand(tmp_path):
     # speeds 1, 2, 3, 4 and gaps 10, 10, 10, 30: mean 2.5, population std sqrt(1.25), gap std sqrt(75)
     rows = [(float(k), "a", "T", float(k + 1), "b", 30.0 if k == 3 else 10.0) for k in range(4)]
     path = _write(tmp_path / "f.csv", rows)
-    (m,) = fcd_csv.scan(path, [Phase("all", 0.0, 10.0)], block_size=128).metrics()
+    (m,) = fcd_csv.scan(path, [Phase("all", 0.0, 10.0)], block_size=128, chunk_rows=3).metrics()
     assert m.v_avg_mps == pytest.approx(2.5)
     assert m.vsd_mean_mps == pytest.approx(math.sqrt(1.25))
     assert m.ssd_mean_m == pytest.approx(math.sqrt(75.0))
@@ -80,7 +80,7 @@ def test_small_batches_and_windows_match_the_xml_accumulator(tmp_path, name):
     rows = _rows()
     path = _write(tmp_path / name, rows)
     phases = phases_for(Schedule(((3.0, 6.0), (9.0, 12.5))), 0.0, 20.0) + [Phase("off-grid", 1.25, 17.75), Phase("none", 50, 60)]
-    got = fcd_csv.scan(path, phases, block_size=256)  # many record batches: the pairwise merge is exercised
+    got = fcd_csv.scan(path, phases, block_size=256, chunk_rows=7)  # many batches and chunks: the pairwise merge is exercised
     _close(got.metrics(), _reference(rows, phases))
     _close(got.metrics(["b", "nobody"]), _reference(rows, phases, ["b", "nobody"]))
     during = got.metrics()[1]
@@ -152,3 +152,12 @@ def test_sumocfg_csv_equals_xml_and_fcd_modes(grid, tmp_path):
     assert s_gz.times[vid] == s_xml.times[vid] and s_gz.speeds[vid] == s_xml.speeds[vid]
     with pytest.raises(ConfigError, match="keeps no FCD"):
         RunFolder(tmp_path / "drop").series()
+
+
+def test_chunking_does_not_depend_on_the_record_batches(tmp_path):
+    rows = _rows(200)
+    path = _write(tmp_path / "f.csv", rows)
+    phases = [Phase("all", 0.0, 100.0)]
+    a = fcd_csv.scan(path, phases, block_size=256, chunk_rows=50).metrics()
+    b = fcd_csv.scan(path, phases, block_size=4096, chunk_rows=50).metrics()
+    assert a == b  # bit for bit, whatever the batch sizes

@@ -38,8 +38,8 @@ def test_highway_attack_changes_targeted_trajectories(highway, tmp_path):
     base = _run(highway, tmp_path / "base", attack="none", targets=spec)
     hit = _run(highway, tmp_path / "ba", attack="ba", targets=spec)
     assert hit.attacked and set(hit.attacked) <= set(base.summary["targeted"])  # the same draw with and without attack
-    a = _traj(base.out_dir / "fcd.xml", hit.attacked)
-    b = _traj(hit.out_dir / "fcd.xml", hit.attacked)
+    a = _traj(base.out_dir / "fcd.csv", hit.attacked)
+    b = _traj(hit.out_dir / "fcd.csv", hit.attacked)
     largest = 0.0
     for vid in hit.attacked:
         before_a = [x for x in a[vid] if x[0] < 40]
@@ -68,7 +68,7 @@ def test_vehicle_departing_in_the_window_is_taken_over_and_one_arriving_is_relea
     base = _run(highway, tmp_path / "base", attack="none", targets="ids:f.0,f.60", schedule=schedule)
     hit = _run(highway, tmp_path / "hit", attack="ba", params={"max_gap_m": 10.0}, targets="ids:f.0,f.60", schedule=schedule)
     assert set(hit.attacked) == {"f.0", "f.60"}
-    tb, th = _traj(base.out_dir / "fcd.xml", hit.attacked), _traj(hit.out_dir / "fcd.xml", hit.attacked)
+    tb, th = _traj(base.out_dir / "fcd.csv", hit.attacked), _traj(hit.out_dir / "fcd.csv", hit.attacked)
     assert th["f.60"][0][0] >= 90.0
     assert th["f.60"] != tb["f.60"]  # commanded from its first steps in the window
     assert th["f.0"][-1][0] < 120.0  # left mid-attack; the run went on without it
@@ -87,8 +87,8 @@ def test_libsumo_and_traci_give_the_same_trajectories(highway, tmp_path):
     a = _run(highway, tmp_path / "libsumo", backend="libsumo", **kw)
     b = _run(highway, tmp_path / "traci", backend="traci", **kw)
     assert a.attacked == b.attacked and a.attacked
-    sa = [(s.time_s, s.vehicle_id, s.speed_mps, s.pos_m, s.lane) for s in iter_fcd(a.out_dir / "fcd.xml")]
-    sb = [(s.time_s, s.vehicle_id, s.speed_mps, s.pos_m, s.lane) for s in iter_fcd(b.out_dir / "fcd.xml")]
+    sa = [(s.time_s, s.vehicle_id, s.speed_mps, s.pos_m, s.lane) for s in iter_fcd(a.out_dir / "fcd.csv")]
+    sb = [(s.time_s, s.vehicle_id, s.speed_mps, s.pos_m, s.lane) for s in iter_fcd(b.out_dir / "fcd.csv")]
     assert len(sa) > 1000 and sa == sb
     assert a.collisions == b.collisions
 
@@ -98,13 +98,13 @@ def test_fcd_scope_attacked_keeps_the_targets_metrics(highway, tmp_path):
     full = _run(highway, tmp_path / "all", fcd_scope="all", **kw)
     few = _run(highway, tmp_path / "few", fcd_scope="attacked", **kw)
     assert full.attacked == few.attacked
-    ids_full = {s.vehicle_id for s in iter_fcd(full.out_dir / "fcd.xml")}
-    ids_few = {s.vehicle_id for s in iter_fcd(few.out_dir / "fcd.xml")}
+    ids_full = {s.vehicle_id for s in iter_fcd(full.out_dir / "fcd.csv")}
+    ids_few = {s.vehicle_id for s in iter_fcd(few.out_dir / "fcd.csv")}
     assert set(few.attacked) <= ids_few < ids_full
     assert [m.row() for m in full.targeted_metrics] == [m.row() for m in few.targeted_metrics]
     assert few.metrics == []  # no all-vehicle metrics from a partial FCD
     near = _run(highway, tmp_path / "near", fcd_scope="attacked", fcd_radius_m=50.0, **kw)
-    ids_near = {s.vehicle_id for s in iter_fcd(near.out_dir / "fcd.xml")}
+    ids_near = {s.vehicle_id for s in iter_fcd(near.out_dir / "fcd.csv")}
     assert ids_few < ids_near <= ids_full  # the radius adds the vehicles around the targets
 
 
@@ -113,7 +113,7 @@ def test_grid_attack_changes_trajectories_and_intermittent_windows(grid, tmp_pat
     base = _run(grid, tmp_path / "base", attack="none", targets="fraction:0.4,type:acc", schedule=schedule)
     hit = _run(grid, tmp_path / "hit", attack="ba", params={"max_gap_m": 200.0}, targets="fraction:0.4,type:acc", schedule=schedule)
     assert hit.attacked
-    ta, tb = _traj(base.out_dir / "fcd.xml", hit.attacked), _traj(hit.out_dir / "fcd.xml", hit.attacked)
+    ta, tb = _traj(base.out_dir / "fcd.csv", hit.attacked), _traj(hit.out_dir / "fcd.csv", hit.attacked)
     assert any(ta[v] != tb[v] for v in hit.attacked)
     for v in hit.attacked:
         assert [x for x in ta[v] if x[0] < 30] == [x for x in tb[v] if x[0] < 30]
@@ -127,7 +127,7 @@ def test_cli_on_a_grid_and_its_bad_input(grid, tmp_path, capsys):
                "--window", "20:40", "--seed", "2", "--no-fcd", "--out", str(out), "--", "--end", "60"])
     assert rc == 0
     summary = json.loads((out / "run.json").read_text())
-    assert summary["attacked"] and summary["extra_sumo_args"] == ["--end", "60"] and not (out / "fcd.xml").exists()
+    assert summary["attacked"] and summary["extra_sumo_args"] == ["--end", "60"] and not (out / "fcd.csv").exists()
     capsys.readouterr()
     bad = [
         (["--sumocfg", str(tmp_path / "missing.sumocfg"), "--targets", "type:acc", "--window", "1:2"], "not found"),

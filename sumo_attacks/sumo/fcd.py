@@ -56,7 +56,12 @@ def _gap_m(get) -> float | None:
 
 
 def iter_fcd(path: Path) -> Iterator[FcdSample]:
-    """Every vehicle sample of an FCD file, in file order, without loading the file."""
+    """Every vehicle sample of an FCD file (XML, or SUMO's CSV: fcd.csv[.gz]), in file order, without loading the file."""
+    if Path(path).name.endswith((".csv", ".csv.gz")):
+        from sumo_attacks.sumo.fcd_csv import iter_samples
+
+        yield from iter_samples(path)
+        return
     for time_s, element in _vehicles_with_time(path):
         get = element.get
         pos = get("pos")

@@ -28,6 +28,8 @@ from sumo_attacks.core.errors import ConfigError
 #: CSV bytes per record batch: peak memory of the reader is a few tens of these (measured in the
 #: prototype of issue 12: 512 KiB -> about 17 MiB of Arrow buffers, flat in run length)
 BLOCK_SIZE = 512 << 10
+#: rows reduced together (see `scan`): about 3 MB of arrays
+CHUNK_ROWS = 1 << 16
 MIN_SPEED_FOR_THW_MPS = 0.1  # as sumo_attacks.run.metrics
 
 TIME, ID, TYPE, SPEED, POS, LANE = "timestep_time", "vehicle_id", "vehicle_type", "vehicle_speed", "vehicle_pos", "vehicle_lane"
@@ -205,17 +207,29 @@ class FcdScan:
         self.phases = tuple(phases)
         self.step_length_s = step_length_s
         self.vehicles = _VehicleIndex()
+        self.types = _VehicleIndex()
         self.speed = [_Moments() for _ in self.phases]
         self.gap = [_Moments() for _ in self.phases]
         self.thw = [_Moments() for _ in self.phases]
         self.energy = [_Energy.empty() for _ in self.phases] if step_length_s is not None else None
 
-    def add(self, batch: pa.RecordBatch) -> None:
-        t = _floats(batch, TIME)
-        codes = self.vehicles.codes(batch.column(ID))
-        size = len(self.vehicles.ids)
-        speed = _floats(batch, SPEED)
+    def columns(self, batch: pa.RecordBatch) -> dict[str, np.ndarray]:
+        """The batch as plain arrays (vehicle and type ids as global codes)."""
         gap, has_gap = _gap(batch)
+        out = {"t": _floats(batch, TIME), "code": self.vehicles.codes(batch.column(ID)), "speed": _floats(batch, SPEED),
+               "gap": gap, "has_gap": has_gap}
+        if self.energy is not None:
+            names = batch.schema.names
+            n = batch.num_rows
+            out["type"] = self.types.codes(batch.column(TYPE))
+            out["electricity"] = np.nan_to_num(_floats(batch, ELECTRICITY)) if ELECTRICITY in names else np.zeros(n)
+            out["fuel"] = np.nan_to_num(_floats(batch, FUEL)) if FUEL in names else np.zeros(n)
+        return out
+
+    def add(self, rows: dict[str, np.ndarray]) -> None:
+        """One chunk of rows (FcdScan.columns, possibly concatenated)."""
+        t, codes, speed, gap, has_gap = rows["t"], rows["code"], rows["speed"], rows["gap"], rows["has_gap"]
+        size = len(self.vehicles.ids)
         for i, phase in enumerate(self.phases):
             sel = phase_mask(t, phase)
             c, v = codes[sel], speed[sel]
@@ -226,30 +240,24 @@ class FcdScan:
             moving = vg > MIN_SPEED_FOR_THW_MPS
             self.thw[i].add(cg[moving], g[moving] / vg[moving], size)
             if self.energy is not None:
-                self._add_energy(self.energy[i], batch, sel & (t > 0.0), codes, speed, size)
+                self._add_energy(self.energy[i], rows, sel & (t > 0.0), size)
 
-    def _add_energy(self, acc: _Energy, batch, sel, codes, speed, size) -> None:
+    def _add_energy(self, acc: _Energy, rows, sel, size) -> None:
         """As devices._EnergyAccumulator: a step adds rate x dt, its distance new speed x dt; t = 0 drives nothing."""
         acc.grow(size)
         if not sel.any():
             return
         dt = self.step_length_s
-        c = codes[sel]
-        e = np.nan_to_num(_floats(batch, ELECTRICITY)[sel]) if ELECTRICITY in batch.schema.names else np.zeros(c.size)
-        f = np.nan_to_num(_floats(batch, FUEL)[sel]) if FUEL in batch.schema.names else np.zeros(c.size)
-        acc.distance_m += np.bincount(c, weights=speed[sel] * dt, minlength=size)
+        c, e, f = rows["code"][sel], rows["electricity"][sel], rows["fuel"][sel]
+        acc.distance_m += np.bincount(c, weights=rows["speed"][sel] * dt, minlength=size)
         acc.electricity_wh += np.bincount(c, weights=e * dt, minlength=size)
         acc.regenerated_wh += np.bincount(c, weights=np.where(e < 0.0, -e * dt, 0.0), minlength=size)
         acc.fuel_mg += np.bincount(c, weights=f * dt, minlength=size)
         acc.seen[c] = True
-        types = batch.column(TYPE)
-        names = types.dictionary.to_pylist()
-        rows = np.flatnonzero(sel)
-        first_codes, first = np.unique(c, return_index=True)
-        tidx = types.indices.to_numpy(zero_copy_only=False)[rows[first]]
-        for code, k in zip(first_codes.tolist(), tidx.tolist()):
+        first_codes, first = np.unique(c, return_index=True)  # the type of a vehicle's first row in the phase
+        for code, k in zip(first_codes.tolist(), rows["type"][sel][first].tolist()):
             if acc.types[code] is None:
-                acc.types[code] = names[k]
+                acc.types[code] = self.types.ids[k]
 
     def metrics(self, vehicles: Iterable[str] | None = None, first_collision_s: float | None = None) -> list:
         """PhaseMetrics as PhaseAccumulator(phases, vehicles).result(first_collision_s) gives them."""
@@ -300,13 +308,30 @@ def _mean(x: np.ndarray) -> float:
     return float(x.sum() / x.size) if x.size else math.nan  # sum/len, as metrics._mean
 
 
-def scan(path: Path, phases: Sequence, *, step_length_s: float | None = None, block_size: int = BLOCK_SIZE) -> FcdScan:
-    """One pass over an FCD CSV; with step_length_s also the energy sums (needs `type`, reads `fuel`, `electricity`)."""
+def scan(path: Path, phases: Sequence, *, step_length_s: float | None = None, block_size: int = BLOCK_SIZE,
+         chunk_rows: int = CHUNK_ROWS) -> FcdScan:
+    """One pass over an FCD CSV; with step_length_s also the energy sums (needs `type`, reads `fuel`, `electricity`).
+
+    Rows are reduced in chunks of exactly chunk_rows rows (not per record batch, whose size in rows
+    depends on the columns' width), so the rounding of the sums depends on the rows only: two FCD
+    files of one run with different columns give identical numbers."""
     result = FcdScan(phases, step_length_s)
     columns = [TIME, ID, SPEED, LEADER, GAP] + ([TYPE] if step_length_s is not None else [])
     optional = (FUEL, ELECTRICITY) if step_length_s is not None else ()
+    pending: list[dict] = []
+    count = 0
     for batch in _batches(path, columns, block_size, optional):
-        result.add(batch)
+        pending.append(result.columns(batch))
+        count += batch.num_rows
+        if count >= chunk_rows:
+            rows = {k: np.concatenate([p[k] for p in pending]) for k in pending[0]}
+            cut = count - count % chunk_rows
+            for a in range(0, cut, chunk_rows):
+                result.add({k: v[a:a + chunk_rows] for k, v in rows.items()})
+            pending = [{k: v[cut:] for k, v in rows.items()}]
+            count -= cut
+    if count:
+        result.add({k: np.concatenate([p[k] for p in pending]) for k in pending[0]})
     return result
 
 
