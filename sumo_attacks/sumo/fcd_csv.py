@@ -98,8 +98,23 @@ def _batches(path: Path, columns: Sequence[str], block_size: int, optional: Sequ
         yield batch
 
 
+def _values(array: pa.Array, dtype) -> np.ndarray:
+    """A primitive Arrow array as numpy, nulls as NaN. Read from its buffers: pyarrow's to_numpy
+    imports pandas (0.3 s of a run's start-up) although nothing here needs it."""
+    n, offset = len(array), array.offset
+    values = np.frombuffer(array.buffers()[1], dtype=dtype, count=offset + n)[offset:]
+    if array.null_count:
+        bits = np.unpackbits(np.frombuffer(array.buffers()[0], dtype=np.uint8), bitorder="little")[offset:offset + n]
+        values = np.where(bits.astype(bool), values, np.nan)
+    return values
+
+
 def _floats(batch: pa.RecordBatch, name: str) -> np.ndarray:
-    return np.asarray(batch.column(name).to_numpy(zero_copy_only=False), dtype=np.float64)
+    return _values(batch.column(name), np.float64)
+
+
+def _indices(column) -> np.ndarray:
+    return _values(column.indices, np.int32)
 
 
 class _Moments:
@@ -142,7 +157,7 @@ class _VehicleIndex:
 
     def __init__(self) -> None:
         self.ids: list[str] = []
-        self._known = pa.array([], type=pa.string())
+        self._known = pa.nulls(0, type=pa.string())  # not pa.array: that imports pandas (0.3 s) to check its argument
 
     def codes(self, column) -> np.ndarray:
         names = column.dictionary
@@ -152,8 +167,8 @@ class _VehicleIndex:
             self.ids.extend(new.to_pylist())
             self._known = pa.concat_arrays([self._known, new.cast(pa.string())])
             found = pc.index_in(names, value_set=self._known)
-        lut = np.asarray(found.to_numpy(zero_copy_only=False), dtype=np.int64)
-        return lut[column.indices.to_numpy(zero_copy_only=False)]
+        lut = np.array(found.to_pylist(), dtype=np.int64)
+        return lut[_indices(column)]
 
 
 def phase_mask(t: np.ndarray, phase) -> np.ndarray:
@@ -171,8 +186,8 @@ def _gap(batch: pa.RecordBatch) -> tuple[np.ndarray, np.ndarray]:
     """(gap, has_gap): SUMO's -1 without a leader id is no gap (as sumo_attacks.sumo.fcd._gap_m)."""
     gap = _floats(batch, GAP)
     leader = batch.column(LEADER)
-    empty = np.asarray(pc.equal(leader.dictionary, "").to_numpy(zero_copy_only=False), dtype=bool)
-    no_leader = empty[leader.indices.to_numpy(zero_copy_only=False)] if empty.size else np.ones(gap.size, dtype=bool)
+    empty = np.array([name == "" for name in leader.dictionary.to_pylist()], dtype=bool)
+    no_leader = empty[_indices(leader)] if empty.size else np.ones(gap.size, dtype=bool)
     return gap, np.isfinite(gap) & ~((gap < 0) & no_leader)
 
 

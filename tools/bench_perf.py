@@ -1,0 +1,158 @@
+#!/usr/bin/env python3
+"""Benchmark of issue 12: the plug-in against bare SUMO, the reproduction's time and size, memory.
+
+Prints, in one run, as a table with the command beside each figure:
+  * on a generated grid (netgenerate --grid, randomTrips.py, 2000+ vehicles in --end s), paired
+    runs (each repeat runs every variant once, in an order that rotates):
+      bare sumo without FCD, bare sumo writing the plug-in's FCD (CSV, same attributes),
+      the plug-in's default (`run --sumocfg`, BA on 5 %: FCD as CSV + metrics) and its --no-fcd;
+    ratios per pair (plug-in default / bare with FCD, --no-fcd / bare without), their median;
+  * peak RSS of the plug-in's default run at --end and at --long-end s (os.wait4 of the process);
+  * `sumo-attacks reproduce --workers 2`: wall time and the size of its folder (du -sh).
+
+    python tools/bench_perf.py [--end 600] [--long-end 3600] [--repeat 3] [--no-reproduce] [--folder DIR]
+
+No test depends on these numbers; on shared machines single runs vary by 10-15 %: read the medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def get_options(args=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--grid", type=int, default=10, help="grid junctions per side (200 m blocks, 2 lanes, traffic lights)")
+    p.add_argument("--period", type=float, default=0.25, help="randomTrips insertion period in s (0.25: 2400 vehicles in 600 s)")
+    p.add_argument("--step-length", type=float, default=0.5)
+    p.add_argument("--end", type=float, default=600.0, help="simulated seconds of the paired runs")
+    p.add_argument("--long-end", type=float, default=3600.0, help="the longer run of the peak-RSS comparison (0: skip)")
+    p.add_argument("--repeat", type=int, default=3, help="paired repeats")
+    p.add_argument("--fraction", type=float, default=0.05)
+    p.add_argument("--attack", default="ba")
+    p.add_argument("--no-reproduce", action="store_true", help="skip the reproduction")
+    p.add_argument("--workers", type=int, default=2, help="workers of the reproduction")
+    p.add_argument("--folder", type=Path, help="work folder (default: a temporary one, removed at the end)")
+    return p.parse_args(args)
+
+
+def build(folder: Path, o: argparse.Namespace) -> Path:
+    import sumolib
+    from sumolib import checkBinary
+
+    folder.mkdir(parents=True, exist_ok=True)
+    subprocess.run([checkBinary("netgenerate"), "--grid", "--grid.number", str(o.grid), "--grid.length", "200",
+                    "--default.lanenumber", "2", "--tls.guess", "true", "-o", "grid.net.xml"], cwd=folder, check=True, capture_output=True)
+    random_trips = Path(sumolib.__file__).resolve().parent.parent / "sumo" / "tools" / "randomTrips.py"
+    end = max(o.end, o.long_end)
+    subprocess.run([sys.executable, str(random_trips), "-n", "grid.net.xml", "-o", "trips.xml", "-r", "routes.rou.xml",
+                    "-b", "0", "-e", f"{end:g}", "-p", f"{o.period:g}", "--seed", "42", "--fringe-factor", "5", "--validate"],
+                   cwd=folder, check=True, capture_output=True)
+    cfg = folder / "grid.sumocfg"
+    cfg.write_text(f"""<configuration>
+  <input><net-file value="grid.net.xml"/><route-files value="routes.rou.xml"/></input>
+  <time><begin value="0"/><end value="{o.end:g}"/><step-length value="{o.step_length:g}"/></time>
+  <processing><time-to-teleport value="300"/></processing>
+  <report><no-step-log value="true"/></report>
+</configuration>
+""")
+    return cfg
+
+
+def measure(cmd: list[str]) -> tuple[float, float]:
+    """(wall s, peak RSS MiB) of one process."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise SystemExit(f"failed ({proc.returncode}): {' '.join(cmd)}\n{err[-2000:]}")
+    return wall, usage.ru_maxrss / 1024.0
+
+
+def du(folder: Path) -> tuple[str, int]:
+    human = subprocess.run(["du", "-sh", str(folder)], capture_output=True, text=True).stdout.split()[0]
+    total = sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+    return human, total
+
+
+def main(o: argparse.Namespace) -> int:
+    from sumolib import checkBinary
+
+    from sumo_attacks.run.sources import COLLISION_OPTIONS, fcd_options
+    from sumo_attacks.sumo.sumocfg import read_sumocfg
+
+    folder = o.folder or Path(tempfile.mkdtemp(prefix="bench-perf-"))
+    cfg = build(folder, o)
+    n_vehicles = sum(1 for v in read_sumocfg(cfg).known_ids.vehicles)
+    sumo, python = checkBinary("sumo"), sys.executable
+    end_args = ["--end", f"{o.end:g}"]
+    bare = [sumo, "-c", str(cfg), *COLLISION_OPTIONS, "--collision-output", str(folder / "bare-collisions.xml"), "--seed", "1", *end_args]
+    bare_fcd = bare + fcd_options(folder / "bare-fcd.csv", 1000.0)
+
+    def plugin(out: str, *extra: str, end: float = o.end) -> list[str]:
+        return [python, "-m", "sumo_attacks", "run", "--sumocfg", str(cfg), "--attack", o.attack, "--targets", f"fraction:{o.fraction:g}",
+                "--window", f"{end / 10:g}:{end * 0.9:g}", "--seed", "1", "--out", str(folder / out), *extra, "--", "--end", f"{end:g}"]
+
+    variants = {
+        "bare sumo, no FCD": bare,
+        "bare sumo, FCD (CSV)": bare_fcd,
+        "plug-in default (FCD CSV + metrics)": plugin("out-default"),
+        "plug-in --no-fcd": plugin("out-nofcd", "--no-fcd"),
+    }
+    names = list(variants)
+    walls: dict[str, list[float]] = {k: [] for k in names}
+    for r in range(o.repeat):
+        order = names[r % len(names):] + names[:r % len(names)]
+        for name in order:
+            walls[name].append(measure(variants[name])[0])
+    ratio_default = [a / b for a, b in zip(walls[names[2]], walls[names[1]])]
+    ratio_nofcd = [a / b for a, b in zip(walls[names[3]], walls[names[0]])]
+
+    rss = {}
+    if o.long_end:
+        for end in (o.end, o.long_end):
+            rss[end] = measure(plugin(f"out-rss-{end:g}", end=end))[1]
+
+    repro = None
+    if not o.no_reproduce:
+        out = folder / "repro"
+        wall, _ = measure([python, "-m", "sumo_attacks", "reproduce", "--out", str(out), "--workers", str(o.workers), "--no-progress"])
+        repro = (wall, *du(out))
+
+    here = " ".join(["python tools/bench_perf.py", *sys.argv[1:]])
+    print(f"network: {o.grid}x{o.grid} grid, {n_vehicles} vehicles in the routes ({o.period:g} s period), {o.end:g} s at "
+          f"{o.step_length:g} s steps; {o.attack} on {o.fraction:.0%}; {o.repeat} paired repeats; load before: {os.getloadavg()[0]:.2f}")
+    print()
+    print("| what | command | measured |")
+    print("| --- | --- | --- |")
+    for name in names:
+        w = walls[name]
+        print(f"| {name}, {o.end:g} s | `{here}` | {statistics.median(w):.2f} s median ({', '.join(f'{x:.2f}' for x in w)}) |")
+    print(f"| plug-in default / bare sumo with FCD | `{here}` | {statistics.median(ratio_default):.3f}x median of pairs "
+          f"({', '.join(f'{x:.3f}' for x in ratio_default)}; target 1.15x) |")
+    print(f"| plug-in --no-fcd / bare sumo without FCD | `{here}` | {statistics.median(ratio_nofcd):.3f}x median of pairs "
+          f"({', '.join(f'{x:.3f}' for x in ratio_nofcd)}; target 1.10x) |")
+    if rss:
+        a, b = rss[o.end], rss[o.long_end]
+        print(f"| peak RSS, plug-in default, {o.end:g} s vs {o.long_end:g} s | `{here}` | {a:.0f} MiB vs {b:.0f} MiB ({b / a:.2f}x; target 1.2x) |")
+    if repro:
+        wall, human, total = repro
+        print(f"| `sumo-attacks reproduce --workers {o.workers}`: wall, disk | `{here}` | {wall:.1f} s, {human} (`du -sh`; {total / 1e6:.1f} MB of files) |")
+    if o.folder is None:
+        shutil.rmtree(folder, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(get_options()))
