@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """The paper's per-phase metrics of any SUMO FCD file, printed as metrics.csv (streamed, not loaded).
 
-    python tools/fcd_metrics.py out/fcd.xml --phases pre=30:60,during=60:90,post=90:120
+    python tools/fcd_metrics.py out/fcd.csv --phases pre=30:60,during=60:90,post=90:120
 
-The FCD needs `speed` and, for SSD and THW, `leaderGap` (SUMO's --fcd-output.attributes).
-A thin wrapper around sumo_attacks.run.metrics.metrics_from_fcd.
+The FCD is SUMO's CSV (fcd.csv, fcd.csv.gz: read vectorised) or XML (fcd.xml, fcd.xml.gz:
+streamed). It needs `speed` and, for SSD and THW, `leaderGap` and `leaderID` (SUMO's
+--fcd-output.attributes). A thin wrapper around sumo_attacks.run.fcd_metrics.phase_metrics.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 
 from sumo_attacks.run.scenario import Phase
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.run.metrics import metrics_from_fcd
+from sumo_attacks.run.fcd_metrics import phase_metrics
 from sumo_attacks.run.outputs import metrics_csv
 
 PROG = "fcd_metrics"
@@ -51,7 +52,7 @@ def parse_phases(text: str) -> tuple[Phase, ...]:
 
 def get_options(args: list[str] | None = None) -> argparse.Namespace:
     parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
-    parser.add_argument("fcd", type=Path, metavar="FCD", help="a SUMO FCD XML file")
+    parser.add_argument("fcd", type=Path, metavar="FCD", help="a SUMO FCD file: CSV (.csv, .csv.gz) or XML (.xml, .xml.gz)")
     parser.add_argument("--phases", default=DEFAULT_PHASES, metavar="NAME=START:END[,...]",
                         help=f"phases in seconds, half-open [START, END) (default {DEFAULT_PHASES})")
     parser.add_argument("--vehicles", metavar="ID[,ID...]", help="only these vehicle ids (default: all)")
@@ -72,7 +73,7 @@ def get_options(args: list[str] | None = None) -> argparse.Namespace:
 
 def main(options: argparse.Namespace) -> int:
     try:
-        metrics = metrics_from_fcd(
+        metrics = phase_metrics(
             options.fcd, options.phase_list, vehicles=options.vehicle_list,
             first_collision_s=options.first_collision_s,
         )

@@ -1,4 +1,4 @@
-"""The paper's 2x2 figures (EV spacing, EV speed, ICE spacing, ICE speed) from the runs' fcd.xml.
+"""The paper's 2x2 figures (EV spacing, EV speed, ICE spacing, ICE speed) from the runs' FCD (fcd.csv.gz).
 
 One line per vehicle, the attacked vehicles highlighted (in the baseline: the scenario's target
 positions, dashed), ACC and human-driven vehicles in two greys, the attack window shaded and the
@@ -33,7 +33,7 @@ HDV_COLOR = "#b4b4b4"  # human-driven vehicles
 
 
 def read_series(run_dir: Path) -> Series:
-    """The time series of one run folder (fcd.xml streamed, run.json, collisions.csv)."""
+    """The time series of one run folder (its FCD streamed, run.json, collisions.csv)."""
     return RunFolder(run_dir).series()
 
 

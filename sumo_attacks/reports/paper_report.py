@@ -179,7 +179,7 @@ def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Se
         + f". Claims reproduced: {done} of {len(cs)}.",
         "",
         "Each cell is `ours (paper)`; `---` is a phase that ends after the run's first collision (invalid, as in the paper).",
-        "The runs are in `runs/<id>/` (fcd.xml, metrics.csv, collisions.csv, run.json); every table is also a CSV beside this file.",
+        "The runs are in `runs/<id>/` (metrics.csv, collisions.csv, run.json; fcd.csv.gz for the runs a figure draws); every table is also a CSV beside this file.",
         "",
     ]
     fam_rows = []
