@@ -132,7 +132,8 @@ def main(o: argparse.Namespace) -> int:
         repro = (wall, *du(out))
 
     here = " ".join(["python tools/bench_perf.py", *sys.argv[1:]])
-    print(f"network: {o.grid}x{o.grid} grid, {n_vehicles} vehicles in the routes ({o.period:g} s period), {o.end:g} s at "
+    print(f"network: {o.grid}x{o.grid} grid, {n_vehicles} vehicles in the routes ({o.period:g} s period: about "
+          f"{o.end / o.period:.0f} depart in {o.end:g} s), {o.end:g} s at "
           f"{o.step_length:g} s steps; {o.attack} on {o.fraction:.0%}; {o.repeat} paired repeats; load before: {os.getloadavg()[0]:.2f}")
     print()
     print("| what | command | measured |")
