@@ -161,3 +161,12 @@ def test_chunking_does_not_depend_on_the_record_batches(tmp_path):
     a = fcd_csv.scan(path, phases, block_size=256, chunk_rows=50).metrics()
     b = fcd_csv.scan(path, phases, block_size=4096, chunk_rows=50).metrics()
     assert a == b  # bit for bit, whatever the batch sizes
+
+
+def test_a_timestep_without_vehicles_is_no_vehicle(tmp_path):
+    # SUMO's CSV writes a timestep without any vehicle as one row with an empty id (fcd device on few vehicles)
+    path = tmp_path / "f.csv"
+    path.write_text(HEADER + "0.000;a;T;10.0;b;20.0\n0.500;;;;;\n1.000;a;T;12.0;b;20.0\n")
+    (m,) = fcd_csv.scan(path, [Phase("all", 0.0, 10.0)]).metrics()
+    assert m.vehicles == 1 and m.v_avg_mps == pytest.approx(11.0)
+    assert [s.vehicle_id for s in fcd_csv.iter_samples(path)] == ["a", "a"]

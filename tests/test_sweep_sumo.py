@@ -49,7 +49,7 @@ def test_sweep_writes_one_row_and_one_folder_per_run(tmp_path):
     assert (frame["collided"].astype(bool) == frame["first_collision_s"].notna()).all()
     for rid in frame["run_id"]:
         folder = out / "runs" / rid
-        assert {"fcd.xml", "metrics.csv", "collisions.csv", "run.json"} <= {p.name for p in folder.iterdir()}
+        assert {"fcd.csv", "metrics.csv", "collisions.csv", "run.json"} <= {p.name for p in folder.iterdir()}
     assert not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
 
 
@@ -153,20 +153,20 @@ def test_resume_skips_finished_runs_and_reruns_a_half_written_one(tmp_path):
     folders = sorted((out / "runs").iterdir())
     assert len(folders) == 3
     kept, half = folders[:2], folders[2]
-    before = {f.name: (_stamp(f), _stamp(f / "run.json"), _stamp(f / "fcd.xml")) for f in kept}
+    before = {f.name: (_stamp(f), _stamp(f / "run.json"), _stamp(f / "fcd.csv")) for f in kept}
     # a run killed half-way through publishing: files there, no run.json
     (half / "run.json").unlink()
     (half / "metrics.csv").write_text("phase\n", encoding="utf-8")
     leftover = out / "runs" / f".{half.name}.part-deadbeef"
     leftover.mkdir()
-    (leftover / "fcd.xml").write_text("<fcd-export>", encoding="utf-8")
+    (leftover / "fcd.csv").write_text("timestep_time;vehicle_id\n", encoding="utf-8")
 
     with pytest.raises(ConfigError, match="--resume"):
         run_sweep(sweep, out, workers=1, progress=False)
 
     outcome = run_sweep(sweep, out, workers=2, progress=False, resume=True)
     assert (outcome.skipped, outcome.ok, outcome.failed) == (2, 1, 0)
-    after = {f.name: (_stamp(f), _stamp(f / "run.json"), _stamp(f / "fcd.xml")) for f in kept}
+    after = {f.name: (_stamp(f), _stamp(f / "run.json"), _stamp(f / "fcd.csv")) for f in kept}
     assert after == before  # never rewritten
     assert (half / "run.json").is_file() and "during" in (half / "metrics.csv").read_text(encoding="utf-8")
     assert not leftover.exists()
@@ -187,7 +187,7 @@ def test_dask_local_cluster_gives_the_same_results_as_the_local_pool(tmp_path):
     local, _ = read_results(tmp_path / "local")
     dask, _ = read_results(tmp_path / "dask")
     pd.testing.assert_frame_equal(_comparable(local), _comparable(dask))
-    sizes = {p.name: os.path.getsize(p / "fcd.xml") for p in (tmp_path / "dask" / "runs").iterdir()}
+    sizes = {p.name: os.path.getsize(p / "fcd.csv") for p in (tmp_path / "dask" / "runs").iterdir()}
     assert len(sizes) == 4 and min(sizes.values()) > 0
 
 
@@ -220,11 +220,11 @@ def test_output_fcd_modes(tmp_path, mode):
     run_sweep(load_sweep(path), tmp_path / "out", workers=1, progress=False)
     (folder,) = (tmp_path / "out" / "runs").iterdir()
     names = {p.name for p in folder.iterdir()}
-    assert "fcd.xml" not in names and {"metrics.csv", "run.json"} <= names
+    assert "fcd.csv" not in names and {"metrics.csv", "run.json"} <= names
     if mode == "gzip":
-        with gzip.open(folder / "fcd.xml.gz", "rt", encoding="utf-8") as fh:
-            assert "<fcd-export" in fh.read(4096)
+        with gzip.open(folder / "fcd.csv.gz", "rt", encoding="utf-8") as fh:
+            assert fh.readline().startswith("timestep_time;vehicle_id")
     else:
-        assert "fcd.xml.gz" not in names
+        assert "fcd.csv.gz" not in names
     frame, _ = read_results(tmp_path / "out")
     assert frame["during_v_avg_mps"].notna().all()  # metrics come from the FCD before it is dropped

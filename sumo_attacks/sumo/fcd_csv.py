@@ -239,6 +239,11 @@ class FcdScan:
             out["type"] = self.types.codes(batch.column(TYPE))
             out["electricity"] = np.nan_to_num(_floats(batch, ELECTRICITY)) if ELECTRICITY in names else np.zeros(n)
             out["fuel"] = np.nan_to_num(_floats(batch, FUEL)) if FUEL in names else np.zeros(n)
+        ids = batch.column(ID)
+        empty = np.array([name == "" for name in ids.dictionary.to_pylist()], dtype=bool)
+        if empty.any():  # a timestep without any vehicle is one row with an empty id (SUMO's CSV)
+            keep = ~empty[_indices(ids)]
+            out = {k: v[keep] for k, v in out.items()}
         return out
 
     def add(self, rows: dict[str, np.ndarray]) -> None:
@@ -368,5 +373,7 @@ def iter_samples(path: Path, *, block_size: int = BLOCK_SIZE):
         else:
             gaps = [None] * n
         for k in range(n):
+            if not ids[k]:
+                continue  # a timestep without any vehicle (SUMO writes one row with an empty id)
             p = pos[k]
             yield FcdSample(t[k], ids[k], types[k], speed[k], gaps[k], None if p is None or p != p else p, lanes[k])
