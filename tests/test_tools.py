@@ -115,3 +115,21 @@ def test_runs_as_a_script(small_fcd, tmp_path):
     proc = subprocess.run([sys.executable, str(TOOLS / "fcd_metrics.py"), str(tmp_path / "none.xml")],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and proc.stdout == "" and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_csv_fcd_gives_the_same_metrics_as_xml(small_fcd, tmp_path, capsys):
+    """The same samples as SUMO's CSV FCD (plain and gzipped): the same metrics.csv as from the XML."""
+    import gzip
+
+    from sumo_attacks.sumo.fcd import iter_fcd
+
+    lines = ["timestep_time;vehicle_id;vehicle_type;vehicle_speed;vehicle_leaderID;vehicle_leaderGap"]
+    lines += [f"{s.time_s:.2f};{s.vehicle_id};{s.vehicle_type};{s.speed_mps:.2f};{'b' if s.vehicle_id == 'a' else 'a'};{s.gap_m:.2f}"
+              for s in iter_fcd(small_fcd)]
+    (tmp_path / "f.csv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "f.csv.gz").write_bytes(gzip.compress((tmp_path / "f.csv").read_bytes()))
+    outs = []
+    for path in (small_fcd, tmp_path / "f.csv", tmp_path / "f.csv.gz"):
+        assert fcd_metrics.main(fcd_metrics.get_options([str(path), "--phases", "early=0:2,late=2:4"])) == 0
+        outs.append(capsys.readouterr().out)
+    assert outs[0] == outs[1] == outs[2] and len(outs[0].splitlines()) == 3

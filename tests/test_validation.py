@@ -481,7 +481,7 @@ def test_target_vanishing_mid_attack_is_not_a_traceback(tmp_path, backend, forge
         assert (out / "run.json").is_file()
         from sumo_attacks.sumo.fcd import iter_fcd
 
-        after = [s for s in iter_fcd(out / "fcd.xml") if s.vehicle_id == "5" and s.time_s > remover.removed_at_s + 1.0]
+        after = [s for s in iter_fcd(out / "fcd.csv") if s.vehicle_id == "5" and s.time_s > remover.removed_at_s + 1.0]
         assert after == []  # it really vanished
         assert len(result.metrics) == 3
     assert remover.removed_at_s is not None
