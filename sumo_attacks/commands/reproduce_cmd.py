@@ -22,6 +22,9 @@ def register(sub) -> None:
     p.add_argument("--robustness", nargs="?", const="all", metavar="NAME[,NAME...]",
                    help="then rerun the paper's runs under small perturbations (idm+5%%, idm-5%%, step-0.1s, onset-0.5s, "
                         "onset+0.5s; default: all) and add a `robust` column to claims.csv (sumo_attacks/campaigns/robustness.py)")
+    p.add_argument("--fcd", choices=("auto", "keep", "gzip", "drop"), default="auto",
+                   help="what the run folders keep of their FCD: auto (default: gzipped fcd.csv.gz for the runs a figure "
+                        "draws, none elsewhere; about 15 MB in all), keep, gzip or drop for every run")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--fit", action="store_true",
@@ -60,7 +63,7 @@ def handle(args: argparse.Namespace) -> int:
         raise ConfigError("--robustness", args.only or "", "needs at least one of the paper's own families (--only)")
     result = reproduce(args.out, workers=args.workers, experiments=experiments,
                        figures=not args.no_figures, progress=not args.no_progress, mitigation=args.mitigation,
-                       run_timeout_s=args.run_timeout)
+                       run_timeout_s=args.run_timeout, fcd=args.fcd)
     failed = result.failed
     failed = failed + [r for r in result.mitigated if r.error]
     print(f"{len(result.records)} runs and {len(result.mitigated)} mitigated ({len(failed)} failed), {len(result.figures)} figures, "

@@ -309,7 +309,9 @@ class PlatoonSource:
         collisions = read_collisions(collisions_file) if collisions_file.is_file() else []
         self.leader.rows = platoon_rows(work / "fcd.xml", self.scenario, collisions)
         metrics = metrics_from_fcd(work / "fcd.xml", self.scenario.phases, first_collision_s=first)
-        return Measured(metrics, [], tuple(self.scenario.attack.targets))
+        # the platoon writes its FCD as XML (platoon_rows reads positions from it); --fcd drop keeps none
+        kept = "fcd.xml" if self.config.fcd != "drop" and (work / "fcd.xml").is_file() else None
+        return Measured(metrics, [], tuple(self.scenario.attack.targets), fcd_file=kept)
 
     def describe(self, engine, prepared, step_length_s: float, last_time_s: float) -> dict:
         sc = self.scenario

@@ -72,9 +72,10 @@ def publish_run(out_dir: Path, work: Path, summary: dict, collisions, measured, 
             summary.setdefault("controllers", []).append(observer.describe())
         if hasattr(observer, "finish"):
             observer.finish(stage, first, collisions)
-    for name in ("fcd.xml", "sumo.log"):
-        if (work / name).is_file():
-            move_atomic(work / name, stage / name)
+    if measured.fcd_file is not None:  # the FCD in the format and form the run keeps (csv, xml, .gz)
+        move_atomic(work / measured.fcd_file, stage / measured.fcd_file)
+    if (work / "sumo.log").is_file():
+        move_atomic(work / "sumo.log", stage / "sumo.log")
     write_text_atomic(stage / "collisions.csv", collisions_csv(collisions))
     if measured.metrics_rows is not None:
         write_text_atomic(stage / "metrics.csv", csv_text(SUMOCFG_METRICS_COLUMNS, measured.metrics_rows))

@@ -28,7 +28,7 @@ from sumo_attacks.sumo.fcd import Collision, read_collisions
 from sumo_attacks.sumo.session import SumoSession
 from sumo_attacks.sumo.versions import check_sumo_versions
 
-OUTPUT_FILES = ("fcd.xml", "collisions.csv", "metrics.csv", "run.json", "sumo.log")
+OUTPUT_FILES = ("fcd.csv", "fcd.csv.gz", "fcd.xml", "fcd.xml.gz", "collisions.csv", "metrics.csv", "run.json", "sumo.log")
 
 
 @dataclass(frozen=True)

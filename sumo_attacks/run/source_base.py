@@ -32,6 +32,7 @@ class Measured:
     energy_rows: list[dict] = field(default_factory=list)
     metrics_rows: list[dict] | None = None  # rows with extra columns (sumocfg: group, vehicles)
     devices: Any = None
+    fcd_file: str | None = None  # the FCD file of the work folder the run folder keeps (None: none, or dropped)
 
 
 def fcd_options(path: Path, lookahead_m: float, extra_attributes: Sequence[str] = ()) -> list[str]:
