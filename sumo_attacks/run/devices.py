@@ -32,12 +32,12 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from sumo_attacks.core.schedule import Phase
+from sumo_attacks.run.vehicle_energy import PETROL_DENSITY_G_PER_L, VehicleEnergy, vehicle_key as _vehicle_key  # noqa: F401
 from sumo_attacks.run.scenario import Scenario
 from sumo_attacks.run.outputs import csv_text, write_text_atomic
 from sumo_attacks.sumo.vehicle_types import HUMAN_TYPE
 from sumo_attacks.sumo.xmlsafe import iter_elements, parse
 
-PETROL_DENSITY_G_PER_L = 745.0  # [g/l] EN 228 petrol, 720..775 kg/m^3
 RADIAL_DRAG_COEFFICIENT = 0.0  # [-] SUMO's default is 0.1; see the module docstring
 ELECTRIC_CLASS_PREFIXES = ("Energy", "MMPEVEM")
 SSM_FILE = "ssm.xml"
@@ -159,9 +159,12 @@ class Devices:
         from sumo_attacks.run import fcd_metrics
 
         fcd_path = fcd_path or work / "fcd.xml"
-        if self.energy and self.energy_source == "fcd":
+        if self.energy and self.energy_source == "fcd" and fcd_metrics.is_csv(fcd_path):
             metrics, per_vehicle = fcd_metrics.metrics_and_energy(fcd_path, scenario.phases, step_length_s,
                                                                   electric_vehicle_types(scenario), first_collision_s)
+        elif self.energy and self.energy_source == "fcd":
+            metrics, per_vehicle = metrics_and_energy(fcd_path, scenario.phases, step_length_s,
+                                                      electric_vehicle_types(scenario), first_collision_s)
         else:
             metrics = fcd_metrics.phase_metrics(fcd_path, scenario.phases, first_collision_s=first_collision_s)
             per_vehicle = None
@@ -255,36 +258,6 @@ def _finite_or_nan(x: float) -> float:
 # --------------------------------------------------------------------------- energy
 
 
-@dataclass
-class VehicleEnergy:
-    phase: str
-    vehicle_id: str
-    vehicle_type: str
-    electric: bool
-    distance_m: float = 0.0
-    electricity_wh: float = 0.0  # net: consumed minus recuperated
-    regenerated_wh: float = 0.0
-    fuel_mg: float = 0.0
-
-    @property
-    def fuel_l(self) -> float:
-        return self.fuel_mg / 1000.0 / PETROL_DENSITY_G_PER_L
-
-    def row(self) -> dict:
-        km = self.distance_m / 1000.0
-        return {
-            "phase": self.phase,
-            "vehicle_id": self.vehicle_id,
-            "vehicle_type": self.vehicle_type,
-            "distance_m": self.distance_m,
-            "electricity_kwh": self.electricity_wh / 1000.0,
-            "regenerated_kwh": self.regenerated_wh / 1000.0,
-            "fuel_l": self.fuel_l,
-            "kwh_per_100km": self.electricity_wh / 1000.0 / km * 100.0 if self.electric and km > 0 else math.nan,
-            "l_per_100km": self.fuel_l / km * 100.0 if not self.electric and km > 0 else math.nan,
-        }
-
-
 def electric_vehicle_types(scenario: Scenario) -> frozenset[str]:
     """The vType ids of a ring scenario's electric vehicles."""
     from sumo_attacks.sumo.demand import fleet_types
@@ -374,10 +347,6 @@ def metrics_and_energy(fcd_path: Path, phases: Sequence[Phase], step_length_s: f
         vtype = get("type", "")
         add_energy(time_s, vid, vtype, vtype in electric_types, speed_mps, _rate(get("electricity")), _rate(get("fuel")))
     return metrics.result(first_collision_s), energy.result()
-
-
-def _vehicle_key(vid: str) -> tuple:
-    return (0, int(vid), "") if vid.isdigit() else (1, 0, vid)
 
 
 def _per_100km(records: Iterable[VehicleEnergy], unit: str) -> float:

@@ -1,6 +1,6 @@
 """A run's FCD file: its name (format and compression) and the metrics read from it, CSV or XML.
 
-CSV (the default) is read vectorised (sumo_attacks/sumo/fcd_csv.py); XML is streamed
+CSV (the default) is read vectorised (sumo_attacks/run/fcd_scan.py); XML is streamed
 (sumo_attacks/run/metrics.py). Both give the same numbers to rounding. With `fcd = "gzip"` SUMO
 itself writes the compressed file (`fcd.csv.gz`); nothing compresses it a second time.
 """
@@ -43,7 +43,7 @@ def iter_samples(path: Path) -> Iterator:
 def phase_metrics(path: Path, phases: Sequence, vehicles=None, first_collision_s: float | None = None) -> list:
     """metrics_from_fcd of either format."""
     if is_csv(path):
-        from sumo_attacks.sumo.fcd_csv import scan
+        from sumo_attacks.run.fcd_scan import scan
 
         return scan(path, phases).metrics(vehicles, first_collision_s)
     from sumo_attacks.run.metrics import metrics_from_fcd
@@ -55,7 +55,7 @@ def metrics_groups(path: Path, phases: Sequence, targeted: Sequence[str], first_
                    with_all: bool) -> tuple[list, list]:
     """(metrics over all vehicles or [] when not with_all, metrics over the targeted ones), one pass."""
     if is_csv(path):
-        from sumo_attacks.sumo.fcd_csv import scan
+        from sumo_attacks.run.fcd_scan import scan
 
         moments = scan(path, phases)
         return (moments.metrics(None, first_collision_s) if with_all else []), moments.metrics(targeted, first_collision_s)
@@ -72,12 +72,9 @@ def metrics_groups(path: Path, phases: Sequence, targeted: Sequence[str], first_
 
 
 def metrics_and_energy(path: Path, phases: Sequence, step_length_s: float, electric_types, first_collision_s=None):
-    """devices.metrics_and_energy of either format: (phase metrics, VehicleEnergy records), one pass."""
-    if is_csv(path):
-        from sumo_attacks.sumo.fcd_csv import scan
+    """devices.metrics_and_energy of a CSV FCD: (phase metrics, VehicleEnergy records), one vectorised pass
+    (the XML one is sumo_attacks.run.devices.metrics_and_energy)."""
+    from sumo_attacks.run.fcd_scan import scan
 
-        moments = scan(path, phases, step_length_s=step_length_s)
-        return moments.metrics(None, first_collision_s), moments.energy_records(electric_types)
-    from sumo_attacks.run.devices import metrics_and_energy as from_xml
-
-    return from_xml(path, phases, step_length_s, electric_types, first_collision_s)
+    moments = scan(path, phases, step_length_s=step_length_s)
+    return moments.metrics(None, first_collision_s), moments.energy_records(electric_types)

@@ -6,10 +6,13 @@ loop. Consecutive vehicles stand `initial_gap_m` apart, bumper to bumper.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import math
 from pathlib import Path
 
-from sumo_attacks.run.scenario import Scenario
+if TYPE_CHECKING:  # the run layer's Scenario: only named in annotations (the SUMO side imports no run module)
+    from sumo_attacks.run.scenario import Scenario
 from sumo_attacks.sumo.vehicle_types import ACC_TYPE_BY_POWERTRAIN, HUMAN_TYPE, VehicleType, paper_vehicle_types
 
 

@@ -7,21 +7,12 @@ from pathlib import Path
 from typing import Iterator
 
 from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.sumo.fcd_csv import FcdSample  # noqa: F401  (a sample of either format)
+from sumo_attacks.sumo.fcd_csv import iter_samples as _iter_csv
 from sumo_attacks.sumo.xmlsafe import iter_elements
 
 #: what the runner asks SUMO to write into fcd.xml
 FCD_ATTRIBUTES = ("type", "speed", "pos", "lane", "acceleration", "leaderID", "leaderGap", "leaderSpeed")
-
-
-@dataclass(frozen=True, slots=True)
-class FcdSample:
-    time_s: float
-    vehicle_id: str
-    vehicle_type: str
-    speed_mps: float
-    gap_m: float | None  # SUMO's leaderGap: bumper to bumper; None when no leader was in range
-    pos_m: float | None
-    lane: str
 
 
 def _vehicles_with_time(path: Path) -> Iterator[tuple[float, object]]:
@@ -58,9 +49,7 @@ def _gap_m(get) -> float | None:
 def iter_fcd(path: Path) -> Iterator[FcdSample]:
     """Every vehicle sample of an FCD file (XML, or SUMO's CSV: fcd.csv[.gz]), in file order, without loading the file."""
     if Path(path).name.endswith((".csv", ".csv.gz")):
-        from sumo_attacks.sumo.fcd_csv import iter_samples
-
-        yield from iter_samples(path)
+        yield from _iter_csv(path)
         return
     for time_s, element in _vehicles_with_time(path):
         get = element.get
