@@ -22,6 +22,7 @@ from sumo_attacks.run.config import from_settings
 from sumo_attacks.run.metrics import PhaseAccumulator
 from sumo_attacks.run.phases import phases_for
 from sumo_attacks.run.scenario import Phase
+from sumo_attacks.run import fcd_scan
 from sumo_attacks.sumo import fcd_csv
 
 HEADER = "timestep_time;vehicle_id;vehicle_type;vehicle_speed;vehicle_leaderID;vehicle_leaderGap\n"
@@ -67,7 +68,7 @@ def test_one_vehicle_by_hand(tmp_path):
     # speeds 1, 2, 3, 4 and gaps 10, 10, 10, 30: mean 2.5, population std sqrt(1.25), gap std sqrt(75)
     rows = [(float(k), "a", "T", float(k + 1), "b", 30.0 if k == 3 else 10.0) for k in range(4)]
     path = _write(tmp_path / "f.csv", rows)
-    (m,) = fcd_csv.scan(path, [Phase("all", 0.0, 10.0)], block_size=128, chunk_rows=3).metrics()
+    (m,) = fcd_scan.scan(path, [Phase("all", 0.0, 10.0)], block_size=128, chunk_rows=3).metrics()
     assert m.v_avg_mps == pytest.approx(2.5)
     assert m.vsd_mean_mps == pytest.approx(math.sqrt(1.25))
     assert m.ssd_mean_m == pytest.approx(math.sqrt(75.0))
@@ -80,7 +81,7 @@ def test_small_batches_and_windows_match_the_xml_accumulator(tmp_path, name):
     rows = _rows()
     path = _write(tmp_path / name, rows)
     phases = phases_for(Schedule(((3.0, 6.0), (9.0, 12.5))), 0.0, 20.0) + [Phase("off-grid", 1.25, 17.75), Phase("none", 50, 60)]
-    got = fcd_csv.scan(path, phases, block_size=256, chunk_rows=7)  # many batches and chunks: the pairwise merge is exercised
+    got = fcd_scan.scan(path, phases, block_size=256, chunk_rows=7)  # many batches and chunks: the pairwise merge is exercised
     _close(got.metrics(), _reference(rows, phases))
     _close(got.metrics(["b", "nobody"]), _reference(rows, phases, ["b", "nobody"]))
     during = got.metrics()[1]
@@ -91,10 +92,10 @@ def test_unordered_time_and_missing_column_are_one_line_errors(tmp_path):
     rows = _rows(6)
     rows[5], rows[8] = rows[8], rows[5]
     with pytest.raises(ConfigError, match="timestep_time"):
-        fcd_csv.scan(_write(tmp_path / "bad.csv", rows), [Phase("all", 0, 10)], block_size=128)
+        fcd_scan.scan(_write(tmp_path / "bad.csv", rows), [Phase("all", 0, 10)], block_size=128)
     (tmp_path / "short.csv").write_text("timestep_time;vehicle_id\n0.0;a\n")
     with pytest.raises(ConfigError, match="vehicle_speed"):
-        fcd_csv.scan(tmp_path / "short.csv", [Phase("all", 0, 10)])
+        fcd_scan.scan(tmp_path / "short.csv", [Phase("all", 0, 10)])
 
 
 def test_fcd_settings_are_validated_with_the_option_name():
@@ -158,8 +159,8 @@ def test_chunking_does_not_depend_on_the_record_batches(tmp_path):
     rows = _rows(200)
     path = _write(tmp_path / "f.csv", rows)
     phases = [Phase("all", 0.0, 100.0)]
-    a = fcd_csv.scan(path, phases, block_size=256, chunk_rows=50).metrics()
-    b = fcd_csv.scan(path, phases, block_size=4096, chunk_rows=50).metrics()
+    a = fcd_scan.scan(path, phases, block_size=256, chunk_rows=50).metrics()
+    b = fcd_scan.scan(path, phases, block_size=4096, chunk_rows=50).metrics()
     assert a == b  # bit for bit, whatever the batch sizes
 
 
@@ -167,6 +168,6 @@ def test_a_timestep_without_vehicles_is_no_vehicle(tmp_path):
     # SUMO's CSV writes a timestep without any vehicle as one row with an empty id (fcd device on few vehicles)
     path = tmp_path / "f.csv"
     path.write_text(HEADER + "0.000;a;T;10.0;b;20.0\n0.500;;;;;\n1.000;a;T;12.0;b;20.0\n")
-    (m,) = fcd_csv.scan(path, [Phase("all", 0.0, 10.0)]).metrics()
+    (m,) = fcd_scan.scan(path, [Phase("all", 0.0, 10.0)]).metrics()
     assert m.vehicles == 1 and m.v_avg_mps == pytest.approx(11.0)
     assert [s.vehicle_id for s in fcd_csv.iter_samples(path)] == ["a", "a"]

@@ -163,7 +163,7 @@ def test_own_model_takeover_follows_plain_sumo_trajectories(car_following, strai
     taken = run_settings({"sumocfg": str(cfg), "attack": "truth", "targets": spec, "window": "0:200", "follow_model": "own"},
                          tmp_path / "truth")
     assert len(taken.attacked) == 6
-    a, b = _speeds(plain.out_dir / "fcd.xml"), _speeds(taken.out_dir / "fcd.xml")
+    a, b = _speeds(plain.out_dir / "fcd.csv"), _speeds(taken.out_dir / "fcd.csv")
     cars = [k for k in a if k[0].startswith("c")]
     assert len(cars) > 300 and set(cars) <= set(b)
     worst = max(abs(a[k] - b[k]) for k in cars)
@@ -204,7 +204,7 @@ def test_taken_over_vehicle_stops_at_a_red_light_its_attack_does_not_hide(attack
                           tmp_path / attack)
     assert result.attacked == ("ego",) or list(result.attacked) == ["ego"]
     rows = defaultdict(list)
-    for s in iter_fcd(result.out_dir / "fcd.xml"):
+    for s in iter_fcd(result.out_dir / "fcd.csv"):
         rows[s.vehicle_id].append(s)
     ego = rows["ego"]
     during_red = [s for s in ego if s.time_s < 60]

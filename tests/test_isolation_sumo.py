@@ -65,7 +65,7 @@ def test_sigkill_of_the_run_process_is_a_one_line_error(tmp_path, previous_run):
     proc = _cli([*LONG, "--out", str(out)])
     try:
         deadline = time.monotonic() + 60
-        while not any(f.stat().st_size > 200_000 for f in out.glob(".run-*/fcd.xml")):  # SUMO is stepping
+        while not any(f.stat().st_size > 200_000 for f in out.glob(".run-*/fcd.csv")):  # SUMO is stepping
             assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
             time.sleep(0.05)
         (child,) = _children(proc.pid)

@@ -43,7 +43,7 @@ def _publish(out: Path) -> None:
     work.mkdir()
     (work / "fcd.xml").write_text("<new/>\n")
     (work / "ring.net.xml").write_text("<net/>\n")  # a work file, not an output
-    measured = SimpleNamespace(devices=None, metrics_rows=None, device_rows=None, metrics=[], energy_rows=[])
+    measured = SimpleNamespace(devices=None, metrics_rows=None, device_rows=None, metrics=[], energy_rows=[], fcd_file="fcd.xml")
     publish_run(out, work, {"new": True}, [Collision(1.5, "3", "2", "collision")], measured, [], 1.5)
 
 

@@ -224,6 +224,7 @@ def _assert_figure_draws_the_runs(runs: Path, out: Path) -> None:
     import matplotlib.pyplot as plt
 
     from sumo_attacks.reports import figures as figs
+    from sumo_attacks.run.fcd_metrics import find_fcd
     from sumo_attacks.sumo.fcd import iter_fcd
 
     kept: list = []
@@ -240,7 +241,7 @@ def _assert_figure_draws_the_runs(runs: Path, out: Path) -> None:
         rows = list(csv.DictReader(open(runs / f"ba_I_{pt}" / "collisions.csv")))
         contact = min(float(r["time_s"]) for r in rows if "1" in (r["collider"], r["victim"]))
         # the curve is the FCD's every PLOT_EVERY-th sample up to vehicle 1's first contact, then that contact
-        fcd = [(s.time_s, s.speed_mps) for s in iter_fcd(runs / f"ba_I_{pt}" / "fcd.xml")
+        fcd = [(s.time_s, s.speed_mps) for s in iter_fcd(find_fcd(runs / f"ba_I_{pt}"))
                if s.vehicle_id == "1" and s.time_s <= contact + 1e-9]
         expected = fcd[::figs.PLOT_EVERY] + ([fcd[-1]] if (len(fcd) - 1) % figs.PLOT_EVERY else [])
         assert list(line.get_xdata()) == pytest.approx([t for t, _ in expected])

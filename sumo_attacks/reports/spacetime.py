@@ -156,7 +156,14 @@ def ring_spacetime(run_dir: Path, every: int = SAMPLE_EVERY) -> SpaceTime:
     length = float((((run.summary or {}).get("config") or {}).get("ring") or {}).get("length_m", 300.0))
     edges = [f"e{i}" for i in range(RING_EDGES)]
     lengths = {e: length / RING_EDGES for e in edges}
-    return path_positions(iter_fcd(Path(run_dir) / "fcd.xml"), edges, lengths, run.contacts, every)
+    from sumo_attacks.run.fcd_metrics import find_fcd, iter_samples
+
+    fcd = find_fcd(Path(run_dir))
+    if fcd is None:
+        from sumo_attacks.core.errors import ConfigError
+
+        raise ConfigError(str(run_dir), "fcd", "the run folder keeps no FCD (run with --fcd keep or gzip)")
+    return path_positions(iter_samples(fcd), edges, lengths, run.contacts, every)
 
 
 def plot_ring_case(ev_dir: Path, ice_dir: Path, out_path: Path, title: str) -> dict[str, dict]:

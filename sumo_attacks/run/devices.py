@@ -185,7 +185,7 @@ class Devices:
             if per_vehicle is not None:
                 pass
             elif self.energy_source == "fcd":
-                per_vehicle = energy_per_vehicle(work / "fcd.xml", phases, step_length_s, electric_types=electric_vehicle_types(scenario))
+                per_vehicle = energy_per_vehicle(work / "fcd.xml", phases, step_length_s, electric_types=electric_vehicle_types(scenario))  # noqa: E501  (measure() reads CSV itself)
             else:
                 per_vehicle = energy_per_vehicle(work / EMISSION_FILE, phases, step_length_s)
             energy_rows = [r.row() for r in per_vehicle]

@@ -102,6 +102,8 @@ def peak_decel_from_fcd(path: Path, since_s: float | None) -> float:
     A line scan, not an XML parse (a tenth of the time on a ring run): the file is the run's own,
     written by SUMO into the work folder one element per line, never a user's file."""
     since = -math.inf if since_s is None else since_s - 1e-9
+    if Path(path).name.endswith((".csv", ".csv.gz")):
+        return _peak_decel_from_csv(Path(path), since)
     peak = 0.0
     on = since == -math.inf
     with open(path, encoding="utf-8", errors="replace") as f:
@@ -120,3 +122,18 @@ def peak_decel_from_fcd(path: Path, since_s: float | None) -> float:
                 peak = max(peak, float(value))
             tail = text[-_OVERLAP:]
     return peak
+
+
+def _peak_decel_from_csv(path: Path, since: float) -> float:
+    """peak_decel_from_fcd of SUMO's CSV FCD (`vehicle_acceleration`), streamed in record batches."""
+    import numpy as np
+
+    from sumo_attacks.sumo.fcd_csv import ACCELERATION, TIME, _batches, _floats
+
+    peak = 0.0
+    for batch in _batches(path, [TIME, ACCELERATION], 1 << 19):
+        t, a = _floats(batch, TIME), _floats(batch, ACCELERATION)
+        keep = (t >= since) & np.isfinite(a)
+        if keep.any():
+            peak = max(peak, float(-a[keep].min()))
+    return max(peak, 0.0)

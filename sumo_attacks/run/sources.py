@@ -104,7 +104,7 @@ class RingSource:
         from sumo_attacks.run.instruments import outcome_observers
 
         receivers = sorted({str(k) for k in scenario.fleet.acc_vehicles} | set(targets), key=lambda v: (len(v), v))
-        outcome = outcome_observers(self.config, fcd_file=work / "fcd.xml", collisions_file=work / "collisions.xml",
+        outcome = outcome_observers(self.config, fcd_file=work / self.fcd_name, collisions_file=work / "collisions.xml",
                                     receivers=receivers, idm_for=lambda vid: types[vid].idm)
         return Prepared(
             sumo_args=args,
@@ -222,7 +222,7 @@ class SumocfgSource:
 
         from sumo_attacks.run.instruments import outcome_observers
 
-        outcome = outcome_observers(config, fcd_file=work / "fcd.xml" if self.fcd_scope != "none" else None,
+        outcome = outcome_observers(config, fcd_file=work / self.fcd_name if self.fcd_scope != "none" else None,
                                     collisions_file=collision_file)
         return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file, observers=outcome,
                         engine_options={"delta_of": cfg.delta_of,

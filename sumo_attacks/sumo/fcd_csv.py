@@ -28,6 +28,7 @@ MIN_SPEED_FOR_THW_MPS = 0.1  # as sumo_attacks.run.metrics
 
 TIME, ID, TYPE, SPEED, POS, LANE = "timestep_time", "vehicle_id", "vehicle_type", "vehicle_speed", "vehicle_pos", "vehicle_lane"
 LEADER, GAP, FUEL, ELECTRICITY = "vehicle_leaderID", "vehicle_leaderGap", "vehicle_fuel", "vehicle_electricity"
+ACCELERATION = "vehicle_acceleration"
 _NUMBERS = (TIME, SPEED, POS, GAP, FUEL, ELECTRICITY)
 _STRINGS = (ID, TYPE, LEADER, LANE)
 
