@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Sequence
 
 from sumo_attacks.campaigns.experiments import BASELINE, POWERTRAINS, TABLE_FAMILY, family
+from sumo_attacks.reports.png import save_png
 from sumo_attacks.reports.run_folder import RunFolder, Series
 
 #: (family key, scenario) of every figure: the baseline in Scenario III and each attack in the
@@ -121,13 +122,7 @@ def plot_figure(ev_dir: Path, ice_dir: Path, out_path: Path, title: str) -> Path
         ax.set_xlabel("")
     fig.suptitle(title, fontsize=12)
     fig.tight_layout()
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(f".{out_path.stem}.part.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(out_path)
-    return out_path
+    return save_png(fig, out_path)
 
 
 def figure_name(family_key: str, scenario: str) -> str:

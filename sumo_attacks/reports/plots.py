@@ -13,6 +13,7 @@ from typing import Any, Sequence
 
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.stats import mean_interval, wilson_interval
+from sumo_attacks.reports.png import save_png
 
 KINDS = ("heatmap", "curve", "onset")
 
@@ -140,16 +141,8 @@ def _figure(nplots: int = 1):
 
 
 def _save(fig, out: Path) -> Path:
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.part{out.suffix}")
     fig.tight_layout()
-    fig.savefig(tmp, dpi=120)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    tmp.replace(out)
-    return out
+    return save_png(fig, out, dpi=120)
 
 
 def heatmap_label(value: str, ns) -> str:

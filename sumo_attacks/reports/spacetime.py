@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.reports.png import save_png
 from sumo_attacks.sumo.fcd import FcdSample, iter_fcd
 
 #: draw every SAMPLE_EVERY-th FCD sample (30 Hz -> 6 Hz: dense enough for the eye, a fifth of the points)
@@ -138,12 +139,7 @@ def plot_spacetime(panels: Sequence[tuple[str, SpaceTime]], out_path: Path, titl
         fig.colorbar(sc, ax=list(axes[0]), label="speed (m/s)", shrink=0.9)
     if title:
         fig.suptitle(title, fontsize=12)
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(f".{out_path.stem}.part.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(out_path)
+    save_png(fig, out_path)
     return drawn
 
 
@@ -160,8 +156,6 @@ def ring_spacetime(run_dir: Path, every: int = SAMPLE_EVERY) -> SpaceTime:
 
     fcd = find_fcd(Path(run_dir))
     if fcd is None:
-        from sumo_attacks.core.errors import ConfigError
-
         raise ConfigError(str(run_dir), "fcd", "the run folder keeps no FCD (run with --fcd keep or gzip)")
     return path_positions(iter_samples(fcd), edges, lengths, run.contacts, every)
 

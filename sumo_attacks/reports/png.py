@@ -1,0 +1,17 @@
+"""Writing a matplotlib figure as a PNG atomically (a half-written figure is never seen), then closing it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def save_png(fig, out_path: Path, dpi: int = 110) -> Path:
+    import matplotlib.pyplot as plt  # only drawing code calls this: matplotlib is already loaded
+
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_path.with_name(f".{out_path.stem}.part{out_path.suffix}")
+    fig.savefig(tmp, dpi=dpi)
+    plt.close(fig)
+    tmp.replace(out_path)
+    return out_path
