@@ -20,8 +20,10 @@ BASE_MODE = 24  # right of way and red lights on, safe speed off
 class _OwnModelSession:
     """The calls the controller makes with follow_model "own", answered from one fixed perception."""
 
-    def __init__(self, perception: Perception, stateless: bool = True, limit=None, foe: bool = False):
+    def __init__(self, perception: Perception, stateless: bool = True, limit=None, foe: bool = False, dawdle_mps: float = 0.0):
         self.perception, self.stateless, self.limit, self.foe = perception, stateless, limit, foe
+        self.dawdle_mps = dawdle_mps  # what the own model's dawdling takes off every plan
+        self.planned: list[float] = []
         self.time_s, self.step_length_s = perception.time_s, DT_S
         self.modes: list[int] = []
         self.commanded: list[float] = []
@@ -45,6 +47,10 @@ class _OwnModelSession:
 
     def junction_limit(self, vid, speed, dt, commanded_mps=None):
         return self.limit, self.foe
+
+    def dawdle(self, vid, speed, planned, dt):
+        self.planned.append(planned)
+        return max(0.0, planned - self.dawdle_mps)
 
     def take_over(self, vid, speed_mode):
         self.modes.append(speed_mode)
@@ -90,3 +96,18 @@ def test_junction_limit_caps_the_command_unless_a_foe_turns_safe_speed_on():
     foe = _drive("truth", limit=4.0, foe=True)
     assert foe.commanded == [pytest.approx(10.0)]  # SUMO's own approach (safe speed) caps it instead
     assert foe.modes[-1] == BASE_MODE | 1
+
+
+def test_the_command_is_dawdled_after_the_junction_limit_and_keeps_safe_speed_on():
+    # truth plans min(10 + 1.3, 8 + 2) = 10, a red light allows 6: dawdling starts from 6, as in SUMO (its plan
+    # v_max holds the junction's stop speed), and the dawdled 5.5 is sent, under safe speed (no faster than the truth's)
+    session = _drive("truth", limit=6.0, dawdle_mps=0.5)
+    assert session.planned == [pytest.approx(6.0)]
+    assert session.commanded == [pytest.approx(5.5)]
+    assert session.modes[-1] == BASE_MODE | 1
+
+
+def test_an_attack_command_is_dawdled_too():
+    faster = _drive("ba").commanded[0]
+    session = _drive("ba", dawdle_mps=0.5)
+    assert session.commanded == [pytest.approx(faster - 0.5)]

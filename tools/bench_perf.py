@@ -7,6 +7,9 @@ Prints, in one run, as a table with the command beside each figure:
       bare sumo without FCD, bare sumo writing the plug-in's FCD (CSV, same attributes),
       the plug-in's default (`run --sumocfg`, BA on 5 %: FCD as CSV + metrics) and its --no-fcd;
     ratios per pair (plug-in default / bare with FCD, --no-fcd / bare without), their median;
+  * the floors under those ratios, paired with bare sumo the same way: a plain libsumo loop in
+    Python (no plug-in: SUMO in-process, its import and start), and the plug-in with `--attack
+    none --no-fcd` (everything but the commands: start-up, target draw, collisions, outputs);
   * peak RSS of the plug-in's default run at --end and at --long-end s (os.wait4 of the process);
   * `sumo-attacks reproduce --workers 2`: wall time and the size of its folder (du -sh).
 
@@ -57,6 +60,7 @@ def build(folder: Path, o: argparse.Namespace) -> Path:
                     "-b", "0", "-e", f"{end:g}", "-p", f"{o.period:g}", "--seed", "42", "--fringe-factor", "5", "--validate"],
                    cwd=folder, check=True, capture_output=True)
     cfg = folder / "grid.sumocfg"
+    (folder / "libsumo_loop.py").write_text(LIBSUMO_LOOP)
     cfg.write_text(f"""<configuration>
   <input><net-file value="grid.net.xml"/><route-files value="routes.rou.xml"/></input>
   <time><begin value="0"/><end value="{o.end:g}"/><step-length value="{o.step_length:g}"/></time>
@@ -65,6 +69,18 @@ def build(folder: Path, o: argparse.Namespace) -> Path:
 </configuration>
 """)
     return cfg
+
+
+#: a plain libsumo loop (the floor of any plug-in in Python): python libsumo_loop.py END SUMO_ARGS...
+LIBSUMO_LOOP = """import sys
+import libsumo
+
+end = float(sys.argv[1])
+libsumo.start(["sumo", *sys.argv[2:]])
+while libsumo.simulation.getMinExpectedNumber() > 0 and libsumo.simulation.getTime() < end - 1e-9:
+    libsumo.simulationStep()
+libsumo.close()
+"""
 
 
 def measure(cmd: list[str]) -> tuple[float, float]:
@@ -101,8 +117,8 @@ def main(o: argparse.Namespace) -> int:
     bare = [sumo, "-c", str(cfg), *COLLISION_OPTIONS, "--collision-output", str(folder / "bare-collisions.xml"), "--seed", "1", *end_args]
     bare_fcd = bare + fcd_options(folder / "bare-fcd.csv", 1000.0)
 
-    def plugin(out: str, *extra: str, end: float = o.end) -> list[str]:
-        return [python, "-m", "sumo_attacks", "run", "--sumocfg", str(cfg), "--attack", o.attack, "--targets", f"fraction:{o.fraction:g}",
+    def plugin(out: str, *extra: str, end: float = o.end, attack: str = o.attack) -> list[str]:
+        return [python, "-m", "sumo_attacks", "run", "--sumocfg", str(cfg), "--attack", attack, "--targets", f"fraction:{o.fraction:g}",
                 "--window", f"{end / 10:g}:{end * 0.9:g}", "--seed", "1", "--out", str(folder / out), *extra, "--", "--end", f"{end:g}"]
 
     variants = {
@@ -110,6 +126,8 @@ def main(o: argparse.Namespace) -> int:
         "bare sumo, FCD (CSV)": bare_fcd,
         "plug-in default (FCD CSV + metrics)": plugin("out-default"),
         "plug-in --no-fcd": plugin("out-nofcd", "--no-fcd"),
+        "floor: plain libsumo loop, no FCD": [python, str(folder / "libsumo_loop.py"), f"{o.end:g}", *bare[1:]],
+        "floor: plug-in --attack none --no-fcd": plugin("out-none", "--no-fcd", attack="none"),
     }
     names = list(variants)
     walls: dict[str, list[float]] = {k: [] for k in names}
@@ -119,6 +137,7 @@ def main(o: argparse.Namespace) -> int:
             walls[name].append(measure(variants[name])[0])
     ratio_default = [a / b for a, b in zip(walls[names[2]], walls[names[1]])]
     ratio_nofcd = [a / b for a, b in zip(walls[names[3]], walls[names[0]])]
+    ratio_floors = {name: [a / b for a, b in zip(walls[name], walls[names[0]])] for name in names[4:]}
 
     rss = {}
     if o.long_end:
@@ -145,6 +164,9 @@ def main(o: argparse.Namespace) -> int:
           f"({', '.join(f'{x:.3f}' for x in ratio_default)}; target 1.15x) |")
     print(f"| plug-in --no-fcd / bare sumo without FCD | `{here}` | {statistics.median(ratio_nofcd):.3f}x median of pairs "
           f"({', '.join(f'{x:.3f}' for x in ratio_nofcd)}; target 1.10x) |")
+    for name, ratios in ratio_floors.items():
+        print(f"| {name} / bare sumo without FCD | `{here}` | {statistics.median(ratios):.3f}x median of pairs "
+              f"({', '.join(f'{x:.3f}' for x in ratios)}) |")
     if rss:
         a, b = rss[o.end], rss[o.long_end]
         print(f"| peak RSS, plug-in default, {o.end:g} s vs {o.long_end:g} s | `{here}` | {a:.0f} MiB vs {b:.0f} MiB ({b / a:.2f}x; target 1.2x) |")

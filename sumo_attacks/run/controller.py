@@ -183,6 +183,12 @@ class AttackController:
             if limit is not None and limit < speed and not (foe and own):
                 speed = limit
                 accel = (speed - now.speed_mps) / dt
+        if safe is not None:  # the own model's dawdling (Krauss sigma), which SUMO skips for a commanded vehicle
+            dawdled = session.dawdle(vid, now.speed_mps, speed, dt)
+            if dawdled != speed:
+                speed = dawdled
+                accel = (speed - now.speed_mps) / dt
+        if self.junction_rules:
             mode = self.speed_mode | 1 if foe else self.speed_mode  # safe speed on while a junction foe is listed
             if own and speed <= safe + SAFE_SPEED_TOLERANCE_MPS:
                 # safe speed also on while the command is no faster than SUMO's own safe speed for the true

@@ -42,7 +42,7 @@ class AttackEngine(StepListener):
         idm_for: Callable[[str], IdmParams] | None = None,
         emergency_decel_mps2: float | None = None,
         delta_of: Callable[[str], float] | None = None,
-        model_of: Callable[[str], str | None] | None = None,
+        vtype_of: Callable[[str], object | None] | None = None,
         observers: Sequence = (),
         control_baseline: bool = False,
         cacc=None,
@@ -59,8 +59,8 @@ class AttackEngine(StepListener):
         self.selector = None if targets is not None else TargetSelector(plan.target_spec)
         self._params: dict[str, dict] = {}
         self._delta_of = delta_of
-        if model_of is not None:  # vType id -> its carFollowModel, where the files name it (own follow model)
-            session.model_of = model_of
+        if vtype_of is not None:  # vType id -> its VTypeInfo, where the files define it (own follow model)
+            session.vtype_of = vtype_of
         self.collisions: list[dict] = []  # first report of each (collider, victim) pair
         self._pairs: set[tuple[str, str]] = set()
         self.observers = list(observers)

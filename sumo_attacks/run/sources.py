@@ -222,7 +222,7 @@ class SumocfgSource:
                                     collisions_file=collision_file)
         return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file, observers=outcome,
                         engine_options={"delta_of": cfg.delta_of,
-                                        "model_of": lambda t: cfg.vtypes[t].car_follow_model if t in cfg.vtypes else None})
+                                        "vtype_of": cfg.vtypes.get})
 
     def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:
         targeted_ids = engine.targeted

@@ -10,8 +10,10 @@ measured behind each rule.
 from __future__ import annotations
 
 import math
+import random
 
 from sumo_attacks.core.approach import free_speed_mps
+from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
 
 FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
 TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
@@ -34,7 +36,9 @@ class OwnModel:
         self._decel_mps2: dict[str, float] = {}
         self._free_road_generic: dict[str, bool] = {}
         self._stateless: dict[str, bool] = {}
-        self._loaded_models: dict[str, str] | None = None  # attach: vType id -> carFollowModel of the loaded files
+        self._loaded_vtypes: dict | None = None  # attach: vType id -> VTypeInfo of the loaded files
+        self._dawdle: dict[str, tuple | None] = {}  # vehicle id -> (model, sigma, accel, decel, its random stream), None: none
+        self._seed: str | None = None  # SUMO's --seed, which seeds the dawdling streams
         self._models_read = False
         self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
@@ -55,6 +59,7 @@ class OwnModel:
         self._yielding.discard(vehicle_id)
         self._free_road_generic.pop(vehicle_id, None)
         self._stateless.pop(vehicle_id, None)
+        self._dawdle.pop(vehicle_id, None)
 
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
@@ -71,7 +76,7 @@ class OwnModel:
         min_gap, _ = self._session._static(vehicle_id)
         cap = self._session.speed_cap_mps(vehicle_id)
         if cap is None:
-            cap = v.getAllowedSpeed(vehicle_id) * v.getSpeedFactor(vehicle_id)
+            cap = v.getAllowedSpeed(vehicle_id)  # already times the speedFactor (session.speed_cap_mps)
         accel = self._accel_mps2.get(vehicle_id)
         if accel is None:
             accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
@@ -88,8 +93,7 @@ class OwnModel:
     def _generic_free_road(self, vehicle_id: str) -> bool:
         got = self._free_road_generic.get(vehicle_id)
         if got is None:
-            model = self._session.model_of(self._api.vehicle.getTypeID(vehicle_id)) if self._session.model_of is not None else None
-            got = self._free_road_generic[vehicle_id] = model in GENERIC_FREE_ROAD_MODELS
+            got = self._free_road_generic[vehicle_id] = self._model(vehicle_id) in GENERIC_FREE_ROAD_MODELS
         return got
 
     def safe_speed_matches(self, vehicle_id: str) -> bool:
@@ -97,18 +101,61 @@ class OwnModel:
         vType's model is known (from the input files) and keeps no state (STATELESS_MODELS)."""
         got = self._stateless.get(vehicle_id)
         if got is None:
-            type_id = self._api.vehicle.getTypeID(vehicle_id)
-            if self._session.model_of is not None:
-                model = self._session.model_of(type_id) or DEFAULT_MODEL
-            else:  # attach: the vTypes of the files SUMO loaded (TraCI does not report a vType's model)
-                if not self._models_read:
-                    self._loaded_models, self._models_read = self._read_loaded_models(), True
-                model = None if self._loaded_models is None else self._loaded_models.get(type_id, DEFAULT_MODEL)
-            got = self._stateless[vehicle_id] = model in STATELESS_MODELS
+            got = self._stateless[vehicle_id] = self._model(vehicle_id) in STATELESS_MODELS
         return got
 
-    def _read_loaded_models(self) -> dict[str, str] | None:
-        """vType id -> carFollowModel, from the route and additional files SUMO loaded; None when unreadable."""
+    def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float) -> float:
+        """The command of a vehicle whose own model dawdles (Krauss, sigma > 0: core/dawdle.py),
+        dawdled as SUMO would dawdle it, from a random stream of its own seeded by SUMO's --seed and
+        its id; planned_mps unchanged for every other vehicle. SUMO does not dawdle a vehicle it is
+        given a speed to (docs/porting.md)."""
+        got = self._dawdle.get(vehicle_id, False)
+        if got is False:
+            got = self._dawdle[vehicle_id] = self._dawdler(vehicle_id, dt_s)
+        if got is None:
+            return planned_mps
+        model, sigma, accel, decel, stream = got
+        return dawdled_speed_mps(model, speed_mps, planned_mps, sigma, accel, decel, dt_s, stream.random())
+
+    def _dawdler(self, vehicle_id: str, dt_s: float) -> tuple | None:
+        model = self._model(vehicle_id)
+        if model not in DAWDLING_MODELS:
+            return None
+        v = self._api.vehicle
+        sigma = v.getImperfection(vehicle_id)
+        info = self._vtype(v.getTypeID(vehicle_id))
+        sigma_step = (info.attributes.get("sigmaStep") if info is not None else None) or None
+        if sigma <= 0.0 or (sigma_step is not None and abs(float(sigma_step) - dt_s) > 1e-9):
+            return None  # no dawdling, or a sigmaStep other than the step (not modelled)
+        if self._seed is None:
+            self._seed = self._api.simulation.getOption("seed")
+        accel = self._accel_mps2.get(vehicle_id)
+        if accel is None:
+            accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
+        return model, sigma, accel, self._decel(vehicle_id), random.Random(f"dawdle:{self._seed}:{vehicle_id}")
+
+    def _model(self, vehicle_id: str) -> str | None:
+        """The carFollowModel of the vehicle's vType as its files name it (SUMO's default Krauss when
+        they name none); None when the files are not known (TraCI does not report it)."""
+        type_id = self._api.vehicle.getTypeID(vehicle_id)
+        if self._session.vtype_of is None and self._read_loaded_vtypes() is None:
+            return None
+        info = self._vtype(type_id)
+        return info.car_follow_model if info is not None else DEFAULT_MODEL
+
+    def _vtype(self, type_id: str):
+        """The VTypeInfo (sumo/sumocfg.py) of a vType of the input files, or None."""
+        if self._session.vtype_of is not None:
+            return self._session.vtype_of(type_id)
+        loaded = self._read_loaded_vtypes()
+        return loaded.get(type_id) if loaded is not None else None
+
+    def _read_loaded_vtypes(self) -> dict | None:
+        """attach: vType id -> VTypeInfo, from the route and additional files SUMO loaded (read once);
+        None when unreadable."""
+        if self._models_read:
+            return self._loaded_vtypes
+        self._models_read = True
         from pathlib import Path
 
         from sumo_attacks.sumo.sumocfg import _read_demand
@@ -116,10 +163,10 @@ class OwnModel:
         try:
             files = [Path(f) for option in ("route-files", "additional-files")
                      for f in self._api.simulation.getOption(option).split(",") if f.strip()]
-            vtypes = _read_demand(tuple(files))[0]
+            self._loaded_vtypes = _read_demand(tuple(files))[0]
         except Exception:  # noqa: BLE001 - an older SUMO, a file gone or unreadable: the model stays unknown
-            return None
-        return {type_id: info.car_follow_model for type_id, info in vtypes.items()}
+            self._loaded_vtypes = None
+        return self._loaded_vtypes
 
     def _lane_length(self, lane: str) -> float:
         got = self._lane_length_m.get(lane)
@@ -259,7 +306,7 @@ class OwnModel:
         horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
         if seen > horizon:  # the next lane is beyond braking distance: the loop below would stop at once
             return None, None
-        factor = self._session._speed_factor.get(vehicle_id) or v.getSpeedFactor(vehicle_id)
+        factor = self._session.speed_factor(vehicle_id)
         max_speed = v.getMaxSpeed(vehicle_id)
         floor = max(0.0, speed_mps - decel * dt_s)
         limit = None

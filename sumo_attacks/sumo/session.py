@@ -58,7 +58,7 @@ class SumoSession:
         self._length_m: dict[str, float] = {}
         self._errors: tuple[type[BaseException], ...] = ()
         self._speed_factor: dict[str, float] = {}
-        self.model_of = None  # vType id -> carFollowModel name (or None), when the input files are known
+        self.vtype_of = None  # vType id -> its VTypeInfo (sumo/sumocfg.py) or None, when the input files are known
         self.own_model = OwnModel(self)
         self._now_s: float | None = None
         self._step_length_s: float | None = None
@@ -342,16 +342,19 @@ class SumoSession:
         return lane if lane is not None else self._api.vehicle.getLaneID(vehicle_id)
 
     def speed_cap_mps(self, vehicle_id: str) -> float | None:
-        """The lane's speed limit for this vehicle times its speedFactor (SUMO's cap on its desired
-        speed), from the subscription of a watched vehicle; None when it is not watched or gone."""
+        """SUMO's cap on the vehicle's desired speed: its allowed speed on its lane as SUMO reports it
+        (the lane's limit for its vClass times its speedFactor, at most its vType's maxSpeed: TraCI's
+        allowed speed already holds both, tests/test_speed_cap_sumo.py), from the subscription of a
+        watched vehicle; None when it is not watched or gone."""
         results = self._subscription_results(vehicle_id) if vehicle_id in self._watched else None
-        allowed = results.get(traci_constants().VAR_ALLOWED_SPEED) if results else None
-        if allowed is None:
-            return None
+        return results.get(traci_constants().VAR_ALLOWED_SPEED) if results else None
+
+    def speed_factor(self, vehicle_id: str) -> float:
+        """The vehicle's speedFactor (drawn once, at its insertion)."""
         factor = self._speed_factor.get(vehicle_id)
         if factor is None:
             factor = self._speed_factor[vehicle_id] = self._api.vehicle.getSpeedFactor(vehicle_id)
-        return allowed * factor
+        return factor
 
     def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
         """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO reports it.
@@ -405,6 +408,9 @@ class SumoSession:
     def follow_speed(self, vehicle_id: str, speed_mps: float, gap_m: float, leader_speed_mps: float, leader_id: str,
                      dt_s: float) -> float:
         return self.own_model.follow_speed(vehicle_id, speed_mps, gap_m, leader_speed_mps, leader_id, dt_s)
+
+    def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float) -> float:
+        return self.own_model.dawdle(vehicle_id, speed_mps, planned_mps, dt_s)
 
     def own_safe_speed_matches(self, vehicle_id: str) -> bool:
         return self.own_model.safe_speed_matches(vehicle_id)
