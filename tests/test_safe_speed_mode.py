@@ -20,8 +20,10 @@ BASE_MODE = 24  # right of way and red lights on, safe speed off
 class _OwnModelSession:
     """The calls the controller makes with follow_model "own", answered from one fixed perception."""
 
-    def __init__(self, perception: Perception, stateless: bool = True, limit=None, foe: bool = False, dawdle_mps: float = 0.0):
+    def __init__(self, perception: Perception, stateless: bool = True, limit=None, foe: bool = False, dawdle_mps: float = 0.0,
+                 held_accel_mps2: float | None = None):
         self.perception, self.stateless, self.limit, self.foe = perception, stateless, limit, foe
+        self.held_accel_mps2 = held_accel_mps2  # not None: the step is not one of the car's action points
         self.dawdle_mps = dawdle_mps  # what the own model's dawdling takes off every plan
         self.planned: list[float] = []
         self.time_s, self.step_length_s = perception.time_s, DT_S
@@ -47,6 +49,12 @@ class _OwnModelSession:
 
     def junction_limit(self, vid, speed, dt, commanded_mps=None):
         return self.limit, self.foe
+
+    def acts_now(self, vid, time_s, dt):
+        return self.held_accel_mps2 is None
+
+    def acceleration_mps2(self, vid):
+        return self.held_accel_mps2
 
     def dawdle(self, vid, speed, planned, dt):
         self.planned.append(planned)
@@ -111,3 +119,10 @@ def test_an_attack_command_is_dawdled_too():
     faster = _drive("ba").commanded[0]
     session = _drive("ba", dawdle_mps=0.5)
     assert session.commanded == [pytest.approx(faster - 0.5)]
+
+
+def test_between_action_points_the_car_keeps_its_acceleration_undawdled_under_safe_speed():
+    session = _drive("ba", held_accel_mps2=-1.0, dawdle_mps=0.5)  # the attack would make it faster: it is not asked
+    assert session.commanded == [pytest.approx(10.0 - 1.0 * DT_S)]
+    assert session.planned == []  # no dawdling between action points
+    assert session.modes[-1] == BASE_MODE | 1

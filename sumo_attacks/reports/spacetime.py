@@ -109,6 +109,7 @@ def plot_spacetime(panels: Sequence[tuple[str, SpaceTime]], out_path: Path, titl
     """One panel per (title, SpaceTime), side by side, sharing the colour scale; returns, per panel title,
     the points drawn ({"points": [(t, x, v), ...], "contacts": [(t, x), ...]}) read back from the artists."""
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -132,9 +133,8 @@ def plot_spacetime(panels: Sequence[tuple[str, SpaceTime]], out_path: Path, titl
         ax.set_xlabel("time (s)")
         ax.set_ylim(0, st.length_m or None)
         ax.grid(True, lw=0.3, alpha=0.5)
-        offsets = sc.get_offsets()
-        colours = sc.get_array()
-        drawn[name] = {"points": [(float(a), float(b), float(v)) for (a, b), v in zip(offsets, colours)],
+        offsets, colours = np.asarray(sc.get_offsets(), dtype=float), np.asarray(sc.get_array(), dtype=float)
+        drawn[name] = {"points": list(zip(offsets[:, 0].tolist(), offsets[:, 1].tolist(), colours.tolist())) if len(colours) else [],
                        "contacts": list(zip(map(float, marks.get_xdata()), map(float, marks.get_ydata())))}
         if ct or window_s:
             ax.legend(fontsize=7, loc="upper right")

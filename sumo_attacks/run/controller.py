@@ -133,6 +133,7 @@ class AttackController:
     def _command(self, vid: str, now: Perception, history: History, session, dt: float) -> None:
         perceived = received = self.attack.perceive(now, history, self._onset[vid])
         safe = None  # follow model "own": its speed for the true input (SUMO's own safe speed for the leader)
+        acting = True  # follow model "own": the step is one of the vehicle's action points (it plans anew)
         fallback = self.policy(vid, now, received) if self.policy is not None else None
         if fallback is not None:
             perceived = fallback.perceived
@@ -142,6 +143,12 @@ class AttackController:
         elif self.follow_model == "cacc":
             speed = self.cacc.command(vid, now, perceived, history, session, dt)
             accel = (speed - now.speed_mps) / dt
+        elif self.follow_model == "own" and fallback is None and not session.acts_now(vid, now.time_s, dt):
+            # between its action points (vType actionStepLength) SUMO's own model keeps its acceleration
+            # and plans nothing new, so no dawdling; safe speed stays on (docs/porting.md)
+            speed = max(0.0, now.speed_mps + session.acceleration_mps2(vid) * dt)
+            accel = (speed - now.speed_mps) / dt
+            safe, acting = speed, False
         elif self.follow_model == "own" and fallback is None:
             leader = now.chain[1].vehicle_id if len(now.chain) > 1 else ""
             xi = self.emergency_decel_for(vid) if self.emergency_decel_for is not None else self.emergency_decel_mps2
@@ -183,7 +190,7 @@ class AttackController:
             if limit is not None and limit < speed and not (foe and own):
                 speed = limit
                 accel = (speed - now.speed_mps) / dt
-        if safe is not None:  # the own model's dawdling (Krauss sigma), which SUMO skips for a commanded vehicle
+        if safe is not None and acting:  # the own model's dawdling (Krauss sigma), which SUMO skips for a commanded vehicle
             dawdled = session.dawdle(vid, now.speed_mps, speed, dt)
             if dawdled != speed:
                 speed = dawdled

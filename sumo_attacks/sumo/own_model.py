@@ -39,6 +39,7 @@ class OwnModel:
         self._loaded_vtypes: dict | None = None  # attach: vType id -> VTypeInfo of the loaded files
         self._dawdle: dict[str, tuple | None] = {}  # vehicle id -> (model, sigma, accel, decel, its random stream), None: none
         self._seed: str | None = None  # SUMO's --seed, which seeds the dawdling streams
+        self._action_step_s: dict[str, float] = {}  # vehicle id -> its actionStepLength
         self._models_read = False
         self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
@@ -60,6 +61,7 @@ class OwnModel:
         self._free_road_generic.pop(vehicle_id, None)
         self._stateless.pop(vehicle_id, None)
         self._dawdle.pop(vehicle_id, None)
+        self._action_step_s.pop(vehicle_id, None)
 
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
@@ -116,6 +118,23 @@ class OwnModel:
             return planned_mps
         model, sigma, accel, decel, stream = got
         return dawdled_speed_mps(model, speed_mps, planned_mps, sigma, accel, decel, dt_s, stream.random())
+
+    def acts_now(self, vehicle_id: str, time_s: float, dt_s: float) -> bool:
+        """Whether the step from time_s is one of the vehicle's action points: every step, unless its
+        vType's actionStepLength is longer than the step; then SUMO's model plans anew only every
+        actionStepLength (counted from getLastActionTime, in SUMO's whole milliseconds) and keeps its
+        acceleration in between."""
+        action_s = self._action_step_s.get(vehicle_id)
+        if action_s is None:
+            action_s = self._action_step_s[vehicle_id] = self._api.vehicle.getActionStepLength(vehicle_id)
+        if action_s <= dt_s + 1e-9:
+            return True
+        since_ms = round((time_s - self._api.vehicle.getLastActionTime(vehicle_id)) * 1000.0)
+        return since_ms % round(action_s * 1000.0) == 0
+
+    def acceleration_mps2(self, vehicle_id: str) -> float:
+        """The vehicle's acceleration over the last step, as SUMO reports it."""
+        return self._api.vehicle.getAcceleration(vehicle_id)
 
     def _dawdler(self, vehicle_id: str, dt_s: float) -> tuple | None:
         model = self._model(vehicle_id)

@@ -412,6 +412,12 @@ class SumoSession:
     def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float) -> float:
         return self.own_model.dawdle(vehicle_id, speed_mps, planned_mps, dt_s)
 
+    def acts_now(self, vehicle_id: str, time_s: float, dt_s: float) -> bool:
+        return self.own_model.acts_now(vehicle_id, time_s, dt_s)
+
+    def acceleration_mps2(self, vehicle_id: str) -> float:
+        return self.own_model.acceleration_mps2(vehicle_id)
+
     def own_safe_speed_matches(self, vehicle_id: str) -> bool:
         return self.own_model.safe_speed_matches(vehicle_id)
 

@@ -1,0 +1,49 @@
+"""A vType whose actionStepLength is longer than the step: SUMO's own model plans only at its action
+points and keeps its acceleration in between; a taken-over vehicle does the same (run/controller.py).
+
+One car (actionStepLength 1 s, 0.25 s steps, no randomness) behind a leader that stops 10 s: `truth`
+drives plain SUMO's trajectory. Before, the controller re-planned every step: 0.76 m/s apart.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from generated_nets import binary, write_sumocfg
+from sumo_attacks.run.runner import run_settings
+from sumo_attacks.sumo.fcd import iter_fcd
+
+pytestmark = pytest.mark.sumo
+
+
+@pytest.fixture(scope="module")
+def road(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("asl")
+    (d / "r.nod.xml").write_text('<nodes><node id="A" x="0" y="0"/><node id="B" x="2000" y="0"/></nodes>')
+    (d / "r.edg.xml").write_text('<edges><edge id="AB" from="A" to="B" numLanes="1" speed="30"/></edges>')
+    subprocess.run([binary("netconvert"), "-n", "r.nod.xml", "-e", "r.edg.xml", "-o", "r.net.xml"], cwd=d, check=True, capture_output=True)
+    (d / "r.rou.xml").write_text(
+        '<routes><vType id="lead" sigma="0" speedDev="0" accel="2.6" decel="4.5" maxSpeed="20"/>'
+        '<vType id="car" sigma="0" speedDev="0" accel="2.6" decel="4.5" maxSpeed="33" actionStepLength="1.0"/>'
+        '<route id="r" edges="AB"/>'
+        '<vehicle id="L" type="lead" route="r" depart="0" departSpeed="max"><stop lane="AB_0" endPos="800" duration="10"/></vehicle>'
+        '<vehicle id="c" type="car" route="r" depart="4" departSpeed="max"/></routes>')
+    return write_sumocfg(d, "r.net.xml", "r.rou.xml", 80, step_length_s=0.25)
+
+
+def _speeds(fcd: Path) -> dict[float, float]:
+    return {s.time_s: s.speed_mps for s in iter_fcd(fcd) if s.vehicle_id == "c"}
+
+
+def test_a_taken_over_car_acts_only_at_its_action_points(road, tmp_path):
+    common = {"sumocfg": str(road), "targets": "type:car", "window": "0:80"}
+    plain = run_settings({**common, "attack": "none"}, tmp_path / "plain")
+    truth = run_settings({**common, "attack": "truth"}, tmp_path / "truth")
+    assert truth.attacked == ("c",)
+    a, b = _speeds(plain.out_dir / "fcd.csv"), _speeds(truth.out_dir / "fcd.csv")
+    assert len(a) > 250 and set(a) == set(b)
+    assert max(abs(a[t] - b[t]) for t in a) <= 1e-6
+    assert min(a.values()) < 0.1 < 19.0 < max(a.values())  # it cruised, queued behind the stop and left
