@@ -47,3 +47,7 @@ def test_a_taken_over_car_acts_only_at_its_action_points(road, tmp_path):
     assert len(a) > 250 and set(a) == set(b)
     assert max(abs(a[t] - b[t]) for t in a) <= 1e-6
     assert min(a.values()) < 0.1 < 19.0 < max(a.values())  # it cruised, queued behind the stop and left
+    # run.json counts the commands: one per step the car is in the window (each state of it in the FCD but
+    # the last, after which the run ends), none without an attack
+    assert truth.summary["commands"] == len(b) - 1
+    assert plain.summary["commands"] == 0

@@ -10,6 +10,9 @@ Prints, in one run, as a table with the command beside each figure:
   * the floors under those ratios, paired with bare sumo the same way: a plain libsumo loop in
     Python (no plug-in: SUMO in-process, its import and start), and the plug-in with `--attack
     none --no-fcd` (everything but the commands: start-up, target draw, collisions, outputs);
+  * the plug-in with `--attack truth --no-fcd`: every command, but the traffic of plain SUMO (an
+    attack's own collisions and jams also make SUMO's part slower), and the plug-in's cost per
+    command, (truth - none) / the commands of the truth run (run.json);
   * peak RSS of the plug-in's default run at --end and at --long-end s (os.wait4 of the process);
   * `sumo-attacks reproduce --workers 2`: wall time and the size of its folder (du -sh).
 
@@ -128,6 +131,7 @@ def main(o: argparse.Namespace) -> int:
         "plug-in --no-fcd": plugin("out-nofcd", "--no-fcd"),
         "floor: plain libsumo loop, no FCD": [python, str(folder / "libsumo_loop.py"), f"{o.end:g}", *bare[1:]],
         "floor: plug-in --attack none --no-fcd": plugin("out-none", "--no-fcd", attack="none"),
+        "plug-in --attack truth --no-fcd": plugin("out-truth", "--no-fcd", attack="truth"),
     }
     names = list(variants)
     walls: dict[str, list[float]] = {k: [] for k in names}
@@ -164,9 +168,16 @@ def main(o: argparse.Namespace) -> int:
           f"({', '.join(f'{x:.3f}' for x in ratio_default)}; target 1.15x) |")
     print(f"| plug-in --no-fcd / bare sumo without FCD | `{here}` | {statistics.median(ratio_nofcd):.3f}x median of pairs "
           f"({', '.join(f'{x:.3f}' for x in ratio_nofcd)}; target 1.10x) |")
+    import json
+
+    commands = {k: json.loads((folder / k / "run.json").read_text()).get("commands") for k in ("out-nofcd", "out-truth")}
+    truth_s, none_s = statistics.median(walls["plug-in --attack truth --no-fcd"]), statistics.median(walls["floor: plug-in --attack none --no-fcd"])
     for name, ratios in ratio_floors.items():
         print(f"| {name} / bare sumo without FCD | `{here}` | {statistics.median(ratios):.3f}x median of pairs "
               f"({', '.join(f'{x:.3f}' for x in ratios)}) |")
+    if commands["out-truth"]:
+        print(f"| commands (run.json): {o.attack} {commands['out-nofcd']}, truth {commands['out-truth']}; the plug-in's cost per command, "
+              f"(truth - none) / truth's commands | `{here}` | {(truth_s - none_s) / commands['out-truth'] * 1e6:.0f} us (medians) |")
     if rss:
         a, b = rss[o.end], rss[o.long_end]
         print(f"| peak RSS, plug-in default, {o.end:g} s vs {o.long_end:g} s | `{here}` | {a:.0f} MiB vs {b:.0f} MiB ({b / a:.2f}x; target 1.2x) |")

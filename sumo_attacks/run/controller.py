@@ -79,6 +79,7 @@ class AttackController:
     _watching: set[str] = field(default_factory=set, init=False)
     _capped: dict[str, tuple[float, IdmParams]] = field(default_factory=dict, init=False)
     attacked_ever: set[str] = field(default_factory=set, init=False)
+    commands: int = field(default=0, init=False)  # speeds commanded (one per taken-over vehicle and step)
     _mode: dict[str, int] = field(default_factory=dict, init=False)  # speed mode set, when not speed_mode
 
     def __post_init__(self) -> None:
@@ -208,6 +209,7 @@ class AttackController:
         if not math.isfinite(speed):
             raise ArithmeticError(f"attack {self.attack.name} gave vehicle {vid} a non-finite speed at t={now.time_s}")
         session.command_speed(vid, speed)
+        self.commands += 1
         for hook in self.command_hooks:
             hook(vid, now, received, accel)
         if self.on_command is not None:

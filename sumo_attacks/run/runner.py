@@ -93,6 +93,7 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
             "attack": {"name": engine.attack.name, "params": _params(engine.attack)},
             "first_collision_s": first,
             "collisions": len(collisions),
+            "commands": engine.controller.commands if engine.controller is not None else 0,
             "wall_time_s": round(wall, 3),
             "run_config": config.to_record(),
         }
