@@ -25,6 +25,14 @@ def write_sumocfg(d: Path, net: str, routes: str, end_s: float, additional: str 
     return cfg
 
 
+def write_straight_road(d: Path, length_m: float = 2000.0, speed_mps: float = 30.0) -> Path:
+    """d/r.net.xml: one single-lane edge AB of length_m at speed_mps (netconvert); returns its path."""
+    (d / "r.nod.xml").write_text(f'<nodes><node id="A" x="0" y="0"/><node id="B" x="{length_m:g}" y="0"/></nodes>')
+    (d / "r.edg.xml").write_text(f'<edges><edge id="AB" from="A" to="B" numLanes="1" speed="{speed_mps:g}"/></edges>')
+    subprocess.run([binary("netconvert"), "-n", "r.nod.xml", "-e", "r.edg.xml", "-o", "r.net.xml"], cwd=d, check=True, capture_output=True)
+    return d / "r.net.xml"
+
+
 def write_onramp_highway(d: Path, flow_end_s: float) -> None:
     """hw.net.xml and hw.rou.xml in d: a 2-lane motorway, an on-ramp joining a 3-lane section whose
     right lane ends; Krauss cars and trucks, sigma 0, flows until flow_end_s."""

@@ -7,12 +7,11 @@ drives plain SUMO's trajectory. Before, the controller re-planned every step: 0.
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import pytest
 
-from generated_nets import binary, write_sumocfg
+from generated_nets import write_straight_road, write_sumocfg
 from sumo_attacks.run.runner import run_settings
 from sumo_attacks.sumo.fcd import iter_fcd
 
@@ -22,9 +21,7 @@ pytestmark = pytest.mark.sumo
 @pytest.fixture(scope="module")
 def road(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("asl")
-    (d / "r.nod.xml").write_text('<nodes><node id="A" x="0" y="0"/><node id="B" x="2000" y="0"/></nodes>')
-    (d / "r.edg.xml").write_text('<edges><edge id="AB" from="A" to="B" numLanes="1" speed="30"/></edges>')
-    subprocess.run([binary("netconvert"), "-n", "r.nod.xml", "-e", "r.edg.xml", "-o", "r.net.xml"], cwd=d, check=True, capture_output=True)
+    write_straight_road(d)
     (d / "r.rou.xml").write_text(
         '<routes><vType id="lead" sigma="0" speedDev="0" accel="2.6" decel="4.5" maxSpeed="20"/>'
         '<vType id="car" sigma="0" speedDev="0" accel="2.6" decel="4.5" maxSpeed="33" actionStepLength="1.0"/>'

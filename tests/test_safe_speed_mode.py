@@ -50,11 +50,8 @@ class _OwnModelSession:
     def junction_limit(self, vid, speed, dt, commanded_mps=None):
         return self.limit, self.foe
 
-    def acts_now(self, vid, time_s, dt):
-        return self.held_accel_mps2 is None
-
-    def acceleration_mps2(self, vid):
-        return self.held_accel_mps2
+    def held_speed(self, vid, time_s, speed, dt):
+        return None if self.held_accel_mps2 is None else max(0.0, speed + self.held_accel_mps2 * dt)
 
     def dawdle(self, vid, speed, planned, dt):
         self.planned.append(planned)

@@ -144,10 +144,11 @@ class AttackController:
         elif self.follow_model == "cacc":
             speed = self.cacc.command(vid, now, perceived, history, session, dt)
             accel = (speed - now.speed_mps) / dt
-        elif self.follow_model == "own" and fallback is None and not session.acts_now(vid, now.time_s, dt):
+        elif self.follow_model == "own" and fallback is None and (
+                held := session.held_speed(vid, now.time_s, now.speed_mps, dt)) is not None:
             # between its action points (vType actionStepLength) SUMO's own model keeps its acceleration
             # and plans nothing new, so no dawdling; safe speed stays on (docs/porting.md)
-            speed = max(0.0, now.speed_mps + session.acceleration_mps2(vid) * dt)
+            speed = held
             accel = (speed - now.speed_mps) / dt
             safe, acting = speed, False
         elif self.follow_model == "own" and fallback is None:

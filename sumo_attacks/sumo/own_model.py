@@ -40,6 +40,7 @@ class OwnModel:
         self._dawdle: dict[str, tuple | None] = {}  # vehicle id -> (model, sigma, accel, decel, its random stream), None: none
         self._seed: str | None = None  # SUMO's --seed, which seeds the dawdling streams
         self._action_step_s: dict[str, float] = {}  # vehicle id -> its actionStepLength
+        self._speed_factor: dict[str, float] = {}  # vehicle id -> its speedFactor
         self._models_read = False
         self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
@@ -62,6 +63,7 @@ class OwnModel:
         self._stateless.pop(vehicle_id, None)
         self._dawdle.pop(vehicle_id, None)
         self._action_step_s.pop(vehicle_id, None)
+        self._speed_factor.pop(vehicle_id, None)
 
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
@@ -119,22 +121,27 @@ class OwnModel:
         model, sigma, accel, decel, stream = got
         return dawdled_speed_mps(model, speed_mps, planned_mps, sigma, accel, decel, dt_s, stream.random())
 
-    def acts_now(self, vehicle_id: str, time_s: float, dt_s: float) -> bool:
-        """Whether the step from time_s is one of the vehicle's action points: every step, unless its
-        vType's actionStepLength is longer than the step; then SUMO's model plans anew only every
-        actionStepLength (counted from getLastActionTime, in SUMO's whole milliseconds) and keeps its
-        acceleration in between."""
+    def held_speed(self, vehicle_id: str, time_s: float, speed_mps: float, dt_s: float) -> float | None:
+        """None when the step from time_s is one of the vehicle's action points (every step, unless
+        its vType's actionStepLength is longer than the step); between them, the speed it drives
+        keeping its acceleration, as SUMO's model plans anew only every actionStepLength (counted
+        from getLastActionTime, in SUMO's whole milliseconds)."""
         action_s = self._action_step_s.get(vehicle_id)
         if action_s is None:
             action_s = self._action_step_s[vehicle_id] = self._api.vehicle.getActionStepLength(vehicle_id)
         if action_s <= dt_s + 1e-9:
-            return True
-        since_ms = round((time_s - self._api.vehicle.getLastActionTime(vehicle_id)) * 1000.0)
-        return since_ms % round(action_s * 1000.0) == 0
+            return None
+        v = self._api.vehicle
+        if round((time_s - v.getLastActionTime(vehicle_id)) * 1000.0) % round(action_s * 1000.0) == 0:
+            return None
+        return max(0.0, speed_mps + v.getAcceleration(vehicle_id) * dt_s)
 
-    def acceleration_mps2(self, vehicle_id: str) -> float:
-        """The vehicle's acceleration over the last step, as SUMO reports it."""
-        return self._api.vehicle.getAcceleration(vehicle_id)
+    def speed_factor(self, vehicle_id: str) -> float:
+        """The vehicle's speedFactor (drawn once, at its insertion)."""
+        got = self._speed_factor.get(vehicle_id)
+        if got is None:
+            got = self._speed_factor[vehicle_id] = self._api.vehicle.getSpeedFactor(vehicle_id)
+        return got
 
     def _dawdler(self, vehicle_id: str, dt_s: float) -> tuple | None:
         model = self._model(vehicle_id)
@@ -325,7 +332,7 @@ class OwnModel:
         horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
         if seen > horizon:  # the next lane is beyond braking distance: the loop below would stop at once
             return None, None
-        factor = self._session.speed_factor(vehicle_id)
+        factor = self.speed_factor(vehicle_id)
         max_speed = v.getMaxSpeed(vehicle_id)
         floor = max(0.0, speed_mps - decel * dt_s)
         limit = None

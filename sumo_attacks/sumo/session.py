@@ -57,7 +57,6 @@ class SumoSession:
         self._min_gap_m: dict[str, float] = {}
         self._length_m: dict[str, float] = {}
         self._errors: tuple[type[BaseException], ...] = ()
-        self._speed_factor: dict[str, float] = {}
         self.vtype_of = None  # vType id -> its VTypeInfo (sumo/sumocfg.py) or None, when the input files are known
         self.own_model = OwnModel(self)
         self._now_s: float | None = None
@@ -349,13 +348,6 @@ class SumoSession:
         results = self._subscription_results(vehicle_id) if vehicle_id in self._watched else None
         return results.get(traci_constants().VAR_ALLOWED_SPEED) if results else None
 
-    def speed_factor(self, vehicle_id: str) -> float:
-        """The vehicle's speedFactor (drawn once, at its insertion)."""
-        factor = self._speed_factor.get(vehicle_id)
-        if factor is None:
-            factor = self._speed_factor[vehicle_id] = self._api.vehicle.getSpeedFactor(vehicle_id)
-        return factor
-
     def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
         """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO reports it.
 
@@ -412,11 +404,8 @@ class SumoSession:
     def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float) -> float:
         return self.own_model.dawdle(vehicle_id, speed_mps, planned_mps, dt_s)
 
-    def acts_now(self, vehicle_id: str, time_s: float, dt_s: float) -> bool:
-        return self.own_model.acts_now(vehicle_id, time_s, dt_s)
-
-    def acceleration_mps2(self, vehicle_id: str) -> float:
-        return self.own_model.acceleration_mps2(vehicle_id)
+    def held_speed(self, vehicle_id: str, time_s: float, speed_mps: float, dt_s: float) -> float | None:
+        return self.own_model.held_speed(vehicle_id, time_s, speed_mps, dt_s)
 
     def own_safe_speed_matches(self, vehicle_id: str) -> bool:
         return self.own_model.safe_speed_matches(vehicle_id)
@@ -456,7 +445,6 @@ class SumoSession:
         """Drop what is kept about a vehicle (it left, or the controller no longer reads it)."""
         self._min_gap_m.pop(vehicle_id, None)
         self._length_m.pop(vehicle_id, None)
-        self._speed_factor.pop(vehicle_id, None)
         self.own_model.forget(vehicle_id)
         self._watched.discard(vehicle_id)
         self._unsubscribe(vehicle_id)
