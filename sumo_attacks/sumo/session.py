@@ -343,7 +343,7 @@ class SumoSession:
     def speed_cap_mps(self, vehicle_id: str) -> float | None:
         """SUMO's cap on the vehicle's desired speed: its allowed speed on its lane as SUMO reports it
         (the lane's limit for its vClass times its speedFactor, at most its vType's maxSpeed: TraCI's
-        allowed speed already holds both, tests/test_speed_cap_sumo.py), from the subscription of a
+        allowed speed already holds both: tests/test_randomness_fidelity_sumo.py), from the subscription of a
         watched vehicle; None when it is not watched or gone."""
         results = self._subscription_results(vehicle_id) if vehicle_id in self._watched else None
         return results.get(traci_constants().VAR_ALLOWED_SPEED) if results else None
