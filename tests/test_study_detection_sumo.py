@@ -146,3 +146,20 @@ def test_default_study_has_every_run_once_and_each_validates(tmp_path):
         assert config.messages == "veremi"
         assert config.plan.attack == run.attack
         assert run.compare == (run.family != sd.CONTROL_FAMILY)
+
+
+@pytest.mark.sumo
+def test_groups_scored_in_parallel_give_the_rows_of_one_process(study, tmp_path):
+    """The study scores its groups in a process pool (--workers 2); one process, in order, gives the same f1.csv rows."""
+    from sumo_attacks.reports.detection_study import StudyRun, f1_rows
+
+    runs = [StudyRun(r["id"], r["network"], r["family"], r["attack"], r["family"], r["run_dir"], r["scenario"], r["powertrain"],
+                     compare=r["family"] != "truth-control") for r in rows(study / "runs.csv")]
+    serial, notes = f1_rows(tmp_path, runs)  # the builtin map: one group after the other, here
+    assert not notes
+    table = rows(study / "f1.csv")
+    assert len(serial) == len(table) > 0
+    for mine, theirs in zip(serial, table):
+        assert (mine["network"], mine["family"], mine["detector"]) == (theirs["network"], theirs["family"], theirs["detector"])
+        assert [mine[k] for k in COUNTS] == [int(theirs[k]) for k in COUNTS]
+        assert number(theirs["f1"]) == pytest.approx(mine["f1"], abs=1e-6, nan_ok=True)

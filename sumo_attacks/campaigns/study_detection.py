@@ -175,7 +175,9 @@ def run(args: argparse.Namespace) -> int:
     """The whole study into args.out; 0 when every run finished, 1 when some failed (tables from the rest)."""
     from tqdm import tqdm
 
-    from sumo_attacks.campaigns.executors import make_executor
+    from concurrent.futures import ProcessPoolExecutor
+
+    from sumo_attacks.campaigns.executors import make_executor, mp_context
     from sumo_attacks.campaigns.progress import show_progress
     from sumo_attacks.campaigns.reproduce import failed_job, run_job
     from sumo_attacks.reports.detection_study import write_study
@@ -200,9 +202,14 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
     runs = [by_id[t.id] for t, _ in pairs]
     command = "sumo-attacks study detection " + " ".join(_argv_of(args))
-    written = write_study(out_dir, runs, command, time.perf_counter() - started, grid=None if cfg is None else {
+    grid = None if cfg is None else {
         "grid": chosen["grid"], "end_s": chosen["grid_end_s"], "net_seed": args.net_seed, "window": grid_window(chosen["grid_end_s"]),
-        "target_fraction": GRID_TARGET_FRACTION, "step_s": GRID_STEP_S, "period_s": GRID_PERIOD_S, "block_m": GRID_BLOCK_M})
+        "target_fraction": GRID_TARGET_FRACTION, "step_s": GRID_STEP_S, "period_s": GRID_PERIOD_S, "block_m": GRID_BLOCK_M}
+    if args.workers > 1:  # the groups are scored in parallel, as the runs were
+        with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp_context()) as pool:
+            written = write_study(out_dir, runs, command, time.perf_counter() - started, grid=grid, map_fn=pool.map)
+    else:
+        written = write_study(out_dir, runs, command, time.perf_counter() - started, grid=grid)
     failed = [r for r in runs if r.error]
     print(f"{len(runs) - len(failed)} of {len(runs)} runs; {written['study']}")
     for r in failed:

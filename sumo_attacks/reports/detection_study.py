@@ -85,76 +85,76 @@ def scores_path(out_dir: Path, network: str, family: str) -> Path:
     return Path(out_dir) / "scores" / f"{network}_{family}" / "scores.csv"
 
 
-def f1_rows(out_dir: Path, runs: Sequence[StudyRun]) -> tuple[list[dict], list[str]]:
-    """(rows of f1.csv, notes on groups that could not be scored); writes each group's scores.csv."""
-    from sumo_attacks.run.message_log import SCORE_COLUMNS, score_logs  # lazy: loads numpy
+def score_job(job: tuple) -> tuple[str, object]:
+    """One group's scoring, in any process: ("pooled", run dirs) scores the pooled logs as
+    `sumo-attacks detect` does; ("control", attack run dirs, control run dirs) pools an attack's
+    logs with the control's, the control's records relabelled genuine (the same takeover, not
+    falsified). ("ok", score rows) or ("error", why it could not be scored)."""
+    from sumo_attacks.run.message_log import read_log, score_logs, score_messages  # lazy: loads numpy
+
+    kind, *dirs = job
+    try:
+        if kind == "pooled":
+            return "ok", score_logs([Path(d) for d in dirs[0]])
+        messages = [m for i, d in enumerate(dirs[0]) for m in read_log(Path(d), prefix=f"a{i}:")]
+        messages += [dataclasses.replace(m, code=GENUINE) for i, d in enumerate(dirs[1])
+                     for m in read_log(Path(d), prefix=f"c{i}:")]
+        return "ok", score_messages(messages)
+    except ConfigError as exc:
+        return "error", str(exc)
+
+
+def _f1_row(network: str, family: str, ok: Sequence[StudyRun], s: dict, runs: int, control: bool) -> dict:
+    ref = PUBLISHED_F1.get(ok[0].attack) if ok[0].compare else None
+    return {"network": network, "family": family, "attack": ok[0].attack, "control": control,
+            "attacker_type": s["attacker_type"], "detector": s["detector"], "runs": runs,
+            **{k: s[k] for k in ("positives", "negatives", "tp", "fp", "fn", "precision", "recall", "f1", "weighted_f1")},
+            "veremi_closest": ref[0] if ref else "",
+            "veremi_f1_low": ref[1] if ref and ref[1] is not None else math.nan,
+            "veremi_f1_high": ref[2] if ref else math.nan}
+
+
+def f1_rows(out_dir: Path, runs: Sequence[StudyRun], map_fn=map) -> tuple[list[dict], list[str]]:
+    """(rows of f1.csv, notes on groups that could not be scored); writes each group's scores.csv.
+    `map_fn` maps score_job over the groups (a process pool's map scores them in parallel; the
+    rows come out in the same order either way)."""
+    from sumo_attacks.run.message_log import SCORE_COLUMNS
     from sumo_attacks.run.outputs import csv_text, write_text_atomic
 
-    rows, notes = [], []
+    notes: list[str] = []
+    groups_ok = []  # (network, family, ok runs, control runs or None: a pooled group)
     for (network, family), group in groups(runs).items():
         ok = [r for r in group if not r.error]
-        if not ok:
+        if ok:
+            groups_ok.append((network, family, ok, None))
+        else:
             notes.append(f"{network} {family}: every run failed")
-            continue
-        try:
-            scores = score_logs([Path(r.run_dir) for r in ok])
-        except ConfigError as exc:
-            notes.append(f"{network} {family}: not scored ({exc})")
-            continue
-        write_text_atomic(scores_path(out_dir, network, family), csv_text(SCORE_COLUMNS, scores))
-        ref = PUBLISHED_F1.get(ok[0].attack) if ok[0].compare else None
-        for s in scores:
-            if s["attacker_type"] == GENUINE:
-                notes.append(f"{network} {family} {s['detector']}: no attacked message in its logs")
-                continue
-            rows.append({"network": network, "family": family, "attack": ok[0].attack, "control": not ok[0].compare,
-                         "attacker_type": s["attacker_type"],
-                         "detector": s["detector"], "runs": len(ok),
-                         **{k: s[k] for k in ("positives", "negatives", "tp", "fp", "fn", "precision", "recall", "f1", "weighted_f1")},
-                         "veremi_closest": ref[0] if ref else "",
-                         "veremi_f1_low": ref[1] if ref and ref[1] is not None else math.nan,
-                         "veremi_f1_high": ref[2] if ref else math.nan})
-    rows += control_rows(out_dir, runs, notes)
-    return rows, notes
-
-
-def control_rows(out_dir: Path, runs: Sequence[StudyRun], notes: list[str]) -> list[dict]:
-    """Per network with a control family (compare=False): each compared family's logs pooled with
-    the control's, the control's records relabelled genuine (the same takeover, not falsified).
-    Written as network `<network>+control`."""
-    from sumo_attacks.run.message_log import SCORE_COLUMNS, read_log, score_messages  # lazy: loads numpy
-    from sumo_attacks.run.outputs import csv_text, write_text_atomic
-
-    rows = []
     by_group = groups(runs)
-    for network in dict.fromkeys(r.network for r in runs):
+    for network in dict.fromkeys(r.network for r in runs):  # each compared family pooled with its network's control
         controls = [r for (n, _), g in by_group.items() if n == network for r in g if not r.compare and not r.error]
-        if not controls:
-            continue
-        for (n, family), group in by_group.items():
+        for (n, family), group in by_group.items() if controls else ():
             ok = [r for r in group if not r.error]
-            if n != network or not ok or not ok[0].compare:
+            if n == network and ok and ok[0].compare:
+                groups_ok.append((network, family, ok, controls))
+    jobs = [("pooled", [r.run_dir for r in ok]) if controls is None else
+            ("control", [r.run_dir for r in ok], [r.run_dir for r in controls]) for _, _, ok, controls in groups_ok]
+    rows = []
+    for (network, family, ok, controls), (status, result) in zip(groups_ok, map_fn(score_job, jobs)):
+        name = network if controls is None else network + WITH_CONTROL
+        if status == "error":
+            notes.append(f"{name} {family}: not scored ({result})")
+            continue
+        write_text_atomic(scores_path(out_dir, name, family), csv_text(SCORE_COLUMNS, result))
+        for s in result:
+            if s["attacker_type"] == GENUINE:
+                if controls is None:
+                    notes.append(f"{network} {family} {s['detector']}: no attacked message in its logs")
                 continue
-            try:
-                messages = [m for i, r in enumerate(ok) for m in read_log(Path(r.run_dir), prefix=f"a{i}:")]
-                messages += [dataclasses.replace(m, code=GENUINE) for i, r in enumerate(controls)
-                             for m in read_log(Path(r.run_dir), prefix=f"c{i}:")]
-            except ConfigError as exc:
-                notes.append(f"{network}{WITH_CONTROL} {family}: not scored ({exc})")
-                continue
-            scores = score_messages(messages)
-            write_text_atomic(scores_path(out_dir, network + WITH_CONTROL, family), csv_text(SCORE_COLUMNS, scores))
-            ref = PUBLISHED_F1.get(ok[0].attack)
-            for s in scores:
-                if s["attacker_type"] == GENUINE:
-                    continue
-                rows.append({"network": network + WITH_CONTROL, "family": family, "attack": ok[0].attack, "control": False,
-                             "attacker_type": s["attacker_type"], "detector": s["detector"], "runs": len(ok) + len(controls),
-                             **{k: s[k] for k in ("positives", "negatives", "tp", "fp", "fn", "precision", "recall", "f1", "weighted_f1")},
-                             "veremi_closest": ref[0] if ref else "",
-                             "veremi_f1_low": ref[1] if ref and ref[1] is not None else math.nan,
-                             "veremi_f1_high": ref[2] if ref else math.nan})
-    return rows
+            if controls is None:
+                rows.append(_f1_row(network, family, ok, s, len(ok), not ok[0].compare))
+            else:
+                rows.append(_f1_row(name, family, ok, s, len(ok) + len(controls), False))
+    return rows, notes
 
 
 def severity_rows(runs: Sequence[StudyRun]) -> list[dict]:
@@ -312,13 +312,14 @@ def figure(out_dir: Path, f1: Sequence[dict], severity: Sequence[dict]) -> Path 
     return save_png(fig, Path(out_dir) / FIGURE_FILE)
 
 
-def write_study(out_dir: Path, runs: Sequence[StudyRun], command: str, wall_s: float, grid: dict | None = None) -> dict[str, Path]:
-    """Every output of the study from its finished runs."""
+def write_study(out_dir: Path, runs: Sequence[StudyRun], command: str, wall_s: float, grid: dict | None = None,
+                map_fn=map) -> dict[str, Path]:
+    """Every output of the study from its finished runs (`map_fn`: see f1_rows)."""
     from sumo_attacks.run.outputs import csv_text, write_text_atomic  # lazy: loads lxml
 
     out_dir = Path(out_dir)
     started = time.perf_counter()
-    f1, notes = f1_rows(out_dir, runs)
+    f1, notes = f1_rows(out_dir, runs, map_fn)
     sev = severity_rows(runs)
     run_rows = [{"id": r.id, "network": r.network, "family": r.family, "attack": r.attack, "scenario": r.scenario,
                  "powertrain": r.powertrain, "seed": "" if r.seed is None else r.seed, "severity": r.severity(),
