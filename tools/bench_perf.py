@@ -24,6 +24,7 @@ No test depends on these numbers; on shared machines single runs vary by 10-15 %
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
@@ -168,8 +169,6 @@ def main(o: argparse.Namespace) -> int:
           f"({', '.join(f'{x:.3f}' for x in ratio_default)}; target 1.15x) |")
     print(f"| plug-in --no-fcd / bare sumo without FCD | `{here}` | {statistics.median(ratio_nofcd):.3f}x median of pairs "
           f"({', '.join(f'{x:.3f}' for x in ratio_nofcd)}; target 1.10x) |")
-    import json
-
     commands = {k: json.loads((folder / k / "run.json").read_text()).get("commands") for k in ("out-nofcd", "out-truth")}
     truth_s, none_s = statistics.median(walls["plug-in --attack truth --no-fcd"]), statistics.median(walls["floor: plug-in --attack none --no-fcd"])
     for name, ratios in ratio_floors.items():

@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
             shutil.rmtree(out, ignore_errors=True)
     sumo = sum(spent.values())
     floor = (sumo + figures_cpu) / 2
-    print(f"| what | CPU s (`python tools/bench_reproduce_split.py`) |")
+    print("| what | CPU s (`python tools/bench_reproduce_split.py`) |")
     print("| --- | --- |")
     print(f"| {runs} runs and {twins} mitigated twins, in all | {runs_cpu:.1f} |")
     print(f"| of which SUMO's own libsumo calls (start {spent['start']:.1f}, steps {spent['steps']:.1f}, close {spent['close']:.1f}) | {sumo:.1f} |")

@@ -122,20 +122,18 @@ def f1_rows(out_dir: Path, runs: Sequence[StudyRun], map_fn=map) -> tuple[list[d
     from sumo_attacks.run.outputs import csv_text, write_text_atomic
 
     notes: list[str] = []
+    by_group = {key: [r for r in group if not r.error] for key, group in groups(runs).items()}  # the runs that finished
     groups_ok = []  # (network, family, ok runs, control runs or None: a pooled group)
-    for (network, family), group in groups(runs).items():
-        ok = [r for r in group if not r.error]
+    for (network, family), ok in by_group.items():
         if ok:
             groups_ok.append((network, family, ok, None))
         else:
             notes.append(f"{network} {family}: every run failed")
-    by_group = groups(runs)
     for network in dict.fromkeys(r.network for r in runs):  # each compared family pooled with its network's control
-        controls = [r for (n, _), g in by_group.items() if n == network for r in g if not r.compare and not r.error]
-        for (n, family), group in by_group.items() if controls else ():
-            ok = [r for r in group if not r.error]
-            if n == network and ok and ok[0].compare:
-                groups_ok.append((network, family, ok, controls))
+        controls = [r for (n, _), ok in by_group.items() if n == network for r in ok if not r.compare]
+        if not controls:
+            continue
+        groups_ok += [(network, family, ok, controls) for (n, family), ok in by_group.items() if n == network and ok and ok[0].compare]
     jobs = [("pooled", [r.run_dir for r in ok]) if controls is None else
             ("control", [r.run_dir for r in ok], [r.run_dir for r in controls]) for _, _, ok, controls in groups_ok]
     rows = []
