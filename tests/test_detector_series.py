@@ -191,6 +191,14 @@ class _Session:
         obs = self.streams[vid][self.k]
         return None if obs is None else obs.truth
 
+    def leader_state(self, vid, lookahead_m):
+        """SumoSession.leader_state: perceive(vid, 1) as numbers (tests/test_live_fcd_sumo.py checks the real one)."""
+        truth = self.perceive(vid, 1, lookahead_m)
+        if truth is None:
+            return None
+        own = truth.chain[0]
+        return truth.time_s, own.speed_mps, own.gap_m, truth.chain[1].speed_mps if len(truth.chain) > 1 else own.speed_mps
+
 
 def test_observer_deferred_and_online_give_the_same_rows():
     """The observer's deferred path (recorded rows, Detector.series at the end) against its online

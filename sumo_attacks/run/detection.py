@@ -118,23 +118,22 @@ class DetectionObserver:
             seen = state.get(vid)
             if seen is not None and seen[0] == t:
                 continue  # observed through the controller in this step
-            truth = session.perceive(vid, 1, lookahead)
-            if truth is None:
-                continue
             if self.online:
-                self.observe(vid, truth, Perceived.truth(truth))
+                truth = session.perceive(vid, 1, lookahead)
+                if truth is not None:
+                    self.observe(vid, truth, Perceived.truth(truth))
                 continue
-            # observe(vid, truth, Perceived.truth(truth)) without building the Perceived: this
-            # runs for every watched vehicle and step
-            chain = truth.chain
-            own = chain[0]
-            v, gap = own.speed_mps, own.gap_m
-            leader = chain[1].speed_mps if len(chain) > 1 else v
+            # observe(vid, truth, Perceived.truth(truth)) without building the Perception and the
+            # Perceived: this runs for every watched vehicle and step
+            seen_now = session.leader_state(vid, lookahead)
+            if seen_now is None:
+                continue
+            now, v, gap, leader = seen_now
             rows = rows_of.get(vid)
             if rows is None:
                 rows = rows_of[vid] = []
-            rows.append((truth.time_s, v, gap, leader, v, gap, leader - v, False))
-            state[vid] = (truth.time_s, {})
+            rows.append((now, v, gap, leader, v, gap, leader - v, False))
+            state[vid] = (now, {})
             self._series_done = False
 
     # detection ------------------------------------------------------------------------------

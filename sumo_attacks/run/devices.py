@@ -156,13 +156,18 @@ class Devices:
 
     # after the run ---------------------------------------------------------------------------
     def measure(self, work: Path, scenario: Scenario, step_length_s: float, first_collision_s: float | None,
-                fcd_path: Path | None = None):
+                fcd_path: Path | None = None, scan=None):
         """(the phase metrics, one dict of DEVICE_COLUMNS per phase, the per-vehicle energy rows).
 
-        With energy from the FCD, the metrics and the energy come from ONE pass over the run's FCD
-        (`fcd_path`, default work/fcd.xml; CSV or XML, sumo_attacks/run/fcd_metrics.py)."""
+        With energy from the FCD, the metrics and the energy come from ONE pass over the run's FCD:
+        `scan`, the run's live one (sumo_attacks/run/live_fcd.py), or the file `fcd_path`
+        (default work/fcd.xml; CSV or XML, sumo_attacks/run/fcd_metrics.py)."""
         fcd_path = fcd_path or work / "fcd.xml"
-        if self.energy and self.energy_source == "fcd" and fcd_metrics.is_csv(fcd_path):
+        if scan is not None:
+            metrics = scan.metrics(None, first_collision_s)
+            per_vehicle = (scan.energy_records(electric_vehicle_types(scenario))
+                           if self.energy and self.energy_source == "fcd" else None)
+        elif self.energy and self.energy_source == "fcd" and fcd_metrics.is_csv(fcd_path):
             metrics, per_vehicle = fcd_metrics.metrics_and_energy(fcd_path, scenario.phases, step_length_s,
                                                                   electric_vehicle_types(scenario), first_collision_s)
         elif self.energy and self.energy_source == "fcd":

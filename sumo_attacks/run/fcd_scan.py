@@ -158,6 +158,7 @@ class FcdScan:
         t, codes, speed, gap, has_gap = rows["t"], rows["code"], rows["speed"], rows["gap"], rows["has_gap"]
         size = len(self.vehicles.ids)
         if "accel" in rows:
+            self._accel_read = True
             a = rows["accel"]
             finite = np.isfinite(a)
             if finite.any():

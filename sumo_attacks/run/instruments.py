@@ -11,13 +11,15 @@ from sumo_attacks.run.config import RunConfig
 
 
 def outcome_observers(config: RunConfig, *, fcd_file: Path | None, collisions_file: Path | None,
-                      receivers: Sequence[str] = (), idm_for: Callable | None = None) -> list:
+                      receivers: Sequence[str] = (), idm_for: Callable | None = None,
+                      peak_decel_from: Callable | None = None) -> list:
     """The severity observer, and the message log when the config asks for it."""
     from sumo_attacks.run.severity import SeverityObserver  # lazy: loads lxml
 
     plan = config.plan
     onset = min(w[0] for w in plan.windows_s) if plan.attack != "none" and plan.windows_s else None
-    out: list = [SeverityObserver(fcd_file=fcd_file, collisions_file=collisions_file, onset_s=onset)]
+    out: list = [SeverityObserver(fcd_file=fcd_file, collisions_file=collisions_file, onset_s=onset,
+                                       peak_decel_from=peak_decel_from)]
     if config.messages == "veremi":
         from sumo_attacks.run.messages import MessageLogObserver
 

@@ -38,6 +38,8 @@ class SeverityObserver:
     thresholds: severity.SeverityThresholds = field(default_factory=severity.SeverityThresholds)
     #: a further deviation test (the platoon's CACC law: a falsified leader acceleration it feeds forward)
     deviated_by: Callable[[], bool] | None = None
+    #: the run's FCD read live (sumo_attacks/run/live_fcd.py): since_s -> its peak deceleration; used before fcd_file
+    peak_decel_from: Callable[[float], float] | None = None
 
     deviated: bool = field(default=False, init=False)
     _commanded_decel: float = field(default=0.0, init=False)
@@ -66,7 +68,9 @@ class SeverityObserver:
             collided = False
             if self.collisions_file is not None and Path(self.collisions_file).is_file():
                 collided = bool(read_collisions(Path(self.collisions_file)))
-            if self.fcd_file is not None and Path(self.fcd_file).is_file():
+            if self.peak_decel_from is not None:
+                peak, source = self.peak_decel_from(-math.inf if self.onset_s is None else self.onset_s - 1e-9), "fcd"
+            elif self.fcd_file is not None and Path(self.fcd_file).is_file():
                 peak, source = peak_decel_from_fcd(Path(self.fcd_file), self.onset_s), "fcd"
             else:
                 peak, source = self._commanded_decel, "commanded"

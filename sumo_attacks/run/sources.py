@@ -14,7 +14,7 @@ from typing import Sequence
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.schedule import check_within
 from sumo_attacks.run.config import RunConfig
-from sumo_attacks.run.fcd_metrics import fcd_file_name, metrics_groups, phase_metrics
+from sumo_attacks.run.fcd_metrics import fcd_file_name, metrics_groups
 from sumo_attacks.run.instruments import outcome_observers
 from sumo_attacks.run.metrics import PhaseMetrics
 from sumo_attacks.run.source_base import COLLISION_OPTIONS, Measured, Prepared, fcd_options  # noqa: F401  (the sources' parts)
@@ -93,21 +93,30 @@ class RingSource:
             "--duration-log.disable", "true",
         ]
 
+        # the metrics, energy and severity come from the live FCD (run/live_fcd.py); SUMO writes the
+        # FCD file only when the run keeps it
+        from sumo_attacks.run.live_fcd import LiveFcd  # lazy: loads numpy, pyarrow
+
+        devices = self.devices
+        self.live = LiveFcd(scenario.phases, sim.lookahead_m,
+                            energy=devices is not None and devices.energy and devices.energy_source == "fcd")
         self.fcd_name = fcd_file_name(self.config.fcd_format, self.config.fcd)
-        args += fcd_options(work / self.fcd_name, sim.lookahead_m, self.devices.fcd_attributes() if self.devices else ())
+        if self.config.fcd != "drop":
+            args += fcd_options(work / self.fcd_name, sim.lookahead_m, devices.fcd_attributes() if devices else ())
         if self.devices is not None:
             args += self.devices.sumo_args(work, targets)
         types = fleet_types(scenario)
         end = sim.duration_s - 1e-9
 
         receivers = sorted({str(k) for k in scenario.fleet.acc_vehicles} | set(targets), key=lambda v: (len(v), v))
-        outcome = outcome_observers(self.config, fcd_file=work / self.fcd_name, collisions_file=work / "collisions.xml",
-                                    receivers=receivers, idm_for=lambda vid: types[vid].idm)
+        outcome = outcome_observers(self.config, fcd_file=None, collisions_file=work / "collisions.xml",
+                                    receivers=receivers, idm_for=lambda vid: types[vid].idm,
+                                    peak_decel_from=self.live.peak_decel_mps2)
         return Prepared(
             sumo_args=args,
             finished=lambda session: session.time_s >= end,
             collisions_file=work / "collisions.xml",
-            observers=self._observers() + outcome,
+            observers=[self.live] + self._observers() + outcome,
             engine_options={"targets": targets, "idm_for": lambda vid: types[vid].idm,
                             "emergency_decel_mps2": sim.emergency_decel_mps2,
                             # the generated ring has no light, lane end, slower lane or crossing
@@ -117,11 +126,11 @@ class RingSource:
         )
 
     def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:
-        scenario, fcd = self.scenario, work / self.fcd_name
-        if self.devices is not None:  # the metrics and the device columns (one pass over the FCD)
-            metrics, device_rows, energy_rows = self.devices.measure(work, scenario, step_length_s, first, fcd_path=fcd)
+        scenario, scan = self.scenario, self.live.result()
+        if self.devices is not None:  # the metrics and the device columns (the live FCD's one pass)
+            metrics, device_rows, energy_rows = self.devices.measure(work, scenario, step_length_s, first, scan=scan)
         else:
-            metrics = phase_metrics(fcd, scenario.phases, first_collision_s=first)
+            metrics = scan.metrics(None, first)
             device_rows, energy_rows = None, []
         return Measured(metrics, [], tuple(scenario.attack.targets), device_rows, energy_rows, devices=self.devices,
                         fcd_file=kept_fcd(self.config, work))

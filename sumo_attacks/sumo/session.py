@@ -16,6 +16,7 @@ from sumo_attacks.core.errors import SimulationError
 from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line, traci_constants
 from sumo_attacks.sumo.own_model import OwnModel
+from sumo_attacks.sumo.subscriptions import Subscriptions
 from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
 BACKENDS = ("libsumo", "traci")
@@ -60,16 +61,10 @@ class SumoSession:
         self.vtype_of = None  # vType id -> its VTypeInfo (sumo/sumocfg.py) or None, when the input files are known
         self.own_model = OwnModel(self)
         self._now_s: float | None = None
+        self._departed = self._arrived = None  # this step's lists, read once
         self._step_length_s: float | None = None
-        # subscriptions: vehicle id -> the variables subscribed for it (merged by SUMO)
-        self._subscribed: dict[str, frozenset[int]] = {}
+        self._subs = Subscriptions(self)
         self._watched: set[str] = set()  # vehicles the controller perceives (kept until forget)
-        self._used: set[str] = set()  # chain vehicles read since the last step
-        self._step_results: dict | None = None  # every subscription's results of this step, one call
-        self._fresh: set[str] = set()  # (re)subscribed since the step: not in _step_results yet
-        # the variables someone else (the user's own script) had subscribed for a vehicle before we
-        # did: kept in every subscribe, and put back when we let the vehicle go
-        self._theirs: dict[str, frozenset[int]] = {}
         self.adopted = False  # True when the simulation was started by someone else (attach)
         self.package_versions: dict[str, str | None] = {}  # the SUMO packages and pyarrow, set by start
 
@@ -130,9 +125,8 @@ class SumoSession:
     # clock ------------------------------------------------------------------------------------
     def step(self) -> None:
         """One SUMO step; the step listeners (the engine) run inside it, after SUMO moved."""
-        self._now_s = None
-        self._step_results = None
-        self._fresh = set()
+        self._now_s = self._departed = self._arrived = None
+        self._subs.new_step()
         try:
             self._api.simulationStep()
         except SimulationError:
@@ -142,10 +136,9 @@ class SumoSession:
 
     def begin_step(self) -> None:
         """Called first thing after each SUMO step: forget the previous step's readings."""
-        self._drop_unused_subscriptions()
-        self._now_s = None
-        self._step_results = None
-        self._fresh = set()
+        self._subs.drop_unused(self._watched)
+        self._now_s = self._departed = self._arrived = None
+        self._subs.new_step()
 
     def add_listener(self, listener) -> int:
         """Attach a traci StepListener to this connection; returns its id."""
@@ -210,11 +203,18 @@ class SumoSession:
         return self._api.simulation.getMinExpectedNumber()
 
     # reading ----------------------------------------------------------------------------------
+    def vehicle_ids(self) -> tuple[str, ...]:
+        return tuple(self._api.vehicle.getIDList())
+
     def departed_ids(self) -> tuple[str, ...]:
-        return tuple(self._api.simulation.getDepartedIDList())
+        if self._departed is None:  # read once per step: the controller and the fleet's recording ask
+            self._departed = tuple(self._api.simulation.getDepartedIDList())
+        return self._departed
 
     def arrived_ids(self) -> tuple[str, ...]:
-        return tuple(self._api.simulation.getArrivedIDList())
+        if self._arrived is None:
+            self._arrived = tuple(self._api.simulation.getArrivedIDList())
+        return self._arrived
 
     def vehicle_type(self, vehicle_id: str) -> str:
         return self._api.vehicle.getTypeID(vehicle_id)
@@ -248,6 +248,9 @@ class SumoSession:
             self._length_m[vehicle_id] = self._api.vehicle.getLength(vehicle_id)
         return self._min_gap_m[vehicle_id], self._length_m[vehicle_id]
 
+    def min_gap_m(self, vehicle_id: str) -> float:
+        return self._static(vehicle_id)[0]
+
     def _leader_from(self, vehicle_id: str, found) -> tuple[str, float] | None:
         """(leader id, bumper-to-bumper gap in m) from SUMO's leader result, or None for no leader.
 
@@ -258,85 +261,33 @@ class SumoSession:
         min_gap, _ = self._static(vehicle_id)
         return found[0], found[1] + min_gap
 
-    # subscriptions ----------------------------------------------------------------------------
-    # The controller reads only the attacked vehicles and the vehicles of their leader chains,
-    # through TraCI subscriptions: SUMO fills the results once per step (no per-vehicle polling
-    # of the fleet), and a new subscription returns its values at once, so a vehicle can join a
-    # chain in the step it is first seen. SUMO merges subscriptions of the same vehicle.
+    # subscriptions (sumo/subscriptions.py) ------------------------------------------------------
+    def keep_subscribed(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
+        """Subscribe a vehicle to `variables` until it leaves (the fleet's recording, sumo/fleet.py)."""
+        self._subs.keep(vehicle_id, variables, lookahead_m)
 
-    def _subscribe(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
-        have = self._subscribed.get(vehicle_id, frozenset())
-        if variables <= have:
-            return
-        tc = traci_constants()
-        if vehicle_id not in self._subscribed and self.adopted:
-            theirs = self._api.vehicle.getSubscriptionResults(vehicle_id)
-            if theirs:
-                self._theirs[vehicle_id] = frozenset(theirs)
-        wanted = have | variables | self._theirs.get(vehicle_id, frozenset())
-        params = {}
-        if tc.VAR_LEADER in wanted:
-            params[tc.VAR_LEADER] = lookahead_m if self.backend == "libsumo" else ("d", lookahead_m)
-        self._api.vehicle.subscribe(vehicle_id, sorted(wanted), parameters=params)
-        self._subscribed[vehicle_id] = wanted
-        self._fresh.add(vehicle_id)
+    def let_go(self, vehicle_id: str) -> None:
+        self._subs.let_go(vehicle_id)
 
-    def _subscription_results(self, vehicle_id: str) -> dict:
-        """This step's results of one subscribed vehicle ({} when it has left).
-
-        One getAllSubscriptionResults call per step serves every vehicle; a vehicle subscribed
-        since the step returns its values at once, through its own call.
-        """
-        if vehicle_id in self._fresh:
-            return self._api.vehicle.getSubscriptionResults(vehicle_id)
-        if self._step_results is None:
-            self._step_results = self._api.vehicle.getAllSubscriptionResults()
-        return self._step_results.get(vehicle_id) or {}
-
-    def _unsubscribe(self, vehicle_id: str) -> None:
-        if self._subscribed.pop(vehicle_id, None) is None:
-            return
-        theirs = self._theirs.pop(vehicle_id, None)
-        try:
-            if theirs:  # hand the user's own subscription back as it was
-                self._api.vehicle.subscribe(vehicle_id, sorted(theirs))
-            else:
-                self._api.vehicle.unsubscribe(vehicle_id)
-        except self._errors:  # the vehicle has already left: SUMO dropped its subscription
-            pass
-
-    def _drop_unused_subscriptions(self) -> None:
-        if not self._subscribed:
-            return
-        for vid in [v for v in self._subscribed if v not in self._used and v not in self._watched]:
-            self._unsubscribe(vid)
-        self._used = set()
-
-    def _results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
-        try:
-            self._subscribe(vehicle_id, variables, lookahead_m)
-        except self._errors:  # the vehicle is no longer in the simulation (removed, vanished)
-            self._subscribed.pop(vehicle_id, None)
-            return None
-        self._used.add(vehicle_id)
-        results = self._subscription_results(vehicle_id)
-        return results if results else None
+    def kept_results(self) -> list[tuple[str, dict]]:
+        """(id, this step's results) of every kept vehicle still in the simulation, by id as a string."""
+        return self._subs.kept_results()
 
     def watch(self, vehicle_id: str, lookahead_m: float) -> None:
         """Subscribe one attacked vehicle: its speed, its lane's allowed speed, its leader, and its lane
         and position on it (the junction rules, sumo/own_model.py)."""
-        if vehicle_id in self._watched and vehicle_id in self._subscribed:
+        if vehicle_id in self._watched and vehicle_id in self._subs.subscribed:
             return  # subscribed when first watched (a subscription only grows until the vehicle is forgotten)
         self._watched.add(vehicle_id)
         try:
-            self._subscribe(vehicle_id, _variables().watched, lookahead_m)
+            self._subs.subscribe(vehicle_id, _variables().watched, lookahead_m)
         except self._errors:  # the vehicle is no longer in the simulation; perceive() reports None
             self._watched.discard(vehicle_id)
-            self._subscribed.pop(vehicle_id, None)
+            self._subs.subscribed.pop(vehicle_id, None)
 
     def lane_id(self, vehicle_id: str) -> str:
         """The vehicle's current lane, from the subscription of a watched vehicle (else asked)."""
-        results = self._subscription_results(vehicle_id) if vehicle_id in self._watched else None
+        results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
         lane = results.get(traci_constants().VAR_LANE_ID) if results else None
         return lane if lane is not None else self._api.vehicle.getLaneID(vehicle_id)
 
@@ -345,7 +296,7 @@ class SumoSession:
         (the lane's limit for its vClass times its speedFactor, at most its vType's maxSpeed: TraCI's
         allowed speed already holds both: tests/test_randomness_fidelity_sumo.py), from the subscription of a
         watched vehicle; None when it is not watched or gone."""
-        results = self._subscription_results(vehicle_id) if vehicle_id in self._watched else None
+        results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
         return results.get(traci_constants().VAR_ALLOWED_SPEED) if results else None
 
     def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
@@ -364,16 +315,16 @@ class SumoSession:
         chain = []
         current = vehicle_id
         seen = {vehicle_id}
-        subscribed = self._subscribed
+        subscribed = self._subs.subscribed
         for depth in range(vehicles_ahead + 1):
             last = depth == vehicles_ahead
             wanted = speed_only if last else with_leader
             have = subscribed.get(current)
             if have is not None and wanted <= have:  # _results without its subscribe: the common case
-                self._used.add(current)
-                results = self._subscription_results(current) or None
+                self._subs.used.add(current)
+                results = self._subs.results_of(current) or None
             else:
-                results = self._results(current, wanted, lookahead_m)
+                results = self._subs.results(current, wanted, lookahead_m)
             if results is None:
                 if depth == 0:
                     return None  # the attacked vehicle left (arrived, teleported away, removed)
@@ -387,6 +338,25 @@ class SumoSession:
             current = found[0]
             seen.add(current)
         return Perception(self.time_s, tuple(chain))
+
+    def leader_state(self, vehicle_id: str, lookahead_m: float) -> tuple[float, float, float, float] | None:
+        """perceive(vehicle_id, 1, lookahead_m) as plain numbers, for readers of every step (the
+        detection's clean vehicles): (time s, speed m/s, gap m, leader speed m/s); without a leader
+        in range the gap is inf, and the leader speed is the vehicle's own when the chain has no second
+        vehicle (no leader, the vehicle is its own, or the leader left in this step). None when the
+        vehicle has left."""
+        self.watch(vehicle_id, lookahead_m)
+        self._subs.used.add(vehicle_id)
+        results = self._subs.results_of(vehicle_id)
+        if not results:
+            return None
+        tc = traci_constants()
+        speed = results[tc.VAR_SPEED]
+        found = self._leader_from(vehicle_id, results.get(tc.VAR_LEADER))
+        if found is None:
+            return self.time_s, speed, math.inf, speed
+        ahead = None if found[0] == vehicle_id else self._subs.results(found[0], _variables().speed_only, lookahead_m)
+        return self.time_s, speed, found[1], speed if ahead is None else ahead[tc.VAR_SPEED]
 
     def target_parameter(self, vehicle_id: str, key: str) -> str:
         """The vehicle's SUMO parameter `key` (`<param key=... value=...>`), else its vType's, else ''."""
@@ -417,7 +387,7 @@ class SumoSession:
     def position_m(self, vehicle_id: str) -> float:
         """The vehicle's position on its current lane (jamming areas on the platoon road, the junction
         rules), from the subscription of a watched vehicle (else asked)."""
-        results = self._subscription_results(vehicle_id) if vehicle_id in self._watched else None
+        results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
         pos = results.get(traci_constants().VAR_LANEPOSITION) if results else None
         return pos if pos is not None else self._api.vehicle.getLanePosition(vehicle_id)
 
@@ -447,4 +417,5 @@ class SumoSession:
         self._length_m.pop(vehicle_id, None)
         self.own_model.forget(vehicle_id)
         self._watched.discard(vehicle_id)
-        self._unsubscribe(vehicle_id)
+        if vehicle_id not in self._subs.kept_set:
+            self._subs.unsubscribe(vehicle_id)

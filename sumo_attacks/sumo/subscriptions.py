@@ -1,0 +1,124 @@
+"""The session's TraCI vehicle subscriptions (part of the one door to SUMO, sumo/session.py).
+
+The controller reads only the attacked vehicles and the vehicles of their leader chains, and a ring
+run's FCD recording (sumo/fleet.py) every vehicle, through TraCI subscriptions: SUMO fills the
+results once per step (no per-vehicle polling of the fleet), and a new subscription returns its
+values at once, so a vehicle can join a chain in the step it is first seen. SUMO merges the
+subscriptions of one vehicle, so each vehicle has one, grown to every variable anyone asked for.
+
+A vehicle stays subscribed while it is watched (the session's controller vehicles), read in the
+step before (chain vehicles), or kept (the recording's, until it leaves); the others are dropped at
+the start of each step. On a simulation someone else started (attach), the variables their own
+script had subscribed for a vehicle are kept in every subscribe and put back when we let it go.
+"""
+
+from __future__ import annotations
+
+import bisect
+
+from sumo_attacks.sumo.connection import traci_constants
+
+
+class Subscriptions:
+    def __init__(self, session):
+        self.session = session  # its _api, _errors, backend and adopted are read when used (set by start/adopt)
+        self.subscribed: dict[str, frozenset[int]] = {}  # vehicle id -> the variables subscribed for it
+        self.used: set[str] = set()  # chain vehicles read since the last step
+        self.step_results: dict | None = None  # every subscription's results of this step, one call
+        self.fresh: set[str] = set()  # (re)subscribed since the step: not in step_results yet
+        self.theirs: dict[str, frozenset[int]] = {}
+        self.kept: list[str] = []  # subscribed until they leave, by id as a string
+        self.kept_set: set[str] = set()
+
+    def new_step(self) -> None:
+        self.step_results = None
+        self.fresh = set()
+
+    def subscribe(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
+        have = self.subscribed.get(vehicle_id, frozenset())
+        if variables <= have:
+            return
+        session, tc = self.session, traci_constants()
+        api = session._api
+        if vehicle_id not in self.subscribed and session.adopted:
+            theirs = api.vehicle.getSubscriptionResults(vehicle_id)
+            if theirs:
+                self.theirs[vehicle_id] = frozenset(theirs)
+        wanted = have | variables | self.theirs.get(vehicle_id, frozenset())
+        params = {}
+        if tc.VAR_LEADER in wanted:
+            params[tc.VAR_LEADER] = lookahead_m if session.backend == "libsumo" else ("d", lookahead_m)
+        api.vehicle.subscribe(vehicle_id, sorted(wanted), parameters=params)
+        self.subscribed[vehicle_id] = wanted
+        self.fresh.add(vehicle_id)
+
+    def results_of(self, vehicle_id: str) -> dict:
+        """This step's results of one subscribed vehicle ({} when it has left).
+
+        One getAllSubscriptionResults call per step serves every vehicle; a vehicle subscribed
+        since the step returns its values at once, through its own call.
+        """
+        api = self.session._api
+        if vehicle_id in self.fresh:
+            return api.vehicle.getSubscriptionResults(vehicle_id)
+        if self.step_results is None:
+            self.step_results = api.vehicle.getAllSubscriptionResults()
+        return self.step_results.get(vehicle_id) or {}
+
+    def results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
+        """Subscribe (or grow) and read one vehicle that is read in this step; None when it has left."""
+        try:
+            self.subscribe(vehicle_id, variables, lookahead_m)
+        except self.session._errors:  # the vehicle is no longer in the simulation (removed, vanished)
+            self.subscribed.pop(vehicle_id, None)
+            return None
+        self.used.add(vehicle_id)
+        return self.results_of(vehicle_id) or None
+
+    def unsubscribe(self, vehicle_id: str) -> None:
+        if self.subscribed.pop(vehicle_id, None) is None:
+            return
+        theirs = self.theirs.pop(vehicle_id, None)
+        api = self.session._api
+        try:
+            if theirs:  # hand the user's own subscription back as it was
+                api.vehicle.subscribe(vehicle_id, sorted(theirs))
+            else:
+                api.vehicle.unsubscribe(vehicle_id)
+        except self.session._errors:  # the vehicle has already left: SUMO dropped its subscription
+            pass
+
+    def drop_unused(self, watched: set[str]) -> None:
+        """Unsubscribe the vehicles neither watched, kept nor read in the step before."""
+        if len(self.subscribed) > len(self.kept_set):  # else every subscribed vehicle is kept
+            kept, used = self.kept_set, self.used
+            for vid in [v for v in self.subscribed if v not in used and v not in watched and v not in kept]:
+                self.unsubscribe(vid)
+        self.used = set()
+
+    # kept vehicles (the fleet's recording) ------------------------------------------------------
+    def keep(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
+        try:
+            self.subscribe(vehicle_id, variables, lookahead_m)
+        except self.session._errors:  # it left before we saw it
+            return
+        if vehicle_id not in self.kept_set:
+            self.kept_set.add(vehicle_id)
+            bisect.insort(self.kept, vehicle_id)
+
+    def let_go(self, vehicle_id: str) -> None:
+        if vehicle_id in self.kept_set:
+            self.kept_set.discard(vehicle_id)
+            self.kept.remove(vehicle_id)
+
+    def kept_results(self) -> list[tuple[str, dict]]:
+        api = self.session._api
+        if self.step_results is None:
+            self.step_results = api.vehicle.getAllSubscriptionResults()
+        found, fresh = self.step_results, self.fresh
+        out = []
+        for vid in self.kept:
+            results = api.vehicle.getSubscriptionResults(vid) if vid in fresh else found.get(vid)
+            if results:
+                out.append((vid, results))
+        return out
