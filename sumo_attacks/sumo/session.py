@@ -345,10 +345,8 @@ class SumoSession:
         in range the gap is inf, and the leader speed is the vehicle's own when the chain has no second
         vehicle (no leader, the vehicle is its own, or the leader left in this step). None when the
         vehicle has left."""
-        self.watch(vehicle_id, lookahead_m)
-        self._subs.used.add(vehicle_id)
-        results = self._subs.results_of(vehicle_id)
-        if not results:
+        results = self._subs.results(vehicle_id, _variables().with_leader, lookahead_m)  # not watch(): no lane variables
+        if results is None:
             return None
         tc = traci_constants()
         speed = results[tc.VAR_SPEED]
