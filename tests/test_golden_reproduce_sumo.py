@@ -3,7 +3,8 @@
 The goldens in tests/golden/ring/ were made from the code before the layout by layer; every run
 of DPDA (6 s) and BA in Scenarios I and IV, both powertrains, with its mitigated twin where it
 collided, must write the same metrics.csv, collisions.csv and detection_summary.csv (and the
-twins' metrics.csv and collisions.csv). tools/check_golden.py does the same for every run.
+twins' metrics.csv and collisions.csv); severity.csv and energy.csv are those of the code before
+the live FCD (issue 12), which read them from SUMO's FCD file. tools/check_golden.py does the same for every run.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from sumo_attacks.campaigns.experiments import paper_experiments, select
 from sumo_attacks.campaigns.reproduce import reproduce
 
 GOLDEN = Path(__file__).parent / "golden" / "ring"
-RUN_FILES = ("metrics.csv", "collisions.csv", "detection_summary.csv")
+RUN_FILES = ("metrics.csv", "collisions.csv", "detection_summary.csv", "severity.csv", "energy.csv")
 TWIN_FILES = ("metrics.csv", "collisions.csv")
 
 

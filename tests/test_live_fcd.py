@@ -164,3 +164,15 @@ def test_live_rounds_like_the_file_not_at_full_precision(tmp_path):
     want = scan(path, phases)
     assert live.result().metrics()[0].v_avg_mps != want.metrics()[0].v_avg_mps
     assert math.isclose(live.result().metrics()[0].v_avg_mps, want.metrics()[0].v_avg_mps, abs_tol=0.005)
+
+
+def test_a_fleet_that_never_braked_has_a_peak_deceleration_of_plus_zero():
+    """severity.csv prints it: 0.000000, not -0.000000 (the minimum acceleration is 0.0, its negation -0.0)."""
+    steps = [_Step(s.time_s, [v[:3] + (0.0,) + v[4:] for v in s.vehicles]) for s in _scripted(seed=9, steps=20)]
+    session = _FakeSession(steps, 0.033, 2.5)
+    live = LiveFcd([Phase("all", 0.0, 5.0)], lookahead_m=1000.0)
+    for _ in steps:
+        session.advance()
+        live.after_step(session)
+    peak = live.peak_decel_mps2(0.0)
+    assert peak == 0.0 and math.copysign(1.0, peak) == 1.0

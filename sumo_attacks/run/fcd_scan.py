@@ -205,7 +205,8 @@ class FcdScan:
             return 0.0
         t, m = np.concatenate(self._accel_times), np.concatenate(self._accel_mins)
         keep = t >= since
-        return max(float(-m[keep].min()), 0.0) if keep.any() else 0.0
+        peak = float(-m[keep].min()) if keep.any() else 0.0
+        return peak if peak > 0.0 else 0.0  # never -0.0 (a fleet that never braked: its minimum is 0.0)
 
     def metrics(self, vehicles: Iterable[str] | None = None, first_collision_s: float | None = None) -> list:
         """PhaseMetrics as PhaseAccumulator(phases, vehicles).result(first_collision_s) gives them."""

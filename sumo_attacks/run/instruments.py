@@ -19,7 +19,7 @@ def outcome_observers(config: RunConfig, *, fcd_file: Path | None, collisions_fi
     plan = config.plan
     onset = min(w[0] for w in plan.windows_s) if plan.attack != "none" and plan.windows_s else None
     out: list = [SeverityObserver(fcd_file=fcd_file, collisions_file=collisions_file, onset_s=onset,
-                                       peak_decel_from=peak_decel_from)]
+                                  peak_decel_from=peak_decel_from)]
     if config.messages == "veremi":
         from sumo_attacks.run.messages import MessageLogObserver
 

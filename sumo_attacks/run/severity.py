@@ -5,8 +5,9 @@ It watches what the attack controller hands the taken-over vehicles (its command
 forced to a speed (the controller with true data follows SUMO's own IDM to 1e-9 m/s,
 tests/test_controller_sumo.py, so a run whose attack never changed an input is the attack-free
 run). The peak deceleration is the largest deceleration of any vehicle in SUMO's FCD
-(`acceleration`) from the attack's first onset to the end; without FCD, the largest commanded
-deceleration of the taken-over vehicles. A collision of the run is the class `collision`.
+(`acceleration`) from the attack's first onset to the end (a ring run's FCD as read live,
+sumo_attacks/run/live_fcd.py: the file's numbers; else the run's FCD file); without FCD, the
+largest commanded deceleration of the taken-over vehicles. A collision of the run is the class `collision`.
 Written as `severity.csv` (one row) and a `severity` entry of run.json's `controllers`.
 """
 
