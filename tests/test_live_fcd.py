@@ -54,7 +54,6 @@ class _FakeSession:
         self.steps, self.step_length_s, self.min_gap = steps, dt, min_gap
         self.k = -1
         self.kept: set[str] = set()
-        self.types: dict[str, str] = {}
 
     def advance(self):
         self.k += 1

@@ -10,8 +10,9 @@
   conflict). `ssm_vehicles="all"` equips every vehicle (min_ttc_fleet_s is then the fleet's);
   it costs ~1 s more per 120 s ring run, for ten times the output (measured in docs/beyond.md).
 - Energy: SUMO's emission models evaluated for every vehicle at every step, taken from two
-  extra FCD attributes (`fuel`, `electricity`) rather than a per-step emission output: the same
-  models and values, without a second multi-MB XML file to write and parse. EV-ACC uses SUMO's
+  extra FCD attributes (`fuel`, `electricity`; read live with the rest of the ring's FCD,
+  sumo_attacks/run/live_fcd.py, and written into the FCD file when the run keeps one) rather than
+  a per-step emission output: the same models and values, without a second multi-MB XML file. EV-ACC uses SUMO's
   electric-vehicle model (emission class Energy/..., the model the battery device uses;
   electricity in Wh/s, negative when recuperating), ICE-ACC and HDV the HBEFA4 petrol class
   (fuel in mg/s, converted with PETROL_DENSITY_G_PER_L). The ring is four straight 75 m edges,
@@ -35,13 +36,10 @@ import numpy as np
 
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.schedule import Phase
-from sumo_attacks.run import fcd_metrics
-from sumo_attacks.run.metrics import PhaseAccumulator
 from sumo_attacks.run.vehicle_energy import PETROL_DENSITY_G_PER_L, VehicleEnergy, vehicle_key as _vehicle_key  # noqa: F401
 from sumo_attacks.run.scenario import Scenario
 from sumo_attacks.run.outputs import METRICS_COLUMNS, csv_text, move_atomic, write_text_atomic
 from sumo_attacks.sumo.demand import fleet_types
-from sumo_attacks.sumo.fcd import _float, _gap_m, _vehicles_with_time
 from sumo_attacks.sumo.vehicle_types import HUMAN_TYPE
 from sumo_attacks.sumo.xmlsafe import iter_elements, parse
 
@@ -155,27 +153,14 @@ class Devices:
         return args
 
     # after the run ---------------------------------------------------------------------------
-    def measure(self, work: Path, scenario: Scenario, step_length_s: float, first_collision_s: float | None,
-                fcd_path: Path | None = None, scan=None):
+    def measure(self, work: Path, scenario: Scenario, step_length_s: float, first_collision_s: float | None, scan):
         """(the phase metrics, one dict of DEVICE_COLUMNS per phase, the per-vehicle energy rows).
 
-        With energy from the FCD, the metrics and the energy come from ONE pass over the run's FCD:
-        `scan`, the run's live one (sumo_attacks/run/live_fcd.py), or the file `fcd_path`
-        (default work/fcd.xml; CSV or XML, sumo_attacks/run/fcd_metrics.py)."""
-        fcd_path = fcd_path or work / "fcd.xml"
-        if scan is not None:
-            metrics = scan.metrics(None, first_collision_s)
-            per_vehicle = (scan.energy_records(electric_vehicle_types(scenario))
-                           if self.energy and self.energy_source == "fcd" else None)
-        elif self.energy and self.energy_source == "fcd" and fcd_metrics.is_csv(fcd_path):
-            metrics, per_vehicle = fcd_metrics.metrics_and_energy(fcd_path, scenario.phases, step_length_s,
-                                                                  electric_vehicle_types(scenario), first_collision_s)
-        elif self.energy and self.energy_source == "fcd":
-            metrics, per_vehicle = metrics_and_energy(fcd_path, scenario.phases, step_length_s,
-                                                      electric_vehicle_types(scenario), first_collision_s)
-        else:
-            metrics = fcd_metrics.phase_metrics(fcd_path, scenario.phases, first_collision_s=first_collision_s)
-            per_vehicle = None
+        The metrics and, with energy from the FCD, the energy come from one pass over the run's FCD:
+        `scan`, its live reading (sumo_attacks/run/live_fcd.py: fcd_scan.FcdScan, fed as it runs)."""
+        metrics = scan.metrics(None, first_collision_s)
+        per_vehicle = (scan.energy_records(electric_vehicle_types(scenario))
+                       if self.energy and self.energy_source == "fcd" else None)
         rows, energy_rows = self.phase_columns(work, scenario, step_length_s, per_vehicle)
         return metrics, rows, energy_rows
 
@@ -190,11 +175,7 @@ class Devices:
             for row, ssm in zip(rows, ssm_per_phase(work / SSM_FILE, phases, scenario.attack.targets)):
                 row.update(ssm)
         if self.energy:
-            if per_vehicle is not None:
-                pass
-            elif self.energy_source == "fcd":
-                per_vehicle = energy_per_vehicle(work / "fcd.xml", phases, step_length_s, electric_types=electric_vehicle_types(scenario))  # noqa: E501  (measure() reads CSV itself)
-            else:
+            if per_vehicle is None:  # energy_source "emission-output" (with "fcd", measure() has them)
                 per_vehicle = energy_per_vehicle(work / EMISSION_FILE, phases, step_length_s)
             energy_rows = [r.row() for r in per_vehicle]
             for i, phase in enumerate(phases):
@@ -333,27 +314,6 @@ def energy_per_vehicle(path: Path, phases: Sequence[Phase], step_length_s: float
         electric = vtype in electric_types if electric_types is not None else get("eclass", "").startswith(ELECTRIC_CLASS_PREFIXES)
         energy.add(time_s, get("id", ""), vtype, electric, _rate(get("speed")), _rate(get("electricity")), _rate(get("fuel")))
     return energy.result()
-
-
-def metrics_and_energy(fcd_path: Path, phases: Sequence[Phase], step_length_s: float, electric_types: Iterable[str],
-                       first_collision_s: float | None = None):
-    """(`metrics_from_fcd(fcd_path, phases, first_collision_s=...)`, `energy_per_vehicle(...)`) in one pass."""
-    electric_types = frozenset(electric_types)
-    metrics = PhaseAccumulator(phases)
-    energy = _EnergyAccumulator(phases, step_length_s)
-    add_metrics, add_energy = metrics.add, energy.add
-    for time_s, element in _vehicles_with_time(fcd_path):
-        get = element.get
-        vid = get("id", "")
-        speed = get("speed")
-        try:
-            speed_mps = float(speed)
-        except (TypeError, ValueError):
-            speed_mps = _float(speed, fcd_path, "vehicle.speed")
-        add_metrics(time_s, vid, speed_mps, _gap_m(get))
-        vtype = get("type", "")
-        add_energy(time_s, vid, vtype, vtype in electric_types, speed_mps, _rate(get("electricity")), _rate(get("fuel")))
-    return metrics.result(first_collision_s), energy.result()
 
 
 def _per_100km(records: Iterable[VehicleEnergy], unit: str) -> float:

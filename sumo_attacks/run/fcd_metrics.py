@@ -76,12 +76,3 @@ def metrics_groups(path: Path, phases: Sequence, targeted: Sequence[str], first_
         if everyone is not None:
             everyone.add(time_s, vid, speed_mps, gap_m)
     return (everyone.result(first_collision_s) if everyone else []), group.result(first_collision_s)
-
-
-def metrics_and_energy(path: Path, phases: Sequence, step_length_s: float, electric_types, first_collision_s=None):
-    """devices.metrics_and_energy of a CSV FCD: (phase metrics, VehicleEnergy records), one vectorised pass
-    (the XML one is sumo_attacks.run.devices.metrics_and_energy)."""
-    from sumo_attacks.run.fcd_scan import scan  # lazy: loads numpy, pyarrow
-
-    moments = scan(path, phases, step_length_s=step_length_s)
-    return moments.metrics(None, first_collision_s), moments.energy_records(electric_types)

@@ -25,7 +25,7 @@ class FleetRows:
 
     time_ms: int  # the FCD's time label of the step, in whole milliseconds
     ids: list[str] = field(default_factory=list)
-    types: list[str] = field(default_factory=list)
+    types: list[str] = field(default_factory=list)  # with energy only
     speed_mps: list[float] = field(default_factory=list)
     accel_mps2: list[float] = field(default_factory=list)
     leader_ids: list[str] = field(default_factory=list)  # "" without a leader in range
@@ -81,14 +81,14 @@ class Fleet:
         out = FleetRows(
             round(session.time_s * 1000) - dt_ms,
             ids=[vid for vid, _ in found],
-            types=[vtype[vid] for vid, _ in found],
             speed_mps=[r[speed] for _, r in found],
             accel_mps2=[r[tc.VAR_ACCELERATION] for _, r in found],
             leader_ids=[lead[0] if lead else "" for lead in leaders],
             # SUMO reports the gap minus the follower's minGap; the FCD's leaderGap is bumper to bumper
             gap_m=[lead[1] + min_gap[vid] if lead and lead[0] else -1.0 for (vid, _), lead in zip(found, leaders)],
         )
-        if self.energy:
+        if self.energy:  # the type only picks the electric vehicles out for the energy
+            out.types = [vtype[vid] for vid, _ in found]
             out.fuel_mg_per_s = [r[tc.VAR_FUELCONSUMPTION] for _, r in found]
             out.electricity_wh_per_s = [r[tc.VAR_ELECTRICITYCONSUMPTION] for _, r in found]
         return out
