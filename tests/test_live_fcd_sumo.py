@@ -112,3 +112,33 @@ def test_sumo_writes_no_fcd_for_a_ring_run_that_drops_it(tmp_path):
         (tmp_path / mode).mkdir()
         args = source.prepare(tmp_path / mode).sumo_args
         assert ("--fcd-output" in args) == writes, mode
+
+
+def test_a_figures_fcd_carries_what_the_figures_read_and_changes_no_result(tmp_path):
+    """reproduce's default keeps, for its figure runs, an FCD of the figures' attributes only: the columns
+    the figures read from it are those of the full FCD to the bit, and every result file is the same."""
+    from sumo_attacks.reports.fcd_columns import read_fcd_columns
+    from sumo_attacks.sumo.fcd import FIGURE_FCD_ATTRIBUTES
+
+    settings = {"scenario": "paper-IV", "attack": "ba", "devices": True, "detection": True, "fcd": "gzip"}
+    full = run_settings(settings, tmp_path / "full")
+    figures = run_settings({**settings, "fcd_attributes": "figures"}, tmp_path / "figures")
+    assert full.first_collision_s == figures.first_collision_s
+    for name in ("metrics.csv", "energy.csv", "severity.csv", "collisions.csv", "detection_summary.csv"):
+        assert (tmp_path / "full" / name).read_bytes() == (tmp_path / "figures" / name).read_bytes(), name
+    import gzip
+
+    with gzip.open(tmp_path / "figures" / "fcd.csv.gz", "rt") as f:
+        header = f.readline().strip().split(";")
+    assert header == ["timestep_time", "vehicle_id"] + [f"vehicle_{a}" for a in FIGURE_FCD_ATTRIBUTES]
+    with gzip.open(tmp_path / "full" / "fcd.csv.gz", "rt") as f:
+        assert {"vehicle_acceleration", "vehicle_fuel", "vehicle_electricity"} <= set(f.readline().strip().split(";"))
+    a, b = read_fcd_columns(tmp_path / "full" / "fcd.csv.gz"), read_fcd_columns(tmp_path / "figures" / "fcd.csv.gz")
+    assert a.vehicles == b.vehicles and a.types == b.types and len(a.vehicles) == 10
+    for vid in a.vehicles:
+        for column in ("time_s", "speed_mps", "gap_m", "pos_m"):
+            x, y = getattr(a, column)[vid], getattr(b, column)[vid]
+            assert x.tobytes() == y.tobytes(), (vid, column)
+        assert a.lanes[vid] == b.lanes[vid]
+    assert sum(int(math.isnan(g)) for g in a.gap_m["1"]) < len(a.gap_m["1"])  # the gaps are read, not all missing
+    assert '"fcd_attributes": "figures"' in (tmp_path / "figures" / "run.json").read_text()

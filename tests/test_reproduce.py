@@ -356,3 +356,16 @@ def test_reduced_reproduction_beyond_sections_agree_with_the_runs(tmp_path):
     import json
 
     assert sorted(json.loads((tmp_path / "reproduce.json").read_text())["mitigated"]) == ["ba_I_ev", "ba_I_ice"]
+
+
+def test_reproduce_keeps_a_figures_fcd_only_where_a_figure_reads_it():
+    from sumo_attacks.campaigns.reproduce import reproduce_fcd_settings
+    from sumo_attacks.reports.figures import FIGURES
+
+    for e in paper_experiments():
+        drawn = (e.family.key, e.scenario) in FIGURES
+        assert reproduce_fcd_settings(e, False) == ({"fcd": "gzip", "fcd_attributes": "figures"} if drawn else {"fcd": "drop"})
+        assert reproduce_fcd_settings(e, True) == {"fcd": "drop"}  # a mitigated twin is drawn nowhere
+        for mode in ("keep", "gzip", "drop"):  # asked for: the full FCD (or none) everywhere
+            assert reproduce_fcd_settings(e, False, mode) == {"fcd": mode}
+    assert sum((e.family.key, e.scenario) in FIGURES for e in paper_experiments()) == 2 * len(FIGURES)

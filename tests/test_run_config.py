@@ -98,6 +98,8 @@ def test_defaults_follow_the_source(cfg_file):
     ({"scenario": "paper-I", "seed": -1}, "seed"),
     ({"scenario": "paper-I", "mitigation": 1}, "mitigation"),
     ({"scenario": "paper-I", "sumocfg": "x.sumocfg"}, "scenario"),
+    ({"scenario": "paper-I", "fcd_attributes": "some"}, "fcd_attributes"),
+    ({"scenario": "paper-I", "fcd_attributes": 1}, "fcd_attributes"),
 ])
 def test_bad_settings_name_their_field(settings, field):
     with pytest.raises(ConfigError) as exc:
@@ -118,3 +120,13 @@ def test_every_run_option_is_a_settings_key():
     assert flags <= set(key_of), sorted(flags - set(key_of))
     assert {key_of[f] for f in flags} <= set(RUN_KEYS)
     assert not math.isnan(len(RUN_KEYS))
+
+
+def test_the_figures_fcd_is_a_ring_setting_recorded_only_when_set(cfg_file):
+    plain = from_settings({"scenario": "paper-I"})
+    assert plain.fcd_attributes == "all" and "fcd_attributes" not in plain.to_record()  # older run.json files stay the same
+    figures = from_settings({"scenario": "paper-I", "fcd": "gzip", "fcd_attributes": "figures"})
+    assert figures.to_record()["fcd_attributes"] == "figures"
+    assert RunConfig.from_record(figures.to_record()).fcd_attributes == "figures"
+    with pytest.raises(ConfigError, match="only for the ring"):  # a --sumocfg run's metrics read its FCD
+        from_settings({"sumocfg": str(cfg_file), "targets": "ids:a", "window": "1:2", "fcd_attributes": "figures"})

@@ -78,3 +78,23 @@ def test_the_hand_made_outputs_have_values_to_compare(tmp_path):
     rows = [ssm_per_phase(write_ssm(tmp_path / f"s{k}.xml", k), PHASES, ("1",)) for k in range(6)]
     assert sum(not math.isnan(r["min_ttc_s"]) for run in rows for r in run) >= 6
     assert sum(not math.isnan(r["max_drac_mps2"]) for run in rows for r in run) >= 6
+
+
+@pytest.mark.parametrize("text", ["1.5 NA 2.25 0.000 1e-3 164432.602", "NA", "", None, "  1.0  2.0 ", "1.0\t2.0", "7"])
+def test_span_parses_as_float_does(text):
+    """numpy's parser on SUMO's single-spaced spans, float() itself on anything else: the same floats, bit for bit."""
+    import numpy as np
+
+    from sumo_attacks.run.devices import _span
+
+    got = _span(text)
+    want = np.array(_floats(text), dtype=float)
+    assert got.dtype == float and got.tobytes() == want.tobytes()
+    assert _span(text, 3).size == 3  # cut or padded with NaN
+
+
+def test_span_refuses_what_float_refuses():
+    from sumo_attacks.run.devices import _span
+
+    with pytest.raises(ValueError):
+        _span("1.0 x 2.0")

@@ -86,7 +86,8 @@ class FigureRecord:
     cpu_s: float
 
 
-#: reproduce's default FCD mode: gzipped where a figure reads it, dropped elsewhere (about 15 MB in all)
+#: reproduce's default FCD mode: gzipped where a figure reads it (only the attributes the figures
+#: read), dropped elsewhere (about 10 MB in all)
 FCD_AUTO = "auto"
 
 
@@ -97,11 +98,19 @@ def reproduce_fcd_mode(experiment: Experiment, mitigate: bool, fcd: str = FCD_AU
     return "gzip" if not mitigate and (experiment.family.key, experiment.scenario) in figs.FIGURES else "drop"
 
 
+def reproduce_fcd_settings(experiment: Experiment, mitigate: bool, fcd: str = FCD_AUTO) -> dict:
+    """The FCD settings of one run of the reproduction: `auto` keeps, for the figures' runs, an FCD of
+    the figures' attributes (SUMO writes the full one at about twice the cost; the metrics, energy
+    and severity never read it: run/live_fcd.py); keep|gzip|drop, the full FCD or none."""
+    mode = reproduce_fcd_mode(experiment, mitigate, fcd)
+    return {"fcd": mode, **({"fcd_attributes": "figures"} if fcd == FCD_AUTO and mode != "drop" else {})}
+
+
 def reproduce_task(experiment: Experiment, out_dir: Path, mitigate: bool = False, fcd: str = FCD_AUTO) -> ExperimentTask:
     """A run of the reproduction: devices and detection (the alternative readings: devices only);
     the mitigated twin needs neither the devices nor the full detection, and pays for neither."""
     settings = {**experiment.settings(), "devices": not mitigate, "detection": experiment.family.paper,
-                "mitigation": mitigate, "lean_mitigation": True, "fcd": reproduce_fcd_mode(experiment, mitigate, fcd)}
+                "mitigation": mitigate, "lean_mitigation": True, **reproduce_fcd_settings(experiment, mitigate, fcd)}
     folder = Path(out_dir) / ("mitigated" if mitigate else "runs") / experiment.id
     return ExperimentTask(experiment.id, str(folder), settings, mitigate)
 

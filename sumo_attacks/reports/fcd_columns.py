@@ -142,7 +142,9 @@ def path_points(cols: FcdColumns, offsets: dict[str, float], contacts: dict[str,
     for vid in cols.vehicles:
         t, pos = cols.time_s[vid], cols.pos_m[vid]
         lanes = cols.lanes[vid]
-        off = np.array([edge_offset.setdefault(lane, offsets.get(edge_of(lane), math.nan)) for lane in lanes], dtype=float)
+        for lane in set(lanes).difference(edge_offset):  # each lane's offset looked up once, not per sample
+            edge_offset[lane] = offsets.get(edge_of(lane), math.nan)
+        off = np.fromiter(map(edge_offset.__getitem__, lanes), dtype=float, count=len(lanes))
         tc = contacts.get(vid)
         ok = ~np.isnan(off) & ~np.isnan(pos)
         if tc is not None:

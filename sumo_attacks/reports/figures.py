@@ -30,6 +30,9 @@ FIGURES = (
     ("pa-j2", "IV"),
 )
 
+#: the 2x2 figure's subplot parameters (fractions of the 13 x 7.5 in figure)
+FIGURE_MARGINS = {"left": 0.05, "right": 0.82, "bottom": 0.07, "top": 0.91, "wspace": 0.15, "hspace": 0.13}
+
 ATTACKED_COLORS = ("#d62728", "#ff7f0e", "#9467bd", "#8c564b")
 ACC_COLOR = "#5a5a5a"  # ACC vehicles not attacked
 HDV_COLOR = "#b4b4b4"  # human-driven vehicles
@@ -96,7 +99,7 @@ def _panel(ax, series: Series, values: dict[str, list[float]], ylabel: str, titl
     if series.first_collision_s is not None:
         ax.axvline(series.first_collision_s, color="black", ls="--", lw=1.0, zorder=4,
                    label=f"first collision {series.first_collision_s:.2f} s (veh {series.first_collider})")
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=10, y=1.0)  # placed, not auto-placed: nothing is drawn above the axes
     ax.set_xlabel("time (s)")
     ax.set_ylabel(ylabel)
     ax.grid(True, lw=0.3, alpha=0.6)
@@ -121,7 +124,9 @@ def plot_figure(ev_dir: Path, ice_dir: Path, out_path: Path, title: str) -> Path
     for ax in axes[0]:
         ax.set_xlabel("")
     fig.suptitle(title, fontsize=12)
-    fig.tight_layout()
+    # fixed margins (the legends to the right of the speed panels): tight_layout measured every
+    # tick label of the four panels and took a quarter of the figure's drawing time
+    fig.subplots_adjust(**FIGURE_MARGINS)
     return save_png(fig, out_path)
 
 

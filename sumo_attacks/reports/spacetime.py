@@ -122,14 +122,14 @@ def plot_spacetime(panels: Sequence[tuple[str, SpaceTime]], out_path: Path, titl
     for ax, (name, st) in zip(axes[0], panels):
         if window_s:
             ax.axvspan(*window_s, color="#f2c6c6", alpha=0.35, lw=0, label="attack window")
-        t = [x for v in st.times for x in st.times[v]]
-        x = [p for v in st.times for p in st.positions_m[v]]
-        c = [p for v in st.times for p in st.speeds_mps[v]]
+        # float arrays, not lists: matplotlib checks a list's every element for a mask
+        t, x, c = (np.fromiter((p for v in st.times for p in series[v]), dtype=float)
+                   for series in (st.times, st.positions_m, st.speeds_mps))
         sc = ax.scatter(t, x, c=c, s=1.5, cmap="viridis", vmin=0.0, vmax=vmax, linewidths=0, rasterized=True)
         ct = sorted(st.contacts.values())
         marks = ax.plot([p[0] for p in ct], [p[1] for p in ct], ls="none", marker="X", color="red", ms=8,
                         mec="black", label="first contact")[0]
-        ax.set_title(name, fontsize=10)
+        ax.set_title(name, fontsize=10, y=1.0)  # placed, not auto-placed: nothing is drawn above the axes
         ax.set_xlabel("time (s)")
         ax.set_ylim(0, st.length_m or None)
         ax.grid(True, lw=0.3, alpha=0.5)

@@ -32,6 +32,10 @@ FCD_SCOPES = ("all", "attacked", "none")
 #: how SUMO writes the run's FCD (fcd.csv is read vectorised, fcd.xml streamed) and what the run folder keeps of it
 FCD_FORMATS = ("csv", "xml")
 FCD_MODES = ("keep", "gzip", "drop")
+#: which attributes a ring run's FCD file carries: "all" (FCD_ATTRIBUTES, with the devices' energy) or
+#: "figures" (what the 2x2 figures and the space-time diagrams read: sumo_attacks/sumo/fcd.py,
+#: FIGURE_FCD_ATTRIBUTES); the run's own metrics never come from the file (the live FCD)
+FCD_ATTRIBUTE_SETS = ("all", "figures")
 FOLLOW_MODELS = ("idm", "own", "cacc")  # cacc: the [platoon] scenarios (run/platoon.py)
 DEFAULT_LOOKAHEAD_M = 1000.0
 #: speed mode of a commanded vehicle on a user's network: bits 3 (right of way) and 4 (red lights) on,
@@ -50,7 +54,7 @@ MESSAGE_KEYS = ("messages", "message_rate_hz")
 MESSAGE_FORMATS = ("veremi",)
 DEFAULT_MESSAGE_RATE_HZ = 10.0  # [Hz]
 #: keys of the FCD output, for both sources
-FCD_KEYS = ("fcd", "fcd_format")
+FCD_KEYS = ("fcd", "fcd_format", "fcd_attributes")
 #: the `run` options: every one is a settings key and a sweep key
 RUN_KEYS = RING_KEYS + SUMOCFG_KEYS + FCD_KEYS + (
     "attack", "targets", "window", "seed", "backend", "gui", "lookahead_m", "follow_model",
@@ -104,6 +108,7 @@ class RunConfig:
     fcd_radius_m: float = 0.0
     fcd_format: str = "csv"
     fcd: str = "keep"  # keep | gzip (SUMO writes fcd.csv.gz / fcd.xml.gz) | drop (measured, then deleted)
+    fcd_attributes: str = "all"  # FCD_ATTRIBUTE_SETS (ring runs)
     devices: bool = False
     detection: bool = False
     mitigation: bool = False
@@ -138,6 +143,8 @@ class RunConfig:
             out[key] = getattr(self, key)
         if self.messages:
             out["messages"], out["message_rate_hz"] = self.messages, self.message_rate_hz
+        if self.fcd_attributes != "all":  # recorded only when set: older run.json files stay as they were
+            out["fcd_attributes"] = self.fcd_attributes
         return out
 
     @classmethod
@@ -147,7 +154,7 @@ class RunConfig:
         p = record["plan"]
         flags = {}
         for key, kind in (("backend", str), ("gui", bool), ("fcd_scope", str), ("fcd_radius_m", (int, float)),
-                          ("fcd_format", str), ("fcd", str),
+                          ("fcd_format", str), ("fcd", str), ("fcd_attributes", str),
                           ("devices", bool), ("detection", bool), ("mitigation", bool), ("lean_mitigation", bool),
                           ("control_baseline", bool), ("messages", str), ("message_rate_hz", (int, float))):
             if key in record:
@@ -194,6 +201,10 @@ class RunConfig:
             raise ConfigError("--fcd-format", self.fcd_format, f"expected one of {', '.join(FCD_FORMATS)}")
         if self.fcd not in FCD_MODES:
             raise ConfigError("--fcd", self.fcd, f"expected one of {', '.join(FCD_MODES)}")
+        if self.fcd_attributes not in FCD_ATTRIBUTE_SETS:
+            raise ConfigError("fcd_attributes", self.fcd_attributes, f"expected one of {', '.join(FCD_ATTRIBUTE_SETS)}")
+        if self.fcd_attributes != "all" and not self.is_ring:
+            raise ConfigError("fcd_attributes", self.fcd_attributes, "only for the ring scenarios (a --sumocfg run's metrics read its FCD)")
         if not (math.isfinite(self.fcd_radius_m) and self.fcd_radius_m >= 0):
             raise ConfigError("--fcd-radius", f"{self.fcd_radius_m:g}", "expected a distance >= 0 in m")
         if not (math.isfinite(self.plan.lookahead_m) and self.plan.lookahead_m > 0):
@@ -265,6 +276,7 @@ def from_settings(settings: Mapping[str, Any], source: str = "settings", field_o
     backend = settings.get("backend", "traci" if flags["gui"] else "libsumo")
     common = dict(backend=backend, gui=flags["gui"], devices=flags["devices"], detection=flags["detection"],
                   fcd_format=settings.get("fcd_format", "csv"), fcd=settings.get("fcd", "keep"),
+                  fcd_attributes=settings.get("fcd_attributes", "all"),
                   mitigation=flags["mitigation"], lean_mitigation=flags["lean_mitigation"])
     messages = settings.get("messages") or ""
     if not isinstance(messages, str) or (messages and messages not in MESSAGE_FORMATS):

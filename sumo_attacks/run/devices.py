@@ -203,7 +203,12 @@ def _floats(text: str | None) -> list[float]:
 
 def _span(text: str | None, n: int | None = None) -> np.ndarray:
     """An SSM span's values as floats ("NA": NaN), cut or padded with NaN to n values."""
-    values = np.array(_floats(text), dtype=float)
+    text = text or ""
+    # numpy's own text parser (the same floats as float(); a tenth of the time on SUMO's single-spaced
+    # spans); anything else, or a count that differs, goes through float() itself
+    values = np.fromstring(text.replace("NA", "nan"), sep=" ") if text.strip() else np.empty(0)
+    if values.size != (text.count(" ") + 1 if text.strip() else 0) or text != text.strip():
+        values = np.array(_floats(text), dtype=float)
     if n is None or values.size == n:
         return values
     return np.concatenate((values[:n], np.full(max(0, n - values.size), np.nan)))

@@ -35,9 +35,10 @@ class Measured:
     fcd_file: str | None = None  # the FCD file of the work folder the run folder keeps (None: none, or dropped)
 
 
-def fcd_options(path: Path, lookahead_m: float, extra_attributes: Sequence[str] = ()) -> list[str]:
+def fcd_options(path: Path, lookahead_m: float, extra_attributes: Sequence[str] = (),
+                attributes: Sequence[str] = FCD_ATTRIBUTES) -> list[str]:
     return [
         "--fcd-output", str(path),
-        "--fcd-output.attributes", ",".join(FCD_ATTRIBUTES + tuple(extra_attributes)),
+        "--fcd-output.attributes", ",".join(tuple(attributes) + tuple(extra_attributes)),
         "--fcd-output.max-leader-distance", f"{lookahead_m:g}",
     ]

@@ -25,6 +25,9 @@ def __getattr__(name: str):
 
 #: what the runner asks SUMO to write into fcd.xml
 FCD_ATTRIBUTES = ("type", "speed", "pos", "lane", "acceleration", "leaderID", "leaderGap", "leaderSpeed")
+#: what the figures read of a ring run's FCD (speed and spacing per vehicle, the position along the
+#: ring): writing FCD_ATTRIBUTES and the energy attributes as well costs SUMO about twice as much
+FIGURE_FCD_ATTRIBUTES = ("type", "speed", "pos", "lane", "leaderID", "leaderGap")
 
 
 def _vehicles_with_time(path: Path) -> Iterator[tuple[float, object]]:
