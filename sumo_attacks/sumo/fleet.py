@@ -15,6 +15,7 @@ value of TraCI's state after a step equals the FCD's row of the step's start to 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from operator import itemgetter
 
 from sumo_attacks.sumo.connection import traci_constants
 
@@ -49,6 +50,9 @@ class Fleet:
         if energy:
             wanted |= {tc.VAR_FUELCONSUMPTION, tc.VAR_ELECTRICITYCONSUMPTION}
         self.variables = frozenset(wanted)
+        # one C-level lookup of a vehicle's values per step, in the order rows() unpacks them
+        self._values = itemgetter(tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LEADER,
+                                  *((tc.VAR_FUELCONSUMPTION, tc.VAR_ELECTRICITYCONSUMPTION) if energy else ()))
         self._type: dict[str, str] = {}
         self._min_gap_m: dict[str, float] = {}
         self._started = False
@@ -73,22 +77,29 @@ class Fleet:
             self._type.pop(vid, None)
             self._min_gap_m.pop(vid, None)
         dt_ms = round(session.step_length_s * 1000)
-        tc = self._v
-        speed, leader = tc.VAR_SPEED, tc.VAR_LEADER
-        found = [(vid, r) for vid, r in session.kept_results() if speed in r]
-        leaders = [r[leader] for _, r in found]
-        min_gap, vtype = self._min_gap_m, self._type
+        found = session.kept_results()
+        try:
+            values = list(map(self._values, [r for _, r in found]))
+        except KeyError:  # a result without the fleet's variables (not seen in SUMO): left out, as before
+            wanted = self.variables
+            found = [(vid, r) for vid, r in found if wanted <= r.keys()]
+            values = list(map(self._values, [r for _, r in found]))
+        ids = [vid for vid, _ in found]
+        columns = list(zip(*values)) if values else [()] * (5 if self.energy else 3)
+        leaders = columns[2]
+        min_gap = self._min_gap_m
         out = FleetRows(
             round(session.time_s * 1000) - dt_ms,
-            ids=[vid for vid, _ in found],
-            speed_mps=[r[speed] for _, r in found],
-            accel_mps2=[r[tc.VAR_ACCELERATION] for _, r in found],
+            ids=ids,
+            speed_mps=list(columns[0]),
+            accel_mps2=list(columns[1]),
             leader_ids=[lead[0] if lead else "" for lead in leaders],
             # SUMO reports the gap minus the follower's minGap; the FCD's leaderGap is bumper to bumper
-            gap_m=[lead[1] + min_gap[vid] if lead and lead[0] else -1.0 for (vid, _), lead in zip(found, leaders)],
+            gap_m=[lead[1] + min_gap[vid] if lead and lead[0] else -1.0 for vid, lead in zip(ids, leaders)],
         )
         if self.energy:  # the type only picks the electric vehicles out for the energy
-            out.types = [vtype[vid] for vid, _ in found]
-            out.fuel_mg_per_s = [r[tc.VAR_FUELCONSUMPTION] for _, r in found]
-            out.electricity_wh_per_s = [r[tc.VAR_ELECTRICITYCONSUMPTION] for _, r in found]
+            vtype = self._type
+            out.types = [vtype[vid] for vid in ids]
+            out.fuel_mg_per_s = list(columns[3])
+            out.electricity_wh_per_s = list(columns[4])
         return out

@@ -116,6 +116,9 @@ class Subscriptions:
         if self.step_results is None:
             self.step_results = api.vehicle.getAllSubscriptionResults()
         found, fresh = self.step_results, self.fresh
+        if not fresh:  # the common step: every kept vehicle's results are in the one call's
+            get = found.get
+            return [(vid, results) for vid in self.kept if (results := get(vid))]
         out = []
         for vid in self.kept:
             results = api.vehicle.getSubscriptionResults(vid) if vid in fresh else found.get(vid)
