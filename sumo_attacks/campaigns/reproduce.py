@@ -87,7 +87,7 @@ class FigureRecord:
 
 
 #: reproduce's default FCD mode: gzipped where a figure reads it (only the attributes the figures
-#: read), dropped elsewhere (about 10 MB in all)
+#: read), dropped elsewhere (about 7 MB in all)
 FCD_AUTO = "auto"
 
 
