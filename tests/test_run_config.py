@@ -130,3 +130,5 @@ def test_the_figures_fcd_is_a_ring_setting_recorded_only_when_set(cfg_file):
     assert RunConfig.from_record(figures.to_record()).fcd_attributes == "figures"
     with pytest.raises(ConfigError, match="only for the ring"):  # a --sumocfg run's metrics read its FCD
         from_settings({"sumocfg": str(cfg_file), "targets": "ids:a", "window": "1:2", "fcd_attributes": "figures"})
+    with pytest.raises(ConfigError, match="platoon"):  # so does a platoon run's
+        from_settings({"scenario": "platoon-cacc", "fcd_attributes": "figures"})

@@ -203,8 +203,9 @@ class RunConfig:
             raise ConfigError("--fcd", self.fcd, f"expected one of {', '.join(FCD_MODES)}")
         if self.fcd_attributes not in FCD_ATTRIBUTE_SETS:
             raise ConfigError("fcd_attributes", self.fcd_attributes, f"expected one of {', '.join(FCD_ATTRIBUTE_SETS)}")
-        if self.fcd_attributes != "all" and not self.is_ring:
-            raise ConfigError("fcd_attributes", self.fcd_attributes, "only for the ring scenarios (a --sumocfg run's metrics read its FCD)")
+        if self.fcd_attributes != "all" and (not self.is_ring or getattr(self.scenario, "follow_model", None) == "cacc"):
+            raise ConfigError("fcd_attributes", self.fcd_attributes,
+                              "only for the ring scenarios (a --sumocfg or platoon run's metrics read its FCD)")
         if not (math.isfinite(self.fcd_radius_m) and self.fcd_radius_m >= 0):
             raise ConfigError("--fcd-radius", f"{self.fcd_radius_m:g}", "expected a distance >= 0 in m")
         if not (math.isfinite(self.plan.lookahead_m) and self.plan.lookahead_m > 0):

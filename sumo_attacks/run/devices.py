@@ -204,10 +204,10 @@ def _floats(text: str | None) -> list[float]:
 def _span(text: str | None, n: int | None = None) -> np.ndarray:
     """An SSM span's values as floats ("NA": NaN), cut or padded with NaN to n values."""
     text = text or ""
-    # numpy's own text parser (the same floats as float(); a tenth of the time on SUMO's single-spaced
-    # spans); anything else, or a count that differs, goes through float() itself
-    values = np.fromstring(text.replace("NA", "nan"), sep=" ") if text.strip() else np.empty(0)
-    if values.size != (text.count(" ") + 1 if text.strip() else 0) or text != text.strip():
+    # numpy's own text parser on SUMO's single-spaced spans (the same floats as float(), in a fraction
+    # of the time); anything else, or a count that differs, goes through float() itself
+    values = np.fromstring(text.replace("NA", "nan"), sep=" ") if text else np.empty(0)
+    if text != text.strip() or values.size != (text.count(" ") + 1 if text else 0):
         values = np.array(_floats(text), dtype=float)
     if n is None or values.size == n:
         return values

@@ -20,7 +20,7 @@ from sumo_attacks.run.metrics import PhaseMetrics
 from sumo_attacks.run.source_base import COLLISION_OPTIONS, Measured, Prepared, fcd_options  # noqa: F401  (the sources' parts)
 from sumo_attacks.run.phases import phases_for
 from sumo_attacks.sumo.demand import fleet_types, write_ring_routes
-from sumo_attacks.sumo.fcd import FIGURE_FCD_ATTRIBUTES
+from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES, FIGURE_FCD_ATTRIBUTES
 from sumo_attacks.sumo.network import ring_net_for
 
 log = logging.getLogger(__name__)
@@ -102,10 +102,12 @@ class RingSource:
         self.live = LiveFcd(scenario.phases, sim.lookahead_m,
                             energy=devices is not None and devices.energy and devices.energy_source == "fcd")
         self.fcd_name = fcd_file_name(self.config.fcd_format, self.config.fcd)
-        if self.config.fcd != "drop" and self.config.fcd_attributes == "figures":
-            args += fcd_options(work / self.fcd_name, sim.lookahead_m, attributes=FIGURE_FCD_ATTRIBUTES)
-        elif self.config.fcd != "drop":
-            args += fcd_options(work / self.fcd_name, sim.lookahead_m, devices.fcd_attributes() if devices else ())
+        if self.config.fcd != "drop":
+            if self.config.fcd_attributes == "figures":  # reproduce's figure runs (docs/outputs.md)
+                attributes, extra = FIGURE_FCD_ATTRIBUTES, ()
+            else:
+                attributes, extra = FCD_ATTRIBUTES, devices.fcd_attributes() if devices else ()
+            args += fcd_options(work / self.fcd_name, sim.lookahead_m, extra, attributes)
         if self.devices is not None:
             args += self.devices.sumo_args(work, targets)
         types = fleet_types(scenario)

@@ -45,7 +45,6 @@ class Fleet:
         self.session = session
         self.lookahead_m = lookahead_m
         self.energy = energy
-        self._v = tc
         wanted = {tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LEADER}
         if energy:
             wanted |= {tc.VAR_FUELCONSUMPTION, tc.VAR_ELECTRICITYCONSUMPTION}
