@@ -80,7 +80,8 @@ def test_the_hand_made_outputs_have_values_to_compare(tmp_path):
     assert sum(not math.isnan(r["max_drac_mps2"]) for run in rows for r in run) >= 6
 
 
-@pytest.mark.parametrize("text", ["1.5 NA 2.25 0.000 1e-3 164432.602", "NA", "", None, "  1.0  2.0 ", "1.0\t2.0", "7"])
+@pytest.mark.parametrize("text", ["1.5 NA 2.25 0.000 1e-3 164432.602", "NA", "", None, "  1.0  2.0 ", "1.0\t2.0", "7",
+                                  "1_000 2"])  # numpy refuses the last one, float() reads it
 def test_span_parses_as_float_does(text):
     """numpy's parser on SUMO's single-spaced spans, float() itself on anything else: the same floats, bit for bit."""
     import numpy as np

@@ -206,8 +206,11 @@ def _span(text: str | None, n: int | None = None) -> np.ndarray:
     text = text or ""
     # numpy's own text parser on SUMO's single-spaced spans (the same floats as float(), in a fraction
     # of the time); anything else, or a count that differs, goes through float() itself
-    values = np.fromstring(text.replace("NA", "nan"), sep=" ") if text else np.empty(0)
-    if text != text.strip() or values.size != (text.count(" ") + 1 if text else 0):
+    try:
+        values = np.fromstring(text.replace("NA", "nan"), sep=" ") if text else np.empty(0)
+    except ValueError:  # numpy refuses what it cannot read to the end; float() decides below
+        values = None
+    if values is None or text != text.strip() or values.size != (text.count(" ") + 1 if text else 0):
         values = np.array(_floats(text), dtype=float)
     if n is None or values.size == n:
         return values
