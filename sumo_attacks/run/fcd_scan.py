@@ -144,8 +144,7 @@ class FcdScan:
             out["electricity"] = np.nan_to_num(_floats(batch, ELECTRICITY)) if ELECTRICITY in names else np.zeros(n)
             out["fuel"] = np.nan_to_num(_floats(batch, FUEL)) if FUEL in names else np.zeros(n)
         if self._accel_times is not None and ACCELERATION in batch.schema.names:
-            out["accel"] = _floats(batch, ACCELERATION)
-            self._accel_read = True
+            out["accel"] = _floats(batch, ACCELERATION)  # add() notes that the accelerations were read
         ids = batch.column(ID)
         empty = np.array([name == "" for name in ids.dictionary.to_pylist()], dtype=bool)
         if empty.any():  # a timestep without any vehicle is one row with an empty id (SUMO's CSV)
