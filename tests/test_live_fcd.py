@@ -86,14 +86,15 @@ class _FakeSession:
     def min_gap_m(self, vid):
         return self.min_gap
 
-    def kept_results(self):
+    def kept_values(self, pick):
         tc = traci_constants()
-        out = []
+        ids, values = [], []
         for vid, vtype, speed, accel, leader, gap, fuel, el in sorted(self.steps[self.k].vehicles):
             if vid in self.kept:
-                out.append((vid, {tc.VAR_SPEED: speed, tc.VAR_ACCELERATION: accel, tc.VAR_LEADER: (leader, gap),
-                                  tc.VAR_FUELCONSUMPTION: fuel, tc.VAR_ELECTRICITYCONSUMPTION: el}))
-        return out
+                ids.append(vid)
+                values.append(pick({tc.VAR_SPEED: speed, tc.VAR_ACCELERATION: accel, tc.VAR_LEADER: (leader, gap),
+                                    tc.VAR_FUELCONSUMPTION: fuel, tc.VAR_ELECTRICITYCONSUMPTION: el}))
+        return tuple(ids), values
 
 
 def _scripted(seed=3, steps=60, dt=0.033):

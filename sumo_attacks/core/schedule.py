@@ -81,11 +81,17 @@ class Schedule:
         return cls(((onset, onset + duration_s),))
 
     def active(self, time_s: float) -> bool:
-        return any(start <= time_s < end for start, end in self.windows)
+        for start, end in self.windows:  # a loop, not any(): asked once per step
+            if start <= time_s < end:
+                return True
+        return False
 
     def recording(self, time_s: float, history_s: float) -> bool:
         """True while past perceptions must be kept: from history_s before a window to its end."""
-        return any(start - history_s - 1.0 <= time_s < end for start, end in self.windows)
+        for start, end in self.windows:
+            if start - history_s - 1.0 <= time_s < end:
+                return True
+        return False
 
     @property
     def first_start_s(self) -> float:

@@ -75,6 +75,8 @@ class ModelResidual(Detector):
         else:
             predicted = spread = None
         cap = self.cap_factor * self.threshold_mps2
+        if predicted is not None and n > 1 and bool(np.all(t[1:] > t[:-1])):
+            return self._cusum(t, v, predicted, spread, cap)
         high = low = 0.0
         last_t: float | None = None
         last_v = 0.0
@@ -93,6 +95,31 @@ class ModelResidual(Detector):
             on.append(state)
             reasons.append(("accelerates more than predicted" if high >= low else "brakes more than predicted") if state else "")
         return AlarmSeries(np.array(on, dtype=bool), reasons)
+
+    def _cusum(self, t: np.ndarray, v: np.ndarray, predicted: list[float], spread: list[float], cap: float) -> AlarmSeries:
+        """The loop of `series` for times that only grow (every run's): the residual of sample k >= 2
+        uses the prediction of sample k - 1 (sample 0's is never used), so the residuals and
+        allowances are arrays and only the sums, which clamp, stay a loop over floats (the same
+        floats, added in the same order)."""
+        residual = ((v[2:] - v[1:-1]) / (t[2:] - t[1:-1]) - np.asarray(predicted[1:-1])).tolist()
+        allowance = (self.drift_mps2 + self.noise_sigmas * np.asarray(spread[1:-1])).tolist()
+        high = low = 0.0
+        highs, lows = [0.0, 0.0], [0.0, 0.0]  # samples 0 and 1 have no residual
+        for r, a in zip(residual, allowance):
+            h = high + r - a
+            h = h if h > 0.0 else 0.0  # max(0.0, h)
+            high = h if h < cap else cap  # min(cap, h)
+            lo = low - r - a
+            lo = lo if lo > 0.0 else 0.0
+            low = lo if lo < cap else cap
+            highs.append(high)
+            lows.append(low)
+        high_s, low_s = np.array(highs), np.array(lows)
+        on = (high_s > self.threshold_mps2) | (low_s > self.threshold_mps2)  # max(high, low) > threshold
+        reasons = [""] * len(highs)
+        for k in np.flatnonzero(on).tolist():
+            reasons[k] = "accelerates more than predicted" if highs[k] >= lows[k] else "brakes more than predicted"
+        return AlarmSeries(on, reasons)
 
 
 class _ResidualMonitor:

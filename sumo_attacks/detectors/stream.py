@@ -16,6 +16,7 @@ floats its per-step reference does.
 from __future__ import annotations
 
 import math
+from itertools import chain, repeat
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -62,7 +63,11 @@ class ObservationStream:
     @classmethod
     def from_rows(cls, vehicle_id: str, idm: IdmParams | None, rows: Sequence[tuple]) -> "ObservationStream":
         """From rows of ROW_FIELDS (what `observation_row` gives)."""
-        data = np.array(rows, dtype=float).reshape(len(rows), len(ROW_FIELDS))
+        width = len(ROW_FIELDS)
+        try:  # every row of ROW_FIELDS' length (the recorders' rows): flattened at C speed
+            data = np.fromiter(chain.from_iterable(rows), dtype=float, count=len(rows) * width).reshape(len(rows), width)
+        except ValueError:  # a row of another length: numpy says which
+            data = np.array(rows, dtype=float).reshape(len(rows), width)
         cols = [data[:, i].copy() for i in range(len(ROW_FIELDS))]
         return cls(vehicle_id, idm, *cols[:-1], cols[-1] != 0.0)
 
@@ -112,7 +117,8 @@ def py_min(a, b):
 def py_pow(base: np.ndarray, exponent: float) -> np.ndarray:
     """base ** exponent as Python computes it (C pow per element; numpy's own power may differ
     in the last bit, or take sqrt for 0.5)."""
-    return np.array([x ** exponent for x in np.asarray(base, dtype=float).tolist()], dtype=float)
+    values = np.asarray(base, dtype=float)
+    return np.fromiter(map(pow, values.ravel().tolist(), repeat(exponent)), dtype=float, count=values.size).reshape(values.shape)
 
 
 def idm_acceleration(p: IdmParams, speed_mps: np.ndarray, gap_m: np.ndarray, relative_speed_mps: np.ndarray,

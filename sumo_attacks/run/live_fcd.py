@@ -13,13 +13,15 @@ Memory: one chunk of rows (CHUNK_ROWS) plus the per-vehicle moments, flat in run
 
 from __future__ import annotations
 
+from itertools import chain
+from operator import itemgetter
 from typing import Sequence
 
 import numpy as np
 
 from sumo_attacks.run.fcd_scan import FcdScan
 from sumo_attacks.sumo.fcd_csv import CHUNK_ROWS
-from sumo_attacks.sumo.fleet import Fleet
+from sumo_attacks.sumo.fleet import Fleet, FleetStep
 
 #: SUMO's default `--precision` (decimals of FCD values)
 SUMO_DEFAULT_PRECISION = 2
@@ -52,16 +54,8 @@ class _Codes:
     def __init__(self, ids: list[str]):
         self.ids = ids
         self._code: dict[str, int] = {}
-        self._last_names: list[str] | None = None
-        self._last_codes: list[int] = []
 
-    def __call__(self, names: list[str]) -> list[int]:
-        if names == self._last_names:  # the common case: the same vehicles as in the step before
-            return self._last_codes
-        self._last_names, self._last_codes = names, self._codes(names)
-        return self._last_codes
-
-    def _codes(self, names: list[str]) -> list[int]:
+    def __call__(self, names) -> list[int]:
         code = self._code
         out = []
         for name in names:
@@ -73,8 +67,28 @@ class _Codes:
         return out
 
 
+def _column(rows: list[tuple], k: int) -> np.ndarray:
+    """Value k of every row, as floats."""
+    return np.fromiter(map(itemgetter(k), rows), dtype=float, count=len(rows))
+
+
+def _leaders(leaders: list) -> tuple[np.ndarray, np.ndarray]:
+    """(whether SUMO saw a leader, its gap: 0 without one) of getLeader results: (id, gap) pairs, an empty
+    id (or no pair) without a leader."""
+    n = len(leaders)
+    try:  # every result is a pair: at C speed
+        has = np.fromiter(map(bool, map(itemgetter(0), leaders)), dtype=bool, count=n)
+        return has, np.where(has, np.fromiter(map(itemgetter(1), leaders), dtype=float, count=n), 0.0)
+    except (TypeError, IndexError, ValueError):
+        has = np.fromiter((bool(lead and lead[0]) for lead in leaders), dtype=bool, count=n)
+        return has, np.fromiter((lead[1] if lead and lead[0] else 0.0 for lead in leaders), dtype=float, count=n)
+
+
 class LiveFcd:
-    """A step observer: every vehicle's FCD row of each step, reduced as FcdScan reduces a CSV FCD."""
+    """A step observer: every vehicle's FCD row of each step, reduced as FcdScan reduces a CSV FCD.
+
+    Each step only keeps the fleet's values (sumo/fleet.py FleetStep); they are turned into columns,
+    rounded and coded a chunk at a time."""
 
     def __init__(self, phases: Sequence, lookahead_m: float, energy: bool = False, chunk_rows: int = CHUNK_ROWS,
                  precision: int = SUMO_DEFAULT_PRECISION):
@@ -88,13 +102,10 @@ class LiveFcd:
         self._vehicle_codes = _Codes(self.scan.vehicles.ids)
         self._type_codes = _Codes(self.scan.types.ids)
         self._fleet: Fleet | None = None
-        self._columns: dict[str, list] = self._empty()
-        self._count = 0
+        self._steps: list[FleetStep] = []  # the steps not yet turned into columns
+        self._rest: dict[str, np.ndarray] | None = None  # rows past the last whole chunk, as columns
+        self._count = 0  # rows in _rest and _steps
         self.samples = 0  # rows reduced (tests: one per vehicle and step)
-
-    def _empty(self) -> dict[str, list]:
-        names = ["t", "code", "speed", "gap", "leader", "accel"] + (["type", "electricity", "fuel"] if self.energy else [])
-        return {k: [] for k in names}
 
     def after_step(self, session) -> None:
         if self._fleet is None:
@@ -102,47 +113,60 @@ class LiveFcd:
             self.digits = fcd_digits(session.step_length_s, self.precision)
             if self.energy:
                 self.scan.step_length_s = session.step_length_s
-        rows = self._fleet.rows()
-        n = len(rows.ids)
-        if not n:
+        step = self._fleet.read()
+        if not step.ids:
             return
-        c = self._columns
-        c["t"].extend([rows.time_ms] * n)
-        c["code"].extend(self._vehicle_codes(rows.ids))
-        c["speed"].extend(rows.speed_mps)
-        c["gap"].extend(rows.gap_m)
-        c["leader"].extend(rows.leader_ids)
-        c["accel"].extend(rows.accel_mps2)
-        if self.energy:
-            c["type"].extend(self._type_codes(rows.types))
-            c["electricity"].extend(rows.electricity_wh_per_s)
-            c["fuel"].extend(rows.fuel_mg_per_s)
-        self._count += n
+        self._steps.append(step)
+        self._count += len(step.ids)
         if self._count >= self.chunk_rows:
             self._reduce(final=False)
 
+    def _columns(self) -> dict[str, np.ndarray]:
+        """The pending steps' rows as the scan's columns, rounded as SUMO's FCD prints them."""
+        steps, d = self._steps, self.digits
+        codes, types, min_gaps = [], [], []
+        last = None
+        for step in steps:  # a step's codes are found once while its vehicles stay the same
+            if step.ids is not last:
+                last = step.ids
+                step_codes = self._vehicle_codes(last)
+                step_types = self._type_codes(step.types) if self.energy else None
+            codes += step_codes
+            min_gaps += step.min_gaps_m
+            if self.energy:
+                types += step_types
+        values = list(chain.from_iterable(step.values for step in steps))  # one tuple per row, in fleet.VALUES order
+        has_leader, raw_gap = _leaders(list(map(itemgetter(2), values)))
+        # SUMO reports the gap minus the follower's minGap; the FCD's leaderGap is bumper to bumper, -1 without a leader
+        gap = sumo_round(np.where(has_leader, raw_gap + np.asarray(min_gaps, dtype=float), -1.0), d)
+        rows = {
+            # whole ms, as float("12.345") parses the label
+            "t": np.repeat(np.array([step.time_ms for step in steps], dtype=np.int64),
+                           [len(step.ids) for step in steps]) / 1000.0,
+            "code": np.asarray(codes, dtype=np.int64),
+            "speed": sumo_round(_column(values, 0), d),
+            "gap": gap,
+            "accel": sumo_round(_column(values, 1), d),
+            "has_gap": np.isfinite(gap) & ~((gap < 0) & ~has_leader),
+        }
+        if self.energy:
+            rows["type"] = np.asarray(types, dtype=np.int64)
+            rows["fuel"] = np.nan_to_num(sumo_round(_column(values, 3), d))
+            rows["electricity"] = np.nan_to_num(sumo_round(_column(values, 4), d))
+        self._steps = []
+        return rows
+
     def _reduce(self, final: bool) -> None:
         """Hand the scan every whole chunk of rows (and with `final` the rest), as `fcd_scan.scan` does."""
-        c, d = self._columns, self.digits
-        rows = {
-            "t": np.asarray(c["t"], dtype=np.int64) / 1000.0,  # whole ms, as float("12.345") parses the label
-            "code": np.asarray(c["code"], dtype=np.int64),
-            "speed": sumo_round(np.asarray(c["speed"], dtype=float), d),
-            "gap": sumo_round(np.asarray(c["gap"], dtype=float), d),
-            "accel": sumo_round(np.asarray(c["accel"], dtype=float), d),
-        }
-        no_leader = np.fromiter((not v for v in c["leader"]), dtype=bool, count=len(c["leader"]))
-        rows["has_gap"] = np.isfinite(rows["gap"]) & ~((rows["gap"] < 0) & no_leader)
-        if self.energy:
-            rows["type"] = np.asarray(c["type"], dtype=np.int64)
-            rows["electricity"] = np.nan_to_num(sumo_round(np.asarray(c["electricity"], dtype=float), d))
-            rows["fuel"] = np.nan_to_num(sumo_round(np.asarray(c["fuel"], dtype=float), d))
+        rows = self._columns() if self._steps else {}
+        if self._rest is not None:
+            rows = {k: np.concatenate((v, rows[k])) for k, v in self._rest.items()} if rows else self._rest
         count, size = self._count, self.chunk_rows
         cut = count if final else count - count % size
         for a in range(0, cut, size):
             self.scan.add({k: v[a:min(a + size, cut)] for k, v in rows.items()})
         self.samples += cut
-        self._columns = {k: v[cut:] for k, v in c.items()}
+        self._rest = {k: v[cut:] for k, v in rows.items()} if cut < count else None
         self._count = count - cut
 
     def result(self) -> FcdScan:

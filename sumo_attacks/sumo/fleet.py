@@ -9,30 +9,33 @@ run's time). The values are SUMO's own: speed, acceleration, type, the leader wi
 
 The FCD labels the state after the step from t to t + dt with time t (measured on the ring: every
 value of TraCI's state after a step equals the FCD's row of the step's start to the FCD's rounding);
-`rows` gives that label.
+`read` gives that label.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from operator import itemgetter
+from typing import NamedTuple
 
 from sumo_attacks.sumo.connection import traci_constants
 
+#: the order of a vehicle's values in FleetStep.values (the last two with energy only)
+VALUES = ("speed_mps", "accel_mps2", "leader", "fuel_mg_per_s", "electricity_wh_per_s")
 
-@dataclass
-class FleetRows:
-    """One step's vehicles, in SUMO's FCD order (by id as a string); the columns are plain lists."""
+
+class FleetStep(NamedTuple):
+    """One step's vehicles, in SUMO's FCD order (by id as a string).
+
+    `ids`, `types` and `min_gaps_m` are the same objects from step to step while the vehicles stay
+    the same, so a reader can cache what it derives from them. `values[k]` is vehicle k's tuple in
+    VALUES order; its leader is SUMO's getLeader result: (leader id, gap minus the follower's minGap),
+    with an empty id when no leader is in range."""
 
     time_ms: int  # the FCD's time label of the step, in whole milliseconds
-    ids: list[str] = field(default_factory=list)
-    types: list[str] = field(default_factory=list)  # with energy only
-    speed_mps: list[float] = field(default_factory=list)
-    accel_mps2: list[float] = field(default_factory=list)
-    leader_ids: list[str] = field(default_factory=list)  # "" without a leader in range
-    gap_m: list[float] = field(default_factory=list)  # bumper to bumper; -1 without a leader (as the FCD)
-    fuel_mg_per_s: list[float] = field(default_factory=list)
-    electricity_wh_per_s: list[float] = field(default_factory=list)
+    ids: tuple[str, ...]
+    values: list[tuple]
+    types: list[str]  # each vehicle's vType id (as it joined)
+    min_gaps_m: list[float]  # each vehicle's minGap: SUMO's leader gap plus it is the FCD's leaderGap
 
 
 class Fleet:
@@ -49,12 +52,13 @@ class Fleet:
         if energy:
             wanted |= {tc.VAR_FUELCONSUMPTION, tc.VAR_ELECTRICITYCONSUMPTION}
         self.variables = frozenset(wanted)
-        # one C-level lookup of a vehicle's values per step, in the order rows() unpacks them
+        # one C-level lookup of a vehicle's values per step, in VALUES order
         self._values = itemgetter(tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LEADER,
                                   *((tc.VAR_FUELCONSUMPTION, tc.VAR_ELECTRICITYCONSUMPTION) if energy else ()))
         self._type: dict[str, str] = {}
         self._min_gap_m: dict[str, float] = {}
         self._started = False
+        self._last: tuple = ((), [], [])  # the last ids, their types and minGaps
 
     def _join(self, vehicle_ids) -> None:
         session = self.session
@@ -63,7 +67,7 @@ class Fleet:
             self._type[vid] = session.vehicle_type(vid)
             self._min_gap_m[vid] = session.min_gap_m(vid)
 
-    def rows(self) -> FleetRows:
+    def read(self) -> FleetStep:
         """This step's vehicles (call once per step, after SUMO moved)."""
         session = self.session
         if not self._started:  # vehicles already in the network when the recording starts
@@ -76,29 +80,9 @@ class Fleet:
             self._type.pop(vid, None)
             self._min_gap_m.pop(vid, None)
         dt_ms = round(session.step_length_s * 1000)
-        found = session.kept_results()
-        try:
-            values = list(map(self._values, [r for _, r in found]))
-        except KeyError:  # a result without the fleet's variables (not seen in SUMO): left out, as before
-            wanted = self.variables
-            found = [(vid, r) for vid, r in found if wanted <= r.keys()]
-            values = list(map(self._values, [r for _, r in found]))
-        ids = [vid for vid, _ in found]
-        columns = list(zip(*values)) if values else [()] * (5 if self.energy else 3)
-        leaders = columns[2]
-        min_gap = self._min_gap_m
-        out = FleetRows(
-            round(session.time_s * 1000) - dt_ms,
-            ids=ids,
-            speed_mps=list(columns[0]),
-            accel_mps2=list(columns[1]),
-            leader_ids=[lead[0] if lead else "" for lead in leaders],
-            # SUMO reports the gap minus the follower's minGap; the FCD's leaderGap is bumper to bumper
-            gap_m=[lead[1] + min_gap[vid] if lead and lead[0] else -1.0 for vid, lead in zip(ids, leaders)],
-        )
-        if self.energy:  # the type only picks the electric vehicles out for the energy
-            vtype = self._type
-            out.types = [vtype[vid] for vid in ids]
-            out.fuel_mg_per_s = list(columns[3])
-            out.electricity_wh_per_s = list(columns[4])
-        return out
+        # a result without the fleet's variables (not seen in SUMO) is left out
+        ids, values = session.kept_values(self._values)
+        if ids is not self._last[0]:
+            self._last = (ids, [self._type[vid] for vid in ids], [self._min_gap_m[vid] for vid in ids])
+        _, types, min_gaps = self._last
+        return FleetStep(round(session.time_s * 1000) - dt_ms, ids, values, types, min_gaps)

@@ -32,6 +32,7 @@ class _Variables:
         self.watched = frozenset((tc.VAR_SPEED, tc.VAR_ALLOWED_SPEED, tc.VAR_LEADER, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION))
         self.with_leader = frozenset((tc.VAR_SPEED, tc.VAR_LEADER))
         self.speed_only = frozenset((tc.VAR_SPEED,))
+        self.speed, self.leader = tc.VAR_SPEED, tc.VAR_LEADER
 
 
 _VARIABLES: _Variables | None = None
@@ -269,9 +270,10 @@ class SumoSession:
     def let_go(self, vehicle_id: str) -> None:
         self._subs.let_go(vehicle_id)
 
-    def kept_results(self) -> list[tuple[str, dict]]:
-        """(id, this step's results) of every kept vehicle still in the simulation, by id as a string."""
-        return self._subs.kept_results()
+    def kept_values(self, pick) -> tuple[tuple[str, ...], list]:
+        """(ids, pick(this step's results) of each) of every kept vehicle still in the simulation, by id as a
+        string (Subscriptions.kept_values)."""
+        return self._subs.kept_values(pick)
 
     def watch(self, vehicle_id: str, lookahead_m: float) -> None:
         """Subscribe one attacked vehicle: its speed, its lane's allowed speed, its leader, and its lane
@@ -308,31 +310,24 @@ class SumoSession:
         reads it, and searching its leader would cost a lookup per step). None when the vehicle
         is no longer in the simulation.
         """
-        tc = traci_constants()
         self.watch(vehicle_id, lookahead_m)
         variables = _variables()
         with_leader, speed_only = variables.with_leader, variables.speed_only
+        read = self._subs.results
         chain = []
         current = vehicle_id
         seen = {vehicle_id}
-        subscribed = self._subs.subscribed
         for depth in range(vehicles_ahead + 1):
             last = depth == vehicles_ahead
-            wanted = speed_only if last else with_leader
-            have = subscribed.get(current)
-            if have is not None and wanted <= have:  # _results without its subscribe: the common case
-                self._subs.used.add(current)
-                results = self._subs.results_of(current) or None
-            else:
-                results = self._subs.results(current, wanted, lookahead_m)
+            results = read(current, speed_only if last else with_leader, lookahead_m)
             if results is None:
                 if depth == 0:
                     return None  # the attacked vehicle left (arrived, teleported away, removed)
                 break  # a chain vehicle left within this step: the chain ends before it
-            found = None if last else self._leader_from(current, results.get(tc.VAR_LEADER))
+            found = None if last else self._leader_from(current, results.get(variables.leader))
             _, length = self._static(current)
             gap = found[1] if found else math.inf  # the deepest vehicle's gap is not searched: inf
-            chain.append(VehicleState(current, results[tc.VAR_SPEED], gap, length))
+            chain.append(VehicleState(current, results[variables.speed], gap, length))
             if last or found is None or found[0] in seen:
                 break  # no leader, or the chain went once around a loop
             current = found[0]
@@ -345,16 +340,18 @@ class SumoSession:
         in range the gap is inf, and the leader speed is the vehicle's own when the chain has no second
         vehicle (no leader, the vehicle is its own, or the leader left in this step). None when the
         vehicle has left."""
-        results = self._subs.results(vehicle_id, _variables().with_leader, lookahead_m)  # not watch(): no lane variables
+        variables = _variables()
+        results = self._subs.results(vehicle_id, variables.with_leader, lookahead_m)  # not watch(): no lane variables
         if results is None:
             return None
-        tc = traci_constants()
-        speed = results[tc.VAR_SPEED]
-        found = self._leader_from(vehicle_id, results.get(tc.VAR_LEADER))
-        if found is None:
+        speed = results[variables.speed]
+        found = results.get(variables.leader)
+        if not found or not found[0]:  # as _leader_from: no leader in range
             return self.time_s, speed, math.inf, speed
-        ahead = None if found[0] == vehicle_id else self._subs.results(found[0], _variables().speed_only, lookahead_m)
-        return self.time_s, speed, found[1], speed if ahead is None else ahead[tc.VAR_SPEED]
+        leader = found[0]
+        gap = found[1] + self._static(vehicle_id)[0]  # SUMO's gap minus the follower's minGap, bumper to bumper
+        ahead = None if leader == vehicle_id else self._subs.results(leader, variables.speed_only, lookahead_m)
+        return self.time_s, speed, gap, speed if ahead is None else ahead[variables.speed]
 
     def target_parameter(self, vehicle_id: str, key: str) -> str:
         """The vehicle's SUMO parameter `key` (`<param key=... value=...>`), else its vType's, else ''."""

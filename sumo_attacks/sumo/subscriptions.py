@@ -29,6 +29,7 @@ class Subscriptions:
         self.theirs: dict[str, frozenset[int]] = {}
         self.kept: list[str] = []  # subscribed until they leave, by id as a string
         self.kept_set: set[str] = set()
+        self._kept_ids: tuple[str, ...] | None = None  # tuple(kept), rebuilt when it changes
 
     def new_step(self) -> None:
         self.step_results = None
@@ -67,6 +68,14 @@ class Subscriptions:
 
     def results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
         """Subscribe (or grow) and read one vehicle that is read in this step; None when it has left."""
+        have = self.subscribed.get(vehicle_id)
+        if have is not None and variables <= have and vehicle_id not in self.fresh:
+            # the common case, read per vehicle and step: subscribed before this step, nothing to add
+            self.used.add(vehicle_id)
+            found = self.step_results
+            if found is None:
+                found = self.step_results = self.session._api.vehicle.getAllSubscriptionResults()
+            return found.get(vehicle_id) or None
         try:
             self.subscribe(vehicle_id, variables, lookahead_m)
         except self.session._errors:  # the vehicle is no longer in the simulation (removed, vanished)
@@ -105,23 +114,39 @@ class Subscriptions:
         if vehicle_id not in self.kept_set:
             self.kept_set.add(vehicle_id)
             bisect.insort(self.kept, vehicle_id)
+            self._kept_ids = None
 
     def let_go(self, vehicle_id: str) -> None:
         if vehicle_id in self.kept_set:
             self.kept_set.discard(vehicle_id)
             self.kept.remove(vehicle_id)
+            self._kept_ids = None
 
-    def kept_results(self) -> list[tuple[str, dict]]:
+    def kept_values(self, pick) -> tuple[tuple[str, ...], list]:
+        """(ids, [pick(results), ...]) of every kept vehicle with this step's results, by id as a string.
+
+        `pick` takes a vehicle's values out of its results (an itemgetter); a vehicle whose results
+        lack one (none seen in SUMO) or that left within the step is left out. `ids` is the same tuple
+        object from step to step while the kept vehicles stay the same."""
         api = self.session._api
         if self.step_results is None:
             self.step_results = api.vehicle.getAllSubscriptionResults()
         found, fresh = self.step_results, self.fresh
+        if self._kept_ids is None:
+            self._kept_ids = tuple(self.kept)
         if not fresh:  # the common step: every kept vehicle's results are in the one call's
-            get = found.get
-            return [(vid, results) for vid in self.kept if (results := get(vid))]
-        out = []
-        for vid in self.kept:
+            try:
+                return self._kept_ids, [pick(found[vid]) for vid in self._kept_ids]
+            except KeyError:  # a vehicle without results, or without a variable: the slow way
+                pass
+        ids, values = [], []
+        for vid in self._kept_ids:
             results = api.vehicle.getSubscriptionResults(vid) if vid in fresh else found.get(vid)
             if results:
-                out.append((vid, results))
-        return out
+                try:
+                    values.append(pick(results))
+                except KeyError:
+                    continue
+                ids.append(vid)
+        ids = tuple(ids)
+        return (self._kept_ids if ids == self._kept_ids else ids), values
