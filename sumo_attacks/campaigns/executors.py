@@ -13,6 +13,7 @@ stopped by killing the worker process that runs it ("timeout after S s").
 
 from __future__ import annotations
 
+import gc
 import logging
 import multiprocessing
 import os
@@ -86,6 +87,7 @@ def _exit_with_parent(parent_pid: int) -> None:
 def _worker_main(conn, run_fn: RunFn, parent_pid: int) -> None:
     """A worker process: receive a task, run it, send ("ok", result) or ("error", text); None stops."""
     _exit_with_parent(parent_pid)
+    gc.freeze()  # the modules preloaded in the forkserver stay: no collection in this worker walks them again
     while True:
         try:
             task = conn.recv()

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pathlib import Path
+from types import MappingProxyType
 from typing import Callable, Sequence
 
 from sumo_attacks.core import scoring
@@ -56,6 +57,10 @@ SUMMARY_COLUMNS = (
     "max_latency_s", "first_collision_s", "collision_after_onset_s", "lead_s", "collider", "collider_attacked",
     "collider_alarm_s", "warning_s",
 )
+
+
+#: the alarm states of an observation no online detector looked at (shared: never written to)
+_NO_ALARMS = MappingProxyType({})
 
 
 @dataclass
@@ -114,18 +119,23 @@ class DetectionObserver:
         t = session.time_s
         self._end_time_s = t
         state, rows_of, lookahead = self._state, self._rows, self.lookahead_m
-        for vid in self._watched:  # read through subscriptions; no poll of the whole fleet
-            seen = state.get(vid)
-            if seen is not None and seen[0] == t:
-                continue  # observed through the controller in this step
-            if self.online:
+        if self.online:
+            for vid in self._watched:  # read through subscriptions; no poll of the whole fleet
+                seen = state.get(vid)
+                if seen is not None and seen[0] == t:
+                    continue  # observed through the controller in this step
                 truth = session.perceive(vid, 1, lookahead)
                 if truth is not None:
                     self.observe(vid, truth, Perceived.truth(truth))
+            return
+        read = session.leader_state
+        for vid in self._watched:
+            seen = state.get(vid)
+            if seen is not None and seen[0] == t:
                 continue
             # observe(vid, truth, Perceived.truth(truth)) without building the Perception and the
             # Perceived: this runs for every watched vehicle and step
-            seen_now = session.leader_state(vid, lookahead)
+            seen_now = read(vid, lookahead)
             if seen_now is None:
                 continue
             now, v, gap, leader = seen_now
@@ -133,7 +143,7 @@ class DetectionObserver:
             if rows is None:
                 rows = rows_of[vid] = []
             rows.append((now, v, gap, leader, v, gap, leader - v, False))
-            state[vid] = (now, {})
+            state[vid] = (now, _NO_ALARMS)
             self._series_done = False
 
     # detection ------------------------------------------------------------------------------
