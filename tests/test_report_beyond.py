@@ -121,6 +121,22 @@ def test_write_beyond_report(folder):
     assert written["figure"].is_file() and written["figure"].stat().st_size > 1000
 
 
+def test_a_figure_drawn_beforehand_is_embedded_and_not_drawn_again(folder):
+    """reproduce draws the figure in a worker (draw_figure) and hands its path to the report; with no
+    figure drawn the report embeds none, even where an older figure file lies in the folder."""
+    from sumo_attacks.reports.beyond_report import FIGURE_NAME, draw_figure
+
+    drawn = draw_figure(folder)
+    assert drawn == folder / "figures" / FIGURE_NAME and drawn.stat().st_size > 1000
+    drawn.write_bytes(b"drawn before")  # a second drawing would overwrite it
+    written = write_beyond_report(folder, figure=drawn, draw=False)
+    assert written["figure"] == drawn and drawn.read_bytes() == b"drawn before"
+    assert f"(figures/{FIGURE_NAME})" in written["report"].read_text()
+    written = write_beyond_report(folder, figure=None, draw=False)  # nothing drawn: the stale file is not linked
+    assert "figure" not in written and FIGURE_NAME not in written["report"].read_text()
+    assert write_beyond_report(folder)["figure"].read_bytes() != b"drawn before"  # the default draws
+
+
 def test_the_beyond_switches_are_booleans_in_run_settings():
     from sumo_attacks.core.errors import ConfigError
     from sumo_attacks.run.config import from_settings

@@ -290,7 +290,11 @@ def test_reduced_reproduction_agrees_with_its_runs(tmp_path):
 
     timing = json.loads((tmp_path / "reproduce.json").read_text())
     assert sorted(timing["runs"]) == sorted(e.id for e in experiments)
-    assert all(r["cpu_s"] > 0 for r in timing["runs"].values()) and list(timing["figures"]) == ["ba_I.png"]
+    # the beyond report's figure is drawn in the pool too, once every run is done, and counted with the figures
+    assert all(r["cpu_s"] > 0 for r in timing["runs"].values())
+    assert sorted(timing["figures"]) == ["ba_I.png", "detection_vs_collision.png"]
+    assert (tmp_path / "figures" / "detection_vs_collision.png").is_file()
+    assert "(figures/detection_vs_collision.png)" in md
     assert result.cpu_s == pytest.approx(timing["cpu_s"], abs=0.01)
 
 

@@ -10,7 +10,8 @@ families its detection_summary.csv. With mitigation "collided" (the default), ea
 six attacks of the paper's tables (TABLE_FAMILY) that collided is run again with the mitigation
 (its consistency detector on the attacked vehicles) into DIR/mitigated/<id>/, queued as soon as
 it has finished; "all" does so for every run of those six, "off" for none. A figure is queued as
-soon as both its powertrains' runs are done; the report is written last.
+soon as both its powertrains' runs are done, the beyond report's figure once every run and twin is
+(in a worker, which has matplotlib loaded already); the report is written last.
 
 `run_beyond`: every experiment with devices and detection into DIR/runs/<id>/ and (attacks) with
 the mitigation into DIR/mitigated/<id>/.
@@ -33,6 +34,7 @@ from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S, error_text, 
 from sumo_attacks.campaigns.progress import show_progress
 from sumo_attacks.campaigns.experiments import BASELINE, POWERTRAINS, TABLE_FAMILY, Experiment, paper_experiments
 from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.reports import beyond_report as report_beyond
 from sumo_attacks.reports import figures as figs
 from sumo_attacks.reports import paper_report as report
 from sumo_attacks.reports.paper_tables import load_outcomes
@@ -81,9 +83,21 @@ class FigureTask:
 
 
 @dataclass(frozen=True)
+class BeyondFigureTask:
+    """The beyond report's figure (detection vs collision), drawn in a worker once every run is done."""
+
+    out_dir: str
+
+    @property
+    def run_id(self) -> str:
+        return f"figures/{report_beyond.FIGURE_NAME}"
+
+
+@dataclass(frozen=True)
 class FigureRecord:
-    path: str | None  # None when the figure failed (logged; the report goes on)
+    path: str | None  # None when the figure failed (logged; the report goes on) or has nothing to draw
     cpu_s: float
+    beyond: bool = False  # the beyond report's figure (BeyondFigureTask)
 
 
 #: reproduce's default FCD mode: gzipped where a figure reads it (only the attributes the figures
@@ -123,16 +137,20 @@ def beyond_task(experiment: Experiment, out_dir: Path, mitigate: bool = False, f
     return ExperimentTask(experiment.id, str(folder), settings, mitigate)
 
 
-def run_job(task: ExperimentTask | FigureTask) -> RunRecord | FigureRecord:
+def run_job(task: ExperimentTask | FigureTask | BeyondFigureTask) -> RunRecord | FigureRecord:
     """In a worker: one run (through run_settings) or one figure."""
     cpu = time.process_time()
-    if isinstance(task, FigureTask):
+    if isinstance(task, (FigureTask, BeyondFigureTask)):
         try:
-            path = figs.plot_job(task.job)
+            if isinstance(task, FigureTask):
+                path = figs.plot_job(task.job)
+            else:
+                drawn = report_beyond.draw_figure(Path(task.out_dir))
+                path = None if drawn is None else str(drawn)
         except Exception as exc:  # noqa: BLE001 - a figure that fails is logged; the report goes on
-            log.warning("figure %s failed: %s", Path(task.job[2]).name, error_text(exc))
+            log.warning("figure %s failed: %s", Path(task.run_id).name, error_text(exc))
             path = None
-        return FigureRecord(path, time.process_time() - cpu)
+        return FigureRecord(path, time.process_time() - cpu, isinstance(task, BeyondFigureTask))
     started = time.perf_counter()
     try:
         result = run_settings(task.settings, Path(task.run_dir))
@@ -143,11 +161,11 @@ def run_job(task: ExperimentTask | FigureTask) -> RunRecord | FigureRecord:
                      time.process_time() - cpu, task.mitigated)
 
 
-def failed_job(task: ExperimentTask | FigureTask, error: str) -> RunRecord | FigureRecord:
+def failed_job(task: ExperimentTask | FigureTask | BeyondFigureTask, error: str) -> RunRecord | FigureRecord:
     """A task whose worker died or timed out (the executors' `fail_fn`)."""
-    if isinstance(task, FigureTask):
-        log.warning("figure %s failed: %s", Path(task.job[2]).name, error)
-        return FigureRecord(None, 0.0)
+    if isinstance(task, (FigureTask, BeyondFigureTask)):
+        log.warning("figure %s failed: %s", Path(task.run_id).name, error)
+        return FigureRecord(None, 0.0, isinstance(task, BeyondFigureTask))
     for work in Path(task.run_dir).glob(".run-*"):  # the killed run's working folder (sumo_attacks/run/runner.py)
         shutil.rmtree(work, ignore_errors=True)
     return RunRecord(task.id, task.run_dir, None, 0.0, error, 0.0, task.mitigated)
@@ -226,16 +244,29 @@ def reproduce(
     wanted = [(key, scenario) for key, scenario in figs.FIGURES
               if all(f"{key}_{scenario}_{pt}" in ids for pt in POWERTRAINS)] if figures else []
     done: set[str] = set()
+    beyond = BeyondFigureTask(str(out_dir))
+    running = [len(experiments)]  # runs and twins queued and not yet finished
 
     def then(rec: RunRecord | FigureRecord) -> list:
-        # a mitigated twin or a figure is queued as soon as its runs are done, so no worker idles at the end
-        if not isinstance(rec, RunRecord) or rec.mitigated:
+        # a mitigated twin or a figure is queued as soon as its runs are done, so no worker idles at the
+        # end; the beyond report's figure once every run and twin is
+        if not isinstance(rec, RunRecord):
             return []
+        running[0] -= 1
         more: list = []
-        if wants_mitigation(by_id[rec.id], rec, mitigation):
-            more.append(reproduce_task(by_id[rec.id], out_dir, mitigate=True, fcd=fcd))
-        if not rec.error:
-            done.add(rec.id)
+        if not rec.mitigated:
+            if wants_mitigation(by_id[rec.id], rec, mitigation):
+                more.append(reproduce_task(by_id[rec.id], out_dir, mitigate=True, fcd=fcd))
+                running[0] += 1
+            if not rec.error:
+                done.add(rec.id)
+            more += figure_tasks()
+        if running[0] == 0:
+            more.append(beyond)
+        return more
+
+    def figure_tasks() -> list:
+        more = []
         for key, scenario in list(wanted):
             jobs = figs.figure_jobs(out_dir, done, ((key, scenario),))
             if jobs:
@@ -247,6 +278,7 @@ def reproduce(
     records: dict[str, RunRecord] = {}
     twins: list[RunRecord] = []
     finished: dict[str, float] = {}  # figure path -> CPU s
+    beyond_drawn: list[FigureRecord] = []  # the beyond figure's record, once drawn
     bar = tqdm(total=len(experiments), desc="reproduce", unit="run", file=sys.stderr, disable=not show_progress(progress), dynamic_ncols=True)
     try:
         with engine:
@@ -254,6 +286,8 @@ def reproduce(
                 if isinstance(rec, FigureRecord):
                     if rec.path is not None:
                         finished[rec.path] = rec.cpu_s
+                    if rec.beyond:
+                        beyond_drawn.append(rec)
                 elif rec.mitigated:
                     twins.append(rec)
                 else:
@@ -267,7 +301,10 @@ def reproduce(
     mitigated = sorted(twins, key=lambda r: r.id)
     cpu_s = sum(r.cpu_s for r in runs) + sum(r.cpu_s for r in mitigated) + sum(finished.values())
     wall = time.perf_counter() - started
-    written = report.write_report(out_dir, outcomes, drawn, wall)
+    if beyond_drawn:  # drawn in a worker; else (the pool stopped early) the report draws it
+        written = report.write_report(out_dir, outcomes, drawn, wall, beyond_figure=beyond_drawn[0].path, draw_beyond=False)
+    else:
+        written = report.write_report(out_dir, outcomes, drawn, wall)
     _write_timing(out_dir, workers, wall, runs, finished, mitigated)
     if "beyond:figure" in written:  # every figure file the run wrote is counted
         drawn = drawn + [str(written["beyond:figure"])]

@@ -143,18 +143,29 @@ def render_sections(folder: Path, tables: dict[str, list[dict]] | None = None, f
     return "\n".join(parts)
 
 
-def write_beyond_report(folder: Path) -> dict[str, Path]:
-    """DIR/beyond.md, DIR/<table>.csv and DIR/figures/detection_vs_collision.png."""
+def draw_figure(folder: Path, tables: dict[str, list[dict]] | None = None) -> Path | None:
+    """DIR/figures/detection_vs_collision.png from the runs' detection summaries (None: no run collided)."""
     folder = Path(folder)
-    tables = build(folder)
+    tables = build(folder) if tables is None else tables
+    return plot_detection_vs_collision(tables["beyond_detection"], folder / "figures" / FIGURE_NAME)
+
+
+def write_beyond_report(folder: Path, tables: dict[str, list[dict]] | None = None, figure: Path | None = None, *,
+                        draw: bool = True) -> dict[str, Path]:
+    """DIR/beyond.md, DIR/<table>.csv and DIR/figures/detection_vs_collision.png.
+
+    `tables`: build(DIR), when already built. `draw=False`: the figure was drawn beforehand (`draw_figure`,
+    `reproduce` does so in a worker while the last runs finish) and `figure` is its path (None: none)."""
+    folder = Path(folder)
+    tables = build(folder) if tables is None else tables
     written: dict[str, Path] = {}
     for name, rows in tables.items():
         if rows:
             columns = tuple(c for c in rows[0] if not c.startswith("_"))  # "_" keys: the raw rows behind a table
             written[name] = write_text_atomic(folder / f"{name}.csv", csv_text(columns, rows))
-    fig = plot_detection_vs_collision(tables["beyond_detection"], folder / "figures" / FIGURE_NAME)
+    fig = draw_figure(folder, tables) if draw else figure
     if fig:
-        written["figure"] = fig
+        written["figure"] = Path(fig)
     text = "# Beyond the paper: SSM, energy, detection, mitigation\n\n" + render_sections(folder, tables, f"figures/{FIGURE_NAME}" if fig else None)
     written["report"] = write_text_atomic(folder / "beyond.md", text)
     return written

@@ -13,6 +13,7 @@ from typing import Iterable, Sequence
 from sumo_attacks.campaigns.experiments import BASELINE, POWERTRAINS, SCENARIOS, TABLE_FAMILY, family
 from sumo_attacks.core import paper_data as paper
 from sumo_attacks.reports import beyond_report as report_beyond
+from sumo_attacks.reports import beyond_tables
 from sumo_attacks.reports import fit_report
 from sumo_attacks.reports import paper_context as context
 from sumo_attacks.reports import paper_judgement as judge
@@ -316,8 +317,10 @@ def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Se
     return "\n".join(parts)
 
 
-def write_report(out_dir: Path, outcomes: Sequence[Outcome], figures: Sequence[str] = (), wall_time_s: float | None = None) -> dict[str, Path]:
-    """DIR/report.md and DIR/<table>.csv; returns name -> path of every file written."""
+def write_report(out_dir: Path, outcomes: Sequence[Outcome], figures: Sequence[str] = (), wall_time_s: float | None = None,
+                 *, beyond_figure: Path | None = None, draw_beyond: bool = True) -> dict[str, Path]:
+    """DIR/report.md and DIR/<table>.csv; returns name -> path of every file written. The beyond-the-paper
+    figure is drawn here unless `draw_beyond` is False: then `beyond_figure` is the one drawn beforehand."""
     out_dir = Path(out_dir)
     results = Results(outcomes)
     tables = build_tables(results)
@@ -326,9 +329,10 @@ def write_report(out_dir: Path, outcomes: Sequence[Outcome], figures: Sequence[s
         written[name] = write_text_atomic(out_dir / f"{name}.csv", _csv(TABLE_COLUMNS[name], rows))
     beyond = ""
     if (out_dir / "runs").is_dir():
-        extra = report_beyond.write_beyond_report(out_dir)
+        tables_beyond = beyond_tables.build(out_dir)
+        extra = report_beyond.write_beyond_report(out_dir, tables_beyond, beyond_figure, draw=draw_beyond)
         written.update({f"beyond:{k}": v for k, v in extra.items()})
         figure = f"figures/{report_beyond.FIGURE_NAME}" if "figure" in extra else None
-        beyond = report_beyond.render_sections(out_dir, figure=figure, heading_level=2)
+        beyond = report_beyond.render_sections(out_dir, tables_beyond, figure=figure, heading_level=2)
     written["report"] = write_text_atomic(out_dir / "report.md", render_markdown(results, tables, figures, wall_time_s, beyond, out_dir))
     return written
