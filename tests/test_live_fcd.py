@@ -176,3 +176,14 @@ def test_a_fleet_that_never_braked_has_a_peak_deceleration_of_plus_zero():
         live.after_step(session)
     peak = live.peak_decel_mps2(0.0)
     assert peak == 0.0 and math.copysign(1.0, peak) == 1.0
+
+
+def test_leader_results_without_a_pair_count_as_no_leader():
+    """SUMO's getLeader gives (id, gap), an empty id without a leader; anything that is not a pair
+    (none seen in SUMO) takes the slow path and also counts as no leader, without failing the run."""
+    from sumo_attacks.run.live_fcd import _leaders
+
+    has, gap = _leaders([("a", 1.5), ("", -1.0), ("b", 0.0)])
+    assert has.tolist() == [True, False, True] and gap.tolist() == [1.5, 0.0, 0.0]
+    has, gap = _leaders([("a", 1.5), None, (), ("", -1.0), ("c", 2.25)])
+    assert has.tolist() == [True, False, False, False, True] and gap.tolist() == [1.5, 0.0, 0.0, 0.0, 2.25]
