@@ -66,6 +66,8 @@ ENERGY_COLUMNS = ("phase", "vehicle_id", "vehicle_type", "distance_m", "electric
 
 # SUMO's SSM encounter types of two vehicles following each other on one lane
 _FOLLOWING_TYPES = {"1", "2", "3"}
+# the spans of a conflict that ssm_per_phase reads
+_SPANS = frozenset({"timeSpan", "typeSpan", "TTCSpan", "DRACSpan"})
 
 
 @dataclass(frozen=True)
@@ -225,7 +227,7 @@ def ssm_per_phase(path: Path, phases: Sequence[Phase], attacked: Iterable[str]) 
     fleet_ttc = [math.inf] * len(phases)
     for conflict in iter_elements(Path(path), ("conflict",)):  # each conflict's spans as arrays
         involved = conflict.get("ego") in attacked or conflict.get("foe") in attacked
-        spans = {child.tag: child.get("values") for child in conflict}
+        spans = {child.tag: child.get("values") for child in conflict if child.tag in _SPANS}  # not the positions
         times = _span(spans.get("timeSpan"))
         n = times.size
         types = (spans.get("typeSpan") or "").split()[:n]
