@@ -133,3 +133,23 @@ def test_csv_fcd_gives_the_same_metrics_as_xml(small_fcd, tmp_path, capsys):
         assert fcd_metrics.main(fcd_metrics.get_options([str(path), "--phases", "early=0:2,late=2:4"])) == 0
         outs.append(capsys.readouterr().out)
     assert outs[0] == outs[1] == outs[2] and len(outs[0].splitlines()) == 3
+
+
+def test_run_experiments_refuses_an_unknown_id_in_one_line(capsys):
+    run_experiments = _load("run_experiments")
+    assert run_experiments.main(["ba_IV_ev", "ba_V_ev"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "ba_V_ev" in err and "ba_IV_ev" not in err and "baseline" in err
+
+
+@pytest.mark.sumo
+def test_run_experiments_runs_the_reproductions_task(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # its temporary folder, removed at the end
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    run_experiments = _load("run_experiments")
+    assert run_experiments.main(["baseline_I_ev"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("baseline_I_ev: ") and out.rstrip().endswith("s CPU, ok")
+    assert list(tmp_path.iterdir()) == []
