@@ -56,8 +56,7 @@ class SumoSession:
         self.backend = backend
         self.gui = gui
         self._api: Any = None
-        self._min_gap_m: dict[str, float] = {}
-        self._length_m: dict[str, float] = {}
+        self._static_m: dict[str, tuple[float, float]] = {}  # vehicle id -> (minGap, length), read once
         self._errors: tuple[type[BaseException], ...] = ()
         self.vtype_of = None  # vType id -> its VTypeInfo (sumo/sumocfg.py) or None, when the input files are known
         self.own_model = OwnModel(self)
@@ -244,23 +243,15 @@ class SumoSession:
         return x, y, v.getAngle(vehicle_id), v.getAcceleration(vehicle_id)
 
     def _static(self, vehicle_id: str) -> tuple[float, float]:
-        if vehicle_id not in self._min_gap_m:
-            self._min_gap_m[vehicle_id] = self._api.vehicle.getMinGap(vehicle_id)
-            self._length_m[vehicle_id] = self._api.vehicle.getLength(vehicle_id)
-        return self._min_gap_m[vehicle_id], self._length_m[vehicle_id]
+        """(minGap, length) of a vehicle, m."""
+        found = self._static_m.get(vehicle_id)
+        if found is None:
+            v = self._api.vehicle
+            found = self._static_m[vehicle_id] = (v.getMinGap(vehicle_id), v.getLength(vehicle_id))
+        return found
 
     def min_gap_m(self, vehicle_id: str) -> float:
         return self._static(vehicle_id)[0]
-
-    def _leader_from(self, vehicle_id: str, found) -> tuple[str, float] | None:
-        """(leader id, bumper-to-bumper gap in m) from SUMO's leader result, or None for no leader.
-
-        SUMO reports the gap minus the follower's minGap; it is added back here.
-        """
-        if not found or not found[0]:
-            return None
-        min_gap, _ = self._static(vehicle_id)
-        return found[0], found[1] + min_gap
 
     # subscriptions (sumo/subscriptions.py) ------------------------------------------------------
     def keep_subscribed(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
@@ -313,7 +304,7 @@ class SumoSession:
         self.watch(vehicle_id, lookahead_m)
         variables = _variables()
         with_leader, speed_only = variables.with_leader, variables.speed_only
-        read = self._subs.results
+        read, static = self._subs.results, self._static
         chain = []
         current = vehicle_id
         seen = {vehicle_id}
@@ -324,12 +315,15 @@ class SumoSession:
                 if depth == 0:
                     return None  # the attacked vehicle left (arrived, teleported away, removed)
                 break  # a chain vehicle left within this step: the chain ends before it
-            found = None if last else self._leader_from(current, results.get(variables.leader))
-            _, length = self._static(current)
-            gap = found[1] if found else math.inf  # the deepest vehicle's gap is not searched: inf
-            chain.append(VehicleState(current, results[variables.speed], gap, length))
-            if last or found is None or found[0] in seen:
-                break  # no leader, or the chain went once around a loop
+            min_gap, length = static(current)
+            found = None if last else results.get(variables.leader)
+            if not found or not found[0]:  # SUMO's (id, gap) has no id: no leader in range; the deepest one's is not searched
+                chain.append(VehicleState(current, results[variables.speed], math.inf, length))
+                break
+            # SUMO's gap minus the follower's minGap, bumper to bumper
+            chain.append(VehicleState(current, results[variables.speed], found[1] + min_gap, length))
+            if found[0] in seen:
+                break  # the chain went once around a loop
             current = found[0]
             seen.add(current)
         return Perception(self.time_s, tuple(chain))
@@ -346,7 +340,7 @@ class SumoSession:
             return None
         speed = results[variables.speed]
         found = results.get(variables.leader)
-        if not found or not found[0]:  # as _leader_from: no leader in range
+        if not found or not found[0]:  # SUMO's (id, gap) has no id: no leader in range
             return self.time_s, speed, math.inf, speed
         leader = found[0]
         gap = found[1] + self._static(vehicle_id)[0]  # SUMO's gap minus the follower's minGap, bumper to bumper
@@ -408,8 +402,7 @@ class SumoSession:
 
     def forget(self, vehicle_id: str) -> None:
         """Drop what is kept about a vehicle (it left, or the controller no longer reads it)."""
-        self._min_gap_m.pop(vehicle_id, None)
-        self._length_m.pop(vehicle_id, None)
+        self._static_m.pop(vehicle_id, None)
         self.own_model.forget(vehicle_id)
         self._watched.discard(vehicle_id)
         if vehicle_id not in self._subs.kept_set:
