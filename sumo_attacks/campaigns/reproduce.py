@@ -245,23 +245,24 @@ def reproduce(
               if all(f"{key}_{scenario}_{pt}" in ids for pt in POWERTRAINS)] if figures else []
     done: set[str] = set()
     beyond = BeyondFigureTask(str(out_dir))
-    running = [len(experiments)]  # runs and twins queued and not yet finished
+    running = len(experiments)  # runs and twins queued and not yet finished
 
     def then(rec: RunRecord | FigureRecord) -> list:
         # a mitigated twin or a figure is queued as soon as its runs are done, so no worker idles at the
         # end; the beyond report's figure once every run and twin is
+        nonlocal running
         if not isinstance(rec, RunRecord):
             return []
-        running[0] -= 1
+        running -= 1
         more: list = []
         if not rec.mitigated:
             if wants_mitigation(by_id[rec.id], rec, mitigation):
                 more.append(reproduce_task(by_id[rec.id], out_dir, mitigate=True, fcd=fcd))
-                running[0] += 1
+                running += 1
             if not rec.error:
                 done.add(rec.id)
             more += figure_tasks()
-        if running[0] == 0:
+        if running == 0:
             more.append(beyond)
         return more
 
