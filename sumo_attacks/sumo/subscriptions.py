@@ -59,12 +59,15 @@ class Subscriptions:
         One getAllSubscriptionResults call per step serves every vehicle; a vehicle subscribed
         since the step returns its values at once, through its own call.
         """
-        api = self.session._api
         if vehicle_id in self.fresh:
-            return api.vehicle.getSubscriptionResults(vehicle_id)
+            return self.session._api.vehicle.getSubscriptionResults(vehicle_id)
+        return self.all_results().get(vehicle_id) or {}
+
+    def all_results(self) -> dict:
+        """Every subscription's results of this step: one getAllSubscriptionResults call per step."""
         if self.step_results is None:
-            self.step_results = api.vehicle.getAllSubscriptionResults()
-        return self.step_results.get(vehicle_id) or {}
+            self.step_results = self.session._api.vehicle.getAllSubscriptionResults()
+        return self.step_results
 
     def results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
         """Subscribe (or grow) and read one vehicle that is read in this step; None when it has left."""
@@ -72,10 +75,7 @@ class Subscriptions:
         if have is not None and variables <= have and vehicle_id not in self.fresh:
             # the common case, read per vehicle and step: subscribed before this step, nothing to add
             self.used.add(vehicle_id)
-            found = self.step_results
-            if found is None:
-                found = self.step_results = self.session._api.vehicle.getAllSubscriptionResults()
-            return found.get(vehicle_id) or None
+            return self.all_results().get(vehicle_id) or None
         try:
             self.subscribe(vehicle_id, variables, lookahead_m)
         except self.session._errors:  # the vehicle is no longer in the simulation (removed, vanished)
@@ -129,9 +129,7 @@ class Subscriptions:
         lack one (none seen in SUMO) or that left within the step is left out. `ids` is the same tuple
         object from step to step while the kept vehicles stay the same."""
         api = self.session._api
-        if self.step_results is None:
-            self.step_results = api.vehicle.getAllSubscriptionResults()
-        found, fresh = self.step_results, self.fresh
+        found, fresh = self.all_results(), self.fresh
         if self._kept_ids is None:
             self._kept_ids = tuple(self.kept)
         if not fresh:  # the common step: every kept vehicle's results are in the one call's
