@@ -28,9 +28,10 @@ checks that the FCD trajectories are identical with and without them).
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -219,20 +220,78 @@ def _span(text: str | None, n: int | None = None) -> np.ndarray:
     return np.concatenate((values[:n], np.full(max(0, n - values.size), np.nan)))
 
 
+#: a larger SSM output goes through lxml's streaming parser (bounded memory) instead of one read
+FAST_SSM_MAX_BYTES = 64 * 1024 * 1024
+_ATTRIBUTE = re.compile(rb'\s([A-Za-z_]+)="([^"]*)"')
+#: (span, its opening bytes, searched from the conflict's end): SUMO writes the time and type spans
+#: first and the TTC and DRAC spans after the position vectors
+_SPAN_OPENERS = tuple((tag, f"<{tag} values=\"".encode(), tag in ("TTCSpan", "DRACSpan"))
+                      for tag in ("timeSpan", "typeSpan", "TTCSpan", "DRACSpan"))
+
+
+def _ssm_conflicts_fast(path: Path) -> list[tuple[str | None, str | None, dict[str, str]]] | None:
+    """(ego, foe, {span: values}) of every conflict, from one read of the file; None when the file is
+    not plainly SUMO's own output (a doctype, an escaped character where it is read, no closing
+    </SSMLog>, a conflict without its end tag), which then goes through the safe XML parser
+    (iter_elements): its errors and refusals stay the same. lxml tokenises the position vectors too,
+    most of the file, which nothing here reads; this finds each conflict's spans with bytes.find
+    (the first two from the conflict's start, the last two, written after the positions, from its end)."""
+    if path.stat().st_size > FAST_SSM_MAX_BYTES:
+        return None
+    data = path.read_bytes()
+    find, rfind = data.find, data.rfind
+    root = find(b"<SSMLog")
+    if root < 0 or b"<!DOCTYPE" in data[:root] or not data[-64:].rstrip().endswith(b"</SSMLog>"):
+        return None
+    out = []
+    start = find(b"<conflict ", root)
+    while start >= 0:
+        head = find(b">", start)
+        end = find(b"</conflict>", head)
+        if head < 0 or end < 0:
+            return None
+        attributes = dict(_ATTRIBUTE.findall(data, start + 9, head))
+        spans = {}
+        for tag, opener, backwards in _SPAN_OPENERS:
+            at = rfind(opener, head, end) if backwards else find(opener, head, end)
+            if at >= 0:
+                begin = at + len(opener)
+                close = find(b'"', begin, end)
+                if close < 0:
+                    return None
+                spans[tag] = data[begin:close].decode()
+        if b"&" in data[start:head] or any("&" in v for v in spans.values()):
+            return None
+        ego, foe = attributes.get(b"ego"), attributes.get(b"foe")
+        out.append((None if ego is None else ego.decode(), None if foe is None else foe.decode(), spans))
+        start = find(b"<conflict ", end)
+    return out
+
+
+def _ssm_conflicts(path: Path) -> Iterator[tuple[str | None, str | None, dict[str, str]]]:
+    """(ego, foe, {span: values}) of every conflict of an SSM output, in file order."""
+    path = Path(path)
+    fast = _ssm_conflicts_fast(path) if path.is_file() else None
+    if fast is not None:
+        yield from fast
+        return
+    for conflict in iter_elements(path, ("conflict",)):  # each conflict's spans, not the positions
+        yield conflict.get("ego"), conflict.get("foe"), {child.tag: child.get("values") for child in conflict if child.tag in _SPANS}
+
+
 def ssm_per_phase(path: Path, phases: Sequence[Phase], attacked: Iterable[str]) -> list[dict]:
     """Per phase: min TTC and max DRAC of the pairs with an attacked vehicle, and the fleet min TTC."""
     attacked = set(attacked)
     min_ttc = [math.inf] * len(phases)
     max_drac = [-math.inf] * len(phases)
     fleet_ttc = [math.inf] * len(phases)
-    for conflict in iter_elements(Path(path), ("conflict",)):  # each conflict's spans as arrays
-        involved = conflict.get("ego") in attacked or conflict.get("foe") in attacked
-        spans = {child.tag: child.get("values") for child in conflict if child.tag in _SPANS}  # not the positions
+    for ego, foe, spans in _ssm_conflicts(path):  # each conflict's spans as arrays
+        involved = ego in attacked or foe in attacked
         times = _span(spans.get("timeSpan"))
         n = times.size
         types = (spans.get("typeSpan") or "").split()[:n]
         following = np.zeros(n, dtype=bool)
-        following[:len(types)] = [t in _FOLLOWING_TYPES for t in types]
+        following[:len(types)] = np.fromiter(map(_FOLLOWING_TYPES.__contains__, types), dtype=bool, count=len(types))
         ttcs, dracs = _span(spans.get("TTCSpan"), n), _span(spans.get("DRACSpan"), n)
         for i, phase in enumerate(phases):
             inside = following & (phase.start_s <= times) & (times < phase.end_s)

@@ -134,7 +134,7 @@ class Subscriptions:
             self._kept_ids = tuple(self.kept)
         if not fresh:  # the common step: every kept vehicle's results are in the one call's
             try:
-                return self._kept_ids, [pick(found[vid]) for vid in self._kept_ids]
+                return self._kept_ids, list(map(pick, map(found.__getitem__, self._kept_ids)))
             except KeyError:  # a vehicle without results, or without a variable: the slow way
                 pass
         ids, values = [], []
