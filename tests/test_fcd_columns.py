@@ -99,3 +99,54 @@ def test_xml_fcd_reads_the_same(fcd, tmp_path):
     xml.write_text("<fcd-export>" + "".join(f'<timestep time="{t}">' + "".join(v) + "</timestep>" for t, v in steps.items())
                    + "</fcd-export>", encoding="utf-8")
     assert same(series_lists(read_fcd_columns(xml)), reference_series(xml))
+
+
+# ------------------------------------------------------------------ SUMO's Parquet FCD (reproduce's figure runs)
+
+def parquet_twin(csv_path, out):
+    """The CSV's table written as Parquet with SUMO's column names and types (numbers as doubles, an empty
+    number as null, strings as strings)."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    strings = ("vehicle_id", "vehicle_type", "vehicle_lane", "vehicle_leaderID")
+    table = pacsv.read_csv(csv_path, parse_options=pacsv.ParseOptions(delimiter=";"),
+                           convert_options=pacsv.ConvertOptions(
+                               column_types={c: pa.string() if c in strings else pa.float64() for c in HEADER.split(";")},
+                               strings_can_be_null=False))
+    pq.write_table(table, out, row_group_size=25)  # several row groups: several batches, dictionaries each
+    return out
+
+
+def test_a_parquet_fcd_reads_as_its_csv_twin(fcd, tmp_path):
+    from sumo_attacks.sumo import fcd_parquet
+
+    parquet = parquet_twin(fcd, tmp_path / "fcd.parquet")
+    assert same(series_lists(read_fcd_columns(parquet)), series_lists(read_fcd_columns(fcd)))
+    assert list(iter_samples(parquet)) == list(iter_samples(fcd))
+    old = fcd_parquet.BATCH_ROWS
+    fcd_parquet.BATCH_ROWS = 7  # batches cut inside a timestep: the same samples
+    try:
+        assert list(iter_samples(parquet)) == list(iter_samples(fcd))
+    finally:
+        fcd_parquet.BATCH_ROWS = old
+
+
+def test_a_bad_parquet_fcd_is_a_one_line_error(fcd, tmp_path):
+    import pyarrow.parquet as pq
+
+    from sumo_attacks.core.errors import ConfigError
+
+    garbage = tmp_path / "garbage" / "fcd.parquet"
+    garbage.parent.mkdir()
+    garbage.write_bytes(b"not parquet at all")
+    with pytest.raises(ConfigError, match="not a readable Parquet FCD") as err:
+        list(iter_samples(garbage))
+    assert "\n" not in str(err.value)
+    table = pq.read_table(parquet_twin(fcd, tmp_path / "full.parquet")).drop_columns(["vehicle_speed"])
+    pq.write_table(table, tmp_path / "fcd.parquet")
+    with pytest.raises(ConfigError, match="vehicle_speed"):
+        read_fcd_columns(tmp_path / "fcd.parquet")
+    with pytest.raises(ConfigError, match="not found"):
+        list(iter_samples(tmp_path / "missing" / "fcd.parquet"))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sumo_attacks.core.schedule import Phase
@@ -115,8 +116,13 @@ def test_sumo_writes_no_fcd_for_a_ring_run_that_drops_it(tmp_path):
 
 
 def test_a_figures_fcd_carries_what_the_figures_read_and_changes_no_result(tmp_path):
-    """reproduce's default keeps, for its figure runs, an FCD of the figures' attributes only: the columns
-    the figures read from it are those of the full FCD to the bit, and every result file is the same."""
+    """reproduce's default keeps, for its figure runs, SUMO's Parquet FCD of the figures' attributes only:
+    the columns the figures read from it are those of the full CSV FCD at full precision (equal to the
+    CSV's printed rounding), and every result file is the same."""
+    import gzip
+
+    import pyarrow.parquet as pq
+
     from sumo_attacks.reports.fcd_columns import read_fcd_columns
     from sumo_attacks.sumo.fcd import FIGURE_FCD_ATTRIBUTES
 
@@ -126,19 +132,23 @@ def test_a_figures_fcd_carries_what_the_figures_read_and_changes_no_result(tmp_p
     assert full.first_collision_s == figures.first_collision_s
     for name in ("metrics.csv", "energy.csv", "severity.csv", "collisions.csv", "detection_summary.csv"):
         assert (tmp_path / "full" / name).read_bytes() == (tmp_path / "figures" / name).read_bytes(), name
-    import gzip
-
-    with gzip.open(tmp_path / "figures" / "fcd.csv.gz", "rt") as f:
-        header = f.readline().strip().split(";")
-    assert header == ["timestep_time", "vehicle_id"] + [f"vehicle_{a}" for a in FIGURE_FCD_ATTRIBUTES]
+    assert sorted(p.name for p in (tmp_path / "figures").glob("fcd*")) == ["fcd.parquet"]
+    columns = pq.read_schema(tmp_path / "figures" / "fcd.parquet").names
+    assert columns == ["timestep_time", "vehicle_id"] + [f"vehicle_{a}" for a in FIGURE_FCD_ATTRIBUTES]
     with gzip.open(tmp_path / "full" / "fcd.csv.gz", "rt") as f:
         assert {"vehicle_acceleration", "vehicle_fuel", "vehicle_electricity"} <= set(f.readline().strip().split(";"))
-    a, b = read_fcd_columns(tmp_path / "full" / "fcd.csv.gz"), read_fcd_columns(tmp_path / "figures" / "fcd.csv.gz")
+    a, b = read_fcd_columns(tmp_path / "full" / "fcd.csv.gz"), read_fcd_columns(tmp_path / "figures" / "fcd.parquet")
     assert a.vehicles == b.vehicles and a.types == b.types and len(a.vehicles) == 10
+    finer = 0
     for vid in a.vehicles:
-        for column in ("time_s", "speed_mps", "gap_m", "pos_m"):
+        assert a.time_s[vid].tobytes() == b.time_s[vid].tobytes(), vid
+        for column in ("speed_mps", "gap_m", "pos_m"):
             x, y = getattr(a, column)[vid], getattr(b, column)[vid]
-            assert x.tobytes() == y.tobytes(), (vid, column)
+            assert x.shape == y.shape and np.array_equal(np.isnan(x), np.isnan(y)), (vid, column)
+            # the CSV prints 3 decimals at 0.033 s steps: the Parquet's doubles round to them
+            assert np.nanmax(np.abs(x - y)) <= 0.0005 + 1e-9, (vid, column)
+            finer += int(np.any(x != y))
         assert a.lanes[vid] == b.lanes[vid]
+    assert finer > 0  # the Parquet's values are the unrounded ones, not a copy of the CSV's
     assert sum(int(math.isnan(g)) for g in a.gap_m["1"]) < len(a.gap_m["1"])  # the gaps are read, not all missing
     assert '"fcd_attributes": "figures"' in (tmp_path / "figures" / "run.json").read_text()

@@ -132,3 +132,22 @@ def test_the_figures_fcd_is_a_ring_setting_recorded_only_when_set(cfg_file):
         from_settings({"sumocfg": str(cfg_file), "targets": "ids:a", "window": "1:2", "fcd_attributes": "figures"})
     with pytest.raises(ConfigError, match="platoon"):  # so does a platoon run's
         from_settings({"scenario": "platoon-cacc", "fcd_attributes": "figures"})
+
+
+def test_the_figures_fcd_is_parquet_only_where_every_vehicle_has_a_leader():
+    """SUMO's Parquet writer stops at a value whose type differs from the first row's: a vehicle without a
+    leader writes an integer -1. So the figures' FCD is Parquet only on a one-lane ring of two or more
+    vehicles that the leader search spans; anything else keeps the CSV (sources.fcd_name)."""
+    from dataclasses import replace
+
+    from sumo_attacks.run.sources import fcd_name
+
+    figures = from_settings({"scenario": "paper-I", "fcd": "gzip", "fcd_attributes": "figures"})
+    assert fcd_name(figures) == "fcd.parquet"
+    assert fcd_name(from_settings({"scenario": "paper-I", "fcd": "gzip"})) == "fcd.csv.gz"
+    assert fcd_name(from_settings({"scenario": "paper-I", "fcd": "keep", "fcd_format": "xml"})) == "fcd.xml"
+    s = figures.scenario
+    for changed in (replace(s, ring=replace(s.ring, lanes=2)), replace(s, fleet=replace(s.fleet, vehicles=1)),
+                    replace(s, simulation=replace(s.simulation, lookahead_m=s.ring.length_m - 1))):
+        assert fcd_name(replace(figures, scenario=changed)) == "fcd.csv.gz"
+    assert fcd_name(replace(figures, scenario=replace(s, simulation=replace(s.simulation, lookahead_m=s.ring.length_m)))) == "fcd.parquet"

@@ -107,7 +107,9 @@ def robustness_job(task: RobustnessTask) -> RobustnessRecord:
         result = run_settings(task.settings, Path(task.run_dir))
     except Exception as exc:  # noqa: BLE001 - reported per run; the other runs go on
         return RobustnessRecord(task.id, task.perturbation, None, error_text(exc))
-    for name in ("fcd.csv", "fcd.csv.gz", "fcd.xml", "fcd.xml.gz"):
+    from sumo_attacks.run.fcd_metrics import FCD_FILES
+
+    for name in FCD_FILES:
         (Path(task.run_dir) / name).unlink(missing_ok=True)
     return RobustnessRecord(task.id, task.perturbation, result.first_collision_s)
 

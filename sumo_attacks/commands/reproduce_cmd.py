@@ -23,8 +23,8 @@ def register(sub) -> None:
                    help="then rerun the paper's runs under small perturbations (idm+5%%, idm-5%%, step-0.1s, onset-0.5s, "
                         "onset+0.5s; default: all) and add a `robust` column to claims.csv (sumo_attacks/campaigns/robustness.py)")
     p.add_argument("--fcd", choices=("auto", "keep", "gzip", "drop"), default="auto",
-                   help="what the run folders keep of their FCD: auto (default: gzipped fcd.csv.gz with the attributes "
-                        "the figures read for the runs a figure draws, none elsewhere; about 7 MB in all), or keep, gzip "
+                   help="what the run folders keep of their FCD: auto (default: SUMO's fcd.parquet with the attributes "
+                        "the figures read for the runs a figure draws, none elsewhere; about 20 MB in all), or keep, gzip "
                         "(the full FCD) or drop for every run")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

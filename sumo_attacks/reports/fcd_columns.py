@@ -44,9 +44,9 @@ def read_fcd_columns(path: Path) -> FcdColumns:
 
 @lru_cache(maxsize=4)
 def _read(path: str, size: int, mtime_ns: int) -> FcdColumns:
-    from sumo_attacks.sumo.fcd_csv import is_csv  # lazy: loads pyarrow
+    from sumo_attacks.sumo.fcd import is_tabular
 
-    if is_csv(Path(path)):
+    if is_tabular(Path(path)):
         return _from_csv(Path(path))
     return _from_samples(Path(path))
 

@@ -1,7 +1,7 @@
 """A run's FCD file: its name (format and compression) and the metrics read from it, CSV or XML.
 
-CSV (the default) is read vectorised (sumo_attacks/run/fcd_scan.py); XML is streamed
-(sumo_attacks/run/metrics.py). Both give the same numbers to rounding. With `fcd = "gzip"` SUMO
+CSV (the default) is read vectorised (sumo_attacks/run/fcd_scan.py), as is the Parquet FCD of
+reproduce's figure runs; XML is streamed (sumo_attacks/run/metrics.py). Both give the same numbers to rounding. With `fcd = "gzip"` SUMO
 itself writes the compressed file (`fcd.csv.gz`); nothing compresses it a second time.
 """
 
@@ -13,18 +13,23 @@ from typing import Iterator, Sequence
 from sumo_attacks.run.metrics import PhaseAccumulator, metrics_from_fcd
 
 
-def is_csv(path: Path) -> bool:
-    """sumo_attacks.sumo.fcd_csv.is_csv, without importing the CSV reader (numpy, pyarrow) before a file is read."""
-    name = Path(path).name
-    return name.endswith(".csv") or name.endswith(".csv.gz")
-
+#: the FCD of reproduce's figure runs (RunConfig.fcd_attributes "figures", run/sources.py: fcd_name):
+#: SUMO's Parquet FCD
+FIGURE_FCD_FILE = "fcd.parquet"
 #: the FCD file names a run folder may hold, in the order readers look for them
-FCD_FILES = ("fcd.csv", "fcd.csv.gz", "fcd.xml", "fcd.xml.gz")
+FCD_FILES = ("fcd.csv", "fcd.csv.gz", FIGURE_FCD_FILE, "fcd.xml", "fcd.xml.gz")
 
 
 def fcd_file_name(fcd_format: str, mode: str) -> str:
     """fcd.csv / fcd.xml, with .gz when the run keeps its FCD compressed."""
     return f"fcd.{fcd_format}" + (".gz" if mode == "gzip" else "")
+
+
+def _tabular(path: Path) -> bool:
+    """sumo_attacks.sumo.fcd.is_tabular: CSV or Parquet, read as a table (not XML)."""
+    from sumo_attacks.sumo.fcd import is_tabular  # lazy: loads lxml, when a file is read
+
+    return is_tabular(path)
 
 
 def find_fcd(folder: Path) -> Path | None:
@@ -37,7 +42,7 @@ def find_fcd(folder: Path) -> Path | None:
 
 def iter_samples(path: Path) -> Iterator:
     """Every FCD sample (sumo_attacks.sumo.fcd.FcdSample) of a CSV or XML file, in file order."""
-    if is_csv(path):
+    if _tabular(path):
         from sumo_attacks.sumo.fcd_csv import iter_samples as iter_csv  # lazy: loads numpy, pyarrow
 
         return iter_csv(path)
@@ -48,7 +53,7 @@ def iter_samples(path: Path) -> Iterator:
 
 def phase_metrics(path: Path, phases: Sequence, vehicles=None, first_collision_s: float | None = None) -> list:
     """metrics_from_fcd of either format."""
-    if is_csv(path):
+    if _tabular(path):
         from sumo_attacks.run.fcd_scan import scan  # lazy: loads numpy, pyarrow
 
         return scan(path, phases).metrics(vehicles, first_collision_s)
@@ -59,7 +64,7 @@ def phase_metrics(path: Path, phases: Sequence, vehicles=None, first_collision_s
 def metrics_groups(path: Path, phases: Sequence, targeted: Sequence[str], first_collision_s: float | None,
                    with_all: bool) -> tuple[list, list]:
     """(metrics over all vehicles or [] when not with_all, metrics over the targeted ones), one pass."""
-    if is_csv(path):
+    if _tabular(path):
         from sumo_attacks.run.fcd_scan import scan  # lazy: loads numpy, pyarrow
 
         from sumo_attacks.run.severity import remember_scan

@@ -22,7 +22,7 @@ from typing import Callable
 from sumo_attacks.core import severity
 from sumo_attacks.core.perception import Perceived, Perception
 from sumo_attacks.run.outputs import csv_text, write_text_atomic
-from sumo_attacks.sumo.fcd import read_collisions
+from sumo_attacks.sumo.fcd import is_tabular, read_collisions
 
 SEVERITY_FILE = "severity.csv"
 SEVERITY_COLUMNS = ("severity", "peak_decel_mps2", "peak_decel_source", "collided", "deviated", "onset_s",
@@ -121,7 +121,7 @@ def peak_decel_from_fcd(path: Path, since_s: float | None) -> float:
     written by SUMO into the work folder one element per line, never a user's file. A CSV file the
     metrics have just scanned (remember_scan) is not read again."""
     since = -math.inf if since_s is None else since_s - 1e-9
-    if Path(path).name.endswith((".csv", ".csv.gz")):
+    if is_tabular(path):  # CSV or Parquet
         scanned = _SCANNED.pop(_file_key(path), None) if _SCANNED else None
         peak = scanned.peak_decel_mps2(since) if scanned is not None else None
         return peak if peak is not None else _peak_decel_from_csv(Path(path), since)

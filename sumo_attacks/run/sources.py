@@ -14,7 +14,7 @@ from typing import Sequence
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.schedule import check_within
 from sumo_attacks.run.config import RunConfig
-from sumo_attacks.run.fcd_metrics import fcd_file_name, metrics_groups
+from sumo_attacks.run.fcd_metrics import FIGURE_FCD_FILE, fcd_file_name, metrics_groups
 from sumo_attacks.run.instruments import outcome_observers
 from sumo_attacks.run.metrics import PhaseMetrics
 from sumo_attacks.run.source_base import COLLISION_OPTIONS, Measured, Prepared, fcd_options  # noqa: F401  (the sources' parts)
@@ -33,9 +33,26 @@ def source_for(config: RunConfig, devices=None):
     return RingSource(config, devices) if config.is_ring else SumocfgSource(config)
 
 
+def fcd_name(config: RunConfig) -> str:
+    """The FCD file a run has SUMO write: fcd.csv / fcd.xml (.gz with `--fcd gzip`), or for the figures'
+    attribute set on a ring where every vehicle has a leader from the first step, SUMO's Parquet FCD
+    (fcd.parquet: the figures' values at full precision, for about a third of the CSV's cost to SUMO,
+    docs/outputs.md). SUMO's Parquet writer takes each column's type from the first row it writes and
+    stops the simulation at a later value of another type: a vehicle without a leader writes the leader
+    gap as the integer -1 where the others write a float (measured on SUMO 1.26 and 1.28, both ways
+    round), so a ring where a vehicle can be without a leader at any step (several lanes, a single
+    vehicle, a leader search shorter than the loop) keeps the CSV."""
+    if config.fcd_attributes == "figures" and config.is_ring:
+        scenario = config.scenario
+        if (scenario.ring.lanes == 1 and scenario.fleet.vehicles >= 2
+                and scenario.simulation.lookahead_m >= scenario.ring.length_m):
+            return FIGURE_FCD_FILE
+    return fcd_file_name(config.fcd_format, config.fcd)
+
+
 def kept_fcd(config: RunConfig, work: Path) -> str | None:
     """The FCD file name to publish, None when the run drops its FCD (`--fcd drop`) or wrote none."""
-    name = fcd_file_name(config.fcd_format, config.fcd)
+    name = fcd_name(config)
     return name if config.fcd != "drop" and (work / name).is_file() else None
 
 
@@ -101,7 +118,7 @@ class RingSource:
         devices = self.devices
         self.live = LiveFcd(scenario.phases, sim.lookahead_m,
                             energy=devices is not None and devices.energy and devices.energy_source == "fcd")
-        self.fcd_name = fcd_file_name(self.config.fcd_format, self.config.fcd)
+        self.fcd_name = fcd_name(self.config)
         if self.config.fcd != "drop":
             if self.config.fcd_attributes == "figures":  # reproduce's figure runs (docs/outputs.md)
                 attributes, extra = FIGURE_FCD_ATTRIBUTES, ()
@@ -211,7 +228,7 @@ class SumocfgSource:
                 log.warning("--fcd-scope attacked: the vehicles of %s cannot be listed in advance; writing FCD for all", config.sumocfg)
                 self.fcd_scope = "all"
 
-        self.fcd_name = fcd_file_name(config.fcd_format, config.fcd)
+        self.fcd_name = fcd_name(config)
         if self.fcd_scope != "none":
             args += fcd_options(work / self.fcd_name, config.plan.lookahead_m)
             if self.fcd_scope == "attacked":

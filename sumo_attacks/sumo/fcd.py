@@ -23,6 +23,15 @@ def __getattr__(name: str):
         return FcdSample
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+#: the FCD files read as tables (pyarrow, sumo/fcd_csv.py): SUMO's CSV, compressed or not, and its Parquet
+TABULAR_SUFFIXES = (".csv", ".csv.gz", ".parquet")
+
+
+def is_tabular(path: Path) -> bool:
+    """Whether an FCD path is SUMO's CSV or Parquet form (read as a table) rather than XML."""
+    return Path(path).name.endswith(TABULAR_SUFFIXES)
+
+
 #: what the runner asks SUMO to write into fcd.xml
 FCD_ATTRIBUTES = ("type", "speed", "pos", "lane", "acceleration", "leaderID", "leaderGap", "leaderSpeed")
 #: what the figures read of a ring run's FCD (speed and spacing per vehicle, the position along the
@@ -62,10 +71,11 @@ def _gap_m(get) -> float | None:
 
 
 def iter_fcd(path: Path) -> Iterator[FcdSample]:
-    """Every vehicle sample of an FCD file (XML, or SUMO's CSV: fcd.csv[.gz]), in file order, without loading the file."""
+    """Every vehicle sample of an FCD file (XML, or SUMO's CSV or Parquet: fcd.csv[.gz], fcd.parquet), in file
+    order, without loading the file."""
     from sumo_attacks.sumo.fcd_csv import FcdSample, iter_samples  # lazy: loads numpy, pyarrow
 
-    if Path(path).name.endswith((".csv", ".csv.gz")):
+    if is_tabular(path):
         yield from iter_samples(path)
         return
     for time_s, element in _vehicles_with_time(path):

@@ -1,4 +1,4 @@
-"""SUMO's FCD written as CSV (`--fcd-output fcd.csv[.gz]`): the streaming reader.
+"""SUMO's FCD written as CSV (`--fcd-output fcd.csv[.gz]`), or as Parquet: the streaming reader.
 
 SUMO's CSV FCD: `;`-separated, a header line (`timestep_time;vehicle_id;vehicle_speed;...`),
 rows in time order, `-1` as leaderGap and an empty leaderID where no leader is in range. Read
@@ -44,12 +44,6 @@ class FcdSample:
     lane: str
 
 
-def is_csv(path: Path) -> bool:
-    """Whether an FCD path is SUMO's CSV form (`.csv` or `.csv.gz`) rather than XML."""
-    name = Path(path).name
-    return name.endswith(".csv") or name.endswith(".csv.gz")
-
-
 def _header(path: Path) -> list[str]:
     if str(path).endswith(".gz"):
         import gzip
@@ -85,16 +79,10 @@ def open_batches(path: Path, columns: Sequence[str], *, block_size: int = BLOCK_
 
 
 def _batches(path: Path, columns: Sequence[str], block_size: int, optional: Sequence[str] = ()) -> Iterator[pa.RecordBatch]:
-    """Record batches in time order (checked: the metrics assume nothing about order, energy does)."""
+    """Record batches in time order (checked: the metrics assume nothing about order, energy does),
+    of a CSV FCD or of SUMO's Parquet FCD (sumo/fcd_parquet.py: the same columns)."""
     last = -math.inf
-    reader = open_batches(path, columns, block_size=block_size, optional=optional)
-    while True:
-        try:
-            batch = reader.read_next_batch()
-        except StopIteration:
-            return
-        except pa.ArrowInvalid as exc:
-            raise ConfigError(str(path), "", f"malformed FCD CSV ({exc})") from None
+    for batch in _raw_batches(path, columns, block_size, optional):
         if batch.num_rows == 0:
             continue
         t = _floats(batch, TIME)
@@ -102,6 +90,22 @@ def _batches(path: Path, columns: Sequence[str], block_size: int, optional: Sequ
             raise ConfigError(str(path), TIME, "timesteps are not in time order")
         last = t[-1]
         yield batch
+
+
+def _raw_batches(path: Path, columns: Sequence[str], block_size: int, optional: Sequence[str]) -> Iterator[pa.RecordBatch]:
+    from sumo_attacks.sumo.fcd_parquet import is_parquet, parquet_batches
+
+    if is_parquet(path):
+        yield from parquet_batches(path, columns, optional, _STRINGS)
+        return
+    reader = open_batches(path, columns, block_size=block_size, optional=optional)
+    while True:
+        try:
+            yield reader.read_next_batch()
+        except StopIteration:
+            return
+        except pa.ArrowInvalid as exc:
+            raise ConfigError(str(path), "", f"malformed FCD CSV ({exc})") from None
 
 
 def _values(array: pa.Array, dtype) -> np.ndarray:
