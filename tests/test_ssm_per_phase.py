@@ -145,7 +145,7 @@ def test_the_fast_reading_takes_what_lxml_takes(tmp_path, seed):
         assert fast == lxml_conflicts(path)
 
 
-@pytest.mark.parametrize("change", ["escaped id", "doctype", "truncated", "unclosed conflict"])
+@pytest.mark.parametrize("change", ["escaped id", "doctype", "truncated", "unclosed conflict", "bare conflict"])
 def test_what_is_not_plainly_sumos_output_goes_through_the_xml_parser(tmp_path, change):
     """An escaped character, a doctype, a cut file: the safe parser decides, as before the fast path."""
     from sumo_attacks.core.errors import ConfigError
@@ -158,6 +158,9 @@ def test_what_is_not_plainly_sumos_output_goes_through_the_xml_parser(tmp_path, 
         text = text[: text.index("</conflict>") + len("</conflict>")]  # a whole first conflict, then the end
     elif change == "unclosed conflict":
         text = text.replace("</conflict>\n</SSMLog>", "\n</SSMLog>")
+    elif change == "bare conflict":  # well-formed, but not how SUMO writes a conflict: lxml reads it
+        text = text.replace("</SSMLog>", '<conflict><timeSpan values="0.0"/><typeSpan values="2"/>'
+                            '<TTCSpan values="0.5"/><DRACSpan values="7.0"/></conflict>\n</SSMLog>')
     path = tmp_path / "ssm.xml"
     path.write_text(text, encoding="utf-8")
     assert _ssm_conflicts_fast(path) is None
@@ -165,6 +168,8 @@ def test_what_is_not_plainly_sumos_output_goes_through_the_xml_parser(tmp_path, 
         rows = ssm_per_phase(path, PHASES, ("a&b",))
         assert rows[0]["min_ttc_s"] == 2.0 and rows[0]["max_drac_mps2"] == 0.4
         assert ssm_per_phase(path, PHASES, ("a&amp;b",))[0]["min_ttc_s"] != 2.0
+    elif change == "bare conflict":  # its sample counts for the fleet
+        assert ssm_per_phase(path, PHASES, ("3",))[0]["min_ttc_fleet_s"] == 0.5
     else:
         with pytest.raises(ConfigError):
             ssm_per_phase(path, PHASES, ("3",))

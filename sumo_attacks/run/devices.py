@@ -232,7 +232,7 @@ _SPAN_OPENERS = tuple((tag, f"<{tag} values=\"".encode(), tag in ("TTCSpan", "DR
 def _ssm_conflicts_fast(path: Path) -> list[tuple[str | None, str | None, dict[str, str]]] | None:
     """(ego, foe, {span: values}) of every conflict, from one read of the file; None when the file is
     not plainly SUMO's own output (a doctype, an escaped character where it is read, no closing
-    </SSMLog>, a conflict without its end tag), which then goes through the safe XML parser
+    </SSMLog>, a conflict without attributes or without its end tag), which then goes through the safe XML parser
     (iter_elements): its errors and refusals stay the same. lxml tokenises the position vectors too,
     most of the file, which nothing here reads; this finds each conflict's spans with bytes.find
     (the first two from the conflict's start, the last two, written after the positions, from its end)."""
@@ -241,7 +241,8 @@ def _ssm_conflicts_fast(path: Path) -> list[tuple[str | None, str | None, dict[s
     data = path.read_bytes()
     find, rfind = data.find, data.rfind
     root = find(b"<SSMLog")
-    if root < 0 or b"<!DOCTYPE" in data[:root] or not data[-64:].rstrip().endswith(b"</SSMLog>"):
+    if (root < 0 or b"<!DOCTYPE" in data[:root] or not data[-64:].rstrip().endswith(b"</SSMLog>")
+            or b"<conflict>" in data):  # SUMO's conflicts all carry attributes: one without is not its layout
         return None
     out = []
     start = find(b"<conflict ", root)
