@@ -122,9 +122,15 @@ def parquet_twin(csv_path, out):
 def test_a_parquet_fcd_reads_as_its_csv_twin(fcd, tmp_path):
     from sumo_attacks.sumo import fcd_parquet
 
+    from sumo_attacks.core.schedule import Phase
+    from sumo_attacks.run.fcd_metrics import phase_metrics
+
     parquet = parquet_twin(fcd, tmp_path / "fcd.parquet")
     assert same(series_lists(read_fcd_columns(parquet)), series_lists(read_fcd_columns(fcd)))
     assert list(iter_samples(parquet)) == list(iter_samples(fcd))
+    phases = (Phase("pre", 0.0, 8.0), Phase("post", 8.0, 20.0))
+    metrics = phase_metrics(parquet, phases)
+    assert metrics == phase_metrics(fcd, phases) and all(m.v_avg_mps > 0 for m in metrics)
     old = fcd_parquet.BATCH_ROWS
     fcd_parquet.BATCH_ROWS = 7  # batches cut inside a timestep: the same samples
     try:

@@ -3,8 +3,8 @@
 
     python tools/fcd_metrics.py out/fcd.csv --phases pre=30:60,during=60:90,post=90:120
 
-The FCD is SUMO's CSV (fcd.csv, fcd.csv.gz: read vectorised) or XML (fcd.xml, fcd.xml.gz:
-streamed). It needs `speed` and, for SSD and THW, `leaderGap` and `leaderID` (SUMO's
+The FCD is SUMO's CSV (fcd.csv, fcd.csv.gz: read vectorised), its Parquet (fcd.parquet, as
+`reproduce` keeps for its figure runs: read the same way) or XML (fcd.xml, fcd.xml.gz: streamed). It needs `speed` and, for SSD and THW, `leaderGap` and `leaderID` (SUMO's
 --fcd-output.attributes). A thin wrapper around sumo_attacks.run.fcd_metrics.phase_metrics.
 """
 
@@ -52,7 +52,7 @@ def parse_phases(text: str) -> tuple[Phase, ...]:
 
 def get_options(args: list[str] | None = None) -> argparse.Namespace:
     parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
-    parser.add_argument("fcd", type=Path, metavar="FCD", help="a SUMO FCD file: CSV (.csv, .csv.gz) or XML (.xml, .xml.gz)")
+    parser.add_argument("fcd", type=Path, metavar="FCD", help="a SUMO FCD file: CSV (.csv, .csv.gz), Parquet (.parquet) or XML (.xml, .xml.gz)")
     parser.add_argument("--phases", default=DEFAULT_PHASES, metavar="NAME=START:END[,...]",
                         help=f"phases in seconds, half-open [START, END) (default {DEFAULT_PHASES})")
     parser.add_argument("--vehicles", metavar="ID[,ID...]", help="only these vehicle ids (default: all)")
