@@ -2,7 +2,7 @@
 
 The figures used to build one Python object per FCD row, twice per run (the time series, then
 the space-time points): 145,000 rows of a 120 s ring run took about 0.4 s each time. Here a CSV
-FCD is read with pyarrow into numpy columns, split by vehicle with one stable sort, and kept
+or Parquet FCD (the figure runs of `reproduce` keep SUMO's Parquet) is read with pyarrow into numpy columns, split by vehicle with one stable sort, and kept
 for the next reader of the same file in this process (a figure worker reads each run twice). An
 XML FCD is read through the streaming sample reader, as before. The values are the very floats
 `sumo_attacks.run.fcd_metrics.iter_samples` gives (tests/test_fcd_columns.py).
@@ -47,11 +47,12 @@ def _read(path: str, size: int, mtime_ns: int) -> FcdColumns:
     from sumo_attacks.sumo.fcd import is_tabular
 
     if is_tabular(Path(path)):
-        return _from_csv(Path(path))
+        return _from_table(Path(path))
     return _from_samples(Path(path))
 
 
-def _from_csv(path: Path) -> FcdColumns:
+def _from_table(path: Path) -> FcdColumns:
+    """A CSV or Parquet FCD (sumo/fcd_csv.py: the same record batches) as per-vehicle columns."""
     # lazy: loads pyarrow
     from sumo_attacks.sumo.fcd_csv import GAP, ID, LANE, LEADER, POS, SPEED, TIME, TYPE, _batches, _floats, _gap, _indices
     from sumo_attacks.sumo.fcd_csv import BLOCK_SIZE
