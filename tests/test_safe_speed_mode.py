@@ -29,6 +29,7 @@ class _OwnModelSession:
         self.time_s, self.step_length_s = perception.time_s, DT_S
         self.modes: list[int] = []
         self.commanded: list[float] = []
+        self.asked: list[tuple[float, float, float]] = []  # follow_speed's inputs (speed, gap, leader speed)
         self._first = True
 
     def departed_ids(self):
@@ -42,6 +43,7 @@ class _OwnModelSession:
         return self.perception
 
     def follow_speed(self, vid, speed, gap, leader_speed, leader_id, dt):
+        self.asked.append((speed, gap, leader_speed))
         return min(speed + 2.6 * dt, 30.0, leader_speed + 0.1 * gap)  # faster with a larger gap
 
     def own_safe_speed_matches(self, vid):
@@ -67,11 +69,12 @@ class _OwnModelSession:
         return None
 
 
-def _drive(attack: str, **session_args) -> _OwnModelSession:
+def _drive(attack: str, params: dict | None = None, **session_args) -> _OwnModelSession:
     # a car at 10 m/s, its leader 20 m ahead at 8 m/s, the next one 60 m further on
     chain = (VehicleState("0", 10.0, 20.0, 5.0), VehicleState("1", 8.0, 60.0, 5.0), VehicleState("2", 12.0, 1e9, 5.0))
     session = _OwnModelSession(Perception(10.0, chain), **session_args)
-    params = {"hidden": 1, "max_gap_m": 500.0} if attack == "ba" else {}
+    if params is None:
+        params = {"hidden": 1, "max_gap_m": 500.0} if attack == "ba" else {}
     controller = AttackController(attack=build_attack(attack, params), targets=("0",), schedule=Schedule.single(0.0, 1e9),
                                   idm_for=lambda vid: pytest.fail("the IDM law is not used here"), speed_mode=BASE_MODE, follow_model="own")
     controller.after_step(session)
@@ -87,6 +90,20 @@ def test_truth_runs_with_safe_speed_on():
 
 def test_an_attack_that_makes_the_car_faster_runs_with_safe_speed_off():
     session = _drive("ba")  # the leader hidden: the gap seems 85 m
+    assert session.commanded[0] > 10.0 + 1e-6
+    assert session.modes[-1] == BASE_MODE
+
+
+def test_the_truth_asks_the_own_model_once_a_corrupted_input_twice():
+    assert _drive("truth").asked == [(10.0, 20.0, 8.0)]  # its command is the true leader's safe speed
+    assert _drive("ba").asked == [(10.0, 80.0, 12.0), (10.0, 20.0, 8.0)]  # the corrupted input (s1 + s2), then the truth
+
+
+def test_a_corrupted_relative_speed_alone_is_not_the_truth():
+    # own speed and gap true, the leader reported 3 m/s faster: the command is faster than the true
+    # leader's safe speed, so safe speed stays off, and the own model is asked for the truth too
+    session = _drive("offset", {"gap_offset_m": 0.0, "speed_offset_mps": 3.0})
+    assert session.asked == [(10.0, 20.0, 11.0), (10.0, 20.0, 8.0)]
     assert session.commanded[0] > 10.0 + 1e-6
     assert session.modes[-1] == BASE_MODE
 

@@ -44,6 +44,11 @@ from sumo_attacks.core.schedule import Schedule
 SAFE_SPEED_TOLERANCE_MPS = 1e-9  # [m/s] a command this close to the true leader's safe speed is no faster
 
 
+def _same(a: float, b: float) -> bool:
+    """a and b compare equal as elements of a tuple do (identity first, so one NaN object equals itself)."""
+    return a is b or a == b
+
+
 @dataclass
 class AttackController:
     attack: Attack
@@ -81,6 +86,7 @@ class AttackController:
     attacked_ever: set[str] = field(default_factory=set, init=False)
     commands: int = field(default=0, init=False)  # speeds commanded (one per taken-over vehicle and step)
     _mode: dict[str, int] = field(default_factory=dict, init=False)  # speed mode set, when not speed_mode
+    _xi_mps2: dict[str, float] = field(default_factory=dict, init=False)  # vehicle id -> its xi
 
     def __post_init__(self) -> None:
         self._targets = set(self.targets)
@@ -102,6 +108,10 @@ class AttackController:
         if not (recording or active or self._onset or self._watching):
             return
         dt = session.step_length_s
+        attack = self.attack
+        vehicles_ahead, lookahead_m = attack.vehicles_ahead, self.lookahead_m
+        needs_position = getattr(attack, "needs_position", False)
+        histories, onset = self._history, self._onset
         for vid in sorted(self._present):
             if not (recording or active):
                 self._release(vid, session)
@@ -110,24 +120,24 @@ class AttackController:
                     session.forget(vid)
                 continue
             self._watching.add(vid)
-            now = session.perceive(vid, self.attack.vehicles_ahead, self.lookahead_m)
-            if now is not None and getattr(self.attack, "needs_position", False):
+            now = session.perceive(vid, vehicles_ahead, lookahead_m)
+            if now is not None and needs_position:
                 now = dataclasses.replace(now, position_m=session.position_m(vid))
             if now is None:  # left the simulation within this step (not yet in the arrived list)
-                if vid in self._onset:
+                if vid in onset:
                     session.release_if_present(vid)  # e.g. teleporting: hand it back should it reappear
                 self._drop(vid, session)
                 continue
-            history = self._history.get(vid)
+            history = histories.get(vid)
             if history is None:
-                history = self._history[vid] = History(self.attack.history_s)
+                history = histories[vid] = History(attack.history_s)
             history.append(now)
             if not active:
                 self._release(vid, session)
                 continue
-            if vid not in self._onset:
+            if vid not in onset:
                 session.take_over(vid, self.speed_mode)
-                self._onset[vid] = now
+                onset[vid] = now
                 self.attacked_ever.add(vid)
             self._command(vid, now, history, session, dt)
 
@@ -152,21 +162,21 @@ class AttackController:
             accel = (speed - now.speed_mps) / dt
             safe, acting = speed, False
         elif self.follow_model == "own" and fallback is None:
-            leader = now.chain[1].vehicle_id if len(now.chain) > 1 else ""
-            xi = self.emergency_decel_for(vid) if self.emergency_decel_for is not None else self.emergency_decel_mps2
-            speed = session.follow_speed(vid, perceived.speed_mps, perceived.gap_m,
-                                         perceived.speed_mps + perceived.relative_speed_mps, leader, dt)
-            floor = max(0.0, now.speed_mps - xi * dt)  # no harder than the emergency deceleration
+            chain = now.chain
+            leader = chain[1].vehicle_id if len(chain) > 1 else ""
+            xi = self._xi(vid)
+            v, gap, dv = perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps
+            speed = session.follow_speed(vid, v, gap, v + dv, leader, dt)
+            own_v, own_gap, leader_v = chain[0].speed_mps, chain[0].gap_m, now.leader_speed_mps
+            floor = max(0.0, own_v - xi * dt)  # no harder than the emergency deceleration
             speed = max(floor, speed)
-            accel = (speed - now.speed_mps) / dt
-            true_input = Perceived.truth(now)
+            accel = (speed - own_v) / dt
             if not session.own_safe_speed_matches(vid):  # its model keeps state: SUMO's safe speed is not getFollowSpeed's
                 safe = -math.inf
-            elif (perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps) == (
-                    true_input.speed_mps, true_input.gap_m, true_input.relative_speed_mps):
+            elif _same(v, own_v) and _same(gap, own_gap) and _same(dv, leader_v - own_v):  # the truth (Perceived.truth)
                 safe = speed
             else:  # SUMO's own follow speed for the true leader
-                safe = max(floor, session.follow_speed(vid, now.speed_mps, now.gap_m, now.leader_speed_mps, leader, dt))
+                safe = max(floor, session.follow_speed(vid, own_v, own_gap, leader_v, leader, dt))
         else:
             params = self._params.get(vid)
             if params is None:
@@ -179,7 +189,7 @@ class AttackController:
                 params = capped[1]
             if fallback is not None:
                 params = dataclasses.replace(params, tau_s=params.tau_s * fallback.time_gap_factor)
-            xi = self.emergency_decel_for(vid) if self.emergency_decel_for is not None else self.emergency_decel_mps2
+            xi = self._xi(vid)
             raw = idm_acceleration_mps2(params, perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps)
             accel = clamp(raw, -xi, params.accel_mps2)
             speed = max(0.0, now.speed_mps + accel * dt)
@@ -216,6 +226,14 @@ class AttackController:
         if self.on_command is not None:
             self.on_command(vid, now, received, accel)
 
+    def _xi(self, vid: str) -> float:
+        """The vehicle's emergency deceleration xi (read once per vehicle)."""
+        got = self._xi_mps2.get(vid)
+        if got is None:
+            got = self._xi_mps2[vid] = (self.emergency_decel_for(vid) if self.emergency_decel_for is not None
+                                        else self.emergency_decel_mps2)
+        return got
+
     def add_command_hook(self, hook: Callable[[str, Perception, Perceived, float], None]) -> None:
         """Call hook(vid, truth, received, accel) after each command (the observers' attach)."""
         self.command_hooks.insert(0, hook)
@@ -241,6 +259,7 @@ class AttackController:
         self._mode.pop(vid, None)
         self._watching.discard(vid)
         self._capped.pop(vid, None)
+        self._xi_mps2.pop(vid, None)
         if self._onset.pop(vid, None) is not None and self.on_release is not None:
             self.on_release(vid, session.time_s)
         self._history.pop(vid, None)

@@ -34,6 +34,7 @@ class OwnModel:
         self._session = session
         self._accel_mps2: dict[str, float] = {}
         self._decel_mps2: dict[str, float] = {}
+        self._follow_params: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (minGap, accel, decel)
         self._free_road_generic: dict[str, bool] = {}
         self._stateless: dict[str, bool] = {}
         self._loaded_vtypes: dict | None = None  # attach: vType id -> VTypeInfo of the loaded files
@@ -58,6 +59,7 @@ class OwnModel:
     def forget(self, vehicle_id: str) -> None:
         self._accel_mps2.pop(vehicle_id, None)
         self._decel_mps2.pop(vehicle_id, None)
+        self._follow_params.pop(vehicle_id, None)
         self._yielding.discard(vehicle_id)
         self._free_road_generic.pop(vehicle_id, None)
         self._stateless.pop(vehicle_id, None)
@@ -77,14 +79,16 @@ class OwnModel:
         would drive next, given this (possibly corrupted) input: min(v + accel dt, its speed cap,
         getFollowSpeed(v, gap - minGap, leader speed)). A gap of math.inf is the free road."""
         v = self._api.vehicle
-        min_gap, _ = self._session._static(vehicle_id)
+        own = self._follow_params.get(vehicle_id)
+        if own is None:
+            accel = self._accel_mps2.get(vehicle_id)
+            if accel is None:
+                accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
+            own = self._follow_params[vehicle_id] = (self._session._static(vehicle_id)[0], accel, self._decel(vehicle_id))
+        min_gap, accel, decel = own
         cap = self._session.speed_cap_mps(vehicle_id)
         if cap is None:
             cap = v.getAllowedSpeed(vehicle_id)  # already times the speedFactor (session.speed_cap_mps)
-        accel = self._accel_mps2.get(vehicle_id)
-        if accel is None:
-            accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
-        decel = self._decel(vehicle_id)
         if math.isfinite(gap_m):
             leader_decel = self._decel(leader_id) if leader_id else decel
             follow = v.getFollowSpeed(vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
@@ -214,13 +218,13 @@ class OwnModel:
         than JUNCTION_FOE_DISTANCE_M. The speed commanded is the same as without the gate
         (tests/test_junction_gate_sumo.py)."""
         v = self._api.vehicle
-        lane = self._session.lane_id(vehicle_id)
-        to_end_m = None if lane.startswith(":") else self._lane_length(lane) - self._session.position_m(vehicle_id)
+        lane, pos_m = self._session.lane_and_position(vehicle_id)
+        to_end_m = None if lane.startswith(":") else self._lane_length(lane) - pos_m
         gated = commanded_mps is not None and self.gate and to_end_m is not None
         limit = None
         if not (gated and self._stop_allows(vehicle_id, speed_mps, to_end_m, commanded_mps)):
-            limit = self._stop_limit(vehicle_id, speed_mps, dt_s, lane)
-        slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m)
+            limit = self._stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m)
+        slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m, pos_m)
         if slower is not None:
             limit = slower if limit is None else min(limit, slower)
         if gated and to_end_m > JUNCTION_FOE_DISTANCE_M:  # no junction within the foe distance
@@ -280,7 +284,7 @@ class OwnModel:
         probe_m = to_end_m - TLS_STOP_MARGIN_M - GATE_PROBE_MARGIN_M
         return self._api.vehicle.getStopSpeed(vehicle_id, speed_mps, probe_m) >= commanded_mps
 
-    def _stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str) -> float | None:
+    def _stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float) -> float | None:
         """The stop speed for a red (or yellow) light ahead and for the end of a lane that does not continue."""
         v = self._api.vehicle
         limit = None
@@ -295,7 +299,7 @@ class OwnModel:
         for entry in v.getBestLanes(vehicle_id):
             if entry[0] == lane:
                 if not entry[4]:  # the lane ends ahead (a ramp, a lane drop): stop at its end unless changed
-                    stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - self._session.position_m(vehicle_id))
+                    stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - pos_m)
                     limit = stop if limit is None else min(limit, stop)
                 break
         return limit
@@ -319,7 +323,7 @@ class OwnModel:
         return following.state[link] if link < len(following.state) else state
 
     def _slower_lanes_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str,
-                            to_end_m: float | None) -> tuple[float | None, tuple | None]:
+                            to_end_m: float | None, pos_m: float) -> tuple[float | None, tuple | None]:
         """SUMO's braking for a slower lane ahead (a turn inside a junction, a ramp): the approach speed
         of core/approach.py to every slower lane within braking distance, as MSVehicle::planMove does;
         and the next links when it read them (None otherwise)."""
@@ -328,7 +332,7 @@ class OwnModel:
         if to_end_m is not None:
             seen = to_end_m
         else:  # inside a junction: getNextLinks starts at the end of the next normal lane (measured)
-            seen = self._lane_length(lane) - self._session.position_m(vehicle_id) + self._after_internal(lane)
+            seen = self._lane_length(lane) - pos_m + self._after_internal(lane)
         horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
         if seen > horizon:  # the next lane is beyond braking distance: the loop below would stop at once
             return None, None

@@ -33,6 +33,7 @@ class _Variables:
         self.with_leader = frozenset((tc.VAR_SPEED, tc.VAR_LEADER))
         self.speed_only = frozenset((tc.VAR_SPEED,))
         self.speed, self.leader = tc.VAR_SPEED, tc.VAR_LEADER
+        self.allowed_speed, self.lane, self.lane_position = tc.VAR_ALLOWED_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION
 
 
 _VARIABLES: _Variables | None = None
@@ -281,8 +282,18 @@ class SumoSession:
     def lane_id(self, vehicle_id: str) -> str:
         """The vehicle's current lane, from the subscription of a watched vehicle (else asked)."""
         results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
-        lane = results.get(traci_constants().VAR_LANE_ID) if results else None
+        lane = results.get(_variables().lane) if results else None
         return lane if lane is not None else self._api.vehicle.getLaneID(vehicle_id)
+
+    def lane_and_position(self, vehicle_id: str) -> tuple[str, float]:
+        """(lane_id, position_m) of a vehicle in one reading of its subscription (the junction rules)."""
+        results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
+        if results:
+            variables = _variables()
+            lane, pos = results.get(variables.lane), results.get(variables.lane_position)
+            if lane is not None and pos is not None:
+                return lane, pos
+        return self.lane_id(vehicle_id), self.position_m(vehicle_id)
 
     def speed_cap_mps(self, vehicle_id: str) -> float | None:
         """SUMO's cap on the vehicle's desired speed: its allowed speed on its lane as SUMO reports it
@@ -290,7 +301,7 @@ class SumoSession:
         allowed speed already holds both: tests/test_randomness_fidelity_sumo.py), from the subscription of a
         watched vehicle; None when it is not watched or gone."""
         results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
-        return results.get(traci_constants().VAR_ALLOWED_SPEED) if results else None
+        return results.get(_variables().allowed_speed) if results else None
 
     def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
         """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO reports it.
@@ -303,25 +314,35 @@ class SumoSession:
         """
         self.watch(vehicle_id, lookahead_m)
         variables = _variables()
-        with_leader, speed_only = variables.with_leader, variables.speed_only
-        read, static = self._subs.results, self._static
+        with_leader, speed_only, speed_key, leader_key = (variables.with_leader, variables.speed_only, variables.speed,
+                                                          variables.leader)
+        subs = self._subs
+        read, subscribed, fresh, used, static_m = subs.results, subs.subscribed, subs.fresh, subs.used, self._static_m
+        found_all = subs.all_results()
         chain = []
         current = vehicle_id
         seen = {vehicle_id}
         for depth in range(vehicles_ahead + 1):
             last = depth == vehicles_ahead
-            results = read(current, speed_only if last else with_leader, lookahead_m)
+            wanted = speed_only if last else with_leader
+            have = subscribed.get(current)
+            if have is not None and wanted <= have and current not in fresh:  # Subscriptions.results' common case
+                used.add(current)
+                results = found_all.get(current) or None
+            else:
+                results = read(current, wanted, lookahead_m)
             if results is None:
                 if depth == 0:
                     return None  # the attacked vehicle left (arrived, teleported away, removed)
                 break  # a chain vehicle left within this step: the chain ends before it
-            min_gap, length = static(current)
-            found = None if last else results.get(variables.leader)
+            sizes = static_m.get(current)
+            min_gap, length = sizes if sizes is not None else self._static(current)
+            found = None if last else results.get(leader_key)
             if not found or not found[0]:  # SUMO's (id, gap) has no id: no leader in range; the deepest one's is not searched
-                chain.append(VehicleState(current, results[variables.speed], math.inf, length))
+                chain.append(VehicleState(current, results[speed_key], math.inf, length))
                 break
             # SUMO's gap minus the follower's minGap, bumper to bumper
-            chain.append(VehicleState(current, results[variables.speed], found[1] + min_gap, length))
+            chain.append(VehicleState(current, results[speed_key], found[1] + min_gap, length))
             if found[0] in seen:
                 break  # the chain went once around a loop
             current = found[0]
@@ -377,7 +398,7 @@ class SumoSession:
         """The vehicle's position on its current lane (jamming areas on the platoon road, the junction
         rules), from the subscription of a watched vehicle (else asked)."""
         results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
-        pos = results.get(traci_constants().VAR_LANEPOSITION) if results else None
+        pos = results.get(_variables().lane_position) if results else None
         return pos if pos is not None else self._api.vehicle.getLanePosition(vehicle_id)
 
     def take_over(self, vehicle_id: str, speed_mode: int) -> None:
