@@ -31,6 +31,11 @@ SEVERITY_COLUMNS = ("severity", "peak_decel_mps2", "peak_decel_source", "collide
 DEVIATION_TOLERANCE = 1e-9
 
 
+def _differs(received: float, true: float) -> bool:
+    """A received value is not the truth: beyond DEVIATION_TOLERANCE (equal infinities are no deviation)."""
+    return not (received == true or abs(received - true) <= DEVIATION_TOLERANCE)
+
+
 @dataclass
 class SeverityObserver:
     fcd_file: Path | None  # the run's FCD (in the work folder); None or missing: commanded decelerations
@@ -53,11 +58,10 @@ class SeverityObserver:
 
     def observe(self, truth: Perception, received: Perceived, accel: float) -> None:
         if not self.deviated:
-            t = Perceived.truth(truth)
-            self.deviated = received.forced_speed_mps is not None or any(
-                not (a == b or abs(a - b) <= DEVIATION_TOLERANCE)
-                for a, b in ((received.speed_mps, t.speed_mps), (received.gap_m, t.gap_m),
-                             (received.relative_speed_mps, t.relative_speed_mps)))
+            own_speed = truth.speed_mps  # the truth's (v, s, dv), as Perceived.truth gives it
+            self.deviated = received.forced_speed_mps is not None or (
+                _differs(received.speed_mps, own_speed) or _differs(received.gap_m, truth.gap_m)
+                or _differs(received.relative_speed_mps, truth.leader_speed_mps - own_speed))
         if -accel > self._commanded_decel:
             self._commanded_decel = -accel
 
