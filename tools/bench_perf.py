@@ -6,7 +6,9 @@ Prints, in one run, as a table with the command beside each figure:
     runs (each repeat runs every variant once, in an order that rotates):
       bare sumo without FCD, bare sumo writing the plug-in's FCD (CSV, same attributes),
       the plug-in's default (`run --sumocfg`, BA on 5 %: FCD as CSV + metrics) and its --no-fcd;
-    ratios per pair (plug-in default / bare with FCD, --no-fcd / bare without), their median;
+    ratios per pair (plug-in default / bare with FCD, --no-fcd / bare without), their median, in wall
+    time and in CPU time (user + system of the process and the children it waited for: other
+    processes on the machine move it less, a slower machine does not);
   * the floors under those ratios, paired with bare sumo the same way: a plain libsumo loop in
     Python (no plug-in: SUMO in-process, its import and start), and the plug-in with `--attack
     none --no-fcd` (everything but the commands: start-up, target draw, collisions, outputs);
@@ -87,8 +89,8 @@ libsumo.close()
 """
 
 
-def measure(cmd: list[str]) -> tuple[float, float]:
-    """(wall s, peak RSS MiB) of one process."""
+def measure(cmd: list[str]) -> tuple[float, float, float]:
+    """(wall s, peak RSS MiB, CPU s: user + system, of the process and of the children it waited for) of one process."""
     with tempfile.TemporaryFile() as err:  # a file, not a pipe: SUMO's warnings would fill a pipe and block it
         t0 = time.perf_counter()
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
@@ -98,7 +100,7 @@ def measure(cmd: list[str]) -> tuple[float, float]:
         if proc.returncode != 0:
             err.seek(0)
             raise SystemExit(f"failed ({proc.returncode}): {' '.join(cmd)}\n{err.read().decode(errors='replace')[-2000:]}")
-    return wall, usage.ru_maxrss / 1024.0
+    return wall, usage.ru_maxrss / 1024.0, usage.ru_utime + usage.ru_stime
 
 
 def du(folder: Path) -> tuple[str, int]:
@@ -136,12 +138,17 @@ def main(o: argparse.Namespace) -> int:
     }
     names = list(variants)
     walls: dict[str, list[float]] = {k: [] for k in names}
+    cpus: dict[str, list[float]] = {k: [] for k in names}
     for r in range(o.repeat):
         order = names[r % len(names):] + names[:r % len(names)]
         for name in order:
-            walls[name].append(measure(variants[name])[0])
+            wall, _, cpu = measure(variants[name])
+            walls[name].append(wall)
+            cpus[name].append(cpu)
     ratio_default = [a / b for a, b in zip(walls[names[2]], walls[names[1]])]
     ratio_nofcd = [a / b for a, b in zip(walls[names[3]], walls[names[0]])]
+    cpu_default = [a / b for a, b in zip(cpus[names[2]], cpus[names[1]])]
+    cpu_nofcd = [a / b for a, b in zip(cpus[names[3]], cpus[names[0]])]
     ratio_floors = {name: [a / b for a, b in zip(walls[name], walls[names[0]])] for name in names[4:]}
 
     rss = {}
@@ -152,7 +159,7 @@ def main(o: argparse.Namespace) -> int:
     repro = None
     if not o.no_reproduce:
         out = folder / "repro"
-        wall, _ = measure([python, "-m", "sumo_attacks", "reproduce", "--out", str(out), "--workers", str(o.workers), "--no-progress"])
+        wall, _, _ = measure([python, "-m", "sumo_attacks", "reproduce", "--out", str(out), "--workers", str(o.workers), "--no-progress"])
         repro = (wall, *du(out))
 
     here = " ".join(["python tools/bench_perf.py", *sys.argv[1:]])
@@ -169,6 +176,9 @@ def main(o: argparse.Namespace) -> int:
           f"({', '.join(f'{x:.3f}' for x in ratio_default)}; target 1.15x) |")
     print(f"| plug-in --no-fcd / bare sumo without FCD | `{here}` | {statistics.median(ratio_nofcd):.3f}x median of pairs "
           f"({', '.join(f'{x:.3f}' for x in ratio_nofcd)}; target 1.10x) |")
+    for label, ratios in (("plug-in default / bare sumo with FCD", cpu_default), ("plug-in --no-fcd / bare sumo without FCD", cpu_nofcd)):
+        print(f"| the same in CPU time (user + system): {label} | `{here}` | "
+              f"{statistics.median(ratios):.3f}x median of pairs ({', '.join(f'{x:.3f}' for x in ratios)}) |")
     commands = {k: json.loads((folder / k / "run.json").read_text()).get("commands") for k in ("out-nofcd", "out-truth")}
     truth_s, none_s = statistics.median(walls["plug-in --attack truth --no-fcd"]), statistics.median(walls["floor: plug-in --attack none --no-fcd"])
     for name, ratios in ratio_floors.items():
