@@ -316,21 +316,13 @@ class SumoSession:
         variables = _variables()
         with_leader, speed_only, speed_key, leader_key = (variables.with_leader, variables.speed_only, variables.speed,
                                                           variables.leader)
-        subs = self._subs
-        read, subscribed, fresh, used, static_m = subs.results, subs.subscribed, subs.fresh, subs.used, self._static_m
-        found_all = subs.all_results()
+        read, static_m = self._subs.results, self._static_m
         chain = []
         current = vehicle_id
         seen = {vehicle_id}
         for depth in range(vehicles_ahead + 1):
             last = depth == vehicles_ahead
-            wanted = speed_only if last else with_leader
-            have = subscribed.get(current)
-            if have is not None and wanted <= have and current not in fresh:  # Subscriptions.results' common case
-                used.add(current)
-                results = found_all.get(current) or None
-            else:
-                results = read(current, wanted, lookahead_m)
+            results = read(current, speed_only if last else with_leader, lookahead_m)
             if results is None:
                 if depth == 0:
                     return None  # the attacked vehicle left (arrived, teleported away, removed)
