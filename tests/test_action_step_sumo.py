@@ -38,7 +38,8 @@ def _speeds(fcd: Path) -> dict[float, float]:
 def test_a_taken_over_car_acts_only_at_its_action_points(road, tmp_path):
     common = {"sumocfg": str(road), "targets": "type:car", "window": "0:80"}
     plain = run_settings({**common, "attack": "none"}, tmp_path / "plain")
-    truth = run_settings({**common, "attack": "truth"}, tmp_path / "truth")
+    # the command path (--command-truth): without it the truth's steps are SUMO's own (test_truthful_steps_sumo.py)
+    truth = run_settings({**common, "attack": "truth", "command_truth": True}, tmp_path / "truth")
     assert truth.attacked == ("c",)
     a, b = _speeds(plain.out_dir / "fcd.csv"), _speeds(truth.out_dir / "fcd.csv")
     assert len(a) > 250 and set(a) == set(b)

@@ -61,8 +61,9 @@ def onramp_highway(tmp_path_factory) -> Path:
 
 
 def _run(cfg: Path, out: Path, attack: str, **settings):
+    # the command path, for the truth too (--command-truth): by default its steps would be SUMO's own
     return run_settings({"sumocfg": str(cfg), "attack": attack, "seed": 7, "targets": "fraction:0.3", "window": "0:300",
-                         **settings}, out)
+                         "command_truth": True, **settings}, out)
 
 
 def _during(result):
@@ -135,7 +136,8 @@ def test_own_model_takeover_follows_plain_sumo_trajectories(car_following, strai
     cfg = _straight_cfg(straight_road, car_following)
     spec = "type:car"
     plain = run_settings({"sumocfg": str(cfg), "attack": "none", "targets": spec, "window": "0:200"}, tmp_path / "plain")
-    taken = run_settings({"sumocfg": str(cfg), "attack": "truth", "targets": spec, "window": "0:200", "follow_model": "own"},
+    taken = run_settings({"sumocfg": str(cfg), "attack": "truth", "targets": spec, "window": "0:200", "follow_model": "own",
+                          "command_truth": True},
                          tmp_path / "truth")
     assert len(taken.attacked) == 6
     a, b = _speeds(plain.out_dir / "fcd.csv"), _speeds(taken.out_dir / "fcd.csv")
@@ -175,7 +177,8 @@ def one_light(tmp_path_factory) -> Path:
 
 @pytest.mark.parametrize("attack", ["truth", "ba"])
 def test_taken_over_vehicle_stops_at_a_red_light_its_attack_does_not_hide(attack, one_light, tmp_path):
-    result = run_settings({"sumocfg": str(one_light), "attack": attack, "targets": "ids:ego", "window": "0:120"},
+    result = run_settings({"sumocfg": str(one_light), "attack": attack, "targets": "ids:ego", "window": "0:120",
+                           "command_truth": True},
                           tmp_path / attack)
     assert result.attacked == ("ego",) or list(result.attacked) == ["ego"]
     rows = defaultdict(list)

@@ -45,6 +45,10 @@ def test_a_full_plan_file_reads_into_the_attack_plan_and_its_settings(tmp_path):
     assert got.out == tmp_path / "results"  # relative to the plan file
     assert got.settings["fcd_scope"] == "attacked" and got.settings["fcd_radius_m"] == 25.0
     assert got.settings["window"] == "10:40,60:90" and got.settings["hidden"] == 3
+    assert plan.command_truth is False and "command_truth" not in got.settings
+    marked = load_plan(_write(tmp_path, "command_truth = true\n" + FULL))
+    assert marked.plan.command_truth is True and marked.settings["command_truth"] is True
+    assert "command_truth" not in marked.plan.params_dict
 
 
 def test_schedule_options_and_defaults(tmp_path):
@@ -64,6 +68,7 @@ def test_schedule_options_and_defaults(tmp_path):
     (FULL.replace("seed = 7", "seed = -1"), "seed"),
     (FULL.replace('follow_model = "idm"', 'follow_model = "krauss"'), "follow_model"),
     (FULL.replace("lookahead_m = 300", "lookahead_m = 0"), "lookahead_m"),
+    ("command_truth = 1\n" + FULL, "command_truth"),
     (FULL.replace('fcd_scope = "attacked"', 'fcd_scope = "some"'), "outputs.fcd_scope"),
     (FULL.replace('fcd_scope = "attacked"', 'fcd_scope = "all"'), "outputs.fcd_radius_m"),
     ('colour = "red"\n' + FULL, "colour"),

@@ -39,7 +39,7 @@ def _cfg(road: Path, name: str, vtype: str, vehs_per_hour: int, flow_end_s: floa
 
 def _pair(cfg: Path, out: Path, window: str):
     common = {"sumocfg": str(cfg), "targets": "type:car", "window": window, "seed": 3}
-    return run_settings({**common, "attack": "none"}, out / "plain"), run_settings({**common, "attack": "truth"}, out / "truth")
+    return run_settings({**common, "attack": "none"}, out / "plain"), run_settings({**common, "attack": "truth", "command_truth": True}, out / "truth")
 
 
 def _speeds(fcd: Path, after_s: float) -> dict[str, list[float]]:
@@ -76,5 +76,6 @@ def test_a_taken_over_krauss_car_dawdles_like_plain_sumo(road, tmp_path):
     assert mean_a < 29.9  # plain SUMO's cars dawdle below the 30 m/s limit
     assert statistics.pstdev(x for v in b.values() for x in v) > 0.05  # so do the taken-over ones
     assert len(plain.collisions) == len(truth.collisions) == 0
-    again = run_settings({"sumocfg": str(cfg), "targets": "type:car", "window": "0:300", "seed": 3, "attack": "truth"}, tmp_path / "again")
+    again = run_settings({"sumocfg": str(cfg), "targets": "type:car", "window": "0:300", "seed": 3, "attack": "truth",
+                          "command_truth": True}, tmp_path / "again")
     assert (again.out_dir / "fcd.csv").read_bytes() == (truth.out_dir / "fcd.csv").read_bytes()

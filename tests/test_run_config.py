@@ -85,6 +85,29 @@ def test_a_ring_config_reads_back_and_a_tampered_plan_is_refused():
     assert exc.value.field == "run_config.plan.seed"
 
 
+def test_command_truth_is_off_by_default_recorded_and_read_back(cfg_file):
+    common = {"sumocfg": str(cfg_file), "targets": "fraction:0.1", "window": "1:2"}
+    assert from_settings(common).plan.command_truth is False  # a truthful step is SUMO's own
+    config = from_settings({**common, "command_truth": True})
+    assert config.plan.command_truth is True and config.plan.params == ()  # a run setting, not an attack parameter
+    record = config.to_record()
+    assert record["plan"]["command_truth"] is True and RunConfig.from_record(record) == config
+    assert RunConfig.from_record(from_settings(common).to_record()).plan.command_truth is False
+    del record["plan"]["command_truth"]  # a record from before the setting: every step was commanded
+    assert RunConfig.from_record(record).plan.command_truth is True
+    ring = from_settings({"scenario": "paper-IV", "command_truth": True})
+    assert ring.plan.command_truth is True and RunConfig.from_record(ring.to_record()).plan.command_truth is True
+
+
+def test_attach_refuses_a_command_truth_that_is_not_a_flag():
+    from sumo_attacks.run.config import make_plan
+
+    assert make_plan("ba", {}, "fraction:0.1", [(0, 10)], 1, command_truth=True).command_truth is True
+    with pytest.raises(ConfigError) as exc:
+        make_plan("ba", {}, "fraction:0.1", [(0, 10)], 1, command_truth="yes")
+    assert exc.value.field == "command_truth"
+
+
 def test_defaults_follow_the_source(cfg_file):
     assert from_settings({"scenario": "paper-I"}).plan.follow_model == "idm"  # the paper's model on its ring
     sumocfg = from_settings({"sumocfg": str(cfg_file), "targets": "fraction:0.1", "window": "1:2"})
@@ -100,6 +123,7 @@ def test_defaults_follow_the_source(cfg_file):
     ({"scenario": "paper-I", "sumocfg": "x.sumocfg"}, "scenario"),
     ({"scenario": "paper-I", "fcd_attributes": "some"}, "fcd_attributes"),
     ({"scenario": "paper-I", "fcd_attributes": 1}, "fcd_attributes"),
+    ({"scenario": "paper-I", "command_truth": "yes"}, "command_truth"),
 ])
 def test_bad_settings_name_their_field(settings, field):
     with pytest.raises(ConfigError) as exc:

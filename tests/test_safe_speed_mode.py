@@ -76,7 +76,8 @@ def _drive(attack: str, params: dict | None = None, **session_args) -> _OwnModel
     if params is None:
         params = {"hidden": 1, "max_gap_m": 500.0} if attack == "ba" else {}
     controller = AttackController(attack=build_attack(attack, params), targets=("0",), schedule=Schedule.single(0.0, 1e9),
-                                  idm_for=lambda vid: pytest.fail("the IDM law is not used here"), speed_mode=BASE_MODE, follow_model="own")
+                                  idm_for=lambda vid: pytest.fail("the IDM law is not used here"), speed_mode=BASE_MODE, follow_model="own",
+                                  hand_back_truth=False)  # the command path itself, for the truth too (--command-truth)
     controller.after_step(session)
     assert len(session.commanded) == 1
     return session

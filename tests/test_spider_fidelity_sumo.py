@@ -33,7 +33,7 @@ def test_truth_matches_plain_sumo_on_a_spider(tmp_path):
     for attack in ("none", "truth"):
         out = tmp_path / attack
         code = main(["run", "--sumocfg", str(cfg), "--attack", attack, "--targets", "fraction:0.3", "--window", "5:140",
-                     "--seed", "7", "--out", str(out)])
+                     "--seed", "7", "--command-truth", "--out", str(out)])
         assert code == 0, f"{attack}: exit code {code}"
         v_avg, vehicles = _targeted_during(out)
         collisions = len((out / "collisions.csv").read_text().splitlines()) - 1

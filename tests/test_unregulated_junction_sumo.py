@@ -39,7 +39,7 @@ def test_attacks_run_on_a_spider_network_with_an_unregulated_centre(tmp_path):
     for attack in ("none", "truth", "ba"):
         # the CLI runs SUMO in a child process: a crash is exit code 1, not a dead test session
         code = main(["run", "--sumocfg", str(cfg), "--attack", attack, "--targets", "fraction:0.5", "--window", "5:140",
-                     "--seed", "7", "--no-fcd", "--out", str(tmp_path / attack)])
+                     "--seed", "7", "--no-fcd", "--command-truth", "--out", str(tmp_path / attack)])
         assert code == 0, f"{attack}: exit code {code}"  # SIGSEGV in getJunctionFoes before the fix
         lines = (tmp_path / attack / "collisions.csv").read_text().splitlines()
         outcome[attack] = len(lines) - 1

@@ -74,7 +74,8 @@ def one(attack: str, cfg: Path, out: Path, end_s: float, plain: bool) -> dict:
             setattr(owner, method, _timed(totals, method, getattr(owner, method)))
         libsumo._libsumo_step = _timed(totals, "sumo_step", libsumo._libsumo_step)  # SUMO's step, before the listeners
     settings = {"sumocfg": str(cfg), "attack": attack, "targets": "fraction:0.05", "window": f"{end_s / 10:g}:{end_s * 0.9:g}",
-                "seed": 1, "no_fcd": True, "sumo_args": ["--end", f"{end_s:g}"]}
+                "seed": 1, "no_fcd": True, "sumo_args": ["--end", f"{end_s:g}"],
+                "command_truth": True}  # the truth's steps commanded too (not handed to SUMO): the command path's cost
     shutil.rmtree(out, ignore_errors=True)
     t = time.perf_counter()
     run_settings(settings, out)

@@ -12,9 +12,10 @@ Prints, in one run, as a table with the command beside each figure:
   * the floors under those ratios, paired with bare sumo the same way: a plain libsumo loop in
     Python (no plug-in: SUMO in-process, its import and start), and the plug-in with `--attack
     none --no-fcd` (everything but the commands: start-up, target draw, collisions, outputs);
-  * the plug-in with `--attack truth --no-fcd`: every command, but the traffic of plain SUMO (an
-    attack's own collisions and jams also make SUMO's part slower), and the plug-in's cost per
-    command, (truth - none) / the commands of the truth run (run.json);
+  * the plug-in with `--attack truth --command-truth --no-fcd`: every command (the truth's steps
+    commanded too, not handed to SUMO), but the traffic of plain SUMO (an attack's own collisions
+    and jams also make SUMO's part slower), and the plug-in's cost per command, (truth - none) /
+    the commands of the truth run (run.json);
   * peak RSS of the plug-in's default run at --end and at --long-end s (os.wait4 of the process);
   * `sumo-attacks reproduce --workers 2`: wall time and the size of its folder (du -sh).
 
@@ -134,7 +135,7 @@ def main(o: argparse.Namespace) -> int:
         "plug-in --no-fcd": plugin("out-nofcd", "--no-fcd"),
         "floor: plain libsumo loop, no FCD": [python, str(folder / "libsumo_loop.py"), f"{o.end:g}", *bare[1:]],
         "floor: plug-in --attack none --no-fcd": plugin("out-none", "--no-fcd", attack="none"),
-        "plug-in --attack truth --no-fcd": plugin("out-truth", "--no-fcd", attack="truth"),
+        "plug-in --attack truth --command-truth --no-fcd": plugin("out-truth", "--no-fcd", "--command-truth", attack="truth"),
     }
     names = list(variants)
     walls: dict[str, list[float]] = {k: [] for k in names}
@@ -180,7 +181,7 @@ def main(o: argparse.Namespace) -> int:
         print(f"| the same in CPU time (user + system): {label} | `{here}` | "
               f"{statistics.median(ratios):.3f}x median of pairs ({', '.join(f'{x:.3f}' for x in ratios)}) |")
     commands = {k: json.loads((folder / k / "run.json").read_text()).get("commands") for k in ("out-nofcd", "out-truth")}
-    truth_s, none_s = statistics.median(walls["plug-in --attack truth --no-fcd"]), statistics.median(walls["floor: plug-in --attack none --no-fcd"])
+    truth_s, none_s = statistics.median(walls["plug-in --attack truth --command-truth --no-fcd"]), statistics.median(walls["floor: plug-in --attack none --no-fcd"])
     for name, ratios in ratio_floors.items():
         print(f"| {name} / bare sumo without FCD | `{here}` | {statistics.median(ratios):.3f}x median of pairs "
               f"({', '.join(f'{x:.3f}' for x in ratios)}) |")

@@ -1,6 +1,8 @@
-"""`truth`: the control run (the paper's attack-free law, Eq. IDM, with delta = 0). The vehicles are taken over through the whole control path (perceive,
-command, hand back) and receive their true perception, so every attack result on a user's network
-can be set against what the takeover alone does (docs/porting.md: step one of porting)."""
+"""`truth`: the control run (the paper's attack-free law, Eq. IDM, with delta = 0). The vehicles are
+taken over and receive their true perception. On the ring (the paper's IDM law) every step is
+commanded; with a vehicle's own model (a user's network) a truthful step is SUMO's own, so the run
+is plain SUMO, and `--command-truth` sends it through the whole control path (perceive, command,
+hand back): what the commanding alone does (docs/porting.md: step one of porting)."""
 
 from __future__ import annotations
 

@@ -15,6 +15,7 @@ OPTION_OF = {
     "scenario": "SCENARIO", "sumocfg": "--sumocfg", "powertrain": "--powertrain", "attack": "--attack", "targets": "--targets",
     "window": "--window", "intermittent": "--intermittent", "random_onset": "--random-onset", "no_fcd": "--no-fcd",
     "fcd_scope": "--fcd-scope", "fcd_radius_m": "--fcd-radius", "lookahead_m": "--lookahead", "follow_model": "--follow-model",
+    "command_truth": "--command-truth",
     "devices": "--devices", "detection": "--detect", "mitigation": "--mitigate", "gui": "--gui", "seed": "--seed",
     "backend": "--backend", "sumo_args": "--", "messages": "--messages", "message_rate_hz": "--message-rate",
     "fcd": "--fcd", "fcd_format": "--fcd-format",
@@ -47,6 +48,10 @@ def register(sub) -> None:
     p.add_argument("--follow-model", choices=("own", "idm"),
                    help="the car-following the attack corrupts: the vehicle's own SUMO model, or the paper's IDM "
                         "(default: idm on the ring scenarios, own with --sumocfg; docs/porting.md)")
+    p.add_argument("--command-truth", action="store_true",
+                   help="(--follow-model own) command the taken-over vehicles also in the steps where the attack "
+                        "passes them the truth; by default SUMO drives them in those steps, as in plain SUMO "
+                        "(use it with --attack truth to measure what the commanding itself changes on your network)")
     p.add_argument("--devices", action="store_true",
                    help="(ring) SUMO's SSM device on the attacked vehicles and its energy models: min TTC, max DRAC and "
                         "kWh/100 km or l/100 km columns in metrics.csv, energy.csv (docs/beyond.md)")
@@ -89,7 +94,7 @@ def settings_from(args: argparse.Namespace) -> dict:
         if value is not None:
             settings[key] = value
     for key, flag in (("no_fcd", args.no_fcd), ("devices", args.devices), ("detection", args.detect),
-                      ("mitigation", args.mitigate), ("gui", args.gui)):
+                      ("mitigation", args.mitigate), ("gui", args.gui), ("command_truth", args.command_truth)):
         if flag:
             settings[key] = True
     settings.update(fcd_settings(args))

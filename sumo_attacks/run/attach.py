@@ -133,6 +133,7 @@ def attach(
     random_onset: float | str | None = None,
     follow_model: str = "own",
     lookahead_m: float = DEFAULT_LOOKAHEAD_M,
+    command_truth: bool = False,
     plan: str | Path | None = None,
     out: str | Path | None = None,
     messages: str | None = None,
@@ -148,7 +149,7 @@ def attach(
         attack_plan = attack_plan.plan
     else:
         attack_plan = make_plan(attack, params, targets, windows, seed, intermittent=intermittent, random_onset=random_onset,
-                                follow_model=follow_model, lookahead_m=lookahead_m)
+                                follow_model=follow_model, lookahead_m=lookahead_m, command_truth=command_truth)
     if messages is not None and (messages != "veremi" or out is None):
         raise ConfigError("attach", "messages", f"expected 'veremi' together with out=DIR, got {messages!r} (out={out!r})")
     if isinstance(message_rate_hz, bool) or not isinstance(message_rate_hz, (int, float)) or not message_rate_hz > 0:

@@ -57,7 +57,7 @@ DEFAULT_MESSAGE_RATE_HZ = 10.0  # [Hz]
 FCD_KEYS = ("fcd", "fcd_format", "fcd_attributes")
 #: the `run` options: every one is a settings key and a sweep key
 RUN_KEYS = RING_KEYS + SUMOCFG_KEYS + FCD_KEYS + (
-    "attack", "targets", "window", "seed", "backend", "gui", "lookahead_m", "follow_model",
+    "attack", "targets", "window", "seed", "backend", "gui", "lookahead_m", "follow_model", "command_truth",
 ) + BEYOND_KEYS + MESSAGE_KEYS
 
 
@@ -73,6 +73,9 @@ class AttackPlan:
     lookahead_m: float = DEFAULT_LOOKAHEAD_M
     speed_mode: int = 0
     follow_model: str = "idm"
+    # follow model "own": command the vehicles also in the steps where the attack passes the truth
+    # (False, the default: those steps are SUMO's own, docs/porting.md)
+    command_truth: bool = False
 
     @property
     def params_dict(self) -> dict[str, Any]:
@@ -90,7 +93,7 @@ class AttackPlan:
         return {
             "attack": self.attack, "params": self.params_dict, "targets": self.targets,
             "windows_s": [list(w) for w in self.windows_s], "seed": self.seed, "lookahead_m": self.lookahead_m,
-            "speed_mode": self.speed_mode, "follow_model": self.follow_model,
+            "speed_mode": self.speed_mode, "follow_model": self.follow_model, "command_truth": self.command_truth,
         }
 
 
@@ -169,7 +172,11 @@ class RunConfig:
                 targets=str(p.get("targets") or ""), windows_s=windows, seed=p.get("seed"),
                 lookahead_m=float(p.get("lookahead_m", DEFAULT_LOOKAHEAD_M)), speed_mode=int(p.get("speed_mode", 0)),
                 follow_model=str(p.get("follow_model", "idm")),
+                # a record from before the key commanded every step of a window
+                command_truth=p.get("command_truth", True),
             )
+            if not isinstance(plan.command_truth, bool):
+                raise TypeError(f"command_truth {plan.command_truth!r}")
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(source, "run_config.plan", f"malformed ({exc})") from None
         if isinstance(record.get("scenario"), Mapping):
@@ -179,7 +186,7 @@ class RunConfig:
                 if getattr(derived, name) != getattr(plan, name):
                     raise ConfigError(source, f"run_config.plan.{name}", f"{getattr(plan, name)!r} disagrees with the "
                                       f"recorded scenario ({getattr(derived, name)!r})")
-            config = cls(plan=derived, scenario=scenario, **flags)
+            config = cls(plan=dataclasses.replace(derived, command_truth=plan.command_truth), scenario=scenario, **flags)
         elif isinstance(record.get("sumocfg"), str):
             config = cls(plan=plan, sumocfg=record["sumocfg"], sumo_args=tuple(str(a) for a in record.get("sumo_args") or ()),
                          **flags)
@@ -292,6 +299,9 @@ def from_settings(settings: Mapping[str, Any], source: str = "settings", field_o
         config = _ring_config(settings, source, field_of, follow_model, common)
     else:
         config = _sumocfg_config(settings, source, field_of, follow_model, common)
+    command_truth = _flag(settings, "command_truth", source, field_of)
+    if command_truth:
+        config = dataclasses.replace(config, plan=dataclasses.replace(config.plan, command_truth=True))
     config.check()
     return config
 
@@ -302,7 +312,7 @@ def _ring_config(settings: dict, source: str, field_of, follow_model: str, commo
             raise ConfigError(source, field_of(key), "only with a sumocfg (the ring scenarios take their settings from the scenario file)")
     overrides: dict[str, Any] = {}
     for key, value in settings.items():
-        if key in ("scenario", "backend", "gui", "follow_model") + BEYOND_KEYS + MESSAGE_KEYS + FCD_KEYS:
+        if key in ("scenario", "backend", "gui", "follow_model", "command_truth") + BEYOND_KEYS + MESSAGE_KEYS + FCD_KEYS:
             continue
         if key == "powertrain":
             overrides["fleet.powertrain"] = value
@@ -376,7 +386,7 @@ def _sumocfg_config(settings: dict, source: str, field_of, follow_model: str, co
 
 def make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | None, windows, seed: int | None, *,
               intermittent=None, random_onset=None, follow_model: str = "own", lookahead_m: float = DEFAULT_LOOKAHEAD_M,
-              source: str = "attach") -> AttackPlan:
+              command_truth: bool = False, source: str = "attach") -> AttackPlan:
     """A validated AttackPlan from attach's keyword arguments."""
     if not isinstance(attack, str):
         raise ConfigError(source, "attack", f"expected an attack name, got {attack!r}")
@@ -386,6 +396,8 @@ def make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | None
         raise ConfigError(source, "seed", f"expected a whole number, got {seed!r}")
     if follow_model not in FOLLOW_MODELS:
         raise ConfigError(source, "follow_model", f"expected one of {', '.join(FOLLOW_MODELS)}, got {follow_model!r}")
+    if not isinstance(command_truth, bool):
+        raise ConfigError(source, "command_truth", f"expected True or False, got {command_truth!r}")
     try:
         pairs = [(float(a), float(b)) for a, b in (windows or ())]
     except (TypeError, ValueError):
@@ -398,4 +410,4 @@ def make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | None
     built = build_attack(attack, dict(params or {}))
     return AttackPlan(attack=built.name, params=tuple(sorted(dict(params or {}).items())), targets=spec.text,
                       windows_s=schedule.windows, seed=seed, lookahead_m=float(lookahead_m), speed_mode=SUMOCFG_SPEED_MODE,
-                      follow_model=follow_model)
+                      follow_model=follow_model, command_truth=command_truth)

@@ -11,6 +11,10 @@ With `follow_model="own"` (user networks) SUMO's own model of the vehicle takes 
 input instead of the IDM law, and `junction_rules` keep SUMO's red lights, lane ends, slower lanes
 and right of way (sumo/session.py: junction_limit; docs/porting.md has the measurements); safe
 speed is on while the command is no faster than SUMO's own safe speed for the true leader.
+A step whose received (v, s, dv) is the truth (no forced speed, no mitigation acting) is not
+commanded at all with the own model: SUMO drives the vehicle as in plain SUMO, and a vehicle
+commanded before is handed back (`hand_back_truth`; off with --command-truth). So a taken-over
+vehicle differs from plain SUMO only in the steps the attack corrupts.
 
 Latency: the controller runs after SUMO's step to time t and commands the speed SUMO applies
 over the step t -> t + dt. SUMO's own IDM works the same way (the speed of the next step is
@@ -76,6 +80,9 @@ class AttackController:
 
     # follow_model "cacc": a sumo_attacks.run.cacc_control.CaccControl (the CACC law, fallback to ACC)
     cacc: object | None = None
+    # follow_model "own": a step whose received (v, s, dv) is the truth (no forced speed, no mitigation)
+    # is SUMO's own: the vehicle is not commanded in it (False: commanded like any other step)
+    hand_back_truth: bool = True
 
     _present: set[str] = field(default_factory=set, init=False)
     _history: dict[str, History] = field(default_factory=dict, init=False)
@@ -87,6 +94,8 @@ class AttackController:
     commands: int = field(default=0, init=False)  # speeds commanded (one per taken-over vehicle and step)
     _mode: dict[str, int] = field(default_factory=dict, init=False)  # speed mode set, when not speed_mode
     _xi_mps2: dict[str, float] = field(default_factory=dict, init=False)  # vehicle id -> its xi
+    _commanded: set[str] = field(default_factory=set, init=False)  # under setSpeed since its last truthful step
+    truthful_steps: int = field(default=0, init=False)  # steps handed to SUMO: the attack passed the truth
 
     def __post_init__(self) -> None:
         self._targets = set(self.targets)
@@ -124,7 +133,7 @@ class AttackController:
             if now is not None and needs_position:
                 now = dataclasses.replace(now, position_m=session.position_m(vid))
             if now is None:  # left the simulation within this step (not yet in the arrived list)
-                if vid in onset:
+                if vid in self._commanded:
                     session.release_if_present(vid)  # e.g. teleporting: hand it back should it reappear
                 self._drop(vid, session)
                 continue
@@ -136,7 +145,6 @@ class AttackController:
                 self._release(vid, session)
                 continue
             if vid not in onset:
-                session.take_over(vid, self.speed_mode)
                 onset[vid] = now
                 self.attacked_ever.add(vid)
             self._command(vid, now, history, session, dt)
@@ -148,6 +156,14 @@ class AttackController:
         fallback = self.policy(vid, now, received) if self.policy is not None else None
         if fallback is not None:
             perceived = fallback.perceived
+        elif (self.hand_back_truth and self.follow_model == "own" and perceived.forced_speed_mps is None
+              and _same(perceived.speed_mps, now.speed_mps) and _same(perceived.gap_m, now.gap_m)
+              and _same(perceived.relative_speed_mps, now.leader_speed_mps - now.speed_mps)):
+            self._truthful_step(vid, now, received, session)
+            return
+        if vid not in self._commanded:
+            session.take_over(vid, self.speed_mode)
+            self._commanded.add(vid)
         if perceived.forced_speed_mps is not None:
             accel = (perceived.forced_speed_mps - now.speed_mps) / dt
             speed = max(0.0, perceived.forced_speed_mps)
@@ -226,6 +242,18 @@ class AttackController:
         if self.on_command is not None:
             self.on_command(vid, now, received, accel)
 
+    def _truthful_step(self, vid: str, now: Perception, received: Perceived, session) -> None:
+        """The attack passed the truth: SUMO drives the vehicle in this step, as in plain SUMO."""
+        if vid in self._commanded:
+            session.release(vid)
+            self._commanded.discard(vid)
+            self._mode.pop(vid, None)
+        self.truthful_steps += 1
+        for hook in self.command_hooks:
+            hook(vid, now, received, math.nan)
+        if self.on_command is not None:
+            self.on_command(vid, now, received, math.nan)
+
     def _xi(self, vid: str) -> float:
         """The vehicle's emergency deceleration xi (read once per vehicle)."""
         got = self._xi_mps2.get(vid)
@@ -241,14 +269,16 @@ class AttackController:
     def release_all(self, session) -> None:
         """Hand back every vehicle still under attack (detach); the rest is forgotten."""
         for vid in sorted(self._present):
-            if vid in self._onset:
+            if vid in self._commanded:
                 session.release_if_present(vid)
             self._drop(vid, session)
 
     def _release(self, vid: str, session) -> None:
         self._mode.pop(vid, None)
         if vid in self._onset:
-            session.release(vid)
+            if vid in self._commanded:
+                session.release(vid)
+                self._commanded.discard(vid)
             del self._onset[vid]
             if self.on_release is not None:
                 self.on_release(vid, session.time_s)
@@ -257,6 +287,7 @@ class AttackController:
         """The vehicle left the simulation (arrived, removed): forget it without commanding it."""
         self._present.discard(vid)
         self._mode.pop(vid, None)
+        self._commanded.discard(vid)
         self._watching.discard(vid)
         self._capped.pop(vid, None)
         self._xi_mps2.pop(vid, None)

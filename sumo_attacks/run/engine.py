@@ -79,6 +79,7 @@ class AttackEngine(StepListener):
                 follow_model=plan.follow_model,
                 cacc=cacc,
                 junction_rules=junction_rules,
+                hand_back_truth=not plan.command_truth,
             )
         for observer in self.observers:
             if hasattr(observer, "attach"):

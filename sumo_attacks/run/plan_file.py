@@ -7,6 +7,7 @@
     random_onset = 60                  # optional: one 60 s window at a seeded random start
     seed = 7
     follow_model = "own"               # own | idm
+    command_truth = false              # optional: command also the steps the attack passes the truth
     lookahead_m = 1000
 
     [params]                           # the attack's parameters (`sumo-attacks attacks`)
@@ -35,7 +36,7 @@ from sumo_attacks.core.tomlio import load_toml
 from sumo_attacks.run.config import FCD_SCOPES, FOLLOW_MODELS, AttackPlan, make_plan
 
 TOP_KEYS = ("attack", "targets", "window", "windows", "intermittent", "random_onset", "seed", "follow_model",
-            "lookahead_m", "params", "outputs")
+            "command_truth", "lookahead_m", "params", "outputs")
 OUTPUT_KEYS = ("dir", "fcd_scope", "fcd_radius_m")
 
 
@@ -96,6 +97,11 @@ def parse_plan(data: Mapping[str, Any], path: Path) -> PlanFile:
     if follow_model not in FOLLOW_MODELS:
         raise ConfigError(source, "follow_model", f"expected one of {', '.join(FOLLOW_MODELS)}, got {follow_model!r}")
     settings["follow_model"] = follow_model
+    command_truth = data.get("command_truth", False)
+    if not isinstance(command_truth, bool):
+        raise ConfigError(source, "command_truth", f"expected true or false, got {command_truth!r}")
+    if command_truth:
+        settings["command_truth"] = True
     lookahead = _number(data, "lookahead_m", source, None, positive=True)
     if lookahead is not None:
         settings["lookahead_m"] = lookahead
@@ -109,7 +115,8 @@ def parse_plan(data: Mapping[str, Any], path: Path) -> PlanFile:
     out = _outputs(data.get("outputs", {}), source, settings, path.parent)
     try:
         plan = make_plan(attack, dict(params), targets, windows, seed, intermittent=intermittent, random_onset=random_onset,
-                         follow_model=follow_model, lookahead_m=lookahead if lookahead is not None else 1000.0, source=source)
+                         follow_model=follow_model, lookahead_m=lookahead if lookahead is not None else 1000.0,
+                         command_truth=command_truth, source=source)
     except ConfigError as exc:
         raise _in_file(exc, source) from None
     return PlanFile(path=path, plan=plan, out=out, settings=settings)

@@ -1,0 +1,153 @@
+"""Steps where the attack passes the truth are SUMO's own (run/controller.py, follow model "own"):
+the vehicle is not commanded in them, a vehicle commanded before is handed back, and the observers
+still see what it received. `hand_back_truth=False` (--command-truth) commands every step. No SUMO.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pytest
+
+from sumo_attacks.attacks.base import Attack
+from sumo_attacks.core.perception import History, Perceived, Perception, VehicleState
+from sumo_attacks.core.schedule import Schedule
+from sumo_attacks.run.controller import AttackController
+
+DT_S = 0.5
+BASE_MODE = 24
+
+
+@dataclass(frozen=True)
+class _Sometimes(Attack):
+    """The truth, but the gap doubled in the steps listed (by time) and, with `forced`, a held speed."""
+
+    name = "sometimes"
+    corrupted_s: tuple[float, ...] = ()
+    forced_s: tuple[float, ...] = ()
+    dv_s: tuple[float, ...] = ()  # steps where only the relative speed is off
+
+    def perceive(self, now: Perception, history: History, onset: Perception) -> Perceived:
+        truth = Perceived.truth(now)
+        if now.time_s in self.forced_s:
+            return Perceived(truth.speed_mps, truth.gap_m, truth.relative_speed_mps, forced_speed_mps=3.0)
+        if now.time_s in self.dv_s:
+            return Perceived(truth.speed_mps, truth.gap_m, truth.relative_speed_mps + 1e-12)
+        if now.time_s in self.corrupted_s:
+            return Perceived(truth.speed_mps, 2.0 * truth.gap_m, truth.relative_speed_mps)
+        return truth
+
+
+class _Session:
+    """One car behind one leader; records every call that changes SUMO."""
+
+    def __init__(self):
+        self.time_s, self.step_length_s = 0.0, DT_S
+        self.calls: list[tuple] = []
+        self._first = True
+
+    def departed_ids(self):
+        first, self._first = self._first, False
+        return ("0",) if first else ()
+
+    def arrived_ids(self):
+        return ()
+
+    def perceive(self, vid, vehicles_ahead, lookahead_m):
+        return Perception(self.time_s, (VehicleState("0", 10.0, 20.0, 5.0), VehicleState("1", 8.0, math.inf, 5.0)))
+
+    def follow_speed(self, vid, speed, gap, leader_speed, leader_id, dt):
+        return min(speed + 2.6 * dt, leader_speed + 0.1 * gap)
+
+    def own_safe_speed_matches(self, vid):
+        return True
+
+    def junction_limit(self, vid, speed, dt, commanded_mps=None):
+        return None, False
+
+    def held_speed(self, vid, time_s, speed, dt):
+        return None
+
+    def dawdle(self, vid, speed, planned, dt):
+        return planned
+
+    def take_over(self, vid, mode):
+        self.calls.append((self.time_s, "mode", mode))
+
+    def command_speed(self, vid, speed):
+        self.calls.append((self.time_s, "speed", round(speed, 9)))
+
+    def release(self, vid):
+        self.calls.append((self.time_s, "release"))
+
+    def release_if_present(self, vid):
+        self.release(vid)
+        return True
+
+    def forget(self, vid):
+        pass
+
+
+def _drive(attack: Attack, steps: int, **controller_args):
+    session = _Session()
+    seen = []
+    controller = AttackController(attack=attack, targets=("0",), schedule=Schedule.single(0.0, (steps - 1) * DT_S + 0.1),
+                                  idm_for=lambda vid: pytest.fail("the IDM law is not used here"), speed_mode=BASE_MODE,
+                                  follow_model="own", **controller_args)
+    controller.add_command_hook(lambda vid, truth, received, accel: seen.append((truth.time_s, received.gap_m, accel)))
+    for k in range(steps + 2):  # two steps after the window: handed back at its end
+        session.time_s = k * DT_S
+        controller.after_step(session)
+    return session, controller, seen
+
+
+def test_the_truth_is_never_commanded():
+    session, controller, seen = _drive(_Sometimes(), 6)
+    assert session.calls == []  # no speed mode, no speed, no hand-back: the vehicle is plain SUMO's
+    assert controller.commands == 0 and controller.truthful_steps == 6
+    assert controller.attacked_ever == {"0"}  # it was under attack all the same
+    assert [(t, gap) for t, gap, _ in seen] == [(k * DT_S, 20.0) for k in range(6)]  # the observers see the truth
+    assert all(math.isnan(accel) for _, _, accel in seen)  # and no commanded acceleration (SUMO decides it)
+
+
+def test_a_corrupted_step_is_commanded_and_the_next_truthful_one_handed_back():
+    session, controller, seen = _drive(_Sometimes(corrupted_s=(1.0, 1.5, 2.5)), 6)
+    assert [c[:2] for c in session.calls] == [
+        (1.0, "mode"), (1.0, "speed"), (1.5, "speed"),  # taken over at the first corrupted step
+        (2.0, "release"),  # a truthful step: SUMO drives it
+        (2.5, "mode"), (2.5, "speed"),  # corrupted again
+        (3.0, "release"),  # and handed back once; not again at the window's end
+    ]
+    assert controller.commands == 3 and controller.truthful_steps == 3
+    assert [gap for _, gap, _ in seen] == [20.0, 20.0, 40.0, 40.0, 20.0, 40.0]
+
+
+def test_a_forced_speed_or_a_relative_speed_alone_is_not_the_truth():
+    session, controller, _ = _drive(_Sometimes(forced_s=(0.5,), dv_s=(1.0,)), 3)
+    assert [c[:2] for c in session.calls] == [(0.5, "mode"), (0.5, "speed"), (1.0, "mode"), (1.0, "speed"), (1.5, "release")]
+    assert (0.5, "speed", 3.0) in session.calls  # the forced speed itself
+    assert (1.0, "mode", BASE_MODE | 1) in session.calls  # no faster than the true leader's safe speed: safe speed on
+
+
+def test_command_truth_commands_every_step_of_the_window():
+    session, controller, _ = _drive(_Sometimes(corrupted_s=(1.0,)), 4, hand_back_truth=False)
+    assert [c[:2] for c in session.calls if c[1] != "mode"] == [
+        (0.0, "speed"), (0.5, "speed"), (1.0, "speed"), (1.5, "speed"), (2.0, "release")]  # handed back at the window's end only
+    assert session.calls[0] == (0.0, "mode", BASE_MODE)  # taken over at the window's first step
+    assert controller.commands == 4 and controller.truthful_steps == 0
+
+
+def test_the_paper_law_commands_every_step():
+    # follow model "idm" (the ring): the paper's IDM law drives the ACC vehicle, whatever it receives
+    from sumo_attacks.core.idm import IdmParams
+
+    session = _Session()
+    session.speed_cap_mps = lambda vid: None
+    controller = AttackController(attack=_Sometimes(), targets=("0",), schedule=Schedule.single(0.0, 1.1),
+                                  idm_for=lambda vid: IdmParams(2.6, 4.5, 4.0, 2.5, 1.0, 30.0), speed_mode=BASE_MODE)
+    for k in range(3):
+        session.time_s = k * DT_S
+        controller.after_step(session)
+    assert [c[1] for c in session.calls] == ["mode", "speed", "speed", "speed"]
+    assert controller.truthful_steps == 0
