@@ -88,6 +88,11 @@ class _Session:
     def forget(self, vid):
         pass
 
+    tracked: list = []
+
+    def track_approach(self, vid):
+        self.tracked = [*self.tracked, self.time_s]
+
 
 def _drive(attack: Attack, steps: int, **controller_args):
     session = _Session()
@@ -109,6 +114,7 @@ def test_the_truth_is_never_commanded():
     assert controller.attacked_ever == {"0"}  # it was under attack all the same
     assert [(t, gap) for t, gap, _ in seen] == [(k * DT_S, 20.0) for k in range(6)]  # the observers see the truth
     assert all(math.isnan(accel) for _, _, accel in seen)  # and no commanded acceleration (SUMO decides it)
+    assert session.tracked == [k * DT_S for k in range(6)]  # its junction approach is followed all the same
 
 
 def test_a_corrupted_step_is_commanded_and_the_next_truthful_one_handed_back():
@@ -151,3 +157,42 @@ def test_the_paper_law_commands_every_step():
         controller.after_step(session)
     assert [c[1] for c in session.calls] == ["mode", "speed", "speed", "speed"]
     assert controller.truthful_steps == 0
+
+
+class _Api:
+    """getNextLinks and lane lengths of one approach: lane e_0 (100 m) ends at a yielding link."""
+
+    class vehicle:
+        @staticmethod
+        def getNextLinks(vid):
+            return [("f_0", False, True, False, 1.0, "g", "s", 10.0)]  # (lane, has priority, ..., state, ...)
+
+    class lane:
+        @staticmethod
+        def getLength(lane):
+            return 100.0
+
+
+class _Place:
+    def __init__(self):
+        self._api, self.where = _Api(), ("e_0", 20.0)
+
+    def lane_and_position(self, vid):
+        return self.where
+
+
+def test_a_handed_back_vehicle_keeps_how_it_enters_a_junction():
+    from sumo_attacks.sumo.own_model import OwnModel
+
+    place = _Place()
+    own = OwnModel(place)
+    own.track_approach("0")  # 80 m from the link: not yet approaching it
+    assert not own._minor_link_ahead("0", ":j_0", None)
+    place.where = ("e_0", 70.0)
+    own.track_approach("0")  # 30 m: approaching through a yielding link
+    place.where = (":j_0", 2.0)
+    own.track_approach("0")  # inside the junction: unchanged
+    assert own._minor_link_ahead("0", ":j_0", None)  # what a corrupted step inside the junction asks
+    place.where = ("f_0", 1.0)
+    own.track_approach("0")  # out on the next lane, far from its end
+    assert not own._minor_link_ahead("0", ":j_0", None)

@@ -91,7 +91,7 @@ class AttackController:
     _watching: set[str] = field(default_factory=set, init=False)
     _capped: dict[str, tuple[float, IdmParams]] = field(default_factory=dict, init=False)
     attacked_ever: set[str] = field(default_factory=set, init=False)
-    commands: int = field(default=0, init=False)  # speeds commanded (one per taken-over vehicle and step)
+    commands: int = field(default=0, init=False)  # speeds commanded (one per taken-over vehicle and commanded step)
     _mode: dict[str, int] = field(default_factory=dict, init=False)  # speed mode set, when not speed_mode
     _xi_mps2: dict[str, float] = field(default_factory=dict, init=False)  # vehicle id -> its xi
     _commanded: set[str] = field(default_factory=set, init=False)  # under setSpeed since its last truthful step
@@ -248,6 +248,8 @@ class AttackController:
             session.release(vid)
             self._commanded.discard(vid)
             self._mode.pop(vid, None)
+        if self.junction_rules:
+            session.track_approach(vid)  # how it enters a junction, for a corrupted step inside it
         self.truthful_steps += 1
         for hook in self.command_hooks:
             hook(vid, now, received, math.nan)

@@ -235,6 +235,14 @@ class OwnModel:
             vehicle_id, lane, to_end_m, links)
         return limit, foe
 
+    def track_approach(self, vehicle_id: str) -> None:
+        """Keep the one piece of junction state of a vehicle that SUMO drove in this step (a truthful
+        step, run/controller.py): whether it approached the junction ahead through a yielding link,
+        which a later commanded step inside that junction reads (junction_limit's foe)."""
+        lane, pos_m = self._session.lane_and_position(vehicle_id)
+        if not lane.startswith(":"):  # inside a junction it keeps how it entered
+            self._minor_link_ahead(vehicle_id, lane, self._lane_length(lane) - pos_m)
+
     def _foe_distance_m(self, vehicle_id: str, lane: str, to_end_m: float | None) -> float:
         """How far ahead getJunctionFoes may look: JUNCTION_FOE_DISTANCE_M, but short of the first
         unregulated junction on the route (SUMO crashes when the search reaches one:

@@ -385,6 +385,9 @@ class SumoSession:
     def junction_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, commanded_mps: float | None = None):
         return self.own_model.junction_limit(vehicle_id, speed_mps, dt_s, commanded_mps)  # (limit or None, foe)
 
+    def track_approach(self, vehicle_id: str) -> None:
+        self.own_model.track_approach(vehicle_id)
+
     # commanding -------------------------------------------------------------------------------
     def position_m(self, vehicle_id: str) -> float:
         """The vehicle's position on its current lane (jamming areas on the platoon road, the junction
