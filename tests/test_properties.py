@@ -11,6 +11,7 @@ from pathlib import Path
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from controller_fakes import OneCarSession
 from sumo_attacks.attacks import build_attack
 from sumo_attacks.attacks.base import registered
 from sumo_attacks.run.scenario import Phase
@@ -144,22 +145,13 @@ def test_ava_with_k_zero_is_no_attack(now, onset_time, omega):
 # --------------------------------------------------------------------------- the controller's clamp
 
 
-class _FakeSession:
+class _FakeSession(OneCarSession):
     """The calls AttackController makes, answered from one fixed perception."""
 
     def __init__(self, perception: Perception, dt: float):
+        super().__init__(perception.time_s, dt)
         self.perception = perception
-        self.time_s = perception.time_s
-        self.step_length_s = dt
         self.commanded: list[float] = []
-        self._first = True
-
-    def departed_ids(self):
-        first, self._first = self._first, False
-        return ("0",) if first else ()
-
-    def arrived_ids(self):
-        return ()
 
     def perceive(self, vid, vehicles_ahead, lookahead_m):
         return self.perception
@@ -171,9 +163,6 @@ class _FakeSession:
         self.commanded.append(speed)
 
     def release(self, vid):
-        pass
-
-    def forget(self, vid):
         pass
 
     def speed_cap_mps(self, vid):

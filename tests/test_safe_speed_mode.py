@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import pytest
 
+from controller_fakes import OneCarSession
 from sumo_attacks.attacks import build_attack
 from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.core.schedule import Schedule
@@ -17,27 +18,19 @@ DT_S = 0.5
 BASE_MODE = 24  # right of way and red lights on, safe speed off
 
 
-class _OwnModelSession:
+class _OwnModelSession(OneCarSession):
     """The calls the controller makes with follow_model "own", answered from one fixed perception."""
 
     def __init__(self, perception: Perception, stateless: bool = True, limit=None, foe: bool = False, dawdle_mps: float = 0.0,
                  held_accel_mps2: float | None = None):
+        super().__init__(perception.time_s, DT_S)
         self.perception, self.stateless, self.limit, self.foe = perception, stateless, limit, foe
         self.held_accel_mps2 = held_accel_mps2  # not None: the step is not one of the car's action points
         self.dawdle_mps = dawdle_mps  # what the own model's dawdling takes off every plan
         self.planned: list[float] = []
-        self.time_s, self.step_length_s = perception.time_s, DT_S
         self.modes: list[int] = []
         self.commanded: list[float] = []
         self.asked: list[tuple[float, float, float]] = []  # follow_speed's inputs (speed, gap, leader speed)
-        self._first = True
-
-    def departed_ids(self):
-        first, self._first = self._first, False
-        return ("0",) if first else ()
-
-    def arrived_ids(self):
-        return ()
 
     def perceive(self, vid, vehicles_ahead, lookahead_m):
         return self.perception

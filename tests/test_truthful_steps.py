@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import pytest
 
+from controller_fakes import OneCarSession
 from sumo_attacks.attacks.base import Attack
 from sumo_attacks.core.perception import History, Perceived, Perception, VehicleState
 from sumo_attacks.core.schedule import Schedule
@@ -39,20 +40,13 @@ class _Sometimes(Attack):
         return truth
 
 
-class _Session:
+class _Session(OneCarSession):
     """One car behind one leader; records every call that changes SUMO."""
 
     def __init__(self):
-        self.time_s, self.step_length_s = 0.0, DT_S
+        super().__init__(0.0, DT_S)
         self.calls: list[tuple] = []
-        self._first = True
-
-    def departed_ids(self):
-        first, self._first = self._first, False
-        return ("0",) if first else ()
-
-    def arrived_ids(self):
-        return ()
+        self.tracked: list[float] = []  # the steps its junction approach was followed in
 
     def perceive(self, vid, vehicles_ahead, lookahead_m):
         return Perception(self.time_s, (VehicleState("0", 10.0, 20.0, 5.0), VehicleState("1", 8.0, math.inf, 5.0)))
@@ -85,13 +79,8 @@ class _Session:
         self.release(vid)
         return True
 
-    def forget(self, vid):
-        pass
-
-    tracked: list = []
-
     def track_approach(self, vid):
-        self.tracked = [*self.tracked, self.time_s]
+        self.tracked.append(self.time_s)
 
 
 def _drive(attack: Attack, steps: int, **controller_args):

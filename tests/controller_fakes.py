@@ -1,0 +1,22 @@
+"""The part of a SumoSession every controller test without SUMO fakes: one car, "0", that appears
+in the first step and never leaves (run/controller.py asks for departures and arrivals each step)."""
+
+from __future__ import annotations
+
+
+class OneCarSession:
+    """departed_ids gives ("0",) once; nothing ever arrives; forgetting a vehicle changes nothing."""
+
+    def __init__(self, time_s: float, step_length_s: float):
+        self.time_s, self.step_length_s = time_s, step_length_s
+        self._first = True
+
+    def departed_ids(self):
+        first, self._first = self._first, False
+        return ("0",) if first else ()
+
+    def arrived_ids(self):
+        return ()
+
+    def forget(self, vid):
+        pass
