@@ -53,6 +53,13 @@ def _same(a: float, b: float) -> bool:
     return a is b or a == b
 
 
+def _is_truth(received: Perceived, now: Perception) -> bool:
+    """received's (v, s, dv) is Perceived.truth(now)'s, compared as tuples compare (without building it)."""
+    own_v = now.speed_mps
+    return (_same(received.speed_mps, own_v) and _same(received.gap_m, now.gap_m)
+            and _same(received.relative_speed_mps, now.leader_speed_mps - own_v))
+
+
 @dataclass
 class AttackController:
     attack: Attack
@@ -157,8 +164,7 @@ class AttackController:
         if fallback is not None:
             perceived = fallback.perceived
         elif (self.hand_back_truth and self.follow_model == "own" and perceived.forced_speed_mps is None
-              and _same(perceived.speed_mps, now.speed_mps) and _same(perceived.gap_m, now.gap_m)
-              and _same(perceived.relative_speed_mps, now.leader_speed_mps - now.speed_mps)):
+              and _is_truth(perceived, now)):
             self._truthful_step(vid, now, received, session)
             return
         if vid not in self._commanded:
@@ -189,7 +195,7 @@ class AttackController:
             accel = (speed - own_v) / dt
             if not session.own_safe_speed_matches(vid):  # its model keeps state: SUMO's safe speed is not getFollowSpeed's
                 safe = -math.inf
-            elif _same(v, own_v) and _same(gap, own_gap) and _same(dv, leader_v - own_v):  # the truth (Perceived.truth)
+            elif _is_truth(perceived, now):
                 safe = speed
             else:  # SUMO's own follow speed for the true leader
                 safe = max(floor, session.follow_speed(vid, own_v, own_gap, leader_v, leader, dt))
@@ -237,6 +243,10 @@ class AttackController:
             raise ArithmeticError(f"attack {self.attack.name} gave vehicle {vid} a non-finite speed at t={now.time_s}")
         session.command_speed(vid, speed)
         self.commands += 1
+        self._notify(vid, now, received, accel)
+
+    def _notify(self, vid: str, now: Perception, received: Perceived, accel: float) -> None:
+        """The observers' hooks, after each step of a vehicle in its window (accel NaN: SUMO drove it)."""
         for hook in self.command_hooks:
             hook(vid, now, received, accel)
         if self.on_command is not None:
@@ -251,10 +261,7 @@ class AttackController:
         if self.junction_rules:
             session.track_approach(vid)  # how it enters a junction, for a corrupted step inside it
         self.truthful_steps += 1
-        for hook in self.command_hooks:
-            hook(vid, now, received, math.nan)
-        if self.on_command is not None:
-            self.on_command(vid, now, received, math.nan)
+        self._notify(vid, now, received, math.nan)
 
     def _xi(self, vid: str) -> float:
         """The vehicle's emergency deceleration xi (read once per vehicle)."""
