@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
+from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.run.attach import Attachment, attach
 from sumo_attacks.run.config import RUN_KEYS, RunConfig, from_settings
 from sumo_attacks.run.runner import RunResult, run_settings
@@ -26,9 +27,20 @@ def load(settings: Mapping[str, Any]) -> RunConfig:
     return from_settings(settings)
 
 
-def run(settings: Mapping[str, Any], out_dir: Path) -> RunResult:
+def run(settings: Mapping[str, Any], out_dir: Path, *, isolated: bool = False) -> RunResult:
     """Run one experiment into out_dir; `devices`, `detection`, `mitigation` (true/false) switch
-    on SUMO's SSM and energy devices, the detectors and the mitigation of docs/beyond.md."""
+    on SUMO's SSM and energy devices, the detectors and the mitigation of docs/beyond.md.
+
+    `isolated=True` runs it in a child process, as the CLI does (sumo_attacks/run/isolation.py): a
+    SUMO crash (a segmentation fault, an abort) is then a SimulationError here instead of the end
+    of the calling process, and the run folder is left as it was. The result has the same fields
+    (an `IsolatedRun`)."""
+    if not isinstance(isolated, bool):
+        raise ConfigError("api.run", "isolated", f"expected True or False, got {isolated!r}")
+    if isolated:
+        from sumo_attacks.run.isolation import run_isolated
+
+        return run_isolated(from_settings(settings), Path(out_dir))
     return run_settings(settings, Path(out_dir))
 
 

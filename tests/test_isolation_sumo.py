@@ -140,3 +140,56 @@ def test_rerun_reports_changed_package_versions(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err  # the outputs are identical; the note says what changed
     assert err.strip() == f"sumo-attacks: note: package versions differ from the run's: libsumo 0.0.1 then, {now} now"
+
+
+SHORT_SETTINGS = {"scenario": "paper-IV", "attack": "dpda", "delay_s": 6.0, "simulation.duration_s": 30.0,
+                  "phases.pre": [0.0, 10.0], "phases.during": [10.0, 20.0], "phases.post": [20.0, 30.0],
+                  "attack.window_s": [10.0, 20.0]}
+
+API_CRASH = textwrap.dedent(
+    """
+    import os, signal, sys
+    from sumo_attacks import api
+    from sumo_attacks.core.errors import SimulationError
+    import sumo_attacks.run.runner as runner
+
+    def crash(*args, **kwargs):  # the run's process dies as SUMO's own crash would take it down
+        os.kill(os.getpid(), signal.SIGSEGV)
+
+    runner.run = crash  # the child is forked from here (no libsumo loaded), so it runs this
+    try:
+        api.run({"scenario": "paper-IV"}, sys.argv[1], isolated=True)
+    except SimulationError as exc:
+        print(exc)
+        sys.exit(exc.exit_code)
+    print("no crash")
+    """
+)
+
+
+def test_api_run_isolated_gives_the_same_result_in_a_child_process(tmp_path):
+    from sumo_attacks import api
+    from sumo_attacks.run.isolation import IsolatedRun
+
+    here = api.run(SHORT_SETTINGS, tmp_path / "here")
+    there = api.run(SHORT_SETTINGS, tmp_path / "there", isolated=True)
+    assert isinstance(there, IsolatedRun) and not isinstance(here, IsolatedRun)
+    assert [m.row() for m in there.metrics] == [m.row() for m in here.metrics]
+    assert there.attacked == here.attacked and there.summary["commands"] == here.summary["commands"] > 0
+    assert (tmp_path / "there" / "metrics.csv").read_text() == (tmp_path / "here" / "metrics.csv").read_text()
+
+
+def test_api_run_isolated_survives_a_crash_of_the_run(tmp_path):
+    done = subprocess.run([sys.executable, "-c", API_CRASH, str(tmp_path / "out")], cwd=ROOT, env=_env(), capture_output=True,
+                          text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert done.returncode == 1, done.stderr  # the caller lives on and reports
+    assert done.stdout.strip().startswith("SUMO crashed: the run's process was killed by SIGSEGV"), done.stdout
+
+
+def test_api_run_refuses_an_isolated_that_is_not_a_flag(tmp_path):
+    from sumo_attacks import api
+    from sumo_attacks.core.errors import ConfigError
+
+    with pytest.raises(ConfigError) as exc:
+        api.run(SHORT_SETTINGS, tmp_path / "x", isolated="yes")
+    assert exc.value.field == "isolated" and not (tmp_path / "x").exists()

@@ -14,8 +14,9 @@ the forkserver otherwise (a process that holds a simulation is never forked). Th
 with the process that started it (Linux PR_SET_PDEATHSIG; a forkserver child polls for it), so
 killing the CLI stops its run too.
 
-`sumo_attacks.attach` runs in the user's own process and is not isolated: a SUMO crash there
-ends the user's process, as it would without the plug-in.
+`sumo_attacks.api.run(settings, out_dir, isolated=True)` runs here too (the CLI's `run` and `rerun`
+always do). `sumo_attacks.attach` runs in the user's own process and is not isolated: a SUMO crash
+there ends the user's process, as it would without the plug-in.
 """
 
 from __future__ import annotations
