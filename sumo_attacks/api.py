@@ -11,12 +11,15 @@ TraCI loop (docs/porting.md).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.run.attach import Attachment, attach
 from sumo_attacks.run.config import RUN_KEYS, RunConfig, from_settings
 from sumo_attacks.run.runner import RunResult, run_settings
+
+if TYPE_CHECKING:
+    from sumo_attacks.run.isolation import IsolatedRun
 
 #: kept for callers of the first version: the run options a settings mapping may hold
 RUN_OPTION_KEYS = RUN_KEYS
@@ -27,7 +30,7 @@ def load(settings: Mapping[str, Any]) -> RunConfig:
     return from_settings(settings)
 
 
-def run(settings: Mapping[str, Any], out_dir: Path, *, isolated: bool = False) -> RunResult:
+def run(settings: Mapping[str, Any], out_dir: Path, *, isolated: bool = False) -> RunResult | IsolatedRun:
     """Run one experiment into out_dir; `devices`, `detection`, `mitigation` (true/false) switch
     on SUMO's SSM and energy devices, the detectors and the mitigation of docs/beyond.md.
 

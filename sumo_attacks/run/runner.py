@@ -115,7 +115,9 @@ def _params(attack) -> dict:
 def run_settings(settings: Mapping[str, Any], out_dir: Path, source: str = "settings", field_of=None) -> RunResult:
     """One run from flat settings (`sumo_attacks.run.config.RUN_KEYS` and the rest) into out_dir.
 
-    Every entry point that starts a run (CLI, api, sweeps, reproduce, beyond, rerun) comes here."""
+    The api, sweeps, reproduce and beyond come here; the CLI's `run` and `api.run(isolated=True)`
+    build the same RunConfig with from_settings (`rerun` reads it from run.json) and call `run` in
+    a child process (run/isolation.py)."""
     return run(from_settings(settings, source, field_of), Path(out_dir))
 
 
