@@ -10,6 +10,10 @@ class OneCarSession:
     def __init__(self, time_s: float, step_length_s: float):
         self.time_s, self.step_length_s = time_s, step_length_s
         self._first = True
+        self.parked_s: tuple[float, ...] = ()  # the steps the car stands parked off the road in
+
+    def off_road(self, vid):
+        return self.time_s in self.parked_s
 
     def departed_ids(self):
         first, self._first = self._first, False

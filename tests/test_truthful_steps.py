@@ -83,8 +83,9 @@ class _Session(OneCarSession):
         self.tracked.append(self.time_s)
 
 
-def _drive(attack: Attack, steps: int, **controller_args):
+def _drive(attack: Attack, steps: int, parked_s: tuple[float, ...] = (), **controller_args):
     session = _Session()
+    session.parked_s = parked_s
     seen = []
     controller = AttackController(attack=attack, targets=("0",), schedule=Schedule.single(0.0, (steps - 1) * DT_S + 0.1),
                                   idm_for=lambda vid: pytest.fail("the IDM law is not used here"), speed_mode=BASE_MODE,
@@ -116,6 +117,19 @@ def test_a_corrupted_step_is_commanded_and_the_next_truthful_one_handed_back():
     ]
     assert controller.commands == 3 and controller.truthful_steps == 3
     assert [gap for _, gap, _ in seen] == [20.0, 20.0, 40.0, 40.0, 20.0, 40.0]
+
+
+def test_a_parked_car_is_sumos():
+    # corrupted in every step, but parked off the road (a parking area) at 1.0 and 1.5 s
+    session, controller, seen = _drive(_Sometimes(corrupted_s=(0.0, 0.5, 1.0, 1.5, 2.0)), 5, parked_s=(1.0, 1.5))
+    assert [c[:2] for c in session.calls] == [
+        (0.0, "mode"), (0.0, "speed"), (0.5, "speed"),
+        (1.0, "release"),  # parked: handed back once, not commanded
+        (2.0, "mode"), (2.0, "speed"),  # driving on, corrupted again
+        (2.5, "release"),
+    ]
+    assert controller.commands == 3 and controller.truthful_steps == 0
+    assert [t for t, _, _ in seen] == [0.0, 0.5, 2.0]  # its parked steps reach no observer
 
 
 def test_a_forced_speed_or_a_relative_speed_alone_is_not_the_truth():

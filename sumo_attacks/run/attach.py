@@ -32,6 +32,7 @@ from sumo_attacks.run.phases import phases_for
 from sumo_attacks.run.plan_file import load_plan
 from sumo_attacks.run.publish import SUMOCFG_METRICS_COLUMNS
 from sumo_attacks.sumo.fcd import Collision
+from sumo_attacks.sumo.options import MESOSIM_PROBLEM
 from sumo_attacks.sumo.session import SumoSession
 
 
@@ -155,6 +156,8 @@ def attach(
     if isinstance(message_rate_hz, bool) or not isinstance(message_rate_hz, (int, float)) or not message_rate_hz > 0:
         raise ConfigError("attach", "message_rate_hz", f"expected a rate > 0 in Hz, got {message_rate_hz!r}")
     session = SumoSession.adopt(conn)
+    if session.mesoscopic:
+        raise ConfigError("attach", "mesosim", MESOSIM_PROBLEM)
     engine = AttackEngine(session, attack_plan)
     attachment = Attachment(session, engine, Path(out) if out is not None else None)
     if messages is not None:

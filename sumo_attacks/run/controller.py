@@ -144,6 +144,9 @@ class AttackController:
                     session.release_if_present(vid)  # e.g. teleporting: hand it back should it reappear
                 self._drop(vid, session)
                 continue
+            if self.junction_rules and session.off_road(vid):  # parked: SUMO holds it until it drives on
+                self._hand_back(vid, session)
+                continue
             history = histories.get(vid)
             if history is None:
                 history = histories[vid] = History(attack.history_s)
@@ -254,14 +257,18 @@ class AttackController:
 
     def _truthful_step(self, vid: str, now: Perception, received: Perceived, session) -> None:
         """The attack passed the truth: SUMO drives the vehicle in this step, as in plain SUMO."""
-        if vid in self._commanded:
-            session.release(vid)
-            self._commanded.discard(vid)
-            self._mode.pop(vid, None)
+        self._hand_back(vid, session)
         if self.junction_rules:
             session.track_approach(vid)  # how it enters a junction, for a corrupted step inside it
         self.truthful_steps += 1
         self._notify(vid, now, received, math.nan)
+
+    def _hand_back(self, vid: str, session) -> None:
+        """SUMO drives the vehicle from this step on (if it was commanded)."""
+        if vid in self._commanded:
+            session.release(vid)
+            self._commanded.discard(vid)
+            self._mode.pop(vid, None)
 
     def _xi(self, vid: str) -> float:
         """The vehicle's emergency deceleration xi (read once per vehicle)."""

@@ -57,6 +57,7 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
     """
     config.check()
     source = source_for(config, devices=devices)
+    source.check()  # the input files against the plan, before any folder is made
     package_versions = check_sumo_versions()  # before any folder is made: the four SUMO wheels must agree
     out_dir = prepare_out_dir(out_dir)
     # the pid names the process whose run it is (sumo_attacks/run/isolation.py finds SUMO's log by it)

@@ -22,6 +22,7 @@ from sumo_attacks.run.phases import phases_for
 from sumo_attacks.sumo.demand import fleet_types, write_ring_routes
 from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES, FIGURE_FCD_ATTRIBUTES
 from sumo_attacks.sumo.network import ring_net_for
+from sumo_attacks.sumo.options import MESOSIM_PROBLEM, switched_on
 
 log = logging.getLogger(__name__)
 
@@ -194,6 +195,9 @@ class SumocfgSource:
 
     def check(self) -> None:
         cfg, plan, source = self.cfg, self.config.plan, str(self.config.sumocfg)
+        meso = switched_on(cfg.options, self.config.sumo_args, "mesosim")
+        if meso is not None:
+            raise ConfigError(*((source, "mesosim") if meso == "file" else ("-- --mesosim", "")), MESOSIM_PROBLEM)
         spec = plan.target_spec
         if spec.type_id is not None and spec.type_id in cfg.distributions:
             raise ConfigError("--targets", spec.text, f"{spec.type_id!r} is a vTypeDistribution in {source}: name one of its vTypes")

@@ -27,3 +27,29 @@ def is_number(text: str) -> bool:
         return True
     except ValueError:
         return False
+
+
+#: what SUMO reads as true in a boolean option
+SUMO_TRUE = ("true", "1", "yes", "on", "x")
+#: why a mesoscopic simulation is refused (`run --sumocfg` and attach)
+MESOSIM_PROBLEM = ("true: a mesoscopic simulation moves queues, not vehicles with a car-following model, so there "
+                   "is nothing for an attack to corrupt; run it microscopically (mesosim false)")
+
+
+def is_true(text: str) -> bool:
+    """A boolean option's value as SUMO reads it."""
+    return text.strip().lower() in SUMO_TRUE
+
+
+def switched_on(file_options: dict, args: list[str] | tuple[str, ...], name: str) -> str | None:
+    """Where a boolean SUMO option is switched on: "args" (the options after `--`, which win over the
+    file), "file" (the sumocfg), or None when it is off."""
+    for i, a in enumerate(args):
+        if a == f"--{name}":
+            value = args[i + 1] if i + 1 < len(args) and not args[i + 1].startswith("-") else "true"
+        elif a.startswith(f"--{name}="):
+            value = a.split("=", 1)[1]
+        else:
+            continue
+        return "args" if is_true(value) else None
+    return "file" if is_true(file_options.get(name, "")) else None

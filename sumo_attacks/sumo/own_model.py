@@ -25,6 +25,9 @@ STATELESS_MODELS = frozenset({"Krauss", "KraussOrig1", "KraussPS", "IDM"})
 DEFAULT_MODEL = "Krauss"  # SUMO's carFollowModel when a vType names none
 UNREGULATED_MARGIN_M = 0.1  # [m] getJunctionFoes stops this far short of an unregulated junction
 GATE_PROBE_MARGIN_M = 0.01  # [m] taken off the gate's probe gap: a shorter gap never allows a higher stop speed
+STOP_END_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS, added to a stop's end position (MSVehicle::planMoveInternal)
+STOPPED = 1  # bit 0 of getStopState: the vehicle is at its stop
+BUS_STOP, CHARGING_STATION = 8, 32  # stopFlags bits of a stop at a bus stop, at a charging station
 
 
 class OwnModel:
@@ -222,11 +225,15 @@ class OwnModel:
         to_end_m = None if lane.startswith(":") else self._lane_length(lane) - pos_m
         gated = commanded_mps is not None and self.gate and to_end_m is not None
         limit = None
-        if not (gated and self._stop_allows(vehicle_id, speed_mps, to_end_m, commanded_mps)):
+        beyond_allowed = gated and self._stop_allows(vehicle_id, speed_mps, to_end_m, commanded_mps)
+        if not beyond_allowed:
             limit = self._stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m)
         slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m, pos_m)
         if slower is not None:
             limit = slower if limit is None else min(limit, slower)
+        stop = self._next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed)
+        if stop is not None:
+            limit = stop if limit is None else min(limit, stop)
         if gated and to_end_m > JUNCTION_FOE_DISTANCE_M:  # no junction within the foe distance
             self._yielding.discard(vehicle_id)  # as _minor_link_ahead on a non-internal lane
             return limit, False
@@ -311,6 +318,48 @@ class OwnModel:
                     limit = stop if limit is None else min(limit, stop)
                 break
         return limit
+
+    def _next_stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float,
+                         beyond_allowed: bool) -> float | None:
+        """SUMO's braking for the vehicle's next stop (a <stop>, a bus stop, a parking area): the stop
+        speed to where it will stop, no harder than the vehicle's comfortable deceleration, as
+        MSVehicle::planMoveInternal plans it (docs/porting.md). None without a stop ahead, at the
+        stop (SUMO holds the vehicle there), for a waypoint (a stop passed at a speed: not
+        modelled), and, with `beyond_allowed` (stopping short of the lane end allows the command),
+        for a stop beyond the current lane."""
+        v = self._api.vehicle
+        stops = v.getStops(vehicle_id, 1)
+        if not stops:
+            return None
+        stop = stops[0]
+        if stop.speed > 0 or v.getStopState(vehicle_id) & STOPPED:
+            return None
+        stop_edge, _, stop_index = stop.lane.rpartition("_")
+        if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge and stop.endPos + STOP_END_EPS_M >= pos_m:
+            # on this edge, SUMO brakes for it whatever lane the vehicle is on
+            distance_m = max(0.0, self._stop_end_m(vehicle_id, stop) + STOP_END_EPS_M - pos_m)
+        elif beyond_allowed:
+            return None
+        else:
+            distance_m = v.getDrivingDistance(vehicle_id, stop_edge, stop.endPos, int(stop_index))
+            if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
+                return None
+            distance_m = max(0.0, distance_m + self._stop_end_m(vehicle_id, stop) - stop.endPos + STOP_END_EPS_M)
+        return max(v.getStopSpeed(vehicle_id, speed_mps, distance_m), speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
+
+    def _stop_end_m(self, vehicle_id: str, stop) -> float:
+        """Where on its lane the vehicle will stop: the stop's end, or at a bus stop or charging station
+        where other vehicles stand, a minGap behind the last of them (SUMO's last free position of the
+        stopping place). Elsewhere (a parking area: SUMO picks a free lot) the stop's end."""
+        place, flags = stop.stoppingPlaceID, stop.stopFlags
+        if not place or not flags & (BUS_STOP | CHARGING_STATION):
+            return stop.endPos
+        domain = self._api.busstop if flags & BUS_STOP else self._api.chargingstation
+        v = self._api.vehicle
+        backs = [v.getLanePosition(other) - v.getLength(other) for other in domain.getVehicleIDs(place) if other != vehicle_id]
+        if not backs:
+            return stop.endPos
+        return min(stop.endPos, min(backs) - self._session._static(vehicle_id)[0] - STOP_END_EPS_M)
 
     def _tls_state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
         """The light's state in the step the command is driven in: SUMO switches lights before it moves

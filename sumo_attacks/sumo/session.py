@@ -15,6 +15,7 @@ from typing import Any
 from sumo_attacks.core.errors import SimulationError
 from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line, traci_constants
+from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
 from sumo_attacks.sumo.subscriptions import Subscriptions
 from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
@@ -122,6 +123,14 @@ class SumoSession:
             return self.version
         except Exception:  # a closed or broken connection
             return ""
+
+    @property
+    def mesoscopic(self) -> bool:
+        """Whether the simulation runs SUMO's mesoscopic model (--mesosim): queues, no car-following."""
+        try:
+            return is_true(self._api.simulation.getOption("mesosim"))
+        except Exception:  # noqa: BLE001 - an older SUMO without getOption: assumed microscopic
+            return False
 
     # clock ------------------------------------------------------------------------------------
     def step(self) -> None:
@@ -284,6 +293,11 @@ class SumoSession:
         results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
         lane = results.get(_variables().lane) if results else None
         return lane if lane is not None else self._api.vehicle.getLaneID(vehicle_id)
+
+    def off_road(self, vehicle_id: str) -> bool:
+        """Whether the vehicle is parked off the road (a parking area, a <stop parking="true">): it is
+        on no lane, SUMO holds it, and it has no one to follow."""
+        return self.lane_id(vehicle_id) == ""
 
     def lane_and_position(self, vehicle_id: str) -> tuple[str, float]:
         """(lane_id, position_m) of a vehicle in one reading of its subscription (the junction rules)."""

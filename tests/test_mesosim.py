@@ -1,0 +1,74 @@
+"""A mesoscopic simulation (SUMO's --mesosim) is refused with a one-line error: its vehicles have no
+car-following model for an attack to corrupt (before: `run --sumocfg` failed inside SUMO's first
+step with exit code 1, after writing its output folder). The sumocfg's checks against the plan
+(this one, unknown target ids) run before the output folder is made."""
+
+from __future__ import annotations
+
+import pytest
+
+from generated_nets import write_straight_road, write_sumocfg
+from sumo_attacks.cli import main
+from sumo_attacks.sumo.options import is_true, switched_on
+
+
+@pytest.mark.parametrize("text, on", [("true", True), ("TRUE", True), ("1", True), ("on", True), ("yes", True), ("x", True),
+                                      ("false", False), ("0", False), ("off", False), ("", False)])
+def test_sumo_booleans(text, on):
+    assert is_true(text) is on
+
+
+def test_where_an_option_is_switched_on():
+    assert switched_on({"mesosim": "true"}, [], "mesosim") == "file"
+    assert switched_on({}, ["--end", "60", "--mesosim"], "mesosim") == "args"  # a bare flag is true
+    assert switched_on({}, ["--mesosim", "--end", "60"], "mesosim") == "args"
+    assert switched_on({}, ["--mesosim=on"], "mesosim") == "args"
+    assert switched_on({"mesosim": "true"}, ["--mesosim", "false"], "mesosim") is None  # after `--` wins, as in SUMO
+    assert switched_on({"mesosim": "false"}, ["--mesosim-only"], "mesosim") is None
+    assert switched_on({}, [], "mesosim") is None
+
+
+@pytest.fixture
+def road(tmp_path):
+    write_straight_road(tmp_path, length_m=1000.0)
+    (tmp_path / "r.rou.xml").write_text('<routes><vType id="car" sigma="0"/><route id="r" edges="AB"/>'
+                                        '<flow id="f" type="car" route="r" begin="0" end="60" period="5"/></routes>')
+    cfg = write_sumocfg(tmp_path, "r.net.xml", "r.rou.xml", 80)
+    meso = tmp_path / "meso.sumocfg"
+    meso.write_text(cfg.read_text().replace("</configuration>", '  <processing><mesosim value="true"/></processing>\n</configuration>'))
+    return cfg, meso
+
+
+@pytest.mark.sumo
+def test_run_refuses_a_mesoscopic_simulation(road, tmp_path, capsys):
+    cfg, meso = road
+    for config, extra, named in ((meso, [], f"{meso}: mesosim: true: a mesoscopic simulation"),
+                                 (cfg, ["--", "--mesosim"], "-- --mesosim: true: a mesoscopic simulation")):
+        out = tmp_path / f"out-{config.stem}"
+        code = main(["run", "--sumocfg", str(config), "--attack", "ba", "--targets", "fraction:0.5", "--window", "10:60",
+                     "--out", str(out), *extra])
+        err = capsys.readouterr().err
+        assert code == 2 and named in err and len(err.strip().splitlines()) == 1
+        assert not out.exists()
+    out = tmp_path / "out-ids"
+    assert main(["run", "--sumocfg", str(cfg), "--attack", "ba", "--targets", "ids:f.0,nosuch", "--window", "10:60",
+                 "--out", str(out)]) == 2
+    assert "nosuch not in the route files" in capsys.readouterr().err and not out.exists()
+    # switched off after `--`, the same file runs microscopically
+    assert main(["run", "--sumocfg", str(meso), "--attack", "ba", "--targets", "fraction:0.5", "--window", "10:60",
+                 "--out", str(tmp_path / "micro"), "--", "--mesosim", "false"]) == 0
+
+
+@pytest.mark.sumo
+def test_attach_refuses_a_mesoscopic_simulation(road):
+    import libsumo
+
+    import sumo_attacks
+    from sumo_attacks.core.errors import ConfigError
+
+    libsumo.start(["sumo", "-c", str(road[1]), "--no-warnings"])
+    try:
+        with pytest.raises(ConfigError, match="attach: mesosim: true: a mesoscopic simulation"):
+            sumo_attacks.attach(libsumo, "ba", targets="fraction:0.5", windows=[(10, 60)])
+    finally:
+        libsumo.close()

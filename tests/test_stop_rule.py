@@ -1,0 +1,104 @@
+"""Where a taken-over vehicle will stop and how it brakes for it (sumo/own_model.py, the next-stop
+rule of the junction rules), on a fake TraCI: no SUMO. tests/test_stops_sumo.py checks it in SUMO."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+
+from sumo_attacks.sumo.own_model import BUS_STOP, CHARGING_STATION, STOP_END_EPS_M, OwnModel
+
+PARKING_AREA = 64
+MIN_GAP_M = 2.5
+
+
+def _stop(lane="E_0", end_m=100.0, flags=0, place="", speed=0.0):
+    return SimpleNamespace(lane=lane, endPos=end_m, stopFlags=flags, stoppingPlaceID=place, speed=speed)
+
+
+class _Vehicle:
+    def __init__(self, stops, stopped=False, positions=None, lengths=None, driving_m=None):
+        self.stops, self.stopped = stops, stopped
+        self.positions, self.lengths = positions or {}, lengths or {}
+        self.driving_m = driving_m
+        self.asked: list[float] = []  # the gaps getStopSpeed was asked for
+
+    def getStops(self, vid, limit):
+        return self.stops[:limit]
+
+    def getStopState(self, vid):
+        return 1 if self.stopped else 0
+
+    def getLanePosition(self, vid):
+        return self.positions[vid]
+
+    def getLength(self, vid):
+        return self.lengths[vid]
+
+    def getDrivingDistance(self, vid, edge, pos, lane_index):
+        return self.driving_m
+
+    def getStopSpeed(self, vid, speed, gap):
+        self.asked.append(gap)
+        return max(0.0, gap / 10.0)  # any speed that grows with the gap
+
+    def getDecel(self, vid):
+        return 4.5
+
+
+def _model(vehicle, at_bus_stop=(), at_charging_station=()):
+    place = SimpleNamespace(getVehicleIDs=lambda sid: list(at_bus_stop))
+    charger = SimpleNamespace(getVehicleIDs=lambda sid: list(at_charging_station))
+    api = SimpleNamespace(vehicle=vehicle, busstop=place, chargingstation=charger)
+    session = SimpleNamespace(_api=api, _static=lambda vid: (MIN_GAP_M, 5.0))
+    return OwnModel(session)
+
+
+def test_a_stop_on_this_edge_is_braked_for_to_its_end():
+    vehicle = _Vehicle([_stop(lane="E_1", end_m=100.0)])  # another lane of the same edge: SUMO brakes all the same
+    limit = _model(vehicle)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=True)
+    assert vehicle.asked == [pytest.approx(40.0 + STOP_END_EPS_M)]
+    assert limit == pytest.approx(10.0 - 4.5 * 0.5)  # its stop speed (4.0) is harder than decel: decel only
+
+
+def test_no_stop_a_waypoint_or_already_stopped_asks_nothing():
+    for vehicle in (_Vehicle([]), _Vehicle([_stop(speed=5.0)]), _Vehicle([_stop()], stopped=True)):
+        assert _model(vehicle)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False) is None
+        assert vehicle.asked == []
+
+
+def test_a_stop_beyond_this_lane_is_asked_only_when_it_can_bind():
+    vehicle = _Vehicle([_stop(lane="F_0", end_m=30.0)], driving_m=130.0)
+    assert _model(vehicle)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=True) is None  # the gate
+    limit = _model(vehicle)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False)
+    assert vehicle.asked == [pytest.approx(130.0 + STOP_END_EPS_M)] and limit == pytest.approx(13.0 + STOP_END_EPS_M / 10)
+    # behind the vehicle on this edge (a looped route): the distance along the route, not a negative one
+    behind = _Vehicle([_stop(lane="E_0", end_m=30.0)], driving_m=430.0)
+    _model(behind)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False)
+    assert behind.asked == [pytest.approx(430.0 + STOP_END_EPS_M)]
+    # not on the route ahead: SUMO's invalid distance
+    lost = _Vehicle([_stop(lane="F_0")], driving_m=-1073741824.0)
+    assert _model(lost)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False) is None
+
+
+@pytest.mark.parametrize("flags, where", [(BUS_STOP, "bus"), (CHARGING_STATION, "charger")])
+def test_at_a_stopping_place_it_queues_a_min_gap_behind_the_last_vehicle_there(flags, where):
+    stop = _stop(end_m=100.0, flags=flags, place="s")
+    others = {"a": 100.0, "b": 92.0}  # their fronts; both 5 m long
+    vehicle = _Vehicle([stop], positions=others, lengths={"a": 5.0, "b": 5.0})
+    model = _model(vehicle, **({"at_bus_stop": others} if where == "bus" else {"at_charging_station": others}))
+    assert model._stop_end_m("v", stop) == pytest.approx(92.0 - 5.0 - MIN_GAP_M - STOP_END_EPS_M)
+    model._next_stop_limit("v", 10.0, 0.5, "E_0", 40.0, beyond_allowed=True)
+    assert vehicle.asked == [pytest.approx(92.0 - 5.0 - MIN_GAP_M - 40.0)]
+    # an empty stopping place, or a parking area (SUMO picks a lot), ends where the stop does
+    assert _model(_Vehicle([stop]))._stop_end_m("v", stop) == 100.0
+    parking = _stop(end_m=100.0, flags=PARKING_AREA | 1, place="p")
+    assert _model(vehicle, at_bus_stop=others)._stop_end_m("v", parking) == 100.0
+
+
+def test_past_the_free_place_it_brakes_to_a_standstill_at_once():
+    stop = _stop(end_m=100.0, flags=BUS_STOP, place="s")
+    vehicle = _Vehicle([stop], positions={"a": 100.0}, lengths={"a": 5.0})
+    _model(vehicle, at_bus_stop=("a",))._next_stop_limit("v", 2.0, 0.5, "E_0", 95.0, beyond_allowed=True)
+    assert vehicle.asked == [0.0]
