@@ -438,7 +438,13 @@ def test_malformed_net_through_the_cli_is_one_line(tmp_path, backend):
     ours = [line for line in proc.stderr.splitlines() if line.startswith("sumo-attacks")]
     assert len(ours) == 1 and ours[0].startswith("sumo-attacks: error: SUMO could not start")
     assert "Traceback" not in proc.stderr
-    assert not (out / "run.json").exists() and not (out / "metrics.csv").exists()
+    assert not out.exists()  # the folder the run made is gone with it
+    # a folder that was there before stays, with what it held
+    out.mkdir()
+    (out / "mine.txt").write_text("kept")
+    proc = subprocess.run([sys.executable, "-m", "sumo_attacks", *argv], capture_output=True, text=True, timeout=120,
+                          stdin=subprocess.DEVNULL)
+    assert proc.returncode == 1 and sorted(p.name for p in out.iterdir()) == ["mine.txt"]
 
 
 class _Remover:

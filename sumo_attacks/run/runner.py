@@ -59,6 +59,7 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
     source = source_for(config, devices=devices)
     source.check()  # the input files against the plan, before any folder is made
     package_versions = check_sumo_versions()  # before any folder is made: the four SUMO wheels must agree
+    made = not Path(out_dir).exists()
     out_dir = prepare_out_dir(out_dir)
     # the pid names the process whose run it is (sumo_attacks/run/isolation.py finds SUMO's log by it)
     work = Path(tempfile.mkdtemp(prefix=f".run-{os.getpid()}-", dir=out_dir))
@@ -101,8 +102,12 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
             "run_config": config.to_record(),
         }
         publish_run(out_dir, work, summary, collisions, measured, [*prepared.observers, *observers], first)
-    finally:
+    except BaseException:
         shutil.rmtree(work, ignore_errors=True)
+        if made and not any(out_dir.iterdir()):  # a failed run leaves no empty folder it made behind
+            out_dir.rmdir()
+        raise
+    shutil.rmtree(work, ignore_errors=True)
     return RunResult(out_dir, measured.metrics, collisions, first, tuple(measured.attacked), wall, summary,
                      targeted_metrics=measured.targeted, config=config)
 
