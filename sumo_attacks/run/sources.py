@@ -233,6 +233,12 @@ class SumocfgSource:
                 self.fcd_scope = "all"
 
         self.fcd_name = fcd_name(config)
+        theirs = _extra_option(extra, "fcd-output") or cfg.options.get("fcd-output")
+        if self.fcd_scope != "none" and theirs:
+            # SUMO writes one FCD output: the plug-in's, given after the file's, is the one it writes
+            log.warning("%s asks SUMO for an FCD output (%s), which this run replaces by its own (fcd.csv of the "
+                        "run folder: the leader attributes the metrics read); --no-fcd keeps yours (and writes no metrics)",
+                        config.sumocfg, theirs)
         if self.fcd_scope != "none":
             args += fcd_options(work / self.fcd_name, config.plan.lookahead_m)
             if self.fcd_scope == "attacked":

@@ -1,7 +1,10 @@
-"""A mesoscopic simulation (SUMO's --mesosim) is refused with a one-line error: its vehicles have no
+"""Options of a user's SUMO configuration the plug-in cannot honour are said, not passed over.
+
+A mesoscopic simulation (SUMO's --mesosim) is refused with a one-line error: its vehicles have no
 car-following model for an attack to corrupt (before: `run --sumocfg` failed inside SUMO's first
 step with exit code 1, after writing its output folder). The sumocfg's checks against the plan
-(this one, unknown target ids) run before the output folder is made."""
+(this one, unknown target ids) run before the output folder is made. A sumocfg's own fcd-output,
+which SUMO replaces by the plug-in's (SUMO writes one), is named in a warning."""
 
 from __future__ import annotations
 
@@ -72,3 +75,18 @@ def test_attach_refuses_a_mesoscopic_simulation(road):
             sumo_attacks.attach(libsumo, "ba", targets="fraction:0.5", windows=[(10, 60)])
     finally:
         libsumo.close()
+
+
+@pytest.mark.sumo
+def test_a_users_own_fcd_output_is_named_when_replaced(road, tmp_path, capfd):
+    cfg, _ = road
+    mine = cfg.parent / "with-fcd.sumocfg"
+    mine.write_text(cfg.read_text().replace("</configuration>", '  <output><fcd-output value="my-fcd.xml"/></output>\n</configuration>'))
+    args = ["run", "--sumocfg", str(mine), "--attack", "ba", "--targets", "fraction:0.5", "--window", "10:60"]
+    assert main([*args, "--out", str(tmp_path / "default")]) == 0
+    said = [line for line in capfd.readouterr().err.splitlines() if "my-fcd.xml" in line]  # the run's process says it
+    assert len(said) == 1 and "--no-fcd keeps yours" in said[0]
+    assert not (cfg.parent / "my-fcd.xml").exists() and (tmp_path / "default" / "fcd.csv").is_file()
+    assert main([*args, "--no-fcd", "--out", str(tmp_path / "no-fcd")]) == 0
+    assert "my-fcd.xml" not in capfd.readouterr().err
+    assert (cfg.parent / "my-fcd.xml").is_file()
