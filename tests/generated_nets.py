@@ -25,12 +25,20 @@ def write_sumocfg(d: Path, net: str, routes: str, end_s: float, additional: str 
     return cfg
 
 
+def netconvert_net(d: Path, name: str, nodes: str, edges: str, *options: str) -> Path:
+    """d/<name>.net.xml built by netconvert from these <node> and <edge> elements (and options);
+    returns its path."""
+    (d / f"{name}.nod.xml").write_text(f"<nodes>{nodes}</nodes>")
+    (d / f"{name}.edg.xml").write_text(f"<edges>{edges}</edges>")
+    subprocess.run([binary("netconvert"), "-n", f"{name}.nod.xml", "-e", f"{name}.edg.xml", "-o", f"{name}.net.xml", *options],
+                   cwd=d, check=True, capture_output=True)
+    return d / f"{name}.net.xml"
+
+
 def write_straight_road(d: Path, length_m: float = 2000.0, speed_mps: float = 30.0) -> Path:
     """d/r.net.xml: one single-lane edge AB of length_m at speed_mps (netconvert); returns its path."""
-    (d / "r.nod.xml").write_text(f'<nodes><node id="A" x="0" y="0"/><node id="B" x="{length_m:g}" y="0"/></nodes>')
-    (d / "r.edg.xml").write_text(f'<edges><edge id="AB" from="A" to="B" numLanes="1" speed="{speed_mps:g}"/></edges>')
-    subprocess.run([binary("netconvert"), "-n", "r.nod.xml", "-e", "r.edg.xml", "-o", "r.net.xml"], cwd=d, check=True, capture_output=True)
-    return d / "r.net.xml"
+    return netconvert_net(d, "r", f'<node id="A" x="0" y="0"/><node id="B" x="{length_m:g}" y="0"/>',
+                          f'<edge id="AB" from="A" to="B" numLanes="1" speed="{speed_mps:g}"/>')
 
 
 def write_onramp_highway(d: Path, flow_end_s: float) -> None:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from generated_nets import write_onramp_highway, write_sumocfg
+from generated_nets import netconvert_net, write_onramp_highway, write_sumocfg
 from sumo_attacks.run.runner import run_settings
 from sumo_attacks.sumo.fcd import iter_fcd
 
@@ -106,10 +106,8 @@ def test_blinding_still_causes_collisions_in_excess_of_the_truth_control(runs, r
 @pytest.fixture(scope="module")
 def straight_road(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("straight")
-    (d / "st.nod.xml").write_text('<nodes><node id="A" x="0" y="0"/><node id="B" x="1500" y="0"/></nodes>')
-    (d / "st.edg.xml").write_text('<edges><edge id="AB" from="A" to="B" numLanes="1" speed="30"/></edges>')
-    subprocess.run([_binary("netconvert"), "-n", "st.nod.xml", "-e", "st.edg.xml", "-o", "st.net.xml"],
-                   cwd=d, check=True, capture_output=True)
+    netconvert_net(d, "st", '<node id="A" x="0" y="0"/><node id="B" x="1500" y="0"/>',
+                   '<edge id="AB" from="A" to="B" numLanes="1" speed="30"/>')
     return d
 
 
@@ -154,12 +152,11 @@ def test_own_model_takeover_follows_plain_sumo_trajectories(car_following, strai
 def one_light(tmp_path_factory) -> Path:
     """A cross with a traffic light whose approach from the west is red from t = 0 to 60 s."""
     d = tmp_path_factory.mktemp("one_light")
-    (d / "x.nod.xml").write_text('<nodes><node id="W" x="-400" y="0"/><node id="C" x="0" y="0" type="traffic_light"/>'
-                                 '<node id="E" x="300" y="0"/><node id="N" x="0" y="300"/><node id="S" x="0" y="-300"/></nodes>')
-    (d / "x.edg.xml").write_text('<edges><edge id="WC" from="W" to="C" speed="16.67"/><edge id="CE" from="C" to="E" speed="16.67"/>'
-                                 '<edge id="NC" from="N" to="C" speed="16.67"/><edge id="CS" from="C" to="S" speed="16.67"/></edges>')
-    subprocess.run([_binary("netconvert"), "-n", "x.nod.xml", "-e", "x.edg.xml", "-o", "x.net.xml", "--no-turnarounds", "true"],
-                   cwd=d, check=True, capture_output=True)
+    netconvert_net(d, "x", '<node id="W" x="-400" y="0"/><node id="C" x="0" y="0" type="traffic_light"/>'
+                           '<node id="E" x="300" y="0"/><node id="N" x="0" y="300"/><node id="S" x="0" y="-300"/>',
+                   '<edge id="WC" from="W" to="C" speed="16.67"/><edge id="CE" from="C" to="E" speed="16.67"/>'
+                   '<edge id="NC" from="N" to="C" speed="16.67"/><edge id="CS" from="C" to="S" speed="16.67"/>',
+                   "--no-turnarounds", "true")
     from sumolib.net import readNet
 
     logic = readNet(str(d / "x.net.xml"), withPrograms=True).getTLS("C")

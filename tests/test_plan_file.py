@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import pytest
 
+from generated_nets import write_straight_road
 from sumo_attacks.cli import main
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.targets import TARGET_PARAM_KEY, parse_targets
@@ -107,12 +107,7 @@ def test_param_clause_parses_and_matches_true_values_only():
 
 @pytest.fixture
 def marked_road(tmp_path) -> Path:
-    from sumolib import checkBinary
-
-    (tmp_path / "r.nod.xml").write_text('<nodes><node id="A" x="0" y="0"/><node id="B" x="800" y="0"/></nodes>')
-    (tmp_path / "r.edg.xml").write_text('<edges><edge id="AB" from="A" to="B" numLanes="1" speed="20"/></edges>')
-    subprocess.run([checkBinary("netconvert"), "-n", "r.nod.xml", "-e", "r.edg.xml", "-o", "r.net.xml"], cwd=tmp_path,
-                   check=True, capture_output=True)
+    write_straight_road(tmp_path, length_m=800.0, speed_mps=20.0)
     (tmp_path / "r.rou.xml").write_text(
         f'<routes><vType id="plain" sigma="0"/><vType id="marked" sigma="0"><param key="{TARGET_PARAM_KEY}" value="true"/></vType>'
         '<route id="r" edges="AB"/>'

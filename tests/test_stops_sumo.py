@@ -11,13 +11,12 @@ road; under BA they also drove through the lane stop, to 582.7 m.
 
 from __future__ import annotations
 
-import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
 
-from generated_nets import binary, write_sumocfg
+from generated_nets import netconvert_net, write_sumocfg
 from sumo_attacks.cli import main
 
 pytestmark = pytest.mark.sumo
@@ -30,13 +29,10 @@ LANE_STOP_M = 10.0  # on BC, so close after B that the vehicles brake for it on 
 @pytest.fixture(scope="module")
 def road(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("stops")
-    (d / "s.nod.xml").write_text('<nodes><node id="A" x="0" y="0"/><node id="B" x="400" y="0"/><node id="C" x="1400" y="0"/>'
-                                 '<node id="D" x="400" y="400"/></nodes>')
-    (d / "s.edg.xml").write_text('<edges><edge id="AB" from="A" to="B" numLanes="1" speed="16.67"/>'
-                                 '<edge id="BC" from="B" to="C" numLanes="1" speed="16.67"/>'
-                                 '<edge id="BD" from="B" to="D" numLanes="1" speed="13.89"/></edges>')
-    subprocess.run([binary("netconvert"), "-n", "s.nod.xml", "-e", "s.edg.xml", "-o", "s.net.xml"], cwd=d, check=True,
-                   capture_output=True)
+    netconvert_net(d, "s", '<node id="A" x="0" y="0"/><node id="B" x="400" y="0"/><node id="C" x="1400" y="0"/>'
+                           '<node id="D" x="400" y="400"/>',
+                   '<edge id="AB" from="A" to="B" numLanes="1" speed="16.67"/><edge id="BC" from="B" to="C" numLanes="1" speed="16.67"/>'
+                   '<edge id="BD" from="B" to="D" numLanes="1" speed="13.89"/>')
     (d / "s.add.xml").write_text(
         f'<additional><busStop id="bs" lane="BC_0" startPos="{BUS_STOP_M[0]:g}" endPos="{BUS_STOP_M[1]:g}"/>'
         '<parkingArea id="pa" lane="BD_0" startPos="100" endPos="160" roadsideCapacity="3"/></additional>')

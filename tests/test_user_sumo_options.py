@@ -78,15 +78,23 @@ def test_attach_refuses_a_mesoscopic_simulation(road):
 
 
 @pytest.mark.sumo
-def test_a_users_own_fcd_output_is_named_when_replaced(road, tmp_path, capfd):
+def test_a_users_own_fcd_output_is_named_when_replaced(road, tmp_path):
+    import subprocess
+    import sys
+
     cfg, _ = road
     mine = cfg.parent / "with-fcd.sumocfg"
     mine.write_text(cfg.read_text().replace("</configuration>", '  <output><fcd-output value="my-fcd.xml"/></output>\n</configuration>'))
-    args = ["run", "--sumocfg", str(mine), "--attack", "ba", "--targets", "fraction:0.5", "--window", "10:60"]
-    assert main([*args, "--out", str(tmp_path / "default")]) == 0
-    said = [line for line in capfd.readouterr().err.splitlines() if "my-fcd.xml" in line]  # the run's process says it
+    args = [sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(mine), "--attack", "ba", "--targets", "fraction:0.5",
+            "--window", "10:60"]
+
+    def run(*extra: str) -> list[str]:  # a process of its own: what a person sees on stderr
+        proc = subprocess.run([*args, *extra], capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+        assert proc.returncode == 0, proc.stderr
+        return [line for line in proc.stderr.splitlines() if "my-fcd.xml" in line]
+
+    said = run("--out", str(tmp_path / "default"))
     assert len(said) == 1 and "--no-fcd keeps yours" in said[0]
     assert not (cfg.parent / "my-fcd.xml").exists() and (tmp_path / "default" / "fcd.csv").is_file()
-    assert main([*args, "--no-fcd", "--out", str(tmp_path / "no-fcd")]) == 0
-    assert "my-fcd.xml" not in capfd.readouterr().err
+    assert run("--no-fcd", "--out", str(tmp_path / "no-fcd")) == []
     assert (cfg.parent / "my-fcd.xml").is_file()
