@@ -8,9 +8,10 @@ that disables SUMO's safe-speed check (so SUMO does not quietly prevent the coll
 corrupted controller causes). When the window closes the vehicle is handed back to SUMO's own
 IDM with the default speed mode. Vehicles not targeted are never touched.
 With `follow_model="own"` (user networks) SUMO's own model of the vehicle takes the corrupted
-input instead of the IDM law, and `junction_rules` keep SUMO's red lights, lane ends, slower lanes
-and right of way (sumo/session.py: junction_limit; docs/porting.md has the measurements); safe
-speed is on while the command is no faster than SUMO's own safe speed for the true leader.
+input instead of the IDM law, and `junction_rules` keep SUMO's red lights, lane ends, slower lanes,
+right of way and stops (sumo/session.py: junction_limit; docs/porting.md has the measurements),
+and leave a vehicle parked off the road to SUMO; safe speed is on while the command is no faster
+than SUMO's own safe speed for the true leader.
 A step whose received (v, s, dv) is the truth (no forced speed, no mitigation acting) is not
 commanded at all with the own model: SUMO drives the vehicle as in plain SUMO, and a vehicle
 commanded before is handed back (`hand_back_truth`; off with --command-truth). So a taken-over

@@ -3,7 +3,7 @@
 The controller of a taken-over vehicle asks it for the speed the vehicle's own car-following
 model (its vType's: Krauss, IDM, ACC, CACC, ...) would drive next on the input the attack made
 it perceive (`follow_speed`), and for the speed SUMO's junction rules allow it (`junction_limit`:
-red lights, yielding links, lane ends, slower lanes ahead). docs/porting.md has what was
+red lights, yielding links, lane ends, slower lanes ahead, its next stop). docs/porting.md has what was
 measured behind each rule.
 """
 
@@ -211,7 +211,8 @@ class OwnModel:
                        commanded_mps: float | None = None) -> tuple[float | None, bool]:
         """(the highest speed SUMO's junction rules allow this vehicle next, or None when none binds;
         whether a junction foe is listed ahead). Red (and yellow, where stopping is comfortable)
-        lights and the end of a lane that does not continue give a stop speed, as SUMO computes it.
+        lights, the end of a lane that does not continue and the vehicle's next stop give a stop
+        speed, as SUMO computes it.
 
         Given the speed about to be commanded, the rules that cannot bind are not polled (the
         gate): every one of them (a light's stop line, a lane end, a slower lane, a yielding link,
@@ -219,7 +220,8 @@ class OwnModel:
         stop speeds are skipped when stopping short of that end (SUMO's own stop speed, which does
         not grow as the gap shrinks) still allows the command; the foes when the end is farther
         than JUNCTION_FOE_DISTANCE_M. The speed commanded is the same as without the gate
-        (tests/test_junction_gate_sumo.py)."""
+        (tests/test_junction_gate_sumo.py). The vehicle's next stop (`_next_stop_limit`) is
+        asked every time: it may lie on the current lane; beyond it, the same gate applies."""
         v = self._api.vehicle
         lane, pos_m = self._session.lane_and_position(vehicle_id)
         to_end_m = None if lane.startswith(":") else self._lane_length(lane) - pos_m
