@@ -1,12 +1,14 @@
-"""Options of a user's SUMO configuration the plug-in cannot honour are said, not passed over.
+"""Options of a user's SUMO configuration the plug-in honours or refuses, never passes over.
 
 A mesoscopic simulation (SUMO's --mesosim) is refused with a one-line error: its vehicles have no
 car-following model for an attack to corrupt (before: `run --sumocfg` failed inside SUMO's first
 step with exit code 1, after writing its output folder). The sumocfg's checks against the plan
-(this one, unknown target ids) run before the output folder is made. A sumocfg's own fcd-output,
-which SUMO replaces by the plug-in's (SUMO writes one), is named in a warning."""
+(this one, unknown target ids) run before the output folder is made. A sumocfg's own fcd-output is
+written where it asks, with the attributes the metrics read added (SUMO writes one FCD output)."""
 
 from __future__ import annotations
+
+import json
 
 import pytest
 
@@ -29,6 +31,14 @@ def test_where_an_option_is_switched_on():
     assert switched_on({"mesosim": "true"}, ["--mesosim", "false"], "mesosim") is None  # after `--` wins, as in SUMO
     assert switched_on({"mesosim": "false"}, ["--mesosim-only"], "mesosim") is None
     assert switched_on({}, [], "mesosim") is None
+
+
+def test_the_users_fcd_options_are_taken_out_once_merged():
+    from sumo_attacks.run.sources import _without_options
+
+    args = ["--end", "60", "--fcd-output", "a.xml", "--fcd-output.attributes=x,y", "--fcd-output.geo", "true", "--seed", "1"]
+    assert _without_options(args, ("fcd-output", "fcd-output.attributes")) == ["--end", "60", "--fcd-output.geo", "true",
+                                                                               "--seed", "1"]
 
 
 @pytest.fixture
@@ -78,23 +88,37 @@ def test_attach_refuses_a_mesoscopic_simulation(road):
 
 
 @pytest.mark.sumo
-def test_a_users_own_fcd_output_is_named_when_replaced(road, tmp_path):
+def test_a_users_own_fcd_output_is_written_with_the_attributes_the_metrics_read(road, tmp_path):
     import subprocess
     import sys
+    import xml.etree.ElementTree as ET
 
     cfg, _ = road
     mine = cfg.parent / "with-fcd.sumocfg"
     mine.write_text(cfg.read_text().replace("</configuration>", '  <output><fcd-output value="my-fcd.xml"/></output>\n</configuration>'))
-    args = [sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(mine), "--attack", "ba", "--targets", "fraction:0.5",
-            "--window", "10:60"]
+    mine_fcd = cfg.parent / "my-fcd.xml"
 
-    def run(*extra: str) -> list[str]:  # a process of its own: what a person sees on stderr
-        proc = subprocess.run([*args, *extra], capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    def run(config, out, *extra: str) -> list[str]:  # a process of its own: what a person sees on stderr
+        proc = subprocess.run([sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(config), "--attack", "ba",
+                               "--targets", "fraction:0.5", "--window", "10:60", "--seed", "3", "--out", str(out), *extra],
+                              capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
         assert proc.returncode == 0, proc.stderr
-        return [line for line in proc.stderr.splitlines() if "my-fcd.xml" in line]
+        return [line for line in proc.stderr.splitlines() if "FCD output" in line]
 
-    said = run("--out", str(tmp_path / "default"))
-    assert len(said) == 1 and "--no-fcd keeps yours" in said[0]
-    assert not (cfg.parent / "my-fcd.xml").exists() and (tmp_path / "default" / "fcd.csv").is_file()
-    assert run("--no-fcd", "--out", str(tmp_path / "no-fcd")) == []
-    assert (cfg.parent / "my-fcd.xml").is_file()
+    assert run(cfg, tmp_path / "plain") == []
+    assert run(mine, tmp_path / "theirs") == []
+    # their file, where they asked for it, with SUMO's default attributes and the ones the metrics read
+    vehicle = next(ET.parse(mine_fcd).getroot().iter("vehicle"))
+    assert {"x", "y", "angle", "slope", "leaderGap", "leaderSpeed"} <= set(vehicle.attrib)
+    assert not (tmp_path / "theirs" / "fcd.csv").exists()
+    assert (tmp_path / "theirs" / "metrics.csv").read_text() == (tmp_path / "plain" / "metrics.csv").read_text()
+    assert json.loads((tmp_path / "theirs" / "run.json").read_text())["users_fcd"] == str(mine_fcd)
+    # their own attribute list after `--`, and a CSV
+    run(cfg, tmp_path / "csv", "--", "--fcd-output", str(tmp_path / "mine.csv"), "--fcd-output.attributes", "x,speed")
+    header = (tmp_path / "mine.csv").read_text().splitlines()[0].split(";")
+    assert "vehicle_x" in header and "vehicle_leaderGap" in header and "vehicle_y" not in header
+    assert (tmp_path / "csv" / "metrics.csv").read_text() == (tmp_path / "plain" / "metrics.csv").read_text()
+    # thinned to the attacked vehicles, theirs would lose the rest: the plug-in's replaces it, and says so
+    mine_fcd.unlink()
+    said = run(mine, tmp_path / "attacked", "--fcd-scope", "attacked")
+    assert len(said) == 1 and "my-fcd.xml" in said[0] and "--no-fcd keeps yours" in said[0] and not mine_fcd.exists()

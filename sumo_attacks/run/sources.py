@@ -233,13 +233,24 @@ class SumocfgSource:
                 self.fcd_scope = "all"
 
         self.fcd_name = fcd_name(config)
-        theirs = _extra_option(extra, "fcd-output") or cfg.options.get("fcd-output")
-        if self.fcd_scope != "none" and theirs:
-            # SUMO writes one FCD output: the plug-in's, given after the file's, is the one it writes
-            log.warning("%s asks SUMO for an FCD output (%s), which this run replaces by its own (fcd.csv of the "
-                        "run folder: the leader attributes the metrics read); --no-fcd keeps yours (and writes no metrics)",
-                        config.sumocfg, theirs)
-        if self.fcd_scope != "none":
+        self.fcd_path = work / self.fcd_name
+        self.users_fcd = None
+        theirs = _users_fcd(cfg, extra) if self.fcd_scope != "none" else None
+        if theirs is not None and self.fcd_scope == "all" and not theirs[0].name.endswith(".parquet"):
+            # SUMO writes one FCD output: the user's, with the attributes the metrics read added to theirs
+            path, attributes = theirs
+            wanted = attributes + tuple(a for a in FCD_ATTRIBUTES if a not in attributes)
+            args += fcd_options(path, config.plan.lookahead_m, attributes=wanted)
+            extra = _without_options(extra, ("fcd-output", "fcd-output.attributes"))  # given once, above
+            self.fcd_path = self.users_fcd = path
+        elif theirs is not None:
+            # --fcd-scope attacked would thin the user's FCD to the attacked vehicles; SUMO 1.28's Parquet
+            # FCD refuses the leader attributes: the plug-in's FCD replaces theirs
+            log.warning("%s asks SUMO for an FCD output (%s), which this run replaces by its own (%s of the run "
+                        "folder: %s); --no-fcd keeps yours (and writes no metrics)", config.sumocfg, theirs[0],
+                        self.fcd_name, "--fcd-scope attacked" if self.fcd_scope == "attacked"
+                        else "SUMO's Parquet FCD refuses the leader attributes the metrics read")
+        if self.fcd_scope != "none" and self.users_fcd is None:
             args += fcd_options(work / self.fcd_name, config.plan.lookahead_m)
             if self.fcd_scope == "attacked":
                 # SUMO-native filtering: only the named vehicles carry the fcd device (each row also
@@ -259,7 +270,7 @@ class SumocfgSource:
                 return True
             return session.expected_vehicles() <= 0 and t > begin  # all have left and none is to come, as sumo ends
 
-        outcome = outcome_observers(config, fcd_file=work / self.fcd_name if self.fcd_scope != "none" else None,
+        outcome = outcome_observers(config, fcd_file=self.fcd_path if self.fcd_scope != "none" else None,
                                     collisions_file=collision_file)
         return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file, observers=outcome,
                         engine_options={"delta_of": cfg.delta_of,
@@ -276,10 +287,11 @@ class SumocfgSource:
         if self.fcd_scope != "none":
             # over the targeted vehicles (the spec's draw, the same with and without an attack, so an
             # attacked run and its baseline compare like with like); `attacked` is a subset of them
-            all_metrics, targeted = metrics_groups(work / self.fcd_name, phases, targeted_ids, first, self.fcd_scope == "all")
+            all_metrics, targeted = metrics_groups(self.fcd_path, phases, targeted_ids, first, self.fcd_scope == "all")
             rows = [dict(m.row(), group="targeted", vehicles=m.vehicles) for m in targeted]
             rows += [dict(m.row(), group="all", vehicles=m.vehicles) for m in all_metrics]
-        return Measured(all_metrics, targeted, tuple(engine.attacked), metrics_rows=rows, fcd_file=kept_fcd(self.config, work))
+        kept = kept_fcd(self.config, work) if self.users_fcd is None else None  # the user's FCD stays where they asked for it
+        return Measured(all_metrics, targeted, tuple(engine.attacked), metrics_rows=rows, fcd_file=kept)
 
     def describe(self, engine, prepared: Prepared, step_length_s: float, last_time_s: float) -> dict:
         config = self.config
@@ -297,9 +309,40 @@ class SumocfgSource:
             "attacked": engine.attacked,
             "windows_s": [list(w) for w in config.plan.windows_s],
             "fcd_scope": self.fcd_scope,
+            "users_fcd": str(self.users_fcd) if self.users_fcd is not None else None,
             "fcd_radius_m": config.fcd_radius_m if self.fcd_scope == "attacked" else None,
             "lookahead_m": config.plan.lookahead_m,
         }
+
+
+#: the attributes SUMO writes in an FCD output when `fcd-output.attributes` names none (SUMO 1.28, measured)
+SUMO_DEFAULT_FCD_ATTRIBUTES = ("x", "y", "angle", "type", "speed", "pos", "lane", "slope")
+
+
+def _users_fcd(cfg, extra: Sequence[str]) -> tuple[Path, tuple[str, ...]] | None:
+    """(the FCD output the user's configuration asks SUMO for, its attributes), None when it asks for
+    none. An option after `--` wins over the file's, and its path is read from the working folder,
+    the file's from the file's folder, as SUMO reads them."""
+    given = _extra_option(extra, "fcd-output")
+    path = Path.cwd() / given if given else cfg.output_path("fcd-output")
+    if path is None:
+        return None
+    text = _extra_option(extra, "fcd-output.attributes") or cfg.options.get("fcd-output.attributes") or ""
+    named = tuple(a for a in text.replace(" ", ",").split(",") if a)
+    return Path(path), named or SUMO_DEFAULT_FCD_ATTRIBUTES
+
+
+def _without_options(args: Sequence[str], names: Sequence[str]) -> list[str]:
+    """args without `--NAME VALUE` and `--NAME=VALUE` of these names."""
+    out, skip = [], False
+    for a in args:
+        if skip:
+            skip = False
+        elif a in {f"--{n}" for n in names}:
+            skip = True
+        elif not any(a.startswith(f"--{n}=") for n in names):
+            out.append(a)
+    return out
 
 
 def _extra_option(args: Sequence[str], name: str) -> str | None:
