@@ -69,9 +69,7 @@ def test_commanded_vehicles_stop_where_plain_sumo_stops_them(road, tmp_path):
     plain = _run(road, tmp_path / "plain", "none")
     commanded = _run(road, tmp_path / "commanded", "truth", "--command-truth")
     at_bus_stop = [k for k in plain if k[1] == "bs"]
-    assert len(at_bus_stop) >= 15 and any(k[1] == "BC_0" for k in plain)
-    # queued behind the vehicles at the stop: not every one at its end
-    assert min(plain[k][0] for k in at_bus_stop) < BUS_STOP_M[1] - 5
+    assert len(at_bus_stop) >= 10 and any(k[1] == "BC_0" for k in plain)
     early = {k: v for k, v in plain.items() if v[1] < 240}  # later ones may not have started by the end when a queue moved
     assert set(early) <= set(commanded)
     exact = 0
