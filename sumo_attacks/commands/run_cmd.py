@@ -38,7 +38,8 @@ def register(sub) -> None:
                    help="(--sumocfg) a plan file: attack, params, targets, windows, follow model, outputs (docs/porting.md); options given here win")
     p.add_argument("--intermittent", metavar="ON:PERIOD", help="(--sumocfg) on for ON s at the start of every PERIOD s within --window")
     p.add_argument("--random-onset", metavar="DURATION", help="(--sumocfg) one DURATION s window at a seeded random start within --window")
-    p.add_argument("--no-fcd", action="store_true", help="(--sumocfg) write no FCD (and no metrics.csv): fastest")
+    p.add_argument("--no-fcd", action="store_true", help="(--sumocfg) write no FCD of the plug-in's (and no metrics.csv): fastest; "
+                   "an fcd-output of your own .sumocfg is then written as you configured it")
     p.add_argument("--fcd-scope", choices=("all", "attacked"),
                    help="(--sumocfg) FCD of all vehicles, or of the targeted ones only (see --fcd-radius)")
     p.add_argument("--fcd-radius", type=float, metavar="M",
