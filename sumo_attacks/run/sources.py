@@ -207,7 +207,7 @@ class SumocfgSource:
         check_within(plan.schedule, cfg.begin_s, cfg.end_s, end_source)
 
     def prepare(self, work: Path) -> Prepared:
-        self.check()
+        """SUMO's options and the observers of the run (runner.run has called check() already)."""
         cfg, config = self.cfg, self.config
         extra = list(config.sumo_args)
         user_collisions = _extra_option(extra, "collision-output")
