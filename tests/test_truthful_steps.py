@@ -47,9 +47,10 @@ class _Session(OneCarSession):
         super().__init__(0.0, DT_S)
         self.calls: list[tuple] = []
         self.tracked: list[float] = []  # the steps its junction approach was followed in
+        self.gap_m = 20.0  # to the leader: its follow speed binds below 80 m, 40 m once doubled
 
     def perceive(self, vid, vehicles_ahead, lookahead_m):
-        return Perception(self.time_s, (VehicleState("0", 10.0, 20.0, 5.0), VehicleState("1", 8.0, math.inf, 5.0)))
+        return Perception(self.time_s, (VehicleState("0", 10.0, self.gap_m, 5.0), VehicleState("1", 8.0, math.inf, 5.0)))
 
     def follow_speed(self, vid, speed, gap, leader_speed, leader_id, dt):
         return min(speed + 2.6 * dt, leader_speed + 0.1 * gap)
@@ -83,7 +84,8 @@ class _Session(OneCarSession):
         self.tracked.append(self.time_s)
 
 
-def _drive(attack: Attack, steps: int, parked_s: tuple[float, ...] = (), **controller_args):
+def _drive(attack: Attack, steps: int, parked_s: tuple[float, ...] = (), gap_m: dict[float, float] | None = None,
+           **controller_args):
     session = _Session()
     session.parked_s = parked_s
     seen = []
@@ -93,6 +95,7 @@ def _drive(attack: Attack, steps: int, parked_s: tuple[float, ...] = (), **contr
     controller.add_command_hook(lambda vid, truth, received, accel: seen.append((truth.time_s, received.gap_m, accel)))
     for k in range(steps + 2):  # two steps after the window: handed back at its end
         session.time_s = k * DT_S
+        session.gap_m = (gap_m or {}).get(session.time_s, 20.0)
         controller.after_step(session)
     return session, controller, seen
 
@@ -117,6 +120,25 @@ def test_a_corrupted_step_is_commanded_and_the_next_truthful_one_handed_back():
     ]
     assert controller.commands == 3 and controller.truthful_steps == 3
     assert [gap for _, gap, _ in seen] == [20.0, 20.0, 40.0, 40.0, 20.0, 40.0]
+
+
+def test_a_corruption_the_model_drives_as_the_truth_is_not_commanded():
+    # the gap is doubled in every step; the leader is 100 m ahead at 0.5 and 1.0 s, where neither the true nor the
+    # doubled gap binds its follow speed (it accelerates freely either way), and 20 m ahead otherwise
+    session, controller, seen = _drive(_Sometimes(corrupted_s=tuple(k * DT_S for k in range(5))), 5, gap_m={0.5: 100.0, 1.0: 100.0})
+    assert [c[:2] for c in session.calls] == [
+        (0.0, "mode"), (0.0, "speed"),
+        (0.5, "release"),  # unaffected: SUMO drives it, as in plain SUMO
+        (1.5, "mode"), (1.5, "speed"), (2.0, "speed"),  # binding again: commanded
+        (2.5, "release"),
+    ]
+    assert controller.commands == 3 and controller.unaffected_steps == 2 and controller.truthful_steps == 0
+    assert [(t, gap) for t, gap, _ in seen] == [(0.0, 40.0), (0.5, 200.0), (1.0, 200.0), (1.5, 40.0), (2.0, 40.0)]  # as received
+    assert [math.isnan(accel) for _, _, accel in seen] == [False, True, True, False, False]  # SUMO's own accel in 0.5, 1.0
+    assert session.tracked == [0.5, 1.0]  # its junction approach followed in the steps SUMO drove
+    # --command-truth commands these steps too
+    session, controller, _ = _drive(_Sometimes(corrupted_s=(0.0, 0.5)), 2, gap_m={0.0: 100.0, 0.5: 100.0}, hand_back_truth=False)
+    assert controller.commands == 2 and controller.unaffected_steps == 0
 
 
 def test_a_parked_car_is_sumos():

@@ -180,13 +180,16 @@ def main(o: argparse.Namespace) -> int:
     for label, ratios in (("plug-in default / bare sumo with FCD", cpu_default), ("plug-in --no-fcd / bare sumo without FCD", cpu_nofcd)):
         print(f"| the same in CPU time (user + system): {label} | `{here}` | "
               f"{statistics.median(ratios):.3f}x median of pairs ({', '.join(f'{x:.3f}' for x in ratios)}) |")
-    commands = {k: json.loads((folder / k / "run.json").read_text()).get("commands") for k in ("out-nofcd", "out-truth")}
+    records = {k: json.loads((folder / k / "run.json").read_text()) for k in ("out-nofcd", "out-truth")}
+    commands = {k: r.get("commands") for k, r in records.items()}
+    unaffected = records["out-nofcd"].get("unaffected_steps", 0)
     truth_s, none_s = statistics.median(walls["plug-in --attack truth --command-truth --no-fcd"]), statistics.median(walls["floor: plug-in --attack none --no-fcd"])
     for name, ratios in ratio_floors.items():
         print(f"| {name} / bare sumo without FCD | `{here}` | {statistics.median(ratios):.3f}x median of pairs "
               f"({', '.join(f'{x:.3f}' for x in ratios)}) |")
     if commands["out-truth"]:
-        print(f"| commands (run.json): {o.attack} {commands['out-nofcd']}, truth {commands['out-truth']}; the plug-in's cost per command, "
+        print(f"| commands (run.json): {o.attack} {commands['out-nofcd']} (and {unaffected} unaffected steps, SUMO's own), "
+              f"truth {commands['out-truth']}; the plug-in's cost per command, "
               f"(truth - none) / truth's commands | `{here}` | {(truth_s - none_s) / commands['out-truth'] * 1e6:.0f} us (medians) |")
     if rss:
         a, b = rss[o.end], rss[o.long_end]

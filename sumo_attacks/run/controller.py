@@ -14,8 +14,11 @@ and leave a vehicle parked off the road to SUMO; safe speed is on while the comm
 than SUMO's own safe speed for the true leader.
 A step whose received (v, s, dv) is the truth (no forced speed, no mitigation acting) is not
 commanded at all with the own model: SUMO drives the vehicle as in plain SUMO, and a vehicle
-commanded before is handed back (`hand_back_truth`; off with --command-truth). So a taken-over
-vehicle differs from plain SUMO only in the steps the attack corrupts.
+commanded before is handed back (`hand_back_truth`; off with --command-truth). So is a corrupted
+step whose input the model drives as the truth (its follow speed for the received input equals the
+one for the true input, e.g. BA's phantom too far ahead to bind): the corruption changes nothing
+the model would drive, so SUMO drives it (`unaffected_steps`). So a taken-over vehicle differs from
+plain SUMO only in the steps the attack's corruption changes.
 
 Latency: the controller runs after SUMO's step to time t and commands the speed SUMO applies
 over the step t -> t + dt. SUMO's own IDM works the same way (the speed of the next step is
@@ -104,6 +107,8 @@ class AttackController:
     _xi_mps2: dict[str, float] = field(default_factory=dict, init=False)  # vehicle id -> its xi
     _commanded: set[str] = field(default_factory=set, init=False)  # under setSpeed since its last truthful step
     truthful_steps: int = field(default=0, init=False)  # steps handed to SUMO: the attack passed the truth
+    # steps handed to SUMO: the corrupted input gave the own model's speed for the truth (follow model "own")
+    unaffected_steps: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
         self._targets = set(self.targets)
@@ -171,9 +176,6 @@ class AttackController:
               and _is_truth(perceived, now)):
             self._truthful_step(vid, now, received, session)
             return
-        if vid not in self._commanded:
-            session.take_over(vid, self.speed_mode)
-            self._commanded.add(vid)
         if perceived.forced_speed_mps is not None:
             accel = (perceived.forced_speed_mps - now.speed_mps) / dt
             speed = max(0.0, perceived.forced_speed_mps)
@@ -203,6 +205,11 @@ class AttackController:
                 safe = speed
             else:  # SUMO's own follow speed for the true leader
                 safe = max(floor, session.follow_speed(vid, own_v, own_gap, leader_v, leader, dt))
+                if self.hand_back_truth and speed == safe:
+                    # the corrupted input leaves the model's speed as the truth's (e.g. a hidden leader
+                    # too far to bind): SUMO drives the step, as in plain SUMO
+                    self._truthful_step(vid, now, received, session, unaffected=True)
+                    return
         else:
             params = self._params.get(vid)
             if params is None:
@@ -219,6 +226,9 @@ class AttackController:
             raw = idm_acceleration_mps2(params, perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps)
             accel = clamp(raw, -xi, params.accel_mps2)
             speed = max(0.0, now.speed_mps + accel * dt)
+        if vid not in self._commanded:
+            session.take_over(vid, self.speed_mode)
+            self._commanded.add(vid)
         if self.junction_rules:
             limit, foe = session.junction_limit(vid, now.speed_mps, dt, commanded_mps=speed)
             own = safe is not None
@@ -256,12 +266,16 @@ class AttackController:
         if self.on_command is not None:
             self.on_command(vid, now, received, accel)
 
-    def _truthful_step(self, vid: str, now: Perception, received: Perceived, session) -> None:
-        """The attack passed the truth: SUMO drives the vehicle in this step, as in plain SUMO."""
+    def _truthful_step(self, vid: str, now: Perception, received: Perceived, session, unaffected: bool = False) -> None:
+        """The attack passed the truth, or (unaffected) an input SUMO's model drives as the truth: SUMO
+        drives the vehicle in this step, as in plain SUMO."""
         self._hand_back(vid, session)
         if self.junction_rules:
             session.track_approach(vid)  # how it enters a junction, for a corrupted step inside it
-        self.truthful_steps += 1
+        if unaffected:
+            self.unaffected_steps += 1
+        else:
+            self.truthful_steps += 1
         self._notify(vid, now, received, math.nan)
 
     def _hand_back(self, vid: str, session) -> None:
