@@ -4,7 +4,9 @@ A mesoscopic simulation (SUMO's --mesosim) is refused with a one-line error: its
 car-following model for an attack to corrupt (before: `run --sumocfg` failed inside SUMO's first
 step with exit code 1, after writing its output folder). The sumocfg's checks against the plan
 (this one, unknown target ids) run before the output folder is made. A sumocfg's own fcd-output is
-written where it asks, with the attributes the metrics read added (SUMO writes one FCD output)."""
+written where it asks, with the attributes the metrics read added (SUMO writes one FCD output).
+Options that thin SUMO's FCD (a recording period, begin, probability, named vehicles, filters) are
+said in a warning: the metrics are computed from that FCD."""
 
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ import pytest
 
 from generated_nets import write_straight_road, write_sumocfg
 from sumo_attacks.cli import main
-from sumo_attacks.sumo.options import is_true, switched_on
+from sumo_attacks.sumo.options import fcd_thinning, is_true, switched_on
 
 
 @pytest.mark.parametrize("text, on", [("true", True), ("TRUE", True), ("1", True), ("on", True), ("yes", True), ("x", True),
@@ -39,6 +41,24 @@ def test_the_users_fcd_options_are_taken_out_once_merged():
     args = ["--end", "60", "--fcd-output", "a.xml", "--fcd-output.attributes=x,y", "--fcd-output.geo", "true", "--seed", "1"]
     assert _without_options(args, ("fcd-output", "fcd-output.attributes")) == ["--end", "60", "--fcd-output.geo", "true",
                                                                                "--seed", "1"]
+
+
+def test_the_options_that_thin_the_fcd():
+    assert fcd_thinning({"device.fcd.period": "5"}, [], 0.0, 0.5) == [("device.fcd.period", "5")]
+    assert fcd_thinning({"device.fcd.period": "0.5"}, [], 0.0, 0.5) == []  # every step
+    assert fcd_thinning({"device.fcd.period": "0"}, [], 0.0, 0.5) == []  # SUMO's default: every step
+    assert fcd_thinning({"device.fcd.period": "5"}, ["--device.fcd.period", "0"], 0.0, 0.5) == []  # `--` wins
+    assert fcd_thinning({}, ["--device.fcd.period", "1"], 0.0, 0.5, ) == [("device.fcd.period", "1")]
+    assert fcd_thinning({}, ["--step-length", "1", "--device.fcd.period", "1"], 0.0, 0.5) == []
+    assert fcd_thinning({"device.fcd.begin": "1:00"}, [], 0.0, 1.0) == [("device.fcd.begin", "1:00")]  # 60 s
+    assert fcd_thinning({"device.fcd.begin": "60"}, [], 60.0, 1.0) == []  # from the simulation's begin
+    assert fcd_thinning({}, ["--device.fcd.probability=0.3"], 0.0, 1.0) == [("device.fcd.probability", "0.3")]
+    assert fcd_thinning({"device.fcd.probability": "1"}, [], 0.0, 1.0) == []
+    assert fcd_thinning({"device.fcd.explicit": "a,b"}, [], 0.0, 1.0) == [("device.fcd.explicit", "a,b")]
+    assert fcd_thinning({"device.fcd.explicit": "a,b"}, [], 0.0, 1.0, own_explicit=True) == []  # --fcd-scope attacked's
+    assert fcd_thinning({"fcd-output.filter-edges.input-file": "e.txt"}, [], 0.0, 1.0) == [
+        ("fcd-output.filter-edges.input-file", "e.txt")]
+    assert fcd_thinning({"end": "100"}, ["--seed", "3"], 0.0, 1.0) == []
 
 
 @pytest.fixture
@@ -122,3 +142,27 @@ def test_a_users_own_fcd_output_is_written_with_the_attributes_the_metrics_read(
     mine_fcd.unlink()
     said = run(mine, tmp_path / "attacked", "--fcd-scope", "attacked")
     assert len(said) == 1 and "my-fcd.xml" in said[0] and "--no-fcd keeps yours" in said[0] and not mine_fcd.exists()
+
+
+@pytest.mark.sumo
+def test_a_thinned_fcd_is_said(road, tmp_path):
+    import subprocess
+    import sys
+
+    cfg, _ = road
+    thin = cfg.parent / "thin.sumocfg"
+    thin.write_text(cfg.read_text().replace("</configuration>", '  <output><device.fcd.period value="5"/></output>\n</configuration>'))
+
+    def said(config, out, *extra: str) -> list[str]:
+        proc = subprocess.run([sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(config), "--attack", "ba",
+                               "--targets", "fraction:0.5", "--window", "10:60", "--seed", "3", "--out", str(out), *extra],
+                              capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+        assert proc.returncode == 0, proc.stderr
+        return [line for line in proc.stderr.splitlines() if "thins the FCD" in line]
+
+    assert said(cfg, tmp_path / "plain") == []
+    (line,) = said(thin, tmp_path / "thin")
+    assert "thin.sumocfg: device.fcd.period 5" in line and "metrics" in line
+    rows = (tmp_path / "thin" / "fcd.csv").read_text().splitlines()[1:]
+    assert rows and {float(r.split(";")[0]) % 5 for r in rows} == {0.0}  # SUMO wrote every 5 s only, as said
+    assert said(thin, tmp_path / "every", "--", "--device.fcd.period", "0") == []
