@@ -11,6 +11,11 @@ own steps (without the plug-in) and the commands of each run.
     python tools/bench_commands.py [--end 300] [--folder DIR]
     python tools/bench_commands.py --one truth --plain   # one run, no timers: for callgrind
 
+The runs command every step of a window (`--command-truth`), the truth's too: the command path's
+cost. A fourth run, "ba as run", is BA as `run` runs it, where the steps its corruption leaves as
+the truth's are SUMO's own (docs/porting.md): its commands, its unaffected steps and the plug-in's
+whole steps.
+
 Each part is timed by a wrapper (time.perf_counter), which adds about 0.3 us to every call it
 times: read the parts as shares. For a comparison of two versions of the code, count instructions
 instead, which other load on the machine does not change:
@@ -47,6 +52,7 @@ def get_options(args=None) -> argparse.Namespace:
     p.add_argument("--folder", type=Path, help="work folder (default: a temporary one, removed at the end)")
     p.add_argument("--one", choices=ATTACKS, help="run this attack only, in this process, and print its figures as JSON")
     p.add_argument("--plain", action="store_true", help="with --one: no timers (for an instruction count)")
+    p.add_argument("--as-run", action="store_true", help="with --one: without --command-truth (the unaffected steps SUMO's)")
     return p.parse_args(args)
 
 
@@ -60,7 +66,7 @@ def _timed(totals: dict, key: str, fn):
     return call
 
 
-def one(attack: str, cfg: Path, out: Path, end_s: float, plain: bool) -> dict:
+def one(attack: str, cfg: Path, out: Path, end_s: float, plain: bool, as_run: bool = False) -> dict:
     import importlib
 
     import libsumo
@@ -75,13 +81,14 @@ def one(attack: str, cfg: Path, out: Path, end_s: float, plain: bool) -> dict:
         libsumo._libsumo_step = _timed(totals, "sumo_step", libsumo._libsumo_step)  # SUMO's step, before the listeners
     settings = {"sumocfg": str(cfg), "attack": attack, "targets": "fraction:0.05", "window": f"{end_s / 10:g}:{end_s * 0.9:g}",
                 "seed": 1, "no_fcd": True, "sumo_args": ["--end", f"{end_s:g}"],
-                "command_truth": True}  # the truth's steps commanded too (not handed to SUMO): the command path's cost
+                "command_truth": not as_run}  # the truth's steps commanded too (not handed to SUMO): the command path's cost
     shutil.rmtree(out, ignore_errors=True)
     t = time.perf_counter()
     run_settings(settings, out)
     wall = time.perf_counter() - t
-    commands = json.loads((out / "run.json").read_text()).get("commands") or 0
-    return {"attack": attack, "wall_s": wall, "commands": commands, "totals_s": totals}
+    record = json.loads((out / "run.json").read_text())
+    return {"attack": attack, "wall_s": wall, "commands": record.get("commands") or 0,
+            "unaffected": record.get("unaffected_steps") or 0, "totals_s": totals}
 
 
 def main(o: argparse.Namespace) -> int:
@@ -93,15 +100,16 @@ def main(o: argparse.Namespace) -> int:
 
         build(folder, perf_options(["--end", f"{o.end:g}", "--long-end", "0"]))
     if o.one:
-        print(json.dumps(one(o.one, cfg, folder / f"out-{o.one}", o.end, o.plain)))
+        print(json.dumps(one(o.one, cfg, folder / f"out-{o.one}{'-as-run' if o.as_run else ''}", o.end, o.plain, o.as_run)))
         return 0
     runs = {}
-    for attack in ATTACKS:
-        proc = subprocess.run([sys.executable, __file__, "--one", attack, "--end", f"{o.end:g}", "--folder", str(folder)],
+    for attack, extra in [(a, []) for a in ATTACKS] + [("ba", ["--as-run"])]:
+        proc = subprocess.run([sys.executable, __file__, "--one", attack, "--end", f"{o.end:g}", "--folder", str(folder), *extra],
                               capture_output=True, text=True)
         if proc.returncode != 0:
             raise SystemExit(f"the {attack} run failed:\n{proc.stderr[-2000:]}")
-        runs[attack] = json.loads(proc.stdout.strip().splitlines()[-1])
+        runs[attack + (" as run" if extra else "")] = json.loads(proc.stdout.strip().splitlines()[-1])
+    as_run = runs.pop("ba as run")
     here = " ".join(["python tools/bench_commands.py", *sys.argv[1:]])
     print(f"network: bench_perf.py's grid, {o.end:g} s, `run --sumocfg ... --targets fraction:0.05 --no-fcd`; "
           "commands: " + ", ".join(f"{a} {r['commands']}" for a, r in runs.items()))
@@ -118,6 +126,12 @@ def main(o: argparse.Namespace) -> int:
     sumo_only = [runs[a]["totals_s"].get("sumo_step", 0.0) for a in ATTACKS]
     print(f"| SUMO's own steps (without the plug-in) | `{here}` | " + " | ".join(f"{s:.2f}" for s in sumo_only) + " |")
     print(f"| the plug-in's steps | `{here}` | " + " | ".join(f"{runs[a]['totals_s'].get('step', 0.0):.2f}" for a in ATTACKS) + " |")
+    print()
+    print("| BA as `run` runs it (without --command-truth) | command | measured |")
+    print("| --- | --- | --- |")
+    print(f"| commands, unaffected steps, the plug-in's steps, SUMO's own steps, wall | `{here}` | {as_run['commands']} commands, {as_run['unaffected']} unaffected "
+          f"steps (SUMO's own); the plug-in's steps {as_run['totals_s'].get('step', 0.0):.2f} s, SUMO's own steps "
+          f"{as_run['totals_s'].get('sumo_step', 0.0):.2f} s, wall {as_run['wall_s']:.2f} s |")
     if o.folder is None:
         shutil.rmtree(folder, ignore_errors=True)
     return 0

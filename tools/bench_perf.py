@@ -116,6 +116,7 @@ def main(o: argparse.Namespace) -> int:
     from sumo_attacks.run.sources import COLLISION_OPTIONS, fcd_options
     from sumo_attacks.sumo.sumocfg import read_sumocfg
 
+    load_before = os.getloadavg()[0]
     folder = o.folder or Path(tempfile.mkdtemp(prefix="bench-perf-"))
     cfg = build(folder, o)
     n_vehicles = sum(1 for v in read_sumocfg(cfg).known_ids.vehicles)
@@ -166,7 +167,7 @@ def main(o: argparse.Namespace) -> int:
     here = " ".join(["python tools/bench_perf.py", *sys.argv[1:]])
     print(f"network: {o.grid}x{o.grid} grid, {n_vehicles} vehicles in the routes ({o.period:g} s period: about "
           f"{o.end / o.period:.0f} depart in {o.end:g} s), {o.end:g} s at "
-          f"{o.step_length:g} s steps; {o.attack} on {o.fraction:.0%}; {o.repeat} paired repeats; load before: {os.getloadavg()[0]:.2f}")
+          f"{o.step_length:g} s steps; {o.attack} on {o.fraction:.0%}; {o.repeat} paired repeats; load average before: {load_before:.2f}, after: {os.getloadavg()[0]:.2f}")
     print()
     print("| what | command | measured |")
     print("| --- | --- | --- |")
