@@ -61,6 +61,19 @@ def test_the_options_that_thin_the_fcd():
     assert fcd_thinning({"end": "100"}, ["--seed", "3"], 0.0, 1.0) == []
 
 
+def _warnings(config, out, about: str, *extra: str) -> list[str]:
+    """The stderr lines holding `about` of a BA run of this config, in a process of its own (what a person
+    sees on stderr)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(config), "--attack", "ba",
+                           "--targets", "fraction:0.5", "--window", "10:60", "--seed", "3", "--out", str(out), *extra],
+                          capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stderr
+    return [line for line in proc.stderr.splitlines() if about in line]
+
+
 @pytest.fixture
 def road(tmp_path):
     write_straight_road(tmp_path, length_m=1000.0)
@@ -109,8 +122,6 @@ def test_attach_refuses_a_mesoscopic_simulation(road):
 
 @pytest.mark.sumo
 def test_a_users_own_fcd_output_is_written_with_the_attributes_the_metrics_read(road, tmp_path):
-    import subprocess
-    import sys
     import xml.etree.ElementTree as ET
 
     cfg, _ = road
@@ -118,12 +129,8 @@ def test_a_users_own_fcd_output_is_written_with_the_attributes_the_metrics_read(
     mine.write_text(cfg.read_text().replace("</configuration>", '  <output><fcd-output value="my-fcd.xml"/></output>\n</configuration>'))
     mine_fcd = cfg.parent / "my-fcd.xml"
 
-    def run(config, out, *extra: str) -> list[str]:  # a process of its own: what a person sees on stderr
-        proc = subprocess.run([sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(config), "--attack", "ba",
-                               "--targets", "fraction:0.5", "--window", "10:60", "--seed", "3", "--out", str(out), *extra],
-                              capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
-        assert proc.returncode == 0, proc.stderr
-        return [line for line in proc.stderr.splitlines() if "FCD output" in line]
+    def run(config, out, *extra: str) -> list[str]:
+        return _warnings(config, out, "FCD output", *extra)
 
     assert run(cfg, tmp_path / "plain") == []
     assert run(mine, tmp_path / "theirs") == []
@@ -146,19 +153,12 @@ def test_a_users_own_fcd_output_is_written_with_the_attributes_the_metrics_read(
 
 @pytest.mark.sumo
 def test_a_thinned_fcd_is_said(road, tmp_path):
-    import subprocess
-    import sys
-
     cfg, _ = road
     thin = cfg.parent / "thin.sumocfg"
     thin.write_text(cfg.read_text().replace("</configuration>", '  <output><device.fcd.period value="5"/></output>\n</configuration>'))
 
     def said(config, out, *extra: str) -> list[str]:
-        proc = subprocess.run([sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(config), "--attack", "ba",
-                               "--targets", "fraction:0.5", "--window", "10:60", "--seed", "3", "--out", str(out), *extra],
-                              capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
-        assert proc.returncode == 0, proc.stderr
-        return [line for line in proc.stderr.splitlines() if "thins the FCD" in line]
+        return _warnings(config, out, "thins the FCD", *extra)
 
     assert said(cfg, tmp_path / "plain") == []
     (line,) = said(thin, tmp_path / "thin")
