@@ -16,7 +16,8 @@ import pytest
 
 from generated_nets import write_straight_road, write_sumocfg
 from sumo_attacks.cli import main
-from sumo_attacks.sumo.options import fcd_thinning, is_true, switched_on
+from sumo_attacks.sumo.options import is_true, switched_on
+from sumo_attacks.sumo.sumocfg import fcd_thinning
 
 
 @pytest.mark.parametrize("text, on", [("true", True), ("TRUE", True), ("1", True), ("on", True), ("yes", True), ("x", True),
@@ -44,21 +45,27 @@ def test_the_users_fcd_options_are_taken_out_once_merged():
 
 
 def test_the_options_that_thin_the_fcd():
-    assert fcd_thinning({"device.fcd.period": "5"}, [], 0.0, 0.5) == [("device.fcd.period", "5")]
-    assert fcd_thinning({"device.fcd.period": "0.5"}, [], 0.0, 0.5) == []  # every step
-    assert fcd_thinning({"device.fcd.period": "0"}, [], 0.0, 0.5) == []  # SUMO's default: every step
-    assert fcd_thinning({"device.fcd.period": "5"}, ["--device.fcd.period", "0"], 0.0, 0.5) == []  # `--` wins
-    assert fcd_thinning({}, ["--device.fcd.period", "1"], 0.0, 0.5, ) == [("device.fcd.period", "1")]
-    assert fcd_thinning({}, ["--step-length", "1", "--device.fcd.period", "1"], 0.0, 0.5) == []
-    assert fcd_thinning({"device.fcd.begin": "1:00"}, [], 0.0, 1.0) == [("device.fcd.begin", "1:00")]  # 60 s
-    assert fcd_thinning({"device.fcd.begin": "60"}, [], 60.0, 1.0) == []  # from the simulation's begin
-    assert fcd_thinning({}, ["--device.fcd.probability=0.3"], 0.0, 1.0) == [("device.fcd.probability", "0.3")]
-    assert fcd_thinning({"device.fcd.probability": "1"}, [], 0.0, 1.0) == []
-    assert fcd_thinning({"device.fcd.explicit": "a,b"}, [], 0.0, 1.0) == [("device.fcd.explicit", "a,b")]
-    assert fcd_thinning({"device.fcd.explicit": "a,b"}, [], 0.0, 1.0, own_explicit=True) == []  # --fcd-scope attacked's
-    assert fcd_thinning({"fcd-output.filter-edges.input-file": "e.txt"}, [], 0.0, 1.0) == [
-        ("fcd-output.filter-edges.input-file", "e.txt")]
-    assert fcd_thinning({"end": "100"}, ["--seed", "3"], 0.0, 1.0) == []
+    from types import SimpleNamespace
+
+    def thinning(options, args=(), begin_s=0.0, step_length_s=0.5, **kw):
+        cfg = SimpleNamespace(options=options, path="my.sumocfg", begin_s=begin_s, step_length_s=step_length_s)
+        return fcd_thinning(cfg, list(args), **kw)
+
+    assert thinning({"device.fcd.period": "5"}) == [("device.fcd.period", "5")]
+    assert thinning({"device.fcd.period": "0.5"}) == []  # every step
+    assert thinning({"device.fcd.period": "0"}) == []  # SUMO's default: every step
+    assert thinning({"device.fcd.period": "5"}, ["--device.fcd.period", "0"]) == []  # `--` wins
+    assert thinning({}, ["--device.fcd.period", "1"]) == [("device.fcd.period", "1")]
+    assert thinning({}, ["--device.fcd.period", "1"], step_length_s=1.0) == []
+    assert thinning({"device.fcd.period": "nonsense"}) == []  # SUMO's to refuse
+    assert thinning({"device.fcd.begin": "1:00"}, step_length_s=1.0) == [("device.fcd.begin", "1:00")]  # 60 s
+    assert thinning({"device.fcd.begin": "60"}, begin_s=60.0) == []  # from the simulation's begin
+    assert thinning({}, ["--device.fcd.probability=0.3"]) == [("device.fcd.probability", "0.3")]
+    assert thinning({"device.fcd.probability": "1"}) == []
+    assert thinning({"device.fcd.explicit": "a,b"}) == [("device.fcd.explicit", "a,b")]
+    assert thinning({"device.fcd.explicit": "a,b"}, own_explicit=True) == []  # --fcd-scope attacked's own
+    assert thinning({"fcd-output.filter-edges.input-file": "e.txt"}) == [("fcd-output.filter-edges.input-file", "e.txt")]
+    assert thinning({"end": "100"}, ["--seed", "3"]) == []
 
 
 def _warnings(config, out, about: str, *extra: str) -> list[str]:

@@ -22,7 +22,7 @@ from sumo_attacks.run.phases import phases_for
 from sumo_attacks.sumo.demand import fleet_types, write_ring_routes
 from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES, FIGURE_FCD_ATTRIBUTES
 from sumo_attacks.sumo.network import ring_net_for
-from sumo_attacks.sumo.options import MESOSIM_PROBLEM, fcd_thinning, switched_on
+from sumo_attacks.sumo.options import MESOSIM_PROBLEM, switched_on
 
 log = logging.getLogger(__name__)
 
@@ -251,7 +251,9 @@ class SumocfgSource:
                         self.fcd_name, "--fcd-scope attacked" if self.fcd_scope == "attacked"
                         else "SUMO's Parquet FCD refuses the leader attributes the metrics read")
         if self.fcd_scope != "none":
-            for name, value in fcd_thinning(cfg.options, extra, cfg.begin_s, cfg.step_length_s, self.fcd_scope == "attacked"):
+            from sumo_attacks.sumo.sumocfg import fcd_thinning
+
+            for name, value in fcd_thinning(cfg, extra, own_explicit=self.fcd_scope == "attacked"):
                 log.warning("%s: %s %s thins the FCD SUMO writes (to fewer vehicles, steps or places), and this run's "
                             "metrics and severity are computed from that FCD", config.sumocfg, name, value)
         if self.fcd_scope != "none" and self.users_fcd is None:

@@ -146,6 +146,39 @@ def parse_time_s(text: str, source: str, field_name: str) -> float:
     return value
 
 
+def fcd_thinning(cfg: SumoConfig, extra_args: list[str] | tuple[str, ...], own_explicit: bool = False) -> list[tuple[str, str]]:
+    """The SUMO options, (name, value), of the configuration or after `--` (which wins) that thin the FCD
+    SUMO writes to fewer vehicles, steps or places: a recording period longer than the step, a recording
+    begin after the simulation's, a device probability below 1, named vehicles (`own_explicit`: the
+    plug-in names them itself), edge or shape filters. A value SUMO cannot read is left to SUMO."""
+    given = {**cfg.options, **_options_from_args(list(extra_args))}
+
+    def seconds(name: str) -> float | None:
+        try:
+            return parse_time_s(given[name], str(cfg.path), name) if given.get(name, "").strip() else None
+        except ConfigError:
+            return None
+
+    found = []
+    period = seconds("device.fcd.period")
+    if period is not None and period > cfg.step_length_s + 1e-9:
+        found.append(("device.fcd.period", given["device.fcd.period"]))
+    begin = seconds("device.fcd.begin")
+    if begin is not None and begin > cfg.begin_s + 1e-9:
+        found.append(("device.fcd.begin", given["device.fcd.begin"]))
+    try:
+        probability = float(given.get("device.fcd.probability", "-1"))
+    except ValueError:
+        probability = -1.0
+    if 0.0 <= probability < 1.0:  # SUMO's default, -1: every vehicle of a run with an fcd-output
+        found.append(("device.fcd.probability", given["device.fcd.probability"]))
+    named = () if own_explicit else ("device.fcd.explicit",)
+    for name in named + ("fcd-output.filter-edges.input-file", "fcd-output.filter-shapes"):
+        if given.get(name, "").strip():
+            found.append((name, given[name]))
+    return found
+
+
 def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> SumoConfig:
     """Read a .sumocfg and the vTypes and vehicle ids of its route and additional files.
 
