@@ -129,6 +129,14 @@ def test_out_folder_gets_collisions_metrics_and_run_json(highway, tmp_path):
     during = dict(zip(rows[0].split(","), rows[2].split(",")))
     assert float(during["start_s"]) == 40.0 and float(during["end_s"]) == 100.0
     assert 0 < float(during["v_avg_mps"]) < 34 and int(during["vehicles"]) >= len(record["attacked"])
+    # the steps commanded and handed to SUMO, counted as run --sumocfg counts them with the same plan
+    cli = tmp_path / "cli"
+    assert main(["run", "--sumocfg", str(highway), "--attack", "ba", "--set", "hidden=2", "--targets", "fraction:0.5,type:acc",
+                 "--window", "40:100", "--seed", "7", "--no-fcd", "--out", str(cli)]) == 0
+    counted = json.loads((cli / "run.json").read_text())
+    assert record["commands"] > 0 and record["unaffected_steps"] > 0
+    assert [record[k] for k in ("commands", "truthful_steps", "unaffected_steps")] == [
+        counted[k] for k in ("commands", "truthful_steps", "unaffected_steps")]
 
 
 def test_attach_refuses_what_is_not_a_connection():

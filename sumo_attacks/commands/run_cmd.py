@@ -51,8 +51,9 @@ def register(sub) -> None:
                         "(default: idm on the ring scenarios, own with --sumocfg; docs/porting.md)")
     p.add_argument("--command-truth", action="store_true",
                    help="(--follow-model own) command the taken-over vehicles also in the steps where the attack "
-                        "passes them the truth; by default SUMO drives them in those steps, as in plain SUMO "
-                        "(use it with --attack truth to measure what the commanding itself changes on your network)")
+                        "passes them the truth, or an input their own model drives as the truth; by default SUMO "
+                        "drives them in those steps, as in plain SUMO (use it with --attack truth to measure what "
+                        "the commanding itself changes on your network)")
     p.add_argument("--devices", action="store_true",
                    help="(ring) SUMO's SSM device on the attacked vehicles and its energy models: min TTC, max DRAC and "
                         "kWh/100 km or l/100 km columns in metrics.csv, energy.csv (docs/beyond.md)")
