@@ -119,9 +119,7 @@ class Attachment:
             "targets": plan.targets, "targeted": self.targeted, "attacked": self.attacked,
             "windows_s": [list(w) for w in plan.windows_s], "first_collision_s": first, "collisions": len(collisions),
         }
-        controller = self.engine.controller  # what run --sumocfg's run.json counts, docs/outputs.md
-        for key in ("commands", "truthful_steps", "unaffected_steps"):
-            summary[key] = getattr(controller, key) if controller is not None else 0
+        summary.update(self.engine.step_counts())  # as run --sumocfg's run.json, docs/outputs.md
         write_text_atomic(out / "run.json", json_text(summary))
 
 

@@ -123,6 +123,12 @@ class AttackEngine(StepListener):
             self.controller.release_all(self.session)
 
     # results ------------------------------------------------------------------------------------
+    def step_counts(self) -> dict[str, int]:
+        """run.json's counts of the windows' steps: commanded, and driven by SUMO because the attack passed
+        the truth (`truthful_steps`) or an input the own model drives as the truth (`unaffected_steps`)."""
+        c = self.controller
+        return {key: getattr(c, key) if c is not None else 0 for key in ("commands", "truthful_steps", "unaffected_steps")}
+
     @property
     def attacked(self) -> list[str]:
         return sorted(self.controller.attacked_ever) if self.controller is not None else []

@@ -95,10 +95,7 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
             "attack": {"name": engine.attack.name, "params": _params(engine.attack)},
             "first_collision_s": first,
             "collisions": len(collisions),
-            "commands": engine.controller.commands if engine.controller is not None else 0,
-            # steps of a window SUMO drove itself: the attack passed the truth (follow model "own")
-            "truthful_steps": engine.controller.truthful_steps if engine.controller is not None else 0,
-            "unaffected_steps": engine.controller.unaffected_steps if engine.controller is not None else 0,
+            **engine.step_counts(),  # commands; steps SUMO drove itself (follow model "own")
             "wall_time_s": round(wall, 3),
             "run_config": config.to_record(),
         }

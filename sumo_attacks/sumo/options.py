@@ -53,4 +53,3 @@ def switched_on(file_options: dict, args: list[str] | tuple[str, ...], name: str
             continue
         return "args" if is_true(value) else None
     return "file" if is_true(file_options.get(name, "")) else None
-
