@@ -7,6 +7,7 @@ traceback instead.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 import traceback
@@ -41,7 +42,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    logging.basicConfig(level=logging.DEBUG if debug else logging.WARNING, format="%(levelname)s: %(message)s")
+    with _messages_to_stderr(debug):
+        return _main(argv, debug)
+
+
+def _main(argv: list[str], debug: bool) -> int:
     parser = build_parser()
     argv, sumo_args = split_sumo_args(argv)
     try:
@@ -64,6 +69,53 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `sumo-attacks sweep ... --dry-run | head`
         sys.stderr.close()
         return 0
+
+
+class _CurrentStderr(logging.StreamHandler):
+    """Writes to sys.stderr as it is when a message is logged (not the one of the first call)."""
+
+    def __init__(self) -> None:
+        super().__init__(sys.stderr)
+        self.setFormatter(logging.Formatter(MESSAGE_FORMAT))
+
+    @property
+    def stream(self):  # type: ignore[override]
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
+MESSAGE_FORMAT = "%(levelname)s: %(message)s"
+
+
+@contextlib.contextmanager
+def _messages_to_stderr(debug: bool):
+    """The package's warnings (and with --debug its debug messages) on the current stderr while the
+    command runs, whatever the caller's logging holds; logging is left as it was found. With --debug
+    the root logger also shows other libraries' messages, if the caller has not configured it."""
+    package = logging.getLogger("sumo_attacks")
+    root = logging.getLogger()
+    handler = _CurrentStderr()
+    saved = package.level, package.propagate, root.level
+    package.addHandler(handler)
+    package.setLevel(logging.DEBUG if debug else logging.WARNING)
+    package.propagate = False  # once on stderr, not again through the caller's handlers
+    others = None
+    if debug and not root.handlers:
+        others = _CurrentStderr()
+        root.addHandler(others)
+        root.setLevel(logging.DEBUG)
+    try:
+        yield
+    finally:
+        package.removeHandler(handler)
+        package.setLevel(saved[0])
+        package.propagate = saved[1]
+        if others is not None:
+            root.removeHandler(others)
+            root.setLevel(saved[2])
 
 
 def split_sumo_args(argv: list[str]) -> tuple[list[str], list[str]]:

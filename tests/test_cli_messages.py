@@ -85,3 +85,25 @@ def test_progress_bars_only_on_a_terminal():
 def test_report_only_on_a_folder_without_runs(capsys, tmp_path):
     line = error_line(capsys, ["reproduce", "--out", str(tmp_path), "--report-only"])
     assert line == f"sumo-attacks: error: --out: {tmp_path}: holds no runs/ folder of a reproduction"
+
+
+def test_the_cli_warns_on_the_stderr_of_each_call(monkeypatch):
+    """Each call of main() writes the package's warnings to the stderr of that call, also where the
+    caller's logging has handlers of its own (pytest's here), and leaves logging as it found it."""
+    from sumo_attacks.cli import _messages_to_stderr
+
+    package = logging.getLogger("sumo_attacks")
+    before = (list(package.handlers), package.level, package.propagate, logging.getLogger().level)
+    for n in range(2):
+        err = io.StringIO()
+        monkeypatch.setattr("sys.stderr", err)
+        with _messages_to_stderr(debug=False):
+            logging.getLogger("sumo_attacks.run.sources").warning("thinned %d", n)
+            logging.getLogger("sumo_attacks.run.sources").info("not shown")
+        assert err.getvalue() == f"WARNING: thinned {n}\n"
+    err = io.StringIO()
+    monkeypatch.setattr("sys.stderr", err)
+    with _messages_to_stderr(debug=True):
+        logging.getLogger("sumo_attacks.run.sources").debug("shown")
+    assert err.getvalue() == "DEBUG: shown\n"
+    assert (list(package.handlers), package.level, package.propagate, logging.getLogger().level) == before
