@@ -6,7 +6,8 @@ step with exit code 1, after writing its output folder). The sumocfg's checks ag
 (this one, unknown target ids) run before the output folder is made. A sumocfg's own fcd-output is
 written where it asks, with the attributes the metrics read added (SUMO writes one FCD output).
 Options that thin SUMO's FCD (a recording period, begin, probability, named vehicles, filters) are
-said in a warning: the metrics are computed from that FCD."""
+said in a warning: the metrics are computed from that FCD; so are the vType and vehicle parameters
+that keep vehicles out of it."""
 
 from __future__ import annotations
 
@@ -187,3 +188,43 @@ def test_the_warning_reaches_stderr_of_each_in_process_call(road, tmp_path, capf
                      "--seed", "3", "--out", str(tmp_path / f"o{n}")]) == 0
         err = capfd.readouterr().err
         assert sum("thin.sumocfg: device.fcd.period 5" in line for line in err.splitlines()) == 1, err
+
+
+def test_the_fcd_device_params_of_vtypes_and_vehicles(tmp_path):
+    """has.fcd.device false (as SUMO reads a boolean) and device.fcd.probability below 1, on a vType, a
+    vehicle, a trip or a flow, are found with their file and element; true, 1 and unreadable values are not."""
+    from sumo_attacks.sumo.sumocfg import fcd_device_params, read_sumocfg
+
+    write_straight_road(tmp_path, length_m=500.0)
+    (tmp_path / "r.rou.xml").write_text(
+        '<routes><vType id="car"><param key="has.fcd.device" value="false"/></vType>'
+        '<vType id="bus"><param key="has.fcd.device" value="true"/><param key="color" value="1,0,0"/></vType>'
+        '<vType id="van"><param key="device.fcd.probability" value="0.5"/></vType>'
+        '<vType id="lorry"><param key="device.fcd.probability" value="1"/></vType>'
+        '<vType id="odd"><param key="device.fcd.probability" value="half"/></vType><route id="r" edges="AB"/>'
+        '<vehicle id="v1" route="r" depart="0"><param key="has.fcd.device" value="0"/></vehicle>'
+        '<trip id="t1" from="AB" to="AB" depart="1"><param key="has.fcd.device" value="false"/></trip>'
+        '<flow id="f" route="r" begin="0" end="9" period="3"><param key="has.fcd.device" value="x"/></flow></routes>')
+    cfg = read_sumocfg(write_sumocfg(tmp_path, "r.net.xml", "r.rou.xml", 20))
+    routes = str(tmp_path / "r.rou.xml")
+    assert fcd_device_params(cfg) == [(routes, "has.fcd.device", "false", ["vType car", "trip t1"]),
+                                      (routes, "device.fcd.probability", "0.5", ["vType van"]),
+                                      (routes, "has.fcd.device", "0", ["vehicle v1"])]
+
+
+@pytest.mark.sumo
+def test_a_vtype_kept_out_of_the_fcd_is_said(road, tmp_path):
+    """A vType whose vehicles carry no FCD device: SUMO writes none of them, and the warning names the
+    routes file, the param and the vType."""
+    cfg, _ = road
+    (cfg.parent / "p.rou.xml").write_text(
+        '<routes><vType id="car" sigma="0"/><vType id="ghost" sigma="0"><param key="has.fcd.device" value="false"/></vType>'
+        '<route id="r" edges="AB"/><flow id="f" type="car" route="r" begin="0" end="60" period="10"/>'
+        '<flow id="g" type="ghost" route="r" begin="5" end="60" period="10"/></routes>')
+    ghost = cfg.parent / "ghost.sumocfg"
+    ghost.write_text(cfg.read_text().replace('"r.rou.xml"', '"p.rou.xml"'))
+    (line,) = _warnings(ghost, tmp_path / "ghost", "keeps vehicles out of the FCD")
+    assert "p.rou.xml: param has.fcd.device=false on vType ghost" in line and "metrics" in line
+    ids = {r.split(";")[1] for r in (tmp_path / "ghost" / "fcd.csv").read_text().splitlines()[1:]}
+    assert ids and all(i.startswith("f.") for i in ids)  # SUMO wrote none of the ghosts, as said
+    assert _warnings(cfg, tmp_path / "plain", "keeps vehicles out of the FCD") == []

@@ -251,11 +251,15 @@ class SumocfgSource:
                         self.fcd_name, "--fcd-scope attacked" if self.fcd_scope == "attacked"
                         else "SUMO's Parquet FCD refuses the leader attributes the metrics read")
         if self.fcd_scope != "none":
-            from sumo_attacks.sumo.sumocfg import fcd_thinning
+            from sumo_attacks.sumo.sumocfg import fcd_device_params, fcd_thinning
 
             for name, value in fcd_thinning(cfg, extra, own_explicit=self.fcd_scope == "attacked"):
                 log.warning("%s: %s %s thins the FCD SUMO writes (to fewer vehicles, steps or places), and this run's "
                             "metrics and severity are computed from that FCD", config.sumocfg, name, value)
+            for file, key, value, elements in fcd_device_params(cfg):
+                shown = ", ".join(elements[:3]) + (f" and {len(elements) - 3} more" if len(elements) > 3 else "")
+                log.warning("%s: param %s=%s on %s keeps vehicles out of the FCD SUMO writes, and this run's metrics "
+                            "and severity are computed from that FCD", file, key, value, shown)
         if self.fcd_scope != "none" and self.users_fcd is None:
             args += fcd_options(work / self.fcd_name, config.plan.lookahead_m)
             if self.fcd_scope == "attacked":

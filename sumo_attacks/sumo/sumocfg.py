@@ -24,7 +24,7 @@ from pathlib import Path
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.targets import KnownIds
 from sumo_attacks.sumo.input_files import check_sumo_inputs
-from sumo_attacks.sumo.options import options_from_args as _options_from_args
+from sumo_attacks.sumo.options import is_true, options_from_args as _options_from_args
 from sumo_attacks.sumo.xmlsafe import iter_elements, parse
 
 #: SUMO's default for IDM's acceleration exponent (MSCFModel_IDM)
@@ -103,6 +103,8 @@ class SumoConfig:
     distributions: frozenset[str]
     known_ids: KnownIds
     demand: tuple[DemandEntry, ...] = ()
+    # the FCD device's parameters on vTypes and vehicles: (file, element, key, value), see fcd_device_params
+    fcd_params: tuple[tuple[str, str, str, str], ...] = ()
 
     def candidate_ids(self, keep) -> list[str] | None:
         """Every vehicle id the files can create for which keep(id, written type) holds, or None
@@ -179,6 +181,29 @@ def fcd_thinning(cfg: SumoConfig, extra_args: list[str] | tuple[str, ...], own_e
     return found
 
 
+#: the parameters of a vType or vehicle that assign SUMO's FCD device to its vehicles (or not)
+FCD_DEVICE_PARAMS = ("has.fcd.device", "device.fcd.probability")
+
+
+def fcd_device_params(cfg: SumoConfig) -> list[tuple[str, str, str, list[str]]]:
+    """The vType and vehicle parameters of the route and additional files that keep vehicles out of
+    the FCD SUMO writes: `has.fcd.device` false, or `device.fcd.probability` below 1 (SUMO reads both,
+    a vehicle's before its vType's, before the options). As (file, key, value, [elements]), one per
+    file, key and value, in file order. A probability SUMO cannot read is left to SUMO."""
+    grouped: dict[tuple[str, str, str], list[str]] = {}
+    for file, element, key, value in cfg.fcd_params:
+        if key == "has.fcd.device":
+            thins = not is_true(value)
+        else:
+            try:
+                thins = 0.0 <= float(value) < 1.0
+            except ValueError:
+                thins = False
+        if thins:
+            grouped.setdefault((file, key, value), []).append(element)
+    return [(file, key, value, elements) for (file, key, value), elements in grouped.items()]
+
+
 def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> SumoConfig:
     """Read a .sumocfg and the vTypes and vehicle ids of its route and additional files.
 
@@ -233,7 +258,8 @@ def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> Su
     step = parse_time_s(resolved["step-length"], source, "step-length") if "step-length" in resolved else 1.0
     if step <= 0:
         raise ConfigError(source, "step-length", f"expected a positive step length, got {step:g}")
-    vtypes, distributions, known, demand = _read_demand(routes + additionals)
+    fcd_params: list[tuple[str, str, str, str]] = []
+    vtypes, distributions, known, demand = _read_demand(routes + additionals, fcd_params)
     merged = dict(options)
     merged.update({k: v for k, v in resolved.items()})
     return SumoConfig(
@@ -249,10 +275,13 @@ def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> Su
         distributions=frozenset(distributions),
         known_ids=known,
         demand=tuple(demand),
+        fcd_params=tuple(fcd_params),
     )
 
 
-def _read_demand(files: tuple[Path, ...]) -> tuple[dict, set, KnownIds, list]:
+def _read_demand(files: tuple[Path, ...], fcd_params: list | None = None) -> tuple[dict, set, KnownIds, list]:
+    """(vTypes, vTypeDistribution ids, known ids, demand) of route and additional files; `fcd_params`,
+    when given, collects the FCD device's parameters of their vTypes, vehicles, trips and flows."""
     vtypes: dict[str, VTypeInfo] = {}
     distributions: set[str] = set()
     vehicles: set[str] = set()
@@ -263,6 +292,10 @@ def _read_demand(files: tuple[Path, ...]) -> tuple[dict, set, KnownIds, list]:
         pending_delta: str | None = None
         for element in iter_elements(f, tags):
             tag = element.tag
+            if fcd_params is not None and tag != "vTypeDistribution":
+                for param in element.iterchildren("param"):
+                    if param.get("key") in FCD_DEVICE_PARAMS:
+                        fcd_params.append((str(f), f"{tag} {element.get('id', '')}".strip(), param.get("key"), param.get("value", "")))
             if tag == "carFollowing-IDM":
                 pending_delta = element.get("delta")  # the enclosing vType ends after it
             elif tag == "vType":
