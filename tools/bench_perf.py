@@ -104,6 +104,18 @@ def measure(cmd: list[str]) -> tuple[float, float, float]:
     return wall, usage.ru_maxrss / 1024.0, usage.ru_utime + usage.ru_stime
 
 
+def compile_package() -> bool:
+    """Compile the package's bytecode before measuring, as `pip install` does: an editable install
+    under PYTHONDONTWRITEBYTECODE would otherwise compile every module in every plug-in process
+    (about 0.07 s each, measured), which an installed package never does. True if that was the case."""
+    import compileall
+
+    import sumo_attacks
+
+    compileall.compile_dir(str(Path(sumo_attacks.__file__).parent), quiet=1)
+    return bool(os.environ.get("PYTHONDONTWRITEBYTECODE"))
+
+
 def du(folder: Path) -> tuple[str, int]:
     human = subprocess.run(["du", "-sh", str(folder)], capture_output=True, text=True).stdout.split()[0]
     total = sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
@@ -117,6 +129,7 @@ def main(o: argparse.Namespace) -> int:
     from sumo_attacks.sumo.sumocfg import read_sumocfg
 
     load_before = os.getloadavg()[0]
+    compiled = compile_package()
     folder = o.folder or Path(tempfile.mkdtemp(prefix="bench-perf-"))
     cfg = build(folder, o)
     n_vehicles = sum(1 for v in read_sumocfg(cfg).known_ids.vehicles)
@@ -167,7 +180,8 @@ def main(o: argparse.Namespace) -> int:
     here = " ".join(["python tools/bench_perf.py", *sys.argv[1:]])
     print(f"network: {o.grid}x{o.grid} grid, {n_vehicles} vehicles in the routes ({o.period:g} s period: about "
           f"{o.end / o.period:.0f} depart in {o.end:g} s), {o.end:g} s at "
-          f"{o.step_length:g} s steps; {o.attack} on {o.fraction:.0%}; {o.repeat} paired repeats; load average before: {load_before:.2f}, after: {os.getloadavg()[0]:.2f}")
+          f"{o.step_length:g} s steps; {o.attack} on {o.fraction:.0%}; {o.repeat} paired repeats; load average before: {load_before:.2f}, after: {os.getloadavg()[0]:.2f}; "
+          f"the package's bytecode compiled before measuring{' (PYTHONDONTWRITEBYTECODE is set here)' if compiled else ''}")
     print()
     print("| what | command | measured |")
     print("| --- | --- | --- |")
