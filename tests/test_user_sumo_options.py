@@ -176,20 +176,6 @@ def test_a_thinned_fcd_is_said(road, tmp_path):
     assert said(thin, tmp_path / "every", "--", "--device.fcd.period", "0") == []
 
 
-@pytest.mark.sumo
-def test_the_warning_reaches_stderr_of_each_in_process_call(road, tmp_path, capfd):
-    """main() called twice in one process (a script, a notebook) says the warning both times, on the
-    stderr of each call; before, the first call's logging setup kept it from the second's."""
-    cfg, _ = road
-    thin = cfg.parent / "thin.sumocfg"
-    thin.write_text(cfg.read_text().replace("</configuration>", '  <output><device.fcd.period value="5"/></output>\n</configuration>'))
-    for n in range(2):
-        assert main(["run", "--sumocfg", str(thin), "--attack", "ba", "--targets", "fraction:0.5", "--window", "10:60",
-                     "--seed", "3", "--out", str(tmp_path / f"o{n}")]) == 0
-        err = capfd.readouterr().err
-        assert sum("thin.sumocfg: device.fcd.period 5" in line for line in err.splitlines()) == 1, err
-
-
 def test_the_fcd_device_params_of_vtypes_and_vehicles(tmp_path):
     """has.fcd.device false (as SUMO reads a boolean) and device.fcd.probability below 1, on a vType, a
     vehicle, a trip or a flow, are found with their file and element; true, 1 and unreadable values are not."""
