@@ -71,6 +71,9 @@ def _main(argv: list[str], debug: bool) -> int:
         return 0
 
 
+MESSAGE_FORMAT = "%(levelname)s: %(message)s"
+
+
 class _CurrentStderr(logging.StreamHandler):
     """Writes to sys.stderr as it is when a message is logged (not the one of the first call)."""
 
@@ -85,9 +88,6 @@ class _CurrentStderr(logging.StreamHandler):
     @stream.setter
     def stream(self, value) -> None:
         pass
-
-
-MESSAGE_FORMAT = "%(levelname)s: %(message)s"
 
 
 @contextlib.contextmanager

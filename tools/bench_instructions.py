@@ -36,12 +36,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_perf import build, compile_package, get_options  # noqa: E402  (the same grid, the same variants)
+from bench_perf import build, compile_package, get_options, variant_commands  # noqa: E402  (the same grid, the same variants)
 
 #: functions whose inclusive count the table splits out (callgrind_annotate's names, matched as substrings)
+SIMULATION = "SUMO's simulation (MSNet::simulationStep)"
+SUBSCRIPTIONS = "the subscriptions SUMO fills each step (Helper::handleSubscriptions)"
 PARTS = {
-    "SUMO's simulation (MSNet::simulationStep)": "MSNet::simulationStep(",
-    "the subscriptions SUMO fills each step (Helper::handleSubscriptions)": "libsumo::Helper::handleSubscriptions(",
+    SIMULATION: "MSNet::simulationStep(",
+    SUBSCRIPTIONS: "libsumo::Helper::handleSubscriptions(",
     "their results turned into Python (getAllSubscriptionResults)": "_wrap_vehicle_getAllSubscriptionResults ",
 }
 
@@ -83,33 +85,13 @@ def main(argv=None) -> int:
     o = options(argv)
     if shutil.which("valgrind") is None:
         raise SystemExit("valgrind not found (Debian: apt-get install valgrind)")
-    from sumolib import checkBinary
-
-    from sumo_attacks.run.sources import COLLISION_OPTIONS, fcd_options
-
     compile_package()
     grid = get_options(["--end", f"{o.end:g}"])
     folder = o.folder or Path(tempfile.mkdtemp(prefix="bench-instructions-"))
     try:
         cfg = build(folder, grid)
-        end = ["--end", f"{o.end:g}"]
-        bare = [checkBinary("sumo"), "-c", str(cfg), *COLLISION_OPTIONS, "--collision-output", str(folder / "bare-collisions.xml"),
-                "--seed", "1", *end]
-        python = sys.executable
-
-        def plugin(out: str, *extra: str, attack: str = grid.attack) -> list[str]:
-            return [python, "-m", "sumo_attacks", "run", "--sumocfg", str(cfg), "--attack", attack, "--targets",
-                    f"fraction:{grid.fraction:g}", "--window", f"{o.end / 10:g}:{o.end * 0.9:g}", "--seed", "1",
-                    "--out", str(folder / out), *extra, "--", *end]
-
-        variants = {
-            "bare sumo, no FCD": bare,
-            "bare sumo, FCD (CSV)": bare + fcd_options(folder / "bare-fcd.csv", 1000.0),
-            "plug-in default (FCD CSV + metrics)": plugin("out-default"),
-            "plug-in --no-fcd": plugin("out-nofcd", "--no-fcd"),
-            "floor: plain libsumo loop, no FCD": [python, str(folder / "libsumo_loop.py"), f"{o.end:g}", *bare[1:]],
-            "floor: plug-in --attack none --no-fcd": plugin("out-none", "--no-fcd", attack="none"),
-        }
+        # bench_perf.py's variants but the commanded truth (its cost per command needs repeats, not counts)
+        variants = {name: cmd for name, cmd in variant_commands(folder, cfg, grid).items() if "--command-truth" not in cmd}
         with ThreadPoolExecutor(max_workers=max(1, o.jobs)) as pool:
             futures = {name: pool.submit(counted, name, cmd, folder) for name, cmd in variants.items()}
             got = {name: f.result() for name, f in futures.items()}
@@ -136,12 +118,12 @@ def main(argv=None) -> int:
     print(f"| plug-in --no-fcd / bare sumo without FCD | `{here}` | {ratio(names[3], names[0]):.3f}x |")
     for name in names[4:]:
         print(f"| {name} / bare sumo without FCD | `{here}` | {ratio(name, names[0]):.3f}x |")
-    sim = next(iter(PARTS))
+    sim, subs = SIMULATION, SUBSCRIPTIONS
     a, n = got[names[3]], got[names[5]]
+    d_sim, d_subs = a[sim] - n[sim], a[subs] - n[subs]
     print(f"| --no-fcd less --attack none: SUMO's simulation; the subscriptions SUMO fills; the rest (the plug-in's Python, "
-          f"its libsumo calls) | `{here}` | {(a[sim] - n[sim]) / 1e9:+.2f} G; "
-          f"{(a[list(PARTS)[1]] - n[list(PARTS)[1]]) / 1e9:+.2f} G; "
-          f"{(a['total'] - n['total'] - (a[sim] - n[sim]) - (a[list(PARTS)[1]] - n[list(PARTS)[1]])) / 1e9:+.2f} G |")
+          f"its libsumo calls) | `{here}` | {d_sim / 1e9:+.2f} G; {d_subs / 1e9:+.2f} G; "
+          f"{(a['total'] - n['total'] - d_sim - d_subs) / 1e9:+.2f} G |")
     return 0
 
 

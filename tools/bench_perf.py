@@ -122,10 +122,39 @@ def du(folder: Path) -> tuple[str, int]:
     return human, total
 
 
-def main(o: argparse.Namespace) -> int:
+def plugin_command(folder: Path, cfg: Path, o: argparse.Namespace, out: str, *extra: str, end: float | None = None,
+                   attack: str | None = None) -> list[str]:
+    """`run --sumocfg` of the grid: o.attack on o.fraction, window the middle 80 %, out in folder/out."""
+    end = o.end if end is None else end
+    return [sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(cfg), "--attack", attack or o.attack, "--targets",
+            f"fraction:{o.fraction:g}", "--window", f"{end / 10:g}:{end * 0.9:g}", "--seed", "1", "--out", str(folder / out),
+            *extra, "--", "--end", f"{end:g}"]
+
+
+def variant_commands(folder: Path, cfg: Path, o: argparse.Namespace) -> dict[str, list[str]]:
+    """The paired variants, name -> command (tools/bench_instructions.py counts the same ones)."""
     from sumolib import checkBinary
 
     from sumo_attacks.run.sources import COLLISION_OPTIONS, fcd_options
+
+    bare = [checkBinary("sumo"), "-c", str(cfg), *COLLISION_OPTIONS, "--collision-output", str(folder / "bare-collisions.xml"),
+            "--seed", "1", "--end", f"{o.end:g}"]
+
+    def plugin(out: str, *extra: str, attack: str | None = None) -> list[str]:
+        return plugin_command(folder, cfg, o, out, *extra, attack=attack)
+
+    return {
+        "bare sumo, no FCD": bare,
+        "bare sumo, FCD (CSV)": bare + fcd_options(folder / "bare-fcd.csv", 1000.0),
+        "plug-in default (FCD CSV + metrics)": plugin("out-default"),
+        "plug-in --no-fcd": plugin("out-nofcd", "--no-fcd"),
+        "floor: plain libsumo loop, no FCD": [sys.executable, str(folder / "libsumo_loop.py"), f"{o.end:g}", *bare[1:]],
+        "floor: plug-in --attack none --no-fcd": plugin("out-none", "--no-fcd", attack="none"),
+        "plug-in --attack truth --command-truth --no-fcd": plugin("out-truth", "--no-fcd", "--command-truth", attack="truth"),
+    }
+
+
+def main(o: argparse.Namespace) -> int:
     from sumo_attacks.sumo.sumocfg import read_sumocfg
 
     load_before = os.getloadavg()[0]
@@ -133,24 +162,8 @@ def main(o: argparse.Namespace) -> int:
     folder = o.folder or Path(tempfile.mkdtemp(prefix="bench-perf-"))
     cfg = build(folder, o)
     n_vehicles = sum(1 for v in read_sumocfg(cfg).known_ids.vehicles)
-    sumo, python = checkBinary("sumo"), sys.executable
-    end_args = ["--end", f"{o.end:g}"]
-    bare = [sumo, "-c", str(cfg), *COLLISION_OPTIONS, "--collision-output", str(folder / "bare-collisions.xml"), "--seed", "1", *end_args]
-    bare_fcd = bare + fcd_options(folder / "bare-fcd.csv", 1000.0)
-
-    def plugin(out: str, *extra: str, end: float = o.end, attack: str = o.attack) -> list[str]:
-        return [python, "-m", "sumo_attacks", "run", "--sumocfg", str(cfg), "--attack", attack, "--targets", f"fraction:{o.fraction:g}",
-                "--window", f"{end / 10:g}:{end * 0.9:g}", "--seed", "1", "--out", str(folder / out), *extra, "--", "--end", f"{end:g}"]
-
-    variants = {
-        "bare sumo, no FCD": bare,
-        "bare sumo, FCD (CSV)": bare_fcd,
-        "plug-in default (FCD CSV + metrics)": plugin("out-default"),
-        "plug-in --no-fcd": plugin("out-nofcd", "--no-fcd"),
-        "floor: plain libsumo loop, no FCD": [python, str(folder / "libsumo_loop.py"), f"{o.end:g}", *bare[1:]],
-        "floor: plug-in --attack none --no-fcd": plugin("out-none", "--no-fcd", attack="none"),
-        "plug-in --attack truth --command-truth --no-fcd": plugin("out-truth", "--no-fcd", "--command-truth", attack="truth"),
-    }
+    variants = variant_commands(folder, cfg, o)
+    python = sys.executable
     names = list(variants)
     walls: dict[str, list[float]] = {k: [] for k in names}
     cpus: dict[str, list[float]] = {k: [] for k in names}
@@ -169,7 +182,7 @@ def main(o: argparse.Namespace) -> int:
     rss = {}
     if o.long_end:
         for end in (o.end, o.long_end):
-            rss[end] = measure(plugin(f"out-rss-{end:g}", end=end))[1]
+            rss[end] = measure(plugin_command(folder, cfg, o, f"out-rss-{end:g}", end=end))[1]
 
     repro = None
     if not o.no_reproduce:
