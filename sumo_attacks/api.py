@@ -37,7 +37,10 @@ def run(settings: Mapping[str, Any], out_dir: Path, *, isolated: bool = False) -
     `isolated=True` runs it in a child process, as the CLI does (sumo_attacks/run/isolation.py): a
     SUMO crash (a segmentation fault, an abort) is then a SimulationError here instead of the end
     of the calling process, and the run folder is left as it was. The result has the same fields
-    (an `IsolatedRun`)."""
+    (an `IsolatedRun`). The child's log messages are logged in this process, by the logger that made
+    them, so they reach the caller's handlers. Where the caller has loaded libsumo, the child comes
+    from multiprocessing's forkserver, which imports the calling script again: start such runs
+    under `if __name__ == "__main__":`."""
     if not isinstance(isolated, bool):
         raise ConfigError("api.run", "isolated", f"expected True or False, got {isolated!r}")
     if isolated:

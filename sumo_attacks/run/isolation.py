@@ -14,6 +14,11 @@ the forkserver otherwise (a process that holds a simulation is never forked). Th
 with the process that started it (Linux PR_SET_PDEATHSIG; a forkserver child polls for it), so
 killing the CLI stops its run too.
 
+The child's log messages (the package's warnings, and what the caller's logging levels let through)
+are sent to the process that started the run and logged there, by the logger that made them: they
+reach the caller's own handlers (a file, a captured stderr, pytest's caplog) as a run in the same
+process would, whichever way the child was started. The child's own handlers write nothing.
+
 `sumo_attacks.api.run(settings, out_dir, isolated=True)` runs here too (the CLI's `run` and `rerun`
 always do). `sumo_attacks.attach` runs in the user's own process and is not isolated: a SUMO crash
 there ends the user's process, as it would without the plug-in.
@@ -22,6 +27,7 @@ there ends the user's process, as it would without the plug-in.
 from __future__ import annotations
 
 import ctypes
+import logging
 import multiprocessing
 import os
 import pickle
@@ -64,8 +70,8 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
     out_dir = Path(out_dir)
     ctx = _context()
     receive, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_child_main, args=(send, config, out_dir, tuple(observers), devices, os.getpid()),
-                        name="sumo-attacks-run")
+    child = ctx.Process(target=_child_main, args=(send, config, out_dir, tuple(observers), devices, os.getpid(),
+                                                  _logging_levels()), name="sumo-attacks-run")
     for stream in (sys.stdout, sys.stderr):  # a forked child would write what is still buffered again
         stream.flush()
     child.start()
@@ -73,9 +79,12 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
     try:
         try:
             status, value = receive.recv()
+            while status == "log":  # a message of the child's, logged here by the same logger
+                _log_here(value)
+                status, value = receive.recv()
         except (EOFError, OSError):  # the child is gone without a word: SUMO took it down
             child.join()
-            raise _death(child.exitcode, child.pid, out_dir) from None
+            raise _death(child.exitcode, child.pid, out_dir, ctx.get_start_method()) from None
         # no join: the child is exiting (its teardown overlaps with ours); multiprocessing reaps it
     except KeyboardInterrupt:
         child.join(STOP_GRACE_S)  # it got the same SIGINT and cleans up its work folder
@@ -101,8 +110,11 @@ def _context():
     return ctx
 
 
-def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int) -> None:
+def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int, levels=None) -> None:
     _die_with_parent(parent_pid)
+    lock = threading.Lock()  # one message at a time on the pipe, from any thread
+    if levels is not None:
+        _log_to_parent(send, lock, levels)
     from sumo_attacks.run.runner import run  # lazy: loads lxml, numpy, sumolib, traci
 
     try:
@@ -114,12 +126,69 @@ def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int
         reply = ("error", exc)
     except Exception:  # noqa: BLE001 - a bug, not a bad input: its traceback goes to the parent
         reply = ("bug", traceback.format_exc())
-    try:
-        send.send(reply)
-    except (pickle.PicklingError, TypeError, AttributeError):
-        exc = reply[1]
-        send.send(("error", SimulationError(str(exc))) if reply[0] == "error" else ("bug", f"unpicklable result: {exc!r}"))
-    send.close()
+    with lock:
+        try:
+            send.send(reply)
+        except (pickle.PicklingError, TypeError, AttributeError):
+            exc = reply[1]
+            send.send(("error", SimulationError(str(exc))) if reply[0] == "error" else ("bug", f"unpicklable result: {exc!r}"))
+        send.close()
+
+
+def _logging_levels() -> dict:
+    """What the child needs to make the messages this process's logging takes: the level of every
+    logger that has one set (root: ""), and logging.disable's level."""
+    manager = logging.root.manager
+    levels = {name: lg.level for name, lg in manager.loggerDict.items() if isinstance(lg, logging.Logger) and lg.level}
+    return {"levels": {**levels, "": logging.root.level}, "disable": manager.disable}
+
+
+class _ToParent(logging.Handler):
+    """Sends each record, its message formatted and its exception as text, to the parent."""
+
+    def __init__(self, send, lock: threading.Lock):
+        super().__init__()
+        self._send, self._lock = send, lock
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            record = _plain(record)
+            with self._lock:
+                self._send.send(("log", record))
+        except Exception:  # noqa: BLE001 - the parent is gone, or the record cannot be sent: as logging does
+            self.handleError(record)
+
+
+def _plain(record: logging.LogRecord) -> logging.LogRecord:
+    """A copy of record that pickles: the message formatted with its arguments, the exception as text."""
+    out = logging.makeLogRecord(record.__dict__)
+    out.msg, out.args = record.getMessage(), None
+    if record.exc_info:
+        out.exc_text = logging.Formatter().formatException(record.exc_info)
+    out.exc_info = None
+    return out
+
+
+def _log_to_parent(send, lock: threading.Lock, setup: dict) -> None:
+    """Every record of this process goes to the parent (one handler, on the root logger), at the
+    parent's levels; the handlers a forked child inherited write nothing here."""
+    manager = logging.root.manager
+    for lg in [logging.root, *(x for x in manager.loggerDict.values() if isinstance(x, logging.Logger))]:
+        for handler in list(lg.handlers):
+            lg.removeHandler(handler)
+        lg.propagate = True
+    for name, level in setup["levels"].items():
+        logging.getLogger(name or None).setLevel(level)
+    logging.disable(setup["disable"])
+    logging.root.addHandler(_ToParent(send, lock))
+
+
+def _log_here(record: logging.LogRecord) -> None:
+    """A record of the child's, handled by this process's logger of the same name (its handlers,
+    filters and propagation)."""
+    logger = logging.getLogger(record.name if record.name != "root" else None)
+    if logger.isEnabledFor(record.levelno):
+        logger.handle(record)
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -146,7 +215,7 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
 
 
-def _death(exitcode: int | None, pid: int | None, out_dir: Path) -> SimulationError:
+def _death(exitcode: int | None, pid: int | None, out_dir: Path, start_method: str = "fork") -> SimulationError:
     """The one-line error of a child that died without reporting."""
     if exitcode is not None and exitcode < 0:
         try:
@@ -154,6 +223,11 @@ def _death(exitcode: int | None, pid: int | None, out_dir: Path) -> SimulationEr
         except ValueError:
             name = f"signal {-exitcode}"
         how = f"SUMO crashed: the run's process was killed by {name}"
+    elif exitcode == 1 and start_method != "fork":
+        # multiprocessing's forkserver imports the caller's main script again in the child: a run
+        # started at its top level, unguarded, fails there before the run begins
+        how = (f"the run's process ended with exit code 1 and no result (SUMO crashed, or the calling script starts "
+               f"runs when imported: put them under `if __name__ == \"__main__\":`, the child imports it again)")
     else:
         how = f"the run's process ended with exit code {exitcode} and no result (SUMO crashed?)"
     logs = sorted(out_dir.glob(f".run-{pid}-*/sumo.log"))
