@@ -3,6 +3,7 @@ its worker or raises is reported, and the others finish."""
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import time
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from sumo_attacks.campaigns.executors import LocalExecutor, check_timeout
+from sumo_attacks.campaigns.executors import LocalExecutor, check_timeout, run_in_child
 from sumo_attacks.core.errors import ConfigError
 
 
@@ -31,6 +32,10 @@ def work(task: Task) -> str:
         os.kill(os.getpid(), signal.SIGKILL)  # killed from outside (the OOM killer, a user)
     if task.run_id == "raise":
         raise ValueError("bad input found late")
+    if task.run_id.startswith("talk"):  # a run that warns (and says more at debug level) while it runs
+        for k in range(3):
+            logging.getLogger("sumo_attacks.run.sources").warning("%s: warning %d", task.run_id, k)
+            logging.getLogger("sumo_attacks.run.sources").debug("%s: debug %d", task.run_id, k)
     return f"{task.run_id} ok in {os.getpid()}"
 
 
@@ -92,3 +97,22 @@ def test_a_sweep_run_over_its_timeout_is_a_failed_run(tmp_path: Path):
     (folder,) = (tmp_path / "out" / "runs").iterdir()  # the killed worker's temporary folder became it
     data = read_run_json(folder)
     assert data["status"] == "failed" and data["error"] == "timeout after 0.5 s"
+
+
+def test_the_workers_log_messages_are_logged_here_at_the_levels_set_here(caplog):
+    caplog.set_level(logging.WARNING, logger="sumo_attacks")
+    tasks = [Task(f"talk{k}") for k in range(4)]
+    results = list(LocalExecutor(2, work, failed, timeout_s=60).map_unordered(tasks))
+    assert sorted(r.split(" in ")[0] for r in results) == [f"talk{k} ok" for k in range(4)]
+    mine = [r for r in caplog.records if r.name == "sumo_attacks.run.sources"]
+    assert sorted(r.getMessage() for r in mine) == sorted(f"talk{k}: warning {i}" for k in range(4) for i in range(3))
+    assert {r.levelno for r in mine} == {logging.WARNING}  # debug is below the level set here: never made
+    for k in range(4):  # each run's messages in the order it logged them
+        assert [r.getMessage() for r in mine if r.getMessage().startswith(f"talk{k}:")] == [f"talk{k}: warning {i}" for i in range(3)]
+
+
+def test_a_child_run_logs_its_debug_messages_here_when_this_process_asks_for_them(caplog):
+    caplog.set_level(logging.DEBUG, logger="sumo_attacks")
+    assert run_in_child(work, failed, Task("talk"), 60).startswith("talk ok")
+    mine = [(r.levelname, r.getMessage()) for r in caplog.records if r.name == "sumo_attacks.run.sources"]
+    assert mine == [(level, f"talk: {word} {i}") for i in range(3) for level, word in (("WARNING", "warning"), ("DEBUG", "debug"))]

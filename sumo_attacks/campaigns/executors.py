@@ -8,7 +8,9 @@ executor calls `run_fn(task)` in a worker and yields its result as runs finish (
 order). A run that raises, kills its worker twice (it is run once more after the first death:
 a worker may also die from outside, such as the OOM killer) or outlives the per-run timeout
 yields `fail_fn(task, error)` instead (computed in this process) and the others go on: a hung SUMO is
-stopped by killing the worker process that runs it ("timeout after S s").
+stopped by killing the worker process that runs it ("timeout after S s"). A worker's log messages
+are logged in this process (sumo_attacks/core/process_logs.py), at the levels this process had
+when the worker started.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from multiprocessing.connection import wait
 from typing import Any, Callable, Iterable, Iterator
 
 from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.process_logs import log_here, log_to_parent, logging_levels
 
 log = logging.getLogger(__name__)
 
@@ -84,9 +87,13 @@ def _exit_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
 
 
-def _worker_main(conn, run_fn: RunFn, parent_pid: int) -> None:
-    """A worker process: receive a task, run it, send ("ok", result) or ("error", text); None stops."""
+def _worker_main(conn, run_fn: RunFn, parent_pid: int, levels: dict | None = None) -> None:
+    """A worker process: receive a task, run it, send ("ok", result) or ("error", text), after the
+    ("log", record) messages of the run; None stops."""
     _exit_with_parent(parent_pid)
+    lock = threading.Lock()  # one message at a time on the pipe, from any thread
+    if levels is not None:
+        log_to_parent(conn, lock, levels)
     gc.freeze()  # the modules preloaded in the forkserver stay: no collection in this worker walks them again
     while True:
         try:
@@ -99,7 +106,8 @@ def _worker_main(conn, run_fn: RunFn, parent_pid: int) -> None:
             reply = ("ok", run_fn(task))
         except Exception as exc:  # noqa: BLE001 - the task function itself broke: reported, the worker goes on
             reply = ("error", error_text(exc))
-        conn.send(reply)
+        with lock:
+            conn.send(reply)
 
 
 class _Worker:
@@ -107,7 +115,8 @@ class _Worker:
 
     def __init__(self, ctx, run_fn: RunFn):
         self.conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=_worker_main, args=(child, run_fn, os.getpid()), name="sumo-attacks-worker")
+        self.process = ctx.Process(target=_worker_main, args=(child, run_fn, os.getpid(), logging_levels()),
+                                   name="sumo-attacks-worker")
         self.process.start()
         child.close()
         self.task: Any = None
@@ -118,15 +127,30 @@ class _Worker:
         self.deadline = time.monotonic() + timeout_s if timeout_s else float("inf")
         self.conn.send(task)
 
-    def take(self) -> tuple[Any, tuple[str, Any]]:
-        """(task, reply) of a finished task; reply ("died", text) when the process is gone."""
-        task, self.task, self.deadline = self.task, None, float("inf")
+    def take(self) -> tuple[Any, tuple[str, Any]] | None:
+        """(task, reply) of a finished task, reply ("died", text) when the process is gone; None when
+        the message was a log record of the task's (logged here: the task goes on)."""
         try:
-            return task, self.conn.recv()
+            reply = self.conn.recv()
         except (EOFError, OSError):
             self.process.join(STOP_GRACE_S)
             code = self.process.exitcode
-            return task, ("died", f"WorkerDied: the worker process died while running it (exit code {code}; SUMO crashed?)")
+            reply = ("died", f"WorkerDied: the worker process died while running it (exit code {code}; SUMO crashed?)")
+        if reply[0] == "log":
+            log_here(reply[1])
+            return None
+        task, self.task, self.deadline = self.task, None, float("inf")
+        return task, reply
+
+    def finish(self, timeout_s: float | None) -> tuple[Any, tuple[str, Any]] | None:
+        """take() until the task's reply (its log records logged here); None when none came within
+        timeout_s (None: wait as long as it takes)."""
+        end = None if timeout_s is None else time.monotonic() + timeout_s
+        while wait([self.conn], timeout=None if end is None else max(0.0, end - time.monotonic())):
+            taken = self.take()
+            if taken is not None:
+                return taken
+        return None
 
     def kill(self) -> None:
         if self.process.is_alive():
@@ -183,7 +207,11 @@ class LocalExecutor:
                 results = []
                 for conn in ready:
                     worker = busy.pop(conn)
-                    task, (status, value) = worker.take()
+                    taken = worker.take()
+                    if taken is None:  # a log record of the run's: it goes on
+                        busy[conn] = worker
+                        continue
+                    task, (status, value) = taken
                     if status == "ok":
                         results.append(value)
                         idle.append(worker)
@@ -217,11 +245,10 @@ class LocalExecutor:
             for worker in list(busy.values()):
                 left = worker.deadline - time.monotonic()
                 try:
-                    ready = wait([worker.conn], timeout=None if left == float("inf") else max(0.0, left))
+                    finished = worker.finish(None if left == float("inf") else max(0.0, left))
                 except KeyboardInterrupt:
-                    ready = []
-                if ready:
-                    worker.take()
+                    finished = None
+                if finished is not None:
                     worker.stop()
                 else:
                     worker.kill()
@@ -243,10 +270,11 @@ def run_in_child(run_fn: RunFn, fail_fn: FailFn, task: Any, timeout_s: float | N
     try:
         worker.give(task, timeout_s)
         remaining = worker.deadline - time.monotonic()
-        if not wait([worker.conn], timeout=remaining if remaining != float("inf") else None):
+        finished = worker.finish(remaining if remaining != float("inf") else None)
+        if finished is None:
             worker.kill()
             return fail_fn(task, timeout_error(timeout_s))
-        _, (status, value) = worker.take()
+        _, (status, value) = finished
         return value if status == "ok" else fail_fn(task, value)
     finally:
         worker.stop()

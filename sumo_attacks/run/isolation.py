@@ -27,7 +27,6 @@ there ends the user's process, as it would without the plug-in.
 from __future__ import annotations
 
 import ctypes
-import logging
 import multiprocessing
 import os
 import pickle
@@ -41,6 +40,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sumo_attacks.core.errors import SimulationError, SumoAttacksError
+from sumo_attacks.core.process_logs import log_here, log_to_parent, logging_levels
 
 #: [s] how long an interrupted child may take to clean up before it is killed
 STOP_GRACE_S = 5.0
@@ -71,7 +71,7 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
     ctx = _context()
     receive, send = ctx.Pipe(duplex=False)
     child = ctx.Process(target=_child_main, args=(send, config, out_dir, tuple(observers), devices, os.getpid(),
-                                                  _logging_levels()), name="sumo-attacks-run")
+                                                  logging_levels()), name="sumo-attacks-run")
     for stream in (sys.stdout, sys.stderr):  # a forked child would write what is still buffered again
         stream.flush()
     child.start()
@@ -80,7 +80,7 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
         try:
             status, value = receive.recv()
             while status == "log":  # a message of the child's, logged here by the same logger
-                _log_here(value)
+                log_here(value)
                 status, value = receive.recv()
         except (EOFError, OSError):  # the child is gone without a word: SUMO took it down
             child.join()
@@ -114,7 +114,7 @@ def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int
     _die_with_parent(parent_pid)
     lock = threading.Lock()  # one message at a time on the pipe, from any thread
     if levels is not None:
-        _log_to_parent(send, lock, levels)
+        log_to_parent(send, lock, levels)
     from sumo_attacks.run.runner import run  # lazy: loads lxml, numpy, sumolib, traci
 
     try:
@@ -133,62 +133,6 @@ def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int
             exc = reply[1]
             send.send(("error", SimulationError(str(exc))) if reply[0] == "error" else ("bug", f"unpicklable result: {exc!r}"))
         send.close()
-
-
-def _logging_levels() -> dict:
-    """What the child needs to make the messages this process's logging takes: the level of every
-    logger that has one set (root: ""), and logging.disable's level."""
-    manager = logging.root.manager
-    levels = {name: lg.level for name, lg in manager.loggerDict.items() if isinstance(lg, logging.Logger) and lg.level}
-    return {"levels": {**levels, "": logging.root.level}, "disable": manager.disable}
-
-
-class _ToParent(logging.Handler):
-    """Sends each record, its message formatted and its exception as text, to the parent."""
-
-    def __init__(self, send, lock: threading.Lock):
-        super().__init__()
-        self._send, self._lock = send, lock
-
-    def emit(self, record: logging.LogRecord) -> None:
-        try:
-            record = _plain(record)
-            with self._lock:
-                self._send.send(("log", record))
-        except Exception:  # noqa: BLE001 - the parent is gone, or the record cannot be sent: as logging does
-            self.handleError(record)
-
-
-def _plain(record: logging.LogRecord) -> logging.LogRecord:
-    """A copy of record that pickles: the message formatted with its arguments, the exception as text."""
-    out = logging.makeLogRecord(record.__dict__)
-    out.msg, out.args = record.getMessage(), None
-    if record.exc_info:
-        out.exc_text = logging.Formatter().formatException(record.exc_info)
-    out.exc_info = None
-    return out
-
-
-def _log_to_parent(send, lock: threading.Lock, setup: dict) -> None:
-    """Every record of this process goes to the parent (one handler, on the root logger), at the
-    parent's levels; the handlers a forked child inherited write nothing here."""
-    manager = logging.root.manager
-    for lg in [logging.root, *(x for x in manager.loggerDict.values() if isinstance(x, logging.Logger))]:
-        for handler in list(lg.handlers):
-            lg.removeHandler(handler)
-        lg.propagate = True
-    for name, level in setup["levels"].items():
-        logging.getLogger(name or None).setLevel(level)
-    logging.disable(setup["disable"])
-    logging.root.addHandler(_ToParent(send, lock))
-
-
-def _log_here(record: logging.LogRecord) -> None:
-    """A record of the child's, handled by this process's logger of the same name (its handlers,
-    filters and propagation)."""
-    logger = logging.getLogger(record.name if record.name != "root" else None)
-    if logger.isEnabledFor(record.levelno):
-        logger.handle(record)
 
 
 def _die_with_parent(parent_pid: int) -> None:
