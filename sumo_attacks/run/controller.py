@@ -52,16 +52,15 @@ from sumo_attacks.core.schedule import Schedule
 SAFE_SPEED_TOLERANCE_MPS = 1e-9  # [m/s] a command this close to the true leader's safe speed is no faster
 
 
-def _same(a: float, b: float) -> bool:
-    """a and b compare equal as elements of a tuple do (identity first, so one NaN object equals itself)."""
-    return a is b or a == b
-
-
 def _is_truth(received: Perceived, now: Perception) -> bool:
-    """received's (v, s, dv) is Perceived.truth(now)'s, compared as tuples compare (without building it)."""
-    own_v = now.speed_mps
-    return (_same(received.speed_mps, own_v) and _same(received.gap_m, now.gap_m)
-            and _same(received.relative_speed_mps, now.leader_speed_mps - own_v))
+    """received's (v, s, dv) is Perceived.truth(now)'s, compared as tuples compare (without building it):
+    identity first, so one NaN object equals itself."""
+    own = now.chain[0]
+    own_v, v, gap, dv = own.speed_mps, received.speed_mps, received.gap_m, received.relative_speed_mps
+    if not (v is own_v or v == own_v) or not (gap is own.gap_m or gap == own.gap_m):
+        return False
+    true_dv = now.leader_speed_mps - own_v
+    return dv is true_dv or dv == true_dv
 
 
 @dataclass

@@ -73,7 +73,7 @@ class OwnModel:
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
         if got is None:
-            got = self._decel_mps2[vehicle_id] = self._api.vehicle.getDecel(vehicle_id)
+            got = self._decel_mps2[vehicle_id] = self._session._api.vehicle.getDecel(vehicle_id)
         return got
 
     def follow_speed(self, vehicle_id: str, speed_mps: float, gap_m: float, leader_speed_mps: float, leader_id: str,
@@ -81,7 +81,7 @@ class OwnModel:
         """The speed SUMO's own car-following model of this vehicle (its vType's: Krauss, IDM, ACC, ...)
         would drive next, given this (possibly corrupted) input: min(v + accel dt, its speed cap,
         getFollowSpeed(v, gap - minGap, leader speed)). A gap of math.inf is the free road."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         own = self._follow_params.get(vehicle_id)
         if own is None:
             accel = self._accel_mps2.get(vehicle_id)

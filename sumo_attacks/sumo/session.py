@@ -62,6 +62,15 @@ class SumoSession:
         self._errors: tuple[type[BaseException], ...] = ()
         self.vtype_of = None  # vType id -> its VTypeInfo (sumo/sumocfg.py) or None, when the input files are known
         self.own_model = OwnModel(self)
+        # SUMO's own model of a vehicle, asked about any input (sumo_attacks/sumo/own_model.py): its
+        # methods, bound here once (the controller calls them per vehicle and step)
+        own = self.own_model
+        self.follow_speed = own.follow_speed  # (vid, v, gap, leader v, leader id, dt) -> its next speed
+        self.dawdle = own.dawdle  # (vid, v, planned v, dt) -> the command dawdled as SUMO would
+        self.held_speed = own.held_speed  # (vid, t, v, dt) -> the speed between action points, or None
+        self.own_safe_speed_matches = own.safe_speed_matches  # (vid) -> SUMO's safe speed is follow_speed's
+        self.junction_limit = own.junction_limit  # (vid, v, dt, commanded_mps=None) -> (limit or None, foe)
+        self.track_approach = own.track_approach  # (vid): the junction state of a step SUMO drove
         self._now_s: float | None = None
         self._departed = self._arrived = None  # this step's lists, read once
         self._step_length_s: float | None = None
@@ -381,26 +390,6 @@ class SumoSession:
         if not value:
             value = self._api.vehicletype.getParameter(v.getTypeID(vehicle_id), key)
         return value
-
-    # SUMO's own model of a vehicle, asked about any input (sumo_attacks/sumo/own_model.py) ----------
-    def follow_speed(self, vehicle_id: str, speed_mps: float, gap_m: float, leader_speed_mps: float, leader_id: str,
-                     dt_s: float) -> float:
-        return self.own_model.follow_speed(vehicle_id, speed_mps, gap_m, leader_speed_mps, leader_id, dt_s)
-
-    def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float) -> float:
-        return self.own_model.dawdle(vehicle_id, speed_mps, planned_mps, dt_s)
-
-    def held_speed(self, vehicle_id: str, time_s: float, speed_mps: float, dt_s: float) -> float | None:
-        return self.own_model.held_speed(vehicle_id, time_s, speed_mps, dt_s)
-
-    def own_safe_speed_matches(self, vehicle_id: str) -> bool:
-        return self.own_model.safe_speed_matches(vehicle_id)
-
-    def junction_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, commanded_mps: float | None = None):
-        return self.own_model.junction_limit(vehicle_id, speed_mps, dt_s, commanded_mps)  # (limit or None, foe)
-
-    def track_approach(self, vehicle_id: str) -> None:
-        self.own_model.track_approach(vehicle_id)
 
     # commanding -------------------------------------------------------------------------------
     def position_m(self, vehicle_id: str) -> float:

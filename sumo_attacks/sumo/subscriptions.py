@@ -61,7 +61,10 @@ class Subscriptions:
         """
         if vehicle_id in self.fresh:
             return self.session._api.vehicle.getSubscriptionResults(vehicle_id)
-        return self.all_results().get(vehicle_id) or {}
+        found = self.step_results
+        if found is None:
+            found = self.all_results()
+        return found.get(vehicle_id) or {}
 
     def all_results(self) -> dict:
         """Every subscription's results of this step: one getAllSubscriptionResults call per step."""
@@ -75,7 +78,10 @@ class Subscriptions:
         if have is not None and variables <= have and vehicle_id not in self.fresh:
             # the common case, read per vehicle and step: subscribed before this step, nothing to add
             self.used.add(vehicle_id)
-            return self.all_results().get(vehicle_id) or None
+            found = self.step_results
+            if found is None:
+                found = self.all_results()
+            return found.get(vehicle_id) or None
         try:
             self.subscribe(vehicle_id, variables, lookahead_m)
         except self.session._errors:  # the vehicle is no longer in the simulation (removed, vanished)
