@@ -32,6 +32,11 @@ def work(task: Task) -> str:
         os.kill(os.getpid(), signal.SIGKILL)  # killed from outside (the OOM killer, a user)
     if task.run_id == "raise":
         raise ValueError("bad input found late")
+    if task.run_id == "oops":  # a run that logs an exception it caught, with an argument that does not pickle
+        try:
+            1 / 0
+        except ZeroDivisionError:
+            logging.getLogger("sumo_attacks.run.runner").exception("caught in %s (%s)", task.run_id, lambda: None)
     if task.run_id.startswith("talk"):  # a run that warns (and says more at debug level) while it runs
         for k in range(3):
             logging.getLogger("sumo_attacks.run.sources").warning("%s: warning %d", task.run_id, k)
@@ -116,3 +121,11 @@ def test_a_child_run_logs_its_debug_messages_here_when_this_process_asks_for_the
     assert run_in_child(work, failed, Task("talk"), 60).startswith("talk ok")
     mine = [(r.levelname, r.getMessage()) for r in caplog.records if r.name == "sumo_attacks.run.sources"]
     assert mine == [(level, f"talk: {word} {i}") for i in range(3) for level, word in (("WARNING", "warning"), ("DEBUG", "debug"))]
+
+
+def test_a_workers_logged_exception_arrives_as_text_with_its_message_formatted(caplog):
+    caplog.set_level(logging.WARNING, logger="sumo_attacks")
+    assert run_in_child(work, failed, Task("oops"), 60).startswith("oops ok")
+    [record] = [r for r in caplog.records if r.name == "sumo_attacks.run.runner"]
+    assert record.levelno == logging.ERROR and record.getMessage().startswith("caught in oops (<function work.<locals>.<lambda>")
+    assert record.exc_info is None and "ZeroDivisionError: division by zero" in record.exc_text
