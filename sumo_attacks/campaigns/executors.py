@@ -87,13 +87,12 @@ def _exit_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
 
 
-def _worker_main(conn, run_fn: RunFn, parent_pid: int, levels: dict | None = None) -> None:
+def _worker_main(conn, run_fn: RunFn, parent_pid: int, levels: dict) -> None:
     """A worker process: receive a task, run it, send ("ok", result) or ("error", text), after the
     ("log", record) messages of the run; None stops."""
     _exit_with_parent(parent_pid)
     lock = threading.Lock()  # one message at a time on the pipe, from any thread
-    if levels is not None:
-        log_to_parent(conn, lock, levels)
+    log_to_parent(conn, lock, levels)
     gc.freeze()  # the modules preloaded in the forkserver stay: no collection in this worker walks them again
     while True:
         try:

@@ -110,11 +110,10 @@ def _context():
     return ctx
 
 
-def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int, levels=None) -> None:
+def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int, levels: dict) -> None:
     _die_with_parent(parent_pid)
     lock = threading.Lock()  # one message at a time on the pipe, from any thread
-    if levels is not None:
-        log_to_parent(send, lock, levels)
+    log_to_parent(send, lock, levels)
     from sumo_attacks.run.runner import run  # lazy: loads lxml, numpy, sumolib, traci
 
     try:
