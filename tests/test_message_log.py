@@ -104,3 +104,43 @@ def test_every_registered_attack_has_a_code():
 
     for name in registered():
         assert isinstance(attacker_type(name), int)
+
+
+def _gzip_files(folder: Path) -> None:
+    """Every JSON-lines file of a log gzip-compressed in place (`name.json` -> `name.json.gz`)."""
+    import gzip
+
+    for path in sorted(folder.glob("*.json")):
+        (folder / (path.name + ".gz")).write_bytes(gzip.compress(path.read_bytes()))
+        path.unlink()
+
+
+def test_a_gzipped_log_reads_as_the_plain_one(tmp_path):
+    _write(tmp_path / "plain")
+    _write(tmp_path / "packed")
+    _gzip_files(tmp_path / "packed")
+    assert sorted(p.name for p in (tmp_path / "packed").iterdir()) == ["traceGroundTruthJSON-0.json.gz",
+                                                                        "traceJSON-7-13-A0-0-0.json.gz"]
+    plain, packed = read_log(tmp_path / "plain"), read_log(tmp_path / "packed")
+    assert len(packed) == 40 and packed == plain
+    detector = [build_detector("consistency")]
+    assert score_logs([tmp_path / "packed"], detector) == score_logs([tmp_path / "plain"], detector)
+
+
+def test_a_log_both_plain_and_gzipped_or_a_broken_gzip_is_one_line_and_exit_2(tmp_path, capsys):
+    import gzip
+
+    folder = tmp_path / "log"
+    _write(folder)
+    trace = folder / "traceJSON-7-13-A0-0-0.json"
+    (folder / (trace.name + ".gz")).write_bytes(gzip.compress(trace.read_bytes()))
+    assert main(["detect", str(folder), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "traceJSON-7-13-A0-0-0.json" in err and "keep one" in err and err.count("\n") == 1
+    trace.unlink()
+    packed = folder / (trace.name + ".gz")
+    packed.write_bytes(packed.read_bytes()[:-40])  # cut short: no end of stream
+    assert main(["detect", str(folder), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "traceJSON-7-13-A0-0-0.json.gz" in err and "not readable" in err and err.count("\n") == 1
+    assert not (tmp_path / "out" / "scores.csv").exists()

@@ -1,7 +1,9 @@
 """`--messages veremi` on short ring runs: the logs' layout, labels, and `detect` agreeing with `--detect`."""
 
 import csv
+import gzip
 import json
+from pathlib import Path
 
 import pytest
 
@@ -25,6 +27,8 @@ def _run(tmp_path, attack, rate_hz=10.0, **params):
 
 
 def _lines(path):
+    if not path.is_file() and Path(str(path) + ".gz").is_file():  # --messages veremi-gz
+        return [json.loads(line) for line in gzip.decompress(Path(str(path) + ".gz").read_bytes()).decode().splitlines()]
     return [json.loads(line) for line in path.read_text().splitlines()]
 
 
@@ -89,7 +93,7 @@ import sumo_attacks
 cfg, out = sys.argv[1:]
 traci.start(["sumo", "-c", cfg, "--collision.action", "warn", "--collision.mingap-factor", "0", "--seed", "7"])
 attack = sumo_attacks.attach(traci, attack="ba", params={"hidden": 2}, targets="fraction:0.3,type:acc",
-                             windows=[(40, 60)], seed=7, out=out, messages="veremi")
+                             windows=[(40, 60)], seed=7, out=out, messages="veremi-gz")
 while traci.simulation.getTime() < 70:
     traci.simulationStep()
 attack.detach()
@@ -116,4 +120,31 @@ def test_sumocfg_run_and_attach_write_logs(highway, tmp_path):
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     _all_ba_inside_window(tmp_path / "attached" / "messages")
+    assert (tmp_path / "attached" / "messages" / "traceGroundTruthJSON-0.json.gz").is_file()
     assert (tmp_path / "attached" / "messages" / "consequences.csv").is_file()
+
+
+def test_gzipped_logs_hold_the_plain_logs_bytes(dpda, tmp_path):
+    _, out = dpda
+    result, packed_out = _run(tmp_path, "dpda", delay_s=6.0, messages="veremi-gz")
+    plain, packed = out / "messages", packed_out / "messages"
+    names = sorted(p.name for p in plain.iterdir())
+    assert sorted(p.name for p in packed.iterdir()) == [n + ".gz" if n.endswith(".json") and n != "receivers.json" else n
+                                                         for n in names]
+    for name in names:
+        if name.endswith(".json") and name != "receivers.json":
+            assert gzip.decompress((packed / (name + ".gz")).read_bytes()) == (plain / name).read_bytes(), name
+        elif name != "receivers.json":
+            assert (packed / name).read_bytes() == (plain / name).read_bytes(), name
+    meta = json.loads((packed / "receivers.json").read_text())
+    assert meta["format"] == "veremi-gz" and all((packed / r["file"]).is_file() for r in meta["receivers"].values())
+    assert score_logs([packed_out]) == score_logs([out])
+
+
+def test_attach_names_the_message_formats_it_takes(tmp_path):
+    import sumo_attacks
+    from sumo_attacks.core.errors import ConfigError
+
+    with pytest.raises(ConfigError) as err:  # checked before SUMO is asked anything
+        sumo_attacks.attach(None, attack="ba", targets="fraction:0.3", windows=[(40, 60)], out=tmp_path, messages="json")
+    assert "'veremi' or 'veremi-gz'" in str(err.value) and "messages" in str(err.value)

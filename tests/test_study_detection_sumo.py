@@ -143,9 +143,11 @@ def test_default_study_has_every_run_once_and_each_validates(tmp_path):
     assert len({t.id for t, _ in pairs}) == len(pairs)
     for task, run in pairs:
         config = from_settings(task.settings)  # validated as a run would be, nothing is run
-        assert config.messages == "veremi"
+        assert config.messages == "veremi-gz"  # the default --logs gzip
         assert config.plan.attack == run.attack
         assert run.compare == (run.family != sd.CONTROL_FAMILY)
+    assert {from_settings(t.settings).messages for t, _ in sd.tasks(chosen, tmp_path / "o", cfg, "keep")} == {"veremi"}
+    assert {from_settings(t.settings).messages for t, _ in sd.tasks(chosen, tmp_path / "o", cfg, "drop")} == {"veremi-gz"}
 
 
 @pytest.mark.sumo
@@ -163,3 +165,27 @@ def test_groups_scored_in_parallel_give_the_rows_of_one_process(study, tmp_path)
         assert (mine["network"], mine["family"], mine["detector"]) == (theirs["network"], theirs["family"], theirs["detector"])
         assert [mine[k] for k in COUNTS] == [int(theirs[k]) for k in COUNTS]
         assert number(theirs["f1"]) == pytest.approx(mine["f1"], abs=1e-6, nan_ok=True)
+
+
+@pytest.mark.sumo
+def test_logs_kept_gzipped_plain_or_dropped_give_the_same_tables(study, tmp_path):
+    """--logs gzip (the fixture's default), keep and drop: the same F1 rows; the logs as each says."""
+    ring = [r for r in rows(study / "f1.csv") if r["network"].startswith("ring")]
+    for dpda in group_dirs(study)["ring", "dpda-6s"]:  # the default keeps the JSON files gzip-compressed
+        names = [p.name for p in (dpda / "messages").iterdir()]
+        assert any(n.startswith("traceJSON-") for n in names)
+        assert all(n.endswith(".json.gz") for n in names if n.startswith("trace"))
+    for mode in ("keep", "drop"):
+        out = tmp_path / mode
+        assert main(["study", "detection", "--quick", "--no-grid", "--logs", mode, "--out", str(out), "--workers", "2",
+                     "--no-progress"]) == 0
+        assert [r for r in rows(out / "f1.csv") if r["network"].startswith("ring")] == ring, mode
+        logs = [Path(r["run_dir"]) / "messages" for r in rows(out / "runs.csv")]
+        assert len(logs) == 3
+        if mode == "drop":
+            assert not any(p.exists() for p in logs) and (Path(rows(out / "runs.csv")[0]["run_dir"]) / "run.json").is_file()
+        else:
+            for folder in logs:
+                names = [p.name for p in folder.iterdir() if p.name.startswith("trace")]
+                assert names and all(n.endswith(".json") for n in names)
+        assert f"--logs {mode}" in (out / "study.md").read_text(encoding="utf-8")

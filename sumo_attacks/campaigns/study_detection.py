@@ -1,6 +1,6 @@
 """`sumo-attacks study detection --out DIR`: the detectors' F1 per attack type and the severity histogram (issue 16, item 4).
 
-Runs, with `--messages veremi`, every chosen attack family on the paper's ring scenarios (both
+Runs, with `--messages veremi-gz` (`--logs`), every chosen attack family on the paper's ring scenarios (both
 powertrains) and on a generated `--sumocfg` network (a netgenerate traffic-light grid with
 randomTrips demand, built in DIR/network/ from `--net-seed`), one run per seed; then scores the
 three detectors on the pooled logs of each (network, family) exactly as `sumo-attacks detect`
@@ -13,12 +13,14 @@ the control's).
 
 Outputs (sumo_attacks/reports/detection_study.py): DIR/f1.csv, DIR/severity.csv, DIR/runs.csv,
 DIR/scores/<network>_<family>/scores.csv, DIR/study.md, DIR/detection_study.png; the runs in
-DIR/runs/<id>/. Top-level imports: the stdlib and sumo_attacks.core only (the CLI starts light).
+DIR/runs/<id>/, their message logs gzip-compressed (`--logs keep`: plain JSON; `--logs drop`: removed
+once scored). Top-level imports: the stdlib and sumo_attacks.core only (the CLI starts light).
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import subprocess
 import sys
 import time
@@ -36,6 +38,9 @@ CONTROL_FAMILY = "truth-control"
 QUICK = {"scenarios": ("IV",), "powertrains": ("ev",), "families": ("dpda-6s", "pa"), "seeds": (1,),
          "grid": 3, "grid_end_s": 80.0}
 
+#: the runs' message logs after scoring: gzip-compressed JSON (--messages veremi-gz), plain JSON, none
+LOG_MODES = ("gzip", "keep", "drop")
+
 GRID_BLOCK_M = 200.0  # [m] netgenerate --grid.length
 GRID_STEP_S = 0.1  # [s] step length of the grid runs
 GRID_PERIOD_S = 1.0  # [s] randomTrips insertion period
@@ -52,6 +57,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--grid-end", type=float, metavar="S", dest="grid_end_s", help="simulated seconds of a grid run (default: 200)")
     p.add_argument("--net-seed", type=int, default=42, metavar="N", help="seed of netgenerate and randomTrips (default: 42)")
     p.add_argument("--no-grid", action="store_true", help="ring runs only")
+    p.add_argument("--logs", choices=LOG_MODES, default="gzip",
+                   help="what DIR/runs/*/messages/ keeps after scoring: the logs gzip-compressed (default; "
+                        "`sumo-attacks detect` reads them), plain JSON as VeReMi ships it, or nothing")
     p.add_argument("--quick", action="store_true",
                    help="a small version: DPDA 6 s, PA and the control, each once in Scenario IV (EV) and once 80 s on a 3x3 grid")
 
@@ -139,14 +147,14 @@ def grid_window(end_s: float) -> str:
     return f"{end_s * 0.25:g}:{end_s * 0.75:g}"
 
 
-def tasks(chosen: dict, out_dir: Path, cfg: Path | None):
+def tasks(chosen: dict, out_dir: Path, cfg: Path | None, log_mode: str = "gzip"):
     """(ExperimentTask, StudyRun) pairs of every run of the study."""
     from sumo_attacks.campaigns.experiments import Experiment, Family
     from sumo_attacks.campaigns.reproduce import ExperimentTask
     from sumo_attacks.reports.detection_study import StudyRun
 
     out = []
-    logs = {"messages": "veremi", "fcd": "drop"}
+    logs = {"messages": "veremi" if log_mode == "keep" else "veremi-gz", "fcd": "drop"}
     control = Family(CONTROL_FAMILY, "truth", (), "Control (taken over, fed the truth)", paper=False)
     families = [catalog()[k] for k in chosen["families"]] + [control]
     for fam in families:
@@ -181,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
     from sumo_attacks.campaigns.progress import show_progress
     from sumo_attacks.campaigns.reproduce import failed_job, run_job
     from sumo_attacks.reports.detection_study import write_study
+    from sumo_attacks.run.messages import MESSAGES_DIR
 
     started = time.perf_counter()
     chosen = options(args)
@@ -188,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError("--out", str(out_dir), "exists and is not a folder")
     cfg = None if args.no_grid else build_grid(out_dir / "network", chosen["grid"], chosen["grid_end_s"], args.net_seed)
-    pairs = tasks(chosen, out_dir, cfg)
+    pairs = tasks(chosen, out_dir, cfg, args.logs)
     by_id = {t.id: r for t, r in pairs}
     engine = make_executor("local", min(args.workers, len(pairs)), run_job, failed_job, None, args.run_timeout)
     bar = tqdm(total=len(pairs), desc="study detection", unit="run", file=sys.stderr,
@@ -210,6 +219,9 @@ def run(args: argparse.Namespace) -> int:
             written = write_study(out_dir, runs, command, time.perf_counter() - started, grid=grid, map_fn=pool.map)
     else:
         written = write_study(out_dir, runs, command, time.perf_counter() - started, grid=grid)
+    if args.logs == "drop":  # scored: the logs are not needed any more
+        for r in runs:
+            shutil.rmtree(Path(r.run_dir) / MESSAGES_DIR, ignore_errors=True)
     failed = [r for r in runs if r.error]
     print(f"{len(runs) - len(failed)} of {len(runs)} runs; {written['study']}")
     for r in failed:
@@ -227,5 +239,7 @@ def _argv_of(args: argparse.Namespace) -> list[str]:
             out += [flag, f"{value:g}" if isinstance(value, float) else str(value)]
     if args.net_seed != 42:
         out += ["--net-seed", str(args.net_seed)]
+    if args.logs != "gzip":
+        out += ["--logs", args.logs]
     out += [flag for flag, on in (("--no-grid", args.no_grid), ("--quick", args.quick)) if on]
     return out

@@ -63,9 +63,9 @@ def register(sub) -> None:
     p.add_argument("--mitigate", action="store_true",
                    help="(ring) fall back to a sensor-only IDM while the consistency detector alarms (implies --detect): "
                         "mitigation.csv")
-    p.add_argument("--messages", choices=("veremi",),
+    p.add_argument("--messages", choices=("veremi", "veremi-gz"),  # run/config.py: MESSAGE_FORMATS
                    help="write the V2X messages the ACC vehicles receive, labelled, into DIR/messages/ "
-                        "in the VeReMi Extension layout (docs/messages.md)")
+                        "in the VeReMi Extension layout (docs/messages.md); veremi-gz: its JSON files gzip-compressed")
     p.add_argument("--message-rate", type=float, metavar="HZ", help="beacon rate of --messages in Hz (default 10)")
     p.add_argument("--gui", action="store_true", help="watch the run in sumo-gui (implies --backend traci)")
     p.add_argument("--seed", type=int, metavar="N", help="SUMO's random seed")

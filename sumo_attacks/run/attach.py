@@ -23,7 +23,7 @@ from typing import Any, Iterable, Mapping, Sequence
 from sumo_attacks import __version__
 from sumo_attacks.core.attacker_types import attacker_type
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.run.config import DEFAULT_LOOKAHEAD_M, make_plan
+from sumo_attacks.run.config import DEFAULT_LOOKAHEAD_M, MESSAGE_FORMATS, make_plan
 from sumo_attacks.run.engine import AttackEngine
 from sumo_attacks.run.messages import MessageLogObserver
 from sumo_attacks.run.metrics import PhaseAccumulator
@@ -144,7 +144,8 @@ def attach(
     """Attach an attack to the simulation behind `conn` (the `traci` module, a traci.Connection or
     the `libsumo` module). Keyword arguments mirror `sumo-attacks run --sumocfg`; `plan` names a
     plan file (docs/porting.md) that gives them instead. `messages="veremi"` (with `out`) writes the
-    V2X message logs of the taken-over vehicles into out/messages/ at `message_rate_hz` (docs/messages.md)."""
+    V2X message logs of the taken-over vehicles into out/messages/ at `message_rate_hz` (docs/messages.md);
+    `"veremi-gz"` writes them gzip-compressed."""
     if plan is not None:
         attack_plan = load_plan(Path(plan))
         out = out if out is not None else attack_plan.out
@@ -152,8 +153,9 @@ def attach(
     else:
         attack_plan = make_plan(attack, params, targets, windows, seed, intermittent=intermittent, random_onset=random_onset,
                                 follow_model=follow_model, lookahead_m=lookahead_m, command_truth=command_truth)
-    if messages is not None and (messages != "veremi" or out is None):
-        raise ConfigError("attach", "messages", f"expected 'veremi' together with out=DIR, got {messages!r} (out={out!r})")
+    if messages is not None and (messages not in MESSAGE_FORMATS or out is None):
+        raise ConfigError("attach", "messages", f"expected {' or '.join(map(repr, MESSAGE_FORMATS))} together with out=DIR, "
+                                                f"got {messages!r} (out={out!r})")
     if isinstance(message_rate_hz, bool) or not isinstance(message_rate_hz, (int, float)) or not message_rate_hz > 0:
         raise ConfigError("attach", "message_rate_hz", f"expected a rate > 0 in Hz, got {message_rate_hz!r}")
     session = SumoSession.adopt(conn)
@@ -163,7 +165,8 @@ def attach(
     attachment = Attachment(session, engine, Path(out) if out is not None else None)
     if messages is not None:
         log = MessageLogObserver(code=attacker_type(attack_plan.attack, attack_plan.params_dict), rate_hz=float(message_rate_hz),
-                                 lookahead_m=attack_plan.lookahead_m, idm_for=engine._idm_from_sumo)
+                                 lookahead_m=attack_plan.lookahead_m, idm_for=engine._idm_from_sumo,
+                                 compressed=messages == "veremi-gz")
         log.attach(engine.controller)
         engine.observers.append(log)
         attachment.message_log = log

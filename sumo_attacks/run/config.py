@@ -49,9 +49,10 @@ SUMOCFG_KEY = "sumocfg"
 RING_KEYS = ("scenario", "powertrain")
 #: keys of a run on a user's .sumocfg
 SUMOCFG_KEYS = ("sumocfg", "sumo_args", "intermittent", "random_onset", "fcd_scope", "fcd_radius_m", "no_fcd")
-#: the V2X message logs (docs/messages.md): `messages` = "veremi" or absent, and their rate
+#: the V2X message logs (docs/messages.md): `messages` = a MESSAGE_FORMATS name or absent, and their rate
 MESSAGE_KEYS = ("messages", "message_rate_hz")
-MESSAGE_FORMATS = ("veremi",)
+#: "veremi": JSON-lines files as VeReMi ships them; "veremi-gz": the same files gzip-compressed (run/messages.py)
+MESSAGE_FORMATS = ("veremi", "veremi-gz")
 DEFAULT_MESSAGE_RATE_HZ = 10.0  # [Hz]
 #: keys of the FCD output, for both sources
 FCD_KEYS = ("fcd", "fcd_format", "fcd_attributes")

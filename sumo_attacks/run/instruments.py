@@ -20,9 +20,10 @@ def outcome_observers(config: RunConfig, *, fcd_file: Path | None, collisions_fi
     onset = min(w[0] for w in plan.windows_s) if plan.attack != "none" and plan.windows_s else None
     out: list = [SeverityObserver(fcd_file=fcd_file, collisions_file=collisions_file, onset_s=onset,
                                   peak_decel_from=peak_decel_from)]
-    if config.messages == "veremi":
+    if config.messages:
         from sumo_attacks.run.messages import MessageLogObserver
 
         out.append(MessageLogObserver(code=attacker_type(plan.attack, plan.params_dict), receivers=tuple(receivers),
-                                      rate_hz=config.message_rate_hz, lookahead_m=plan.lookahead_m, idm_for=idm_for))
+                                      rate_hz=config.message_rate_hz, lookahead_m=plan.lookahead_m, idm_for=idm_for,
+                                      compressed=config.messages == "veremi-gz"))
     return out

@@ -15,6 +15,7 @@ without them the gap is the distance between the two positions minus `DEFAULT_LE
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 import math
 import re
@@ -64,17 +65,32 @@ def log_folder(path: Path) -> Path:
 
 
 def _jsonl(path: Path) -> Iterable[dict]:
-    with open(path, encoding="utf-8") as f:
-        for n, line in enumerate(f, 1):
-            if not line.strip():
-                continue
-            try:
-                record = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise ConfigError(str(path), f"line {n}", f"not a JSON object ({exc.msg})") from None
-            if not isinstance(record, dict):
-                raise ConfigError(str(path), f"line {n}", "not a JSON object")
-            yield record
+    """The JSON objects of a JSON-lines file, plain or gzip-compressed (`.gz`)."""
+    n = 0
+    try:
+        with (gzip.open(path, "rt", encoding="utf-8") if path.name.endswith(".gz") else open(path, encoding="utf-8")) as f:
+            for n, line in enumerate(f, 1):
+                if not line.strip():
+                    continue
+                try:
+                    record = json.loads(line)
+                except json.JSONDecodeError as exc:
+                    raise ConfigError(str(path), f"line {n}", f"not a JSON object ({exc.msg})") from None
+                if not isinstance(record, dict):
+                    raise ConfigError(str(path), f"line {n}", "not a JSON object")
+                yield record
+    except (OSError, EOFError, UnicodeDecodeError) as exc:  # gzip.BadGzipFile is an OSError
+        raise ConfigError(str(path), f"line {n + 1}", f"not readable ({exc})") from None
+
+
+def _files(folder: Path, pattern: str) -> list[Path]:
+    """The files of `pattern` (`*.json`) in folder, plain or as `.json.gz`; one of each name."""
+    plain, packed = sorted(folder.glob(pattern)), sorted(folder.glob(pattern + ".gz"))
+    both = {p.name for p in plain} & {p.name[:-3] for p in packed}
+    if both:
+        name = sorted(both)[0]
+        raise ConfigError(str(folder / name), "LOGS", f"both {name} and {name}.gz are here: keep one")
+    return sorted(plain + packed)
 
 
 def _vec(record: dict, key: str, path: Path) -> list[float]:
@@ -98,10 +114,11 @@ def _number(record: dict, key: str, path: Path) -> float:
 def read_log(path: Path, prefix: str = "") -> list[LogMessage]:
     """Every type 3 record of one log as a LogMessage, stream by stream, in time order."""
     folder = log_folder(path)
-    traces = sorted(folder.glob("traceJSON-*.json"))
-    truths = sorted(folder.glob("traceGroundTruthJSON*.json"))
+    traces = _files(folder, "traceJSON-*.json")
+    truths = _files(folder, "traceGroundTruthJSON*.json")
     if not traces or not truths:
-        raise ConfigError(str(folder), "LOGS", "expected traceJSON-*.json and traceGroundTruthJSON-*.json files (VeReMi Extension layout)")
+        raise ConfigError(str(folder), "LOGS", "expected traceJSON-*.json and traceGroundTruthJSON-*.json files, plain or .gz "
+                                               "(VeReMi Extension layout)")
     ours = (folder / "receivers.json").is_file()
     receivers, idm = {}, {}
     if ours:

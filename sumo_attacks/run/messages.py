@@ -11,6 +11,8 @@ taken over inside its window, 0 otherwise). After the run it writes, into DIR/me
 - `consequences.csv`: per messageID, what followed for its receiver over the next
   `horizon_s` seconds (min gap, min TTC, peak deceleration, collision, severity class);
 - `receivers.json`: each receiver's trace file and IDM parameters (the model-based detector).
+With `--messages veremi-gz` the two kinds of JSON-lines files are gzip-compressed (`.json.gz`, about
+a fifth of the size); `sumo-attacks detect` reads either.
 """
 
 from __future__ import annotations
@@ -27,10 +29,10 @@ from sumo_attacks.core import severity
 from sumo_attacks.core.attacker_types import GENUINE
 from sumo_attacks.core.idm import IdmParams
 from sumo_attacks.core.perception import Perceived, Perception
-from sumo_attacks.run.outputs import csv_text, write_text_atomic
+from sumo_attacks.run.outputs import csv_text, write_gzip_atomic, write_text_atomic
 
 MESSAGES_DIR = "messages"
-MESSAGE_FORMATS = ("veremi",)
+GZIP_SUFFIX = ".gz"  # of the trace and ground-truth files with `--messages veremi-gz` (run/config.py: MESSAGE_FORMATS)
 DEFAULT_RATE_HZ = 10.0  # [Hz] the beacon rate (ETSI CAM / VeReMi: 10 Hz at most)
 CONSEQUENCE_HORIZON_S = 5.0  # [s] how far ahead a message's consequence is measured
 GROUND_TRUTH_FILE = "traceGroundTruthJSON-0.json"
@@ -41,9 +43,9 @@ CONSEQUENCE_COLUMNS = ("messageID", "receiver", "rcvTime", "attackerType", "hori
 _ZERO = [0.0, 0.0, 0.0]
 
 
-def trace_file_name(receiver: str, code: int) -> str:
+def trace_file_name(receiver: str, code: int, compressed: bool = False) -> str:
     safe = re.sub(r"[^A-Za-z0-9_.]", "_", receiver)
-    return f"traceJSON-{safe}-{safe}-A{code}-0-0.json"
+    return f"traceJSON-{safe}-{safe}-A{code}-0-0.json" + (GZIP_SUFFIX if compressed else "")
 
 
 @dataclass
@@ -63,6 +65,7 @@ class MessageLogObserver:
     lookahead_m: float = 1000.0
     idm_for: Callable[[str], IdmParams] | None = None
     horizon_s: float = CONSEQUENCE_HORIZON_S
+    compressed: bool = False  # the trace and ground-truth files gzip-compressed (`veremi-gz`)
 
     _next_s: float = field(default=-math.inf, init=False)
     _pending: dict = field(default_factory=dict, init=False)  # vid -> (truth, received) from the controller this step
@@ -149,17 +152,18 @@ class MessageLogObserver:
 
     # output -------------------------------------------------------------------------------------
     def describe(self) -> dict:
-        return {"kind": "messages", "format": "veremi", "rate_hz": self.rate_hz, "attackerType": self.code,
+        return {"kind": "messages", "format": "veremi-gz" if self.compressed else "veremi", "rate_hz": self.rate_hz, "attackerType": self.code,
                 "horizon_s": self.horizon_s, "receivers": len(self._traces), "messages": self._message_id}
 
     def finish(self, out_dir: Path, first_collision_s: float | None, collisions: Sequence = ()) -> None:
         folder = Path(out_dir) / MESSAGES_DIR
         files = {}
+        write = write_gzip_atomic if self.compressed else write_text_atomic
         for vid, records in sorted(self._traces.items()):
-            name = trace_file_name(vid, self.code if vid in self._attacked else GENUINE)
+            name = trace_file_name(vid, self.code if vid in self._attacked else GENUINE, self.compressed)
             files[vid] = name
-            write_text_atomic(folder / name, _jsonl(records))
-        write_text_atomic(folder / GROUND_TRUTH_FILE, _jsonl(self._truth))
+            write(folder / name, _jsonl(records))
+        write(folder / (GROUND_TRUTH_FILE + (GZIP_SUFFIX if self.compressed else "")), _jsonl(self._truth))
         codes = {r["messageID"]: r["attackerType"] for r in self._truth}
         rows = []
         for vid, series in sorted(self._series.items()):
@@ -167,7 +171,7 @@ class MessageLogObserver:
         rows.sort(key=lambda r: r["messageID"])
         write_text_atomic(folder / CONSEQUENCES_FILE, csv_text(CONSEQUENCE_COLUMNS, rows))
         receivers = {vid: {"file": files[vid], "idm": self._idm.get(vid)} for vid in files}
-        write_text_atomic(folder / RECEIVERS_FILE, json.dumps({"format": "veremi", "rate_hz": self.rate_hz,
+        write_text_atomic(folder / RECEIVERS_FILE, json.dumps({"format": self.describe()["format"], "rate_hz": self.rate_hz,
                                                                "receivers": receivers}, indent=2, sort_keys=True) + "\n")
 
 
