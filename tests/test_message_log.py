@@ -144,3 +144,30 @@ def test_a_log_both_plain_and_gzipped_or_a_broken_gzip_is_one_line_and_exit_2(tm
     err = capsys.readouterr().err
     assert "traceJSON-7-13-A0-0-0.json.gz" in err and "not readable" in err and err.count("\n") == 1
     assert not (tmp_path / "out" / "scores.csv").exists()
+
+
+def test_our_log_without_gaps_is_ranged_from_its_own_state_records(tmp_path):
+    """Our logs (receivers.json beside them) are read without their type 2 records, which only a
+    beacon without gap and own speed needs; one that lacks them has its file read whole."""
+    _write(tmp_path / "foreign", with_ext=False)
+    _write(tmp_path / "ours", with_ext=False)
+    (tmp_path / "ours" / "receivers.json").write_text(json.dumps({"format": "veremi", "receivers": {
+        "7": {"file": "traceJSON-7-13-A0-0-0.json", "idm": None}}}))
+    ours = read_log(tmp_path / "ours")
+    assert len(ours) == 40 and ours[-1].observation.received.gap_m == pytest.approx(40.0)
+    assert [m.observation for m in ours] == [m.observation for m in read_log(tmp_path / "foreign")]
+    assert {m.stream for m in ours} == {"7"}  # ours: one stream per receiver
+
+
+def test_json_values_beyond_strict_json_are_read_as_json_reads_them(tmp_path):
+    """Our writer may write NaN and Infinity (json.dumps allow_nan); the fast parser refuses them."""
+    _write(tmp_path / "log")
+    path = tmp_path / "log" / "traceJSON-7-13-A0-0-0.json"
+    lines = path.read_text().splitlines()
+    record = json.loads(lines[1])
+    record["acl"] = [float("nan"), float("inf"), 0.0]
+    lines[1] = json.dumps(record)
+    assert "NaN" in lines[1] and "Infinity" in lines[1]
+    path.write_text("\n".join(lines) + "\n")
+    messages = read_log(tmp_path / "log")
+    assert len(messages) == 40 and messages[0].observation.received.gap_m == pytest.approx(20.0)

@@ -85,23 +85,36 @@ def scores_path(out_dir: Path, network: str, family: str) -> Path:
     return Path(out_dir) / "scores" / f"{network}_{family}" / "scores.csv"
 
 
-def score_job(job: tuple) -> tuple[str, object]:
-    """One group's scoring, in any process: ("pooled", run dirs) scores the pooled logs as
-    `sumo-attacks detect` does; ("control", attack run dirs, control run dirs) pools an attack's
-    logs with the control's, the control's records relabelled genuine (the same takeover, not
-    falsified). ("ok", score rows) or ("error", why it could not be scored)."""
-    from sumo_attacks.run.message_log import read_log, score_logs, score_messages  # lazy: loads numpy
+def score_job(job: tuple) -> tuple[tuple[str, object], tuple[str, object] | None]:
+    """One group's scoring, in any process. job = (the group's run dirs, its network's control run
+    dirs or None). Each log is read once. First the pooled logs, as `sumo-attacks detect` scores
+    them; then, with controls, the same logs pooled with the control's, the control's records
+    relabelled genuine (the same takeover, not falsified). Each result is ("ok", score rows) or
+    ("error", why it could not be scored); the second is None without controls."""
+    from sumo_attacks.run.message_log import gc_paused, read_log, score_messages  # lazy: loads numpy
 
-    kind, *dirs = job
-    try:
-        if kind == "pooled":
-            return "ok", score_logs([Path(d) for d in dirs[0]])
-        messages = [m for i, d in enumerate(dirs[0]) for m in read_log(Path(d), prefix=f"a{i}:")]
-        messages += [dataclasses.replace(m, code=GENUINE) for i, d in enumerate(dirs[1])
-                     for m in read_log(Path(d), prefix=f"c{i}:")]
-        return "ok", score_messages(messages)
-    except ConfigError as exc:
-        return "error", str(exc)
+    dirs, controls = job
+    with gc_paused():
+        try:
+            logs = [read_log(Path(d)) for d in dirs]
+        except ConfigError as exc:
+            return ("error", str(exc)), None if controls is None else ("error", str(exc))
+        pooled = logs[0] if len(logs) == 1 else _prefixed(logs, "{}:")
+        alone = (("ok", score_messages(pooled)) if pooled else
+                 ("error", str(ConfigError(str(dirs[0]), "LOGS", "holds no type 3 record"))))  # as score_logs says it
+        if controls is None:
+            return alone, None
+        try:
+            control = [dataclasses.replace(m, code=GENUINE) for m in _prefixed([read_log(Path(d)) for d in controls], "c{}:")]
+        except ConfigError as exc:
+            return alone, ("error", str(exc))
+        return alone, ("ok", score_messages(_prefixed(logs, "a{}:") + control))
+
+
+def _prefixed(logs: Sequence[list], pattern: str) -> list:
+    """The messages of several logs pooled, log i's streams named pattern.format(i) + stream (as
+    read_log's prefix names them), so that no two logs share a stream."""
+    return [dataclasses.replace(m, stream=pattern.format(i) + m.stream) for i, log in enumerate(logs) for m in log]
 
 
 def _f1_row(network: str, family: str, ok: Sequence[StudyRun], s: dict, runs: int, control: bool) -> dict:
@@ -117,41 +130,43 @@ def _f1_row(network: str, family: str, ok: Sequence[StudyRun], s: dict, runs: in
 def f1_rows(out_dir: Path, runs: Sequence[StudyRun], map_fn=map) -> tuple[list[dict], list[str]]:
     """(rows of f1.csv, notes on groups that could not be scored); writes each group's scores.csv.
     `map_fn` maps score_job over the groups (a process pool's map scores them in parallel; the
-    rows come out in the same order either way)."""
+    rows come out in the same order either way): first every group alone, then, network by
+    network, each compared family pooled with its network's control."""
     from sumo_attacks.run.message_log import SCORE_COLUMNS
     from sumo_attacks.run.outputs import csv_text, write_text_atomic
 
     notes: list[str] = []
     by_group = {key: [r for r in group if not r.error] for key, group in groups(runs).items()}  # the runs that finished
-    groups_ok = []  # (network, family, ok runs, control runs or None: a pooled group)
     for (network, family), ok in by_group.items():
-        if ok:
-            groups_ok.append((network, family, ok, None))
-        else:
+        if not ok:
             notes.append(f"{network} {family}: every run failed")
-    for network in dict.fromkeys(r.network for r in runs):  # each compared family pooled with its network's control
-        controls = [r for (n, _), ok in by_group.items() if n == network for r in ok if not r.compare]
-        if not controls:
-            continue
-        groups_ok += [(network, family, ok, controls) for (n, family), ok in by_group.items() if n == network and ok and ok[0].compare]
-    jobs = [("pooled", [r.run_dir for r in ok]) if controls is None else
-            ("control", [r.run_dir for r in ok], [r.run_dir for r in controls]) for _, _, ok, controls in groups_ok]
+    controls = {network: [r for (n, _), ok in by_group.items() if n == network for r in ok if not r.compare]
+                for network in dict.fromkeys(r.network for r in runs)}
+    scored = [(network, family, ok, controls[network] if controls[network] and ok[0].compare else None)
+              for (network, family), ok in by_group.items() if ok]
+    jobs = [([r.run_dir for r in ok], None if pool is None else [r.run_dir for r in pool]) for _, _, ok, pool in scored]
+    results = list(map_fn(score_job, jobs))
+    pooled_order = [(k, None) for k in range(len(scored))]
+    control_order = [(k, "control") for network in controls for k, (n, _, _, pool) in enumerate(scored)
+                     if n == network and pool is not None]
     rows = []
-    for (network, family, ok, controls), (status, result) in zip(groups_ok, map_fn(score_job, jobs)):
-        name = network if controls is None else network + WITH_CONTROL
+    for k, which in pooled_order + control_order:
+        network, family, ok, pool = scored[k]
+        status, result = results[k][0] if which is None else results[k][1]
+        name = network if which is None else network + WITH_CONTROL
         if status == "error":
             notes.append(f"{name} {family}: not scored ({result})")
             continue
         write_text_atomic(scores_path(out_dir, name, family), csv_text(SCORE_COLUMNS, result))
         for s in result:
             if s["attacker_type"] == GENUINE:
-                if controls is None:
+                if which is None:
                     notes.append(f"{network} {family} {s['detector']}: no attacked message in its logs")
                 continue
-            if controls is None:
+            if which is None:
                 rows.append(_f1_row(network, family, ok, s, len(ok), not ok[0].compare))
             else:
-                rows.append(_f1_row(name, family, ok, s, len(ok) + len(controls), False))
+                rows.append(_f1_row(name, family, ok, s, len(ok) + len(pool), False))
     return rows, notes
 
 
