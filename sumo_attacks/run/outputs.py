@@ -25,20 +25,8 @@ COLLISION_COLUMNS = ("time_s", "collider", "victim", "kind")
 
 
 def write_text_atomic(path: Path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual permissions, like SUMO's
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """`text` (UTF-8, newlines as given) into `path`, in one rename: a reader never sees it half-written."""
+    return _write_atomic(path, text.encode("utf-8"))
 
 
 def write_gzip_atomic(path: Path, text: str) -> Path:
@@ -46,14 +34,17 @@ def write_gzip_atomic(path: Path, text: str) -> Path:
     same text gives the same bytes), into place in one rename."""
     import gzip
 
+    return _write_atomic(path, gzip.compress(text.encode("utf-8"), compresslevel=6, mtime=0))
+
+
+def _write_atomic(path: Path, data: bytes) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.chmod(tmp, 0o666 & ~_umask())
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual permissions, like SUMO's
     try:
         with os.fdopen(fd, "wb") as fh:
-            with gzip.GzipFile(filename="", mode="wb", compresslevel=6, fileobj=fh, mtime=0) as gz:
-                gz.write(text.encode("utf-8"))
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
