@@ -87,10 +87,7 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
             raise _death(child.exitcode, child.pid, out_dir, ctx.get_start_method()) from None
         # no join: the child is exiting (its teardown overlaps with ours); multiprocessing reaps it
     except KeyboardInterrupt:
-        child.join(STOP_GRACE_S)  # it got the same SIGINT and cleans up its work folder
-        if child.is_alive():
-            child.kill()
-            child.join()
+        stop_child(child, receive, STOP_GRACE_S)  # it got the same SIGINT and cleans up its work folder
         raise
     finally:
         receive.close()
@@ -99,6 +96,27 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
     if status == "error":
         raise value
     raise RuntimeError(f"the run failed in its process:\n{value}")
+
+
+def stop_child(child, receive, grace_s: float) -> None:
+    """Wait up to grace_s for an interrupted child to clean up and exit, then kill it. What it
+    still sends is read meanwhile and its log messages logged: a child that logs while it cleans up
+    would otherwise block on the full pipe and be killed before it is done. A second Ctrl-C kills
+    it at once."""
+    end = time.monotonic() + grace_s
+    try:
+        while child.is_alive() and (left := end - time.monotonic()) > 0:
+            if receive.poll(min(left, 0.1)):
+                status, value = receive.recv()
+                if status == "log":
+                    log_here(value)
+    except (EOFError, OSError):  # the child closed the pipe: it is exiting
+        child.join(max(0.0, end - time.monotonic()))
+    except KeyboardInterrupt:
+        pass
+    if child.is_alive():
+        child.kill()
+    child.join()
 
 
 def _context():
