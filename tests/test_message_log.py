@@ -171,3 +171,29 @@ def test_json_values_beyond_strict_json_are_read_as_json_reads_them(tmp_path):
     path.write_text("\n".join(lines) + "\n")
     messages = read_log(tmp_path / "log")
     assert len(messages) == 40 and messages[0].observation.received.gap_m == pytest.approx(20.0)
+
+
+def test_a_decompression_bomb_or_an_endless_line_is_refused_with_one_line_and_exit_2(tmp_path, capsys):
+    import gzip
+
+    import sumo_attacks.run.message_log as message_log
+
+    folder = tmp_path / "log"
+    _write(folder)
+    trace = folder / "traceJSON-7-13-A0-0-0.json"
+    packed = folder / (trace.name + ".gz")
+    with gzip.open(packed, "wb") as gz:  # about 80 kB that decompress to 80 MB of blank lines of 512 kB
+        for _ in range(160):
+            gz.write(b" " * (1 << 19) + b"\n")
+    trace.unlink()
+    assert packed.stat().st_size < 200_000
+    assert main(["detect", str(folder), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "traceJSON-7-13-A0-0-0.json.gz" in err and "decompression bomb" in err and err.count("\n") == 1
+    packed.unlink()
+    _write(folder)  # the plain log again, with one line of 1 MiB and a byte
+    trace.write_text(trace.read_text() + "[" + " " * message_log.MAX_LINE_BYTES + "]\n")
+    assert main(["detect", str(folder), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "line 81" in err and "longer than 1 MiB" in err and err.count("\n") == 1
+    assert not (tmp_path / "out" / "scores.csv").exists()

@@ -31,6 +31,11 @@ Path("broken.net.xml").write_text("not a network\n")
 Path("doctype.sumocfg").write_text('<!DOCTYPE configuration [ <!ENTITY e "x"> ]>\n<configuration><input><net-file value="net.net.xml"/></input></configuration>\n')
 Path("xxe.fcd.xml").write_text('<!DOCTYPE fcd-export [ <!ENTITY x SYSTEM "file:///etc/passwd"> ]>\n<fcd-export><timestep time="0"><vehicle id="&x;" speed="1" pos="1" lane="a_0"/></timestep></fcd-export>\n')
 Path("bad.toml").write_text('[simulation\nduration_s = 1\n')
+Path("bomblog").mkdir()
+Path("bomblog/traceGroundTruthJSON-0.json").write_text('{"type": 4, "messageID": 1}\n')
+with gzip.open("bomblog/traceJSON-1-1-A0-0-0.json.gz", "wb") as gz:  # about 200 kB that decompress to 200 MB
+    for _ in range(400):
+        gz.write(b" " * (1 << 19) + b"\n")
 Path("nan.toml").write_text(re.sub(r"(?m)^duration_s\s*=.*$", "duration_s = nan", (ROOT / "scenarios" / "paper-IV.toml").read_text()))
 
 def cfg(name, net="net.net.xml", routes="r.rou.xml", add=None, inc=None):
@@ -54,6 +59,7 @@ cases = [
     ("external entity in an FCD file given to `tools/fcd_metrics.py`", ["@tool", "xxe.fcd.xml"]),
     ("scenario TOML with `duration_s = nan`", ["run", "nan.toml", "--out", "D"]),
     ("malformed TOML", ["run", "bad.toml", "--out", "D"]),
+    ("a gzipped message log that decompresses 1000-fold (`bomblog/traceJSON-1-1-A0-0-0.json.gz`)", ["detect", "bomblog", "--out", "D"]),
     ("`--set ring.length_m=-5`", ["run", "paper-IV", "--set", "ring.length_m=-5", "--out", "D"]),
     ("`--window 1_0:20`", ["run", "paper-IV", "--attack", "dpda", "--window", "1_0:20", "--out", "D"]),
     ("`--targets ids:+1`", ["run", "paper-IV", "--attack", "dpda", "--targets", "ids:+1", "--out", "D"]),

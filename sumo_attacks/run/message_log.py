@@ -73,15 +73,33 @@ def log_folder(path: Path) -> Path:
 OWN_STATE_PREFIX = b'{"type": 2,'
 
 
+#: [bytes] the longest line a log may have (our records are under 1 kB; VeReMi's too)
+MAX_LINE_BYTES = 1 << 20
+#: a .gz log may decompress to this many times its size (ours: about 5), or to GZIP_FLOOR_BYTES, whichever is more
+MAX_GZIP_RATIO = 100
+GZIP_FLOOR_BYTES = 64 << 20
+
+
 def _jsonl(path: Path, skip: bytes | None = None) -> Iterable[dict]:
     """The JSON objects of a JSON-lines file, plain or gzip-compressed (`.gz`); lines that begin
     with `skip` are passed over unparsed. Parsed by orjson (3.1x the standard library's speed
     on these records); a line it refuses is parsed again by `json`, which also takes the NaN and
-    Infinity our writer may write (`allow_nan`), so the records are json.loads's either way."""
+    Infinity our writer may write (`allow_nan`), so the records are json.loads's either way.
+    A line longer than MAX_LINE_BYTES, or a .gz that decompresses beyond MAX_GZIP_RATIO times its
+    size (a decompression bomb), is refused before it fills the memory."""
     n = 0
+    packed = path.name.endswith(".gz")
     try:
-        with (io.BufferedReader(gzip.open(path, "rb"), 1 << 20) if path.name.endswith(".gz") else open(path, "rb")) as f:
-            for n, line in enumerate(f, 1):
+        budget = max(GZIP_FLOOR_BYTES, MAX_GZIP_RATIO * path.stat().st_size) if packed else math.inf
+        with (io.BufferedReader(gzip.open(path, "rb"), 1 << 20) if packed else open(path, "rb")) as f:
+            while line := f.readline(MAX_LINE_BYTES + 1):
+                n += 1
+                budget -= len(line)
+                if len(line) > MAX_LINE_BYTES:
+                    raise ConfigError(str(path), f"line {n}", f"longer than {MAX_LINE_BYTES >> 20} MiB: not a message log")
+                if budget < 0:
+                    raise ConfigError(str(path), "", f"decompresses to more than {MAX_GZIP_RATIO}x its size: refused "
+                                                     f"(a decompression bomb?)")
                 if (skip is not None and line.startswith(skip)) or not line.strip():
                     continue
                 try:
