@@ -237,7 +237,9 @@ def _trace_records(path: Path, ours: bool, truth: dict[int, dict]) -> list[dict]
         return in_order(_jsonl(path))
     records = list(_jsonl(path, skip=OWN_STATE_PREFIX))
     for r in records:
-        if r.get("type") == 3 and not ("gap" in r and "ownSpd" in r and _has_ranges(truth.get(r.get("messageID")))):
+        mid = r.get("messageID")
+        gt = truth.get(int(mid)) if isinstance(mid, (int, float)) and math.isfinite(mid) else None
+        if r.get("type") == 3 and not ("gap" in r and "ownSpd" in r and _has_ranges(gt)):
             return in_order(_jsonl(path))
     return in_order(records)
 
