@@ -220,7 +220,7 @@ def markdown(runs: Sequence[StudyRun], f1: Sequence[dict], severity: Sequence[di
         "# Detection study: F1 per attack type and severity per run (issue 16)", "",
         f"Command: `{command}`; {len(runs)} runs ({len(failed)} failed), {wall_s:.0f} s wall for the runs and "
         f"{scoring_s:.0f} s for the scoring and tables.", "",
-        "Ring: the paper's Scenarios I-IV as chosen, each powertrain; message logs at 10 Hz in the VeReMi layout (`--messages`; kept as the command's `--logs` says).",
+        "Ring: the paper's Scenarios I-IV as chosen, each powertrain; message logs at 10 Hz in the VeReMi layout (`--messages veremi-gz`; `veremi` with `--logs keep`).",
     ]
     if grid:
         lines.append(f"Grid: netgenerate {grid['grid']}x{grid['grid']} traffic-light grid ({grid['block_m']:g} m blocks, one lane), "
