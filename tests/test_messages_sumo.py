@@ -136,6 +136,12 @@ def test_gzipped_logs_hold_the_plain_logs_bytes(dpda, tmp_path):
             assert gzip.decompress((packed / (name + ".gz")).read_bytes()) == (plain / name).read_bytes(), name
         elif name != "receivers.json":
             assert (packed / name).read_bytes() == (plain / name).read_bytes(), name
+    # the reader skips our type 2 records by how our writer begins them (run/message_log.py)
+    from sumo_attacks.run.message_log import OWN_STATE_PREFIX
+
+    own = [line for name in names if name.startswith("traceJSON-") for line in (plain / name).read_bytes().splitlines()
+           if json.loads(line)["type"] == 2]
+    assert own and all(line.startswith(OWN_STATE_PREFIX) for line in own)
     meta = json.loads((packed / "receivers.json").read_text())
     assert meta["format"] == "veremi-gz" and all((packed / r["file"]).is_file() for r in meta["receivers"].values())
     assert score_logs([packed_out]) == score_logs([out])

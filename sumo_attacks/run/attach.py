@@ -166,7 +166,7 @@ def attach(
     if messages is not None:
         log = MessageLogObserver(code=attacker_type(attack_plan.attack, attack_plan.params_dict), rate_hz=float(message_rate_hz),
                                  lookahead_m=attack_plan.lookahead_m, idm_for=engine._idm_from_sumo,
-                                 compressed=messages == "veremi-gz")
+                                 message_format=messages)
         log.attach(engine.controller)
         engine.observers.append(log)
         attachment.message_log = log

@@ -25,5 +25,5 @@ def outcome_observers(config: RunConfig, *, fcd_file: Path | None, collisions_fi
 
         out.append(MessageLogObserver(code=attacker_type(plan.attack, plan.params_dict), receivers=tuple(receivers),
                                       rate_hz=config.message_rate_hz, lookahead_m=plan.lookahead_m, idm_for=idm_for,
-                                      compressed=config.messages == "veremi-gz"))
+                                      message_format=config.messages))
     return out

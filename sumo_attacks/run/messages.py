@@ -65,7 +65,7 @@ class MessageLogObserver:
     lookahead_m: float = 1000.0
     idm_for: Callable[[str], IdmParams] | None = None
     horizon_s: float = CONSEQUENCE_HORIZON_S
-    compressed: bool = False  # the trace and ground-truth files gzip-compressed (`veremi-gz`)
+    message_format: str = "veremi"  # run/config.py MESSAGE_FORMATS: "veremi-gz" writes the JSON-lines files gzipped
 
     _next_s: float = field(default=-math.inf, init=False)
     _pending: dict = field(default_factory=dict, init=False)  # vid -> (truth, received) from the controller this step
@@ -152,18 +152,19 @@ class MessageLogObserver:
 
     # output -------------------------------------------------------------------------------------
     def describe(self) -> dict:
-        return {"kind": "messages", "format": "veremi-gz" if self.compressed else "veremi", "rate_hz": self.rate_hz, "attackerType": self.code,
+        return {"kind": "messages", "format": self.message_format, "rate_hz": self.rate_hz, "attackerType": self.code,
                 "horizon_s": self.horizon_s, "receivers": len(self._traces), "messages": self._message_id}
 
     def finish(self, out_dir: Path, first_collision_s: float | None, collisions: Sequence = ()) -> None:
         folder = Path(out_dir) / MESSAGES_DIR
         files = {}
-        write = write_gzip_atomic if self.compressed else write_text_atomic
+        compressed = self.message_format == "veremi-gz"
+        write = write_gzip_atomic if compressed else write_text_atomic
         for vid, records in sorted(self._traces.items()):
-            name = trace_file_name(vid, self.code if vid in self._attacked else GENUINE, self.compressed)
+            name = trace_file_name(vid, self.code if vid in self._attacked else GENUINE, compressed)
             files[vid] = name
             write(folder / name, _jsonl(records))
-        write(folder / (GROUND_TRUTH_FILE + (GZIP_SUFFIX if self.compressed else "")), _jsonl(self._truth))
+        write(folder / (GROUND_TRUTH_FILE + (GZIP_SUFFIX if compressed else "")), _jsonl(self._truth))
         codes = {r["messageID"]: r["attackerType"] for r in self._truth}
         rows = []
         for vid, series in sorted(self._series.items()):
@@ -171,7 +172,7 @@ class MessageLogObserver:
         rows.sort(key=lambda r: r["messageID"])
         write_text_atomic(folder / CONSEQUENCES_FILE, csv_text(CONSEQUENCE_COLUMNS, rows))
         receivers = {vid: {"file": files[vid], "idm": self._idm.get(vid)} for vid in files}
-        write_text_atomic(folder / RECEIVERS_FILE, json.dumps({"format": self.describe()["format"], "rate_hz": self.rate_hz,
+        write_text_atomic(folder / RECEIVERS_FILE, json.dumps({"format": self.message_format, "rate_hz": self.rate_hz,
                                                                "receivers": receivers}, indent=2, sort_keys=True) + "\n")
 
 
