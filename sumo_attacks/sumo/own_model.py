@@ -325,16 +325,18 @@ class OwnModel:
                          beyond_allowed: bool) -> float | None:
         """SUMO's braking for the vehicle's next stop (a <stop>, a bus stop, a parking area): the stop
         speed to where it will stop, no harder than the vehicle's comfortable deceleration, as
-        MSVehicle::planMoveInternal plans it (docs/porting.md). None without a stop ahead, at the
-        stop (SUMO holds the vehicle there), for a waypoint (a stop passed at a speed: not
-        modelled), and, with `beyond_allowed` (stopping short of the lane end allows the command),
+        MSVehicle::planMoveInternal plans it (docs/porting.md); for a waypoint (a stop passed at a
+        speed), `_waypoint_limit`. None without a stop ahead, at the stop (SUMO holds the vehicle
+        there), and, with `beyond_allowed` (stopping short of the lane end allows the command),
         for a stop beyond the current lane."""
         v = self._api.vehicle
         stops = v.getStops(vehicle_id, 1)
         if not stops:
             return None
         stop = stops[0]
-        if stop.speed > 0 or v.getStopState(vehicle_id) & STOPPED:
+        if stop.speed > 0:
+            return self._waypoint_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, stop)
+        if v.getStopState(vehicle_id) & STOPPED:
             return None
         stop_edge, _, stop_index = stop.lane.rpartition("_")
         if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge and stop.endPos + STOP_END_EPS_M >= pos_m:
@@ -348,6 +350,24 @@ class OwnModel:
                 return None
             distance_m = max(0.0, distance_m + self._stop_end_m(vehicle_id, stop) - stop.endPos + STOP_END_EPS_M)
         return max(v.getStopSpeed(vehicle_id, speed_mps, distance_m), speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
+
+    def _waypoint_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float, stop) -> float | None:
+        """A waypoint: the stop's speed from its startPos to its endPos, and before it SUMO's approach
+        speed to that speed at startPos, no harder than decel (MSVehicle::planMoveInternal); None
+        beyond endPos or off the route ahead. Not gated by `beyond_allowed`: the approach is a free
+        speed, which a stop speed short of the lane end does not bound for every model. A waypoint's
+        `until` (SUMO stops there when the vehicle would pass it early) is not modelled."""
+        stop_edge, _, stop_index = stop.lane.rpartition("_")
+        if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge and pos_m + STOP_END_EPS_M >= stop.startPos:
+            return stop.speed if pos_m <= stop.endPos + STOP_END_EPS_M else None
+        if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge:
+            distance_m = stop.startPos - pos_m
+        else:
+            distance_m = self._api.vehicle.getDrivingDistance(vehicle_id, stop_edge, stop.startPos, int(stop_index))
+            if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
+                return None
+        decel = self._decel(vehicle_id)
+        return max(free_speed_mps(speed_mps, decel, distance_m, stop.speed, dt_s), speed_mps - decel * dt_s, 0.0)
 
     def _stop_end_m(self, vehicle_id: str, stop) -> float:
         """Where on its lane the vehicle will stop: the stop's end, or at a bus stop or charging station
