@@ -1,9 +1,11 @@
-"""Which junctions of a SUMO network are `unregulated` (no right-of-way logic), read from its net file.
+"""Which junctions of a SUMO network have no right-of-way logic, read from its net file: type
+`unregulated`, and `traffic_light_unregulated` (a light and no further rules).
 
-SUMO 1.26-1.28 crash (SIGSEGV) in `vehicle.getJunctionFoes` when the distance asked reaches an
-unregulated junction (netgenerate's spider centre is one; measured on plain libsumo, no plug-in
-involved). TraCI does not report a junction's type, so it is read here from the net file the
-simulation loaded. The file is scanned as bytes for `<junction ...>` start tags (no XML parser, so
+SUMO 1.26-1.28 crash (SIGSEGV) in `vehicle.getJunctionFoes` when the distance asked reaches a
+junction of either type (netgenerate's spider centre is `unregulated`; measured on plain libsumo, no
+plug-in involved, on netgenerate grids of every junction type it makes: only these two crash).
+TraCI does not report a junction's type, so it is read here from the net file the simulation
+loaded. The file is scanned as bytes for `<junction ...>` start tags (no XML parser, so
 no entity expansion), plain or gzip.
 """
 
@@ -16,12 +18,12 @@ from pathlib import Path
 
 _TAG = re.compile(rb"<junction\s[^>]*>")
 _ID = re.compile(rb'\sid\s*=\s*"([^"]*)"')
-_UNREGULATED = re.compile(rb'\stype\s*=\s*"unregulated"')
+_UNREGULATED = re.compile(rb'\stype\s*=\s*"(?:traffic_light_)?unregulated"')
 
 
 @lru_cache(maxsize=8)
 def unregulated_junctions(net_file: str) -> frozenset[str]:
-    """The ids of the unregulated junctions of this net file (empty when it cannot be read)."""
+    """The ids of this net file's junctions without right-of-way logic (empty when it cannot be read)."""
     path = Path(net_file)
     try:
         raw = path.read_bytes()
