@@ -8,9 +8,10 @@ own `simpla` plug-in works too.
 
 What it changes on the user's vehicles: only the targets, only while their window is open (speed
 mode and setSpeed; docs/porting.md); at `detach` every vehicle still under attack is handed back
-to SUMO. Subscriptions: it subscribes the targets and their leader chains (speed, allowed speed,
-leader), keeping any variables the user had subscribed for the same vehicle, and puts the user's
-subscription back when it lets a vehicle go.
+to SUMO, in the speed mode it had before (sumo/session.py `release`). Subscriptions: it subscribes
+the targets and their leader chains (speed, allowed speed, lane, position) and asks their leaders;
+on a simulation someone else started it never unsubscribes or changes a subscription's parameter,
+so the user's own subscriptions of the same vehicles stay as they were (sumo/subscriptions.py).
 """
 
 from __future__ import annotations

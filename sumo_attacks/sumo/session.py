@@ -77,6 +77,7 @@ class SumoSession:
         self._subs = Subscriptions(self)
         self._watched: set[str] = set()  # vehicles the controller perceives (kept until forget)
         self.adopted = False  # True when the simulation was started by someone else (attach)
+        self._their_speed_mode: dict[str, int] = {}  # attach: a taken-over vehicle's speed mode before
         self.package_versions: dict[str, str | None] = {}  # the SUMO packages and pyarrow, set by start
 
     # lifecycle -------------------------------------------------------------------------------
@@ -400,6 +401,8 @@ class SumoSession:
         return pos if pos is not None else self._api.vehicle.getLanePosition(vehicle_id)
 
     def take_over(self, vehicle_id: str, speed_mode: int) -> None:
+        if self.adopted and vehicle_id not in self._their_speed_mode:  # attach: the user's own, put back by release
+            self._their_speed_mode[vehicle_id] = self._api.vehicle.getSpeedMode(vehicle_id)
         self._api.vehicle.setSpeedMode(vehicle_id, speed_mode)
 
     def command_speed(self, vehicle_id: str, speed_mps: float) -> None:
@@ -407,9 +410,10 @@ class SumoSession:
         self._api.vehicle.setSpeed(vehicle_id, speed_mps)
 
     def release(self, vehicle_id: str) -> None:
-        """Hand a vehicle back to SUMO's own model with the default speed mode."""
+        """Hand a vehicle back to SUMO's own model with the default speed mode (attach: the speed mode
+        the vehicle had when first taken over, the user's script's)."""
         self._api.vehicle.setSpeed(vehicle_id, -1)
-        self._api.vehicle.setSpeedMode(vehicle_id, DEFAULT_SPEED_MODE)
+        self._api.vehicle.setSpeedMode(vehicle_id, self._their_speed_mode.get(vehicle_id, DEFAULT_SPEED_MODE))
 
     def release_if_present(self, vehicle_id: str) -> bool:
         """release() a vehicle that may have left the simulation; False when it had."""
@@ -422,6 +426,7 @@ class SumoSession:
     def forget(self, vehicle_id: str) -> None:
         """Drop what is kept about a vehicle (it left, or the controller no longer reads it)."""
         self._static_m.pop(vehicle_id, None)
+        self._their_speed_mode.pop(vehicle_id, None)
         self.own_model.forget(vehicle_id)
         self._watched.discard(vehicle_id)
         if vehicle_id not in self._subs.kept_set:

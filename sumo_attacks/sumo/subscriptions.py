@@ -8,8 +8,19 @@ subscriptions of one vehicle, so each vehicle has one, grown to every variable a
 
 A vehicle stays subscribed while it is watched (the session's controller vehicles), read in the
 step before (chain vehicles), or kept (the recording's, until it leaves); the others are dropped at
-the start of each step. On a simulation someone else started (attach), the variables their own
-script had subscribed for a vehicle are kept in every subscribe and put back when we let it go.
+the start of each step.
+
+On a simulation someone else started (attach), the user's script (and simpla, and a second
+attachment) may subscribe the same vehicles, before or after us, and SUMO merges them into one
+subscription per vehicle, one parameter per variable. So there nothing of it is changed or removed:
+  * no vehicle is ever unsubscribed (letting one go only forgets it here; SUMO drops the
+    subscription when the vehicle leaves), so no one else's variables vanish with ours;
+  * the leader is not subscribed (its look-ahead is the subscription's parameter, which a user's
+    VAR_LEADER would set for us, and ours for them): it is asked, `getLeader(vehicle, look-ahead)`,
+    once per vehicle and step;
+  * a vehicle whose results are gone while it still drives (someone else unsubscribed it) is
+    subscribed again, not taken for gone.
+The user then sees our variables among their vehicles' results; none of theirs changes.
 """
 
 from __future__ import annotations
@@ -26,7 +37,7 @@ class Subscriptions:
         self.used: set[str] = set()  # chain vehicles read since the last step
         self.step_results: dict | None = None  # every subscription's results of this step, one call
         self.fresh: set[str] = set()  # (re)subscribed since the step: not in step_results yet
-        self.theirs: dict[str, frozenset[int]] = {}
+        self._own_leaders: dict[str, dict] = {}  # attach: this step's results with our own leader, by vehicle
         self.kept: list[str] = []  # subscribed until they leave, by id as a string
         self.kept_set: set[str] = set()
         self._kept_ids: tuple[str, ...] | None = None  # tuple(kept), rebuilt when it changes
@@ -34,22 +45,21 @@ class Subscriptions:
     def new_step(self) -> None:
         self.step_results = None
         self.fresh = set()
+        if self._own_leaders:
+            self._own_leaders = {}
 
     def subscribe(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
+        session, tc = self.session, traci_constants()
+        if session.adopted:
+            variables = variables - {tc.VAR_LEADER}  # asked instead (the module's docstring)
         have = self.subscribed.get(vehicle_id, frozenset())
         if variables <= have:
             return
-        session, tc = self.session, traci_constants()
-        api = session._api
-        if vehicle_id not in self.subscribed and session.adopted:
-            theirs = api.vehicle.getSubscriptionResults(vehicle_id)
-            if theirs:
-                self.theirs[vehicle_id] = frozenset(theirs)
-        wanted = have | variables | self.theirs.get(vehicle_id, frozenset())
+        wanted = have | variables
         params = {}
         if tc.VAR_LEADER in wanted:
             params[tc.VAR_LEADER] = lookahead_m if session.backend == "libsumo" else ("d", lookahead_m)
-        api.vehicle.subscribe(vehicle_id, sorted(wanted), parameters=params)
+        session._api.vehicle.subscribe(vehicle_id, sorted(wanted), parameters=params)
         self.subscribed[vehicle_id] = wanted
         self.fresh.add(vehicle_id)
 
@@ -64,7 +74,20 @@ class Subscriptions:
         found = self.step_results
         if found is None:
             found = self.all_results()
-        return found.get(vehicle_id) or {}
+        got = found.get(vehicle_id)
+        if not got and self.session.adopted and vehicle_id in self.subscribed:
+            got = self._resubscribed(vehicle_id, self.subscribed[vehicle_id], 0.0)
+        return got or {}
+
+    def _resubscribed(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
+        """attach: a subscribed vehicle without results, subscribed again (someone else may have
+        unsubscribed it); None when it has left the simulation."""
+        self.subscribed.pop(vehicle_id, None)
+        try:
+            self.subscribe(vehicle_id, variables, lookahead_m)
+        except self.session._errors:
+            return None
+        return self.session._api.vehicle.getSubscriptionResults(vehicle_id) or None
 
     def all_results(self) -> dict:
         """Every subscription's results of this step: one getAllSubscriptionResults call per step."""
@@ -81,7 +104,11 @@ class Subscriptions:
             found = self.step_results
             if found is None:
                 found = self.all_results()
-            return found.get(vehicle_id) or None
+            got = found.get(vehicle_id)
+            if got or not self.session.adopted:
+                return got or None
+        if self.session.adopted:
+            return self._adopted_results(vehicle_id, variables, lookahead_m)
         try:
             self.subscribe(vehicle_id, variables, lookahead_m)
         except self.session._errors:  # the vehicle is no longer in the simulation (removed, vanished)
@@ -90,16 +117,43 @@ class Subscriptions:
         self.used.add(vehicle_id)
         return self.results_of(vehicle_id) or None
 
-    def unsubscribe(self, vehicle_id: str) -> None:
-        if self.subscribed.pop(vehicle_id, None) is None:
-            return
-        theirs = self.theirs.pop(vehicle_id, None)
-        api = self.session._api
+    def _adopted_results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
+        """results() on a simulation someone else started: the subscription without the leader, which
+        is asked (a copy of the results carries it, once per vehicle and step); a vehicle whose
+        results are gone is subscribed again."""
+        leader = traci_constants().VAR_LEADER
+        wants_leader = leader in variables
+        if wants_leader:
+            got = self._own_leaders.get(vehicle_id)
+            if got is not None:
+                self.used.add(vehicle_id)
+                return got
+        own = variables - {leader}
         try:
-            if theirs:  # hand the user's own subscription back as it was
-                api.vehicle.subscribe(vehicle_id, sorted(theirs))
-            else:
-                api.vehicle.unsubscribe(vehicle_id)
+            self.subscribe(vehicle_id, own, lookahead_m)
+        except self.session._errors:
+            self.subscribed.pop(vehicle_id, None)
+            return None
+        got = self.results_of(vehicle_id)  # subscribed again when its results are gone
+        if not got:
+            return None
+        self.used.add(vehicle_id)
+        if not wants_leader:
+            return got
+        try:
+            found = self.session._api.vehicle.getLeader(vehicle_id, lookahead_m)
+        except self.session._errors:
+            return None
+        got = dict(got)
+        got[leader] = found if found else ("", -1.0)
+        self._own_leaders[vehicle_id] = got
+        return got
+
+    def unsubscribe(self, vehicle_id: str) -> None:
+        if self.subscribed.pop(vehicle_id, None) is None or self.session.adopted:
+            return  # attach: never unsubscribed (the module's docstring)
+        try:
+            self.session._api.vehicle.unsubscribe(vehicle_id)
         except self.session._errors:  # the vehicle has already left: SUMO dropped its subscription
             pass
 
