@@ -171,7 +171,7 @@ def test_missing_file_is_named(scenario, tmp_path):
 
 
 def test_a_file_that_is_not_xml_is_left_to_sumo(scenario, tmp_path):
-    """SUMO reports a broken net itself (exit 1, 'SUMO could not start'); only hostile XML is refused here."""
+    """SUMO reports a broken net itself (sumo/start_messages.py: exit 2, naming it); only hostile XML is refused here."""
     (tmp_path / "broken.net.xml").write_text("not a network\n")
     check_sumo_inputs(_cfg(tmp_path, net="broken.net.xml", routes=str(scenario / "demand.rou.xml")))
     (tmp_path / "broken2.net.xml").write_text("<!DOCTYPE net [ <!ENTITY a 'b'>\n<net")  # gives up inside the DTD

@@ -357,7 +357,7 @@ def _broken_sumocfg(folder: Path) -> Path:
 #: start SUMO on a broken net, report the error, then start a good simulation in the same process
 START_TWICE = """
 import json, sys
-from sumo_attacks.core.errors import SimulationError
+from sumo_attacks.core.errors import ConfigError, SimulationError
 from sumo_attacks.sumo.session import SumoSession
 backend, broken, routes, good_net, good_routes = sys.argv[1:6]
 report = {}
@@ -365,8 +365,8 @@ session = SumoSession(backend=backend)
 try:
     session.start(["--net-file", broken, "--route-files", routes])
     report["first"] = "started"
-except SimulationError as exc:
-    report["first"] = "SimulationError: " + str(exc)
+except (ConfigError, SimulationError) as exc:
+    report["first"] = type(exc).__name__ + ": " + str(exc)
 again = SumoSession(backend=backend)
 try:
     again.start(["--net-file", good_net, "--route-files", good_routes, "--end", "5"])
@@ -404,10 +404,11 @@ def _start_twice(tmp_path: Path, backend: str) -> dict:
 
 @pytest.mark.sumo
 @pytest.mark.parametrize("backend", ["libsumo", "traci"])
-def test_malformed_net_is_a_simulation_error(tmp_path, backend):
+def test_malformed_net_is_bad_input_naming_the_file_and_where(tmp_path, backend):
+    """SUMO's own error (sumo/start_messages.py): the net file it names, the line and column, its words."""
     first = _start_twice(tmp_path, backend)["first"]
-    assert first.startswith("SimulationError: SUMO could not start")
-    assert "\n" not in first
+    assert first.startswith(f"ConfigError: {tmp_path / 'broken.net.xml'}: line 5, column 1: SUMO refused it: ")
+    assert "input ended before all started tags were ended" in first and "\n" not in first
 
 
 @pytest.mark.sumo
@@ -418,7 +419,7 @@ def test_malformed_net_is_a_simulation_error(tmp_path, backend):
 def test_a_failed_start_does_not_spoil_the_next_run(tmp_path, backend):
     """In-process sweeps: one run's SUMO failing to start must not take the next run down."""
     report = _start_twice(tmp_path, backend)
-    assert report["first"].startswith("SimulationError")
+    assert report["first"].startswith("ConfigError")
     assert report["second"] == "ran to 5.0 s"
 
 
@@ -434,17 +435,17 @@ def test_malformed_net_through_the_cli_is_one_line(tmp_path, backend):
             "--backend", backend, "--out", str(out)]
     proc = subprocess.run([sys.executable, "-m", "sumo_attacks", *argv], capture_output=True, text=True, timeout=120,
                           stdin=subprocess.DEVNULL)
-    assert proc.returncode == 1
-    ours = [line for line in proc.stderr.splitlines() if line.startswith("sumo-attacks")]
-    assert len(ours) == 1 and ours[0].startswith("sumo-attacks: error: SUMO could not start")
-    assert "Traceback" not in proc.stderr
+    assert proc.returncode == 2
+    # one line in all: SUMO's own lines are held back and read (before: its 3 lines, then ours)
+    assert proc.stderr.splitlines() == [proc.stderr.strip()], proc.stderr
+    assert proc.stderr.startswith(f"sumo-attacks: error: {tmp_path / 'broken.net.xml'}: line 5, column 1: SUMO refused it: ")
     assert not out.exists()  # the folder the run made is gone with it
     # a folder that was there before stays, with what it held
     out.mkdir()
     (out / "mine.txt").write_text("kept")
     proc = subprocess.run([sys.executable, "-m", "sumo_attacks", *argv], capture_output=True, text=True, timeout=120,
                           stdin=subprocess.DEVNULL)
-    assert proc.returncode == 1 and sorted(p.name for p in out.iterdir()) == ["mine.txt"]
+    assert proc.returncode == 2 and sorted(p.name for p in out.iterdir()) == ["mine.txt"]
 
 
 class _Remover:

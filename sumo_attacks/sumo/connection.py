@@ -21,12 +21,14 @@ def traci_constants():
     return _CONSTANTS
 
 
-def connect_traci(traci_module, cmd: list[str]):
+def connect_traci(traci_module, cmd: list[str], relay_out: list | None = None):
     """A private traci connection (not traci's global default one) to a fresh sumo process.
 
     traci.start would register a process-wide "default" connection and poll for it once a
     second, printing "Retrying"; this connects every 20 ms, quietly, and a failed start leaves
-    nothing registered that would block the next one.
+    nothing registered that would block the next one. The process's stderr and stdout are read
+    by StderrRelays (sumo/start_messages.py), appended to `relay_out`: held while it starts, then
+    stderr passed on and stdout dropped.
     """
     import contextlib
     import io
@@ -34,18 +36,27 @@ def connect_traci(traci_module, cmd: list[str]):
 
     from sumolib.miscutils import getFreeSocketPort
 
+    from sumo_attacks.sumo.start_messages import StderrRelay
+
     port = getFreeSocketPort()
-    proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.DEVNULL)
+    proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    relays = (StderrRelay(proc.stderr), StderrRelay(proc.stdout, pass_on=False))  # stdout: dropped, as before
+    for relay in relays:
+        relay.start()
+    if relay_out is not None:
+        relay_out.extend(relays)
     try:
         with contextlib.redirect_stdout(io.StringIO()):
             connection = traci_module.connect(port, numRetries=1500, proc=proc, waitBetweenRetries=0.02)
         # sumo accepts the connection before it loads its inputs: a bad net shows up here
         connection.getVersion()
-        return connection
     except BaseException:
         proc.kill()
         proc.wait()
         raise
+    for relay in relays:
+        relay.release()
+    return connection
 
 
 def float_or(text: str, default: float) -> float:

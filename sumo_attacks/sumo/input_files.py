@@ -9,7 +9,8 @@ element points at a schema other than SUMO's own (an external reference).
 
 Only the prolog and the root's start tag are read: without a DOCTYPE no entity can be declared,
 so nothing later in the file can expand or fetch anything, and the check costs milliseconds on
-any net size. A file that is not XML at all is left to SUMO, which reports it (exit 1). Gzipped files (which SUMO reads, recognised by content, not by name) are read
+any net size. A file that is not XML at all is left to SUMO, whose refusal is one line naming the file
+(sumo/start_messages.py, exit 2). Gzipped files (which SUMO reads, recognised by content, not by name) are read
 through gzip. Paths resolve as SUMO resolves them: those of a configuration file relative to
 that file's folder, those after `--` relative to the working directory; file lists are
 comma-separated (items may also be separated by spaces when the whole item is not a file).
@@ -80,7 +81,7 @@ def _check(path: Path, named_by: str, seen: set[Path], overridden: dict) -> None
 def check_xml_prolog(path: Path) -> str | None:
     """Read `path` up to its root's start tag; refuse a DOCTYPE or a foreign schema. Returns the root tag.
 
-    A file that is not XML at all is SUMO's to report (it does, exit 1): only a DOCTYPE found in
+    A file that is not XML at all is SUMO's to report (sumo/start_messages.py): only a DOCTYPE found in
     what was read before the parser gave up is refused here.
     """
     parser = etree.XMLPullParser(events=("start",), resolve_entities=False, no_network=True, load_dtd=False,

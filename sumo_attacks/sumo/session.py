@@ -12,11 +12,12 @@ import importlib
 import math
 from typing import Any
 
-from sumo_attacks.core.errors import SimulationError
+from sumo_attacks.core.errors import ConfigError, SimulationError
 from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line, traci_constants
 from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
+from sumo_attacks.sumo.start_messages import held_stderr, refusal
 from sumo_attacks.sumo.subscriptions import Subscriptions
 from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
@@ -45,6 +46,21 @@ def _variables() -> _Variables:
     if _VARIABLES is None:
         _VARIABLES = _Variables(traci_constants())
     return _VARIABLES
+
+
+def _start_failure(exc: BaseException, said: str, sumo_args: list[str]) -> Exception:
+    """The error of a failed start: SUMO refusing its input (its first `Error:`, which names the file
+    and where in it, or libsumo's own message) is bad input, a ConfigError naming the file (the
+    configuration when SUMO names none); a start that failed without a word from SUMO (a sumo
+    process that died, a port) is a SimulationError."""
+    refused = refusal(said)
+    message = first_line(exc)
+    if refused is None and not (message and message != "Process Error" and "connection" not in message.lower()):
+        return SimulationError(f"SUMO could not start: {message}")
+    config = next((sumo_args[i + 1] for i, a in enumerate(sumo_args[:-1]) if a in ("-c", "--configuration-file")), "")
+    if refused is None:
+        return ConfigError(config or "SUMO", "", f"SUMO refused it: {message}")
+    return ConfigError(refused.file or config or "SUMO", refused.where, f"SUMO refused it: {refused.problem}")
 
 
 class SumoSession:
@@ -91,19 +107,26 @@ class SumoSession:
         if self.gui:
             # start stepping at once (sumo-gui otherwise waits for its play button) and close at the end
             sumo_args = [*sumo_args, "--start", "true", "--quit-on-end", "true"]
+        relays: list = []
+        held = None
         try:
             if self.backend == "traci":
-                self._api = connect_traci(self._api, [binary, *sumo_args])
+                self._api = connect_traci(self._api, [binary, *sumo_args], relays)
             else:
-                self._api.start([binary, *sumo_args])
+                with held_stderr() as held:  # SUMO's messages while it starts (sumo/start_messages.py)
+                    self._api.start([binary, *sumo_args])
         except Exception as exc:  # libsumo raises its own error type when the net or routes are bad
             if self.backend == "libsumo":
                 try:
-                    self._api.close()
+                    with held_stderr():  # what SUMO writes as it closes (its outputs' warnings): not news now
+                        self._api.close()
                 except Exception:
                     pass
             self._api = None
-            raise SimulationError(f"SUMO could not start: {first_line(exc)}") from exc
+            said = held.text if held is not None else "".join(relay.text() for relay in relays)
+            raise _start_failure(exc, said, sumo_args) from exc
+        if held is not None:
+            held.replay()  # started: SUMO's warnings, as it wrote them
 
     def close(self) -> None:
         self._now_s = self._step_length_s = None

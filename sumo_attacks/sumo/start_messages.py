@@ -1,0 +1,142 @@
+"""SUMO's own messages while it starts, held back and read, so that an input SUMO refuses (a net
+file that is not XML, a route on an edge the net lacks, an unknown option after `--`) is one line
+naming the file, not SUMO's lines and then ours.
+
+SUMO writes its messages to the process's standard error itself: libsumo from C++ in this process
+(past Python's sys.stderr, so the descriptor is redirected while it starts: `held_stderr`), a sumo
+process of the traci backend through its own stderr, and a few (a missing net file) to its stdout
+(each read by a thread: `StderrRelay`). A start
+that succeeds gets them back as SUMO wrote them (its warnings); one that fails is read
+(`refusal`): SUMO's first `Error:` message, the file it names (`In file '...'`) and where in it
+(`At line/column L/C`).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import tempfile
+import threading
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Iterator
+
+MAX_HELD_BYTES = 1 << 20  # [bytes] of SUMO's start messages read back (its warnings are short)
+_IN_FILE = re.compile(r"^\s*In file '(.*)'\.?\s*$")
+_AT = re.compile(r"^\s*At line/column (\d+)/(\d+)\.?\s*$")
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """SUMO's first error while starting: the file it names ('' if none), where in it, the problem."""
+
+    file: str
+    where: str
+    problem: str
+
+
+def refusal(text: str) -> Refusal | None:
+    """SUMO's first `Error:` message in `text` with its indented continuation lines; None without one."""
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        if not line.startswith("Error: "):
+            continue
+        problem, file, where = [line[len("Error: "):].strip()], "", ""
+        for more in lines[i + 1:]:
+            if not more.startswith((" ", "\t")):
+                break
+            found = _IN_FILE.match(more)
+            if found:
+                file = found.group(1)
+                continue
+            found = _AT.match(more)
+            if found:
+                where = f"line {found.group(1)}, column {found.group(2)}"
+                continue
+            problem.append(more.strip())
+        return Refusal(file, where, " ".join(p for p in problem if p).rstrip("."))
+    return None
+
+
+class Held:
+    """What SUMO wrote while it started (`text`), and `replay()` to write it out after all."""
+
+    def __init__(self) -> None:
+        self.text = ""
+
+    def replay(self) -> None:
+        if self.text:
+            _write_stderr(self.text)
+            self.text = ""
+
+
+@contextmanager
+def held_stderr() -> Iterator[Held]:
+    """This process's standard error descriptor into a temporary file for the block (libsumo's start);
+    the text is in the yielded Held afterwards, whether the block raised or not."""
+    held = Held()
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no descriptor 2 to redirect: SUMO writes where it would have
+        yield held
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield held
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            held.text = tmp.read(MAX_HELD_BYTES).decode("utf-8", "replace")
+
+
+class StderrRelay(threading.Thread):
+    """Reads a sumo process's stderr (or stdout): held while it starts, then passed on (or dropped)
+    line by line as it comes."""
+
+    def __init__(self, stream, pass_on: bool = True) -> None:
+        super().__init__(daemon=True, name="sumo-output")
+        self._stream = stream
+        self._pass_on = pass_on  # False: what follows the start is dropped (sumo's stdout, as before)
+        self._lock = threading.Lock()
+        self._held: list[str] = []
+        self._held_bytes = 0
+        self._holding = True
+
+    def run(self) -> None:
+        for raw in iter(self._stream.readline, b""):
+            line = raw.decode("utf-8", "replace")
+            with self._lock:
+                if self._holding:
+                    if self._held_bytes < MAX_HELD_BYTES:
+                        self._held.append(line)
+                        self._held_bytes += len(raw)
+                    continue
+            if self._pass_on:
+                _write_stderr(line)
+
+    def release(self) -> None:
+        """The start succeeded: write what was held, and pass on what follows."""
+        with self._lock:
+            self._holding = False
+            held, self._held = self._held, []
+        if held and self._pass_on:
+            _write_stderr("".join(held))
+
+    def text(self, timeout_s: float = 5.0) -> str:
+        """What was held, once the process has ended (its stream closed) or after timeout_s."""
+        self.join(timeout_s)
+        with self._lock:
+            return "".join(self._held)
+
+
+def _write_stderr(text: str) -> None:
+    data = memoryview(text.encode("utf-8", "replace"))
+    try:
+        while data:
+            data = data[os.write(2, data):]
+    except OSError:
+        pass

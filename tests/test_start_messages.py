@@ -1,0 +1,58 @@
+"""SUMO's start messages read into one line (sumo/start_messages.py), without SUMO."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+from sumo_attacks.sumo.start_messages import refusal
+
+TRUNCATED_NET = """Warning: Column based formats are still experimental.
+Error: input ended before all started tags were ended; last tag started is 'net'
+ In file '/data/my net.net.xml'
+ At line/column 61/3.
+Quitting (on error).
+"""
+
+UNKNOWN_OPTION = """Error: On processing option '--frobnicate':
+ No option with the name 'frobnicate' exists.
+Error: The parameter '1' is not allowed in this context.
+ Switch or parameter name expected.
+"""
+
+
+def test_the_first_error_names_its_file_and_place():
+    got = refusal(TRUNCATED_NET)
+    assert got.file == "/data/my net.net.xml" and got.where == "line 61, column 3"
+    assert got.problem == "input ended before all started tags were ended; last tag started is 'net'"
+
+
+def test_continuation_lines_join_the_first_error_only():
+    got = refusal(UNKNOWN_OPTION)
+    assert (got.file, got.where) == ("", "")
+    assert got.problem == "On processing option '--frobnicate': No option with the name 'frobnicate' exists"
+
+
+def test_warnings_alone_are_no_refusal():
+    assert refusal("Warning: Column based formats are still experimental.\n") is None
+    assert refusal("") is None
+
+
+HOLD = """
+import os, sys
+from sumo_attacks.sumo.start_messages import held_stderr
+with held_stderr() as held:
+    os.write(2, b"Error: from C\\n")
+print(repr(held.text))
+os.write(2, b"after\\n")
+held.replay()
+"""
+
+
+def test_held_stderr_takes_the_descriptor_and_gives_it_back():
+    proc = subprocess.run([sys.executable, "-c", HOLD], capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == repr("Error: from C\n")
+    assert proc.stderr == "after\nError: from C\n"  # held back while held, replayed when asked
