@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -388,7 +389,37 @@ def _sumocfg_config(settings: dict, source: str, field_of, follow_model: str, co
 def make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | None, windows, seed: int | None, *,
               intermittent=None, random_onset=None, follow_model: str = "own", lookahead_m: float = DEFAULT_LOOKAHEAD_M,
               command_truth: bool = False, source: str = "attach") -> AttackPlan:
-    """A validated AttackPlan from attach's keyword arguments."""
+    """A validated AttackPlan from attach's keyword arguments (or a plan file's keys): an error of the
+    shared parsers names the keyword (`attach: windows: ...`), not the CLI's flag (`--window`)."""
+    try:
+        return _make_plan(attack, params, targets, windows, seed, intermittent=intermittent, random_onset=random_onset,
+                          follow_model=follow_model, lookahead_m=lookahead_m, command_truth=command_truth, source=source)
+    except ConfigError as exc:
+        raise keyword_error(exc, source) from None
+
+
+#: the keyword (attach) or plan-file key that a shared parser's error belongs to, by the CLI flag it names
+KEYWORD_OF_FLAG = {"--targets": "targets", "--window": "windows", "schedule": "windows", "--intermittent": "intermittent",
+                   "--random-onset": "random_onset"}
+_FLAG = re.compile(r"--(window|intermittent|random-onset|targets)\b")
+
+
+def keyword_error(exc: ConfigError, source: str) -> ConfigError:
+    """`exc` of a shared parser (targets, schedule, attack) as an error of `source` and its keyword:
+    `--window: 50:10: ...` becomes `attach: windows: 50:10: ...`; flags named in the problem text
+    (`needs exactly one --window START:END span`) become the keywords too."""
+    if exc.source == source:
+        return exc
+    if exc.source == "attack":  # build_attack: the attack's name or one of its parameters
+        return ConfigError(source, "attack" if exc.field == "attack" else f"params.{exc.field}", exc.problem)
+    field = KEYWORD_OF_FLAG.get(exc.source, exc.source)
+    problem = _FLAG.sub(lambda m: KEYWORD_OF_FLAG["--" + m.group(1)], exc.problem)
+    return ConfigError(source, field, f"{exc.field}: {problem}" if exc.field else problem)
+
+
+def _make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | None, windows, seed: int | None, *,
+               intermittent, random_onset, follow_model: str, lookahead_m: float, command_truth: bool,
+               source: str) -> AttackPlan:
     if not isinstance(attack, str):
         raise ConfigError(source, "attack", f"expected an attack name, got {attack!r}")
     if not isinstance(targets, str) or not targets:

@@ -33,7 +33,7 @@ from typing import Any, Mapping
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.schedule import parse_schedule
 from sumo_attacks.core.tomlio import load_toml
-from sumo_attacks.run.config import FCD_SCOPES, FOLLOW_MODELS, AttackPlan, make_plan
+from sumo_attacks.run.config import FCD_SCOPES, FOLLOW_MODELS, AttackPlan, keyword_error, make_plan
 
 TOP_KEYS = ("attack", "targets", "window", "windows", "intermittent", "random_onset", "seed", "follow_model",
             "command_truth", "lookahead_m", "params", "outputs")
@@ -118,23 +118,8 @@ def parse_plan(data: Mapping[str, Any], path: Path) -> PlanFile:
                          follow_model=follow_model, lookahead_m=lookahead if lookahead is not None else 1000.0,
                          command_truth=command_truth, source=source)
     except ConfigError as exc:
-        raise _in_file(exc, source) from None
+        raise keyword_error(exc, source) from None
     return PlanFile(path=path, plan=plan, out=out, settings=settings)
-
-
-#: where an error of a shared parser belongs in the plan file
-_FIELD_OF_SOURCE = {"--targets": "targets", "--window": "windows", "schedule": "windows", "--intermittent": "intermittent",
-                    "--random-onset": "random_onset"}
-
-
-def _in_file(exc: ConfigError, source: str) -> ConfigError:
-    if exc.source == source:
-        return exc
-    if exc.source == "attack":  # build_attack: the attack's name or one of its parameters
-        field = "attack" if exc.field == "attack" else f"params.{exc.field}"
-        return ConfigError(source, field, exc.problem)
-    field = _FIELD_OF_SOURCE.get(exc.source, exc.source)
-    return ConfigError(source, field, f"{exc.field}: {exc.problem}" if exc.field else exc.problem)
 
 
 def _string(data: Mapping[str, Any], key: str, source: str, default: str | None = None) -> str:
