@@ -184,8 +184,8 @@ class SumoSession:
             session._api = connection
         elif name == "traci":
             session = cls("traci")
-            try:
-                session._api = connection.getConnection()
+            try:  # the current connection (traci.switch, traci.start(label=...)), not the one labelled "default"
+                session._api = connection.getConnection(connection.getLabel())
             except Exception as exc:
                 raise SimulationError(f"traci has no open connection to attach to ({first_line(exc)}): call traci.start first") from exc
         elif hasattr(connection, "simulationStep") and hasattr(connection, "vehicle") and hasattr(connection, "addStepListener"):
