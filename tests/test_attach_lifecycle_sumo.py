@@ -25,7 +25,7 @@ HEAD = textwrap.dedent(
     import {module} as traci
     import sumo_attacks
     cfg = sys.argv[1]
-    CMD = ["sumo", "-c", cfg, "--collision.action", "warn", "--collision.mingap-factor", "0", "--seed", "7"]
+    CMD = ["sumo", "-c", cfg, "--collision.action", "warn", "--collision.mingap-factor", "0", "--seed", "7", "--no-step-log"]
     def until(t):
         while traci.simulation.getTime() < t - 1e-9:
             traci.simulationStep()
@@ -70,3 +70,79 @@ def test_attach_takes_traci_s_current_connection_not_the_default_one(highway):
     for case in ("two", "only"):
         assert got[case]["steps"] == 400, (case, got[case], err[-2000:])  # 40 s of 0.1 s steps, on the stepped simulation
         assert got[case]["attacked"], (case, got[case])
+
+# --------------------------------------------------------------------------- A: a simulation closed or replaced under it
+
+
+STALE = f"""
+def speeds_at(t):
+    until(t)
+    return {{vid: traci.vehicle.getSpeed(vid) for vid in traci.vehicle.getIDList()}}
+traci.start(CMD); plain = speeds_at(60); traci.close()
+traci.start(CMD)
+a = sumo_attacks.attach(traci, {ATTACK}, windows=[(20, 60)])
+attacked = speeds_at(50); traci.close()            # no detach(): libsumo keeps the listener
+steps = a.engine.steps
+traci.start(CMD); second = speeds_at(60); traci.close()
+result(steps=steps, steps_after=a.engine.steps, attacked=a.attacked, same=plain == second)
+"""
+
+
+def test_a_listener_left_behind_does_not_attack_the_next_libsumo_simulation(highway):
+    got, err = _script(STALE, "libsumo", str(highway))
+    assert got["attacked"] and got["steps"] == 500
+    assert got["steps_after"] == got["steps"], "the listener ran in the second simulation"
+    assert got["same"], "the second, plain simulation was attacked"
+    assert err.count("stops: the simulation's clock went back from 50 s to 0.1 s") == 1, err[-2000:]
+
+
+CLOSE_FIRST = f"""
+a = None
+traci.start(CMD)
+a = sumo_attacks.attach(traci, {ATTACK}, windows=[(20, 100)], out=sys.argv[2])
+until(60)
+attacked = a.attacked
+traci.close()
+a.detach()                              # after close: nothing to hand back, the outputs from what was recorded
+result(attacked=attacked, stopped=a.engine.stopped)
+"""
+
+
+@pytest.mark.parametrize("module", ["libsumo", "traci"])
+def test_detach_after_close_writes_the_outputs_without_a_word_to_sumo(highway, tmp_path, module):
+    out = tmp_path / "out"
+    got, err = _script(CLOSE_FIRST, module, str(highway), str(out))
+    assert got["attacked"] and got["stopped"] == "the simulation was closed before detach()"
+    assert "Traceback" not in err and "Cannot remove unknown listener" not in err and "Error" not in err, err[-2000:]
+    record = json.loads((out / "run.json").read_text())
+    assert record["sumo_version"].startswith("SUMO ") and record["end_s"] == 60.0 and record["attacked"] == got["attacked"]
+    assert record["stopped"] == got["stopped"]
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 4 and rows[2].split(",")[1] == "during"
+
+
+# --------------------------------------------------------------------------- C: simulationStep(t) with a target time
+
+JUMPS = f"""
+a = sumo_attacks.attach(traci, {ATTACK}, windows=[(20, 60)], out=sys.argv[2])
+until(1.0)                                         # ten single steps
+before = a.engine.steps
+traci.simulationStep(traci.simulation.getTime())   # a time not after now (and not 0): SUMO makes no step
+no_step = a.engine.steps - before
+while traci.simulation.getTime() < 60 - 1e-9:
+    traci.simulationStep(traci.simulation.getTime() + 1.0)   # ten 0.1 s steps per call
+a.detach()
+result(no_step=no_step, steps=a.engine.steps, unseen=a.engine.unseen_steps)
+traci.close()
+"""
+
+
+@pytest.mark.parametrize("module", ["libsumo", "traci"])
+def test_steps_inside_a_simulation_step_jump_are_counted_and_said_once(highway, tmp_path, module):
+    out = tmp_path / "out"
+    got, err = _script("traci.start(CMD)\n" + JUMPS, module, str(highway), str(out))
+    assert got["no_step"] == 0
+    assert got["steps"] == 10 + 59 and got["unseen"] == 59 * 9, got
+    assert err.count("advanced SUMO 10 steps (1 s to 2 s) in one call") == 1, err[-2000:]
+    assert err.count("the attack acts once per simulationStep call") == 1
+    assert json.loads((out / "run.json").read_text())["unseen_steps"] == 59 * 9

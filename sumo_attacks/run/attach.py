@@ -13,6 +13,12 @@
 after that happens inside the user's `simulationStep()` calls. With `out=DIR`, `detach` writes
 `collisions.csv`, `metrics.csv` (measured online over the targeted vehicles, see
 `OnlineMetrics`) and `run.json` (written last) into DIR.
+
+Call `detach()` before closing the simulation; after a close it asks SUMO nothing and writes DIR
+from what was recorded. A listener left attached stops itself (one warning) when its simulation's
+clock goes back: another simulation (libsumo keeps step listeners across simulations). The attack
+acts once per `simulationStep()` call: `simulationStep(t)` with a target time runs several SUMO steps
+it cannot act in (one warning; run.json's `unseen_steps`).
 """
 
 from __future__ import annotations
@@ -69,6 +75,9 @@ class Attachment:
         self.engine = engine
         self.out = out
         self.begin_s = session.time_s
+        # read while the simulation is there: detach() after close() asks SUMO nothing
+        self.sumo_version = session.version_or_blank
+        self.step_length_s = session.step_length_s
         self._metrics = OnlineMetrics(engine) if out is not None else None
         if self._metrics is not None:
             engine.observers.append(self._metrics)
@@ -90,11 +99,15 @@ class Attachment:
         return [dict(c) for c in self.engine.collisions]
 
     def detach(self) -> None:
-        """Remove the step listener, hand every attacked vehicle back to SUMO, write `out` if given."""
+        """Remove the step listener, hand every attacked vehicle back to SUMO, write `out` if given.
+
+        Call it before closing the simulation. After traci.close() / libsumo.close(), or once the
+        engine stopped itself because another simulation runs, it asks SUMO nothing (there is nothing
+        left to hand back) and writes `out` from what was recorded up to the last step it saw."""
         if self.detached:
             return
-        end_s = self._session.time_s
         self.engine.detach()
+        end_s = self.engine.last_time_s if self.engine.last_time_s is not None else self.begin_s
         self.detached = True
         if self.out is not None:
             self._write(end_s)
@@ -106,20 +119,22 @@ class Attachment:
         first = collisions[0].time_s if collisions else None
         write_text_atomic(out / "collisions.csv", collisions_csv(collisions))
         plan = self.engine.plan
-        step = self._session.step_length_s
+        step = self.step_length_s
         phases = phases_for(plan.schedule, self.begin_s, end_s + step)
         rows = [dict(m.row(), group="targeted", vehicles=m.vehicles) for m in self._metrics.result(phases, first)]
         write_text_atomic(out / "metrics.csv", csv_text(SUMOCFG_METRICS_COLUMNS, rows))
         if self.message_log is not None:
             self.message_log.finish(out, first, collisions)
         summary = {
-            "package": "sumo-attacks", "package_version": __version__, "sumo_version": self._session.version_or_blank,
+            "package": "sumo-attacks", "package_version": __version__, "sumo_version": self.sumo_version,
             "backend": self._session.backend, "attached": True, "begin_s": self.begin_s, "end_s": end_s,
             "step_length_s": step, "attack": {"name": plan.attack, "params": plan.params_dict}, "plan": plan.to_record(),
             "targets": plan.targets, "targeted": self.targeted, "attacked": self.attacked,
             "windows_s": [list(w) for w in plan.windows_s], "first_collision_s": first, "collisions": len(collisions),
         }
         summary.update(self.engine.step_counts())  # as run --sumocfg's run.json, docs/outputs.md
+        summary["unseen_steps"] = self.engine.unseen_steps  # SUMO steps inside simulationStep(t) jumps the attack could not act in
+        summary["stopped"] = self.engine.stopped  # why the attack stopped before detach() (the simulation closed or replaced), or null
         write_text_atomic(out / "run.json", json_text(summary))
 
 
@@ -145,7 +160,11 @@ def attach(
     the `libsumo` module). Keyword arguments mirror `sumo-attacks run --sumocfg`; `plan` names a
     plan file (docs/porting.md) that gives them instead. `messages="veremi"` (with `out`) writes the
     V2X message logs of the taken-over vehicles into out/messages/ at `message_rate_hz` (docs/messages.md);
-    `"veremi-gz"` writes them gzip-compressed."""
+    `"veremi-gz"` writes them gzip-compressed.
+
+    The traci module stands for its current connection (traci.switch, traci.start(label=...)). The
+    attack acts after every `simulationStep()` call: one with a target time makes several SUMO steps
+    it cannot act in (warned once). Call `detach()` before closing the simulation (docs/porting.md)."""
     if plan is not None:
         attack_plan = load_plan(Path(plan))
         out = out if out is not None else attack_plan.out

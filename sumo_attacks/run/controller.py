@@ -303,6 +303,15 @@ class AttackController:
                 session.release_if_present(vid)
             self._drop(vid, session)
 
+    def abandon(self, time_s: float | None) -> None:
+        """Forget every vehicle without a word to SUMO: the simulation is closed, or another one runs."""
+        for vid in sorted(self._present):
+            if self._onset.pop(vid, None) is not None and self.on_release is not None:
+                self.on_release(vid, time_s)
+        for state in (self._present, self._history, self._onset, self._params, self._watching, self._capped, self._mode,
+                      self._xi_mps2, self._commanded):
+            state.clear()
+
     def _release(self, vid: str, session) -> None:
         self._mode.pop(vid, None)
         if vid in self._onset:

@@ -11,10 +11,18 @@ mode and setSpeed; docs/porting.md); at `detach` every vehicle still under attac
 to SUMO. Subscriptions: it subscribes the targets and their leader chains (speed, allowed speed,
 leader), keeping any variables the user had subscribed for the same vehicle, and puts the user's
 subscription back when it lets a vehicle go.
+
+Its simulation's life: each step it first reads SUMO's clock. A clock that went back means another
+simulation (libsumo keeps step listeners across simulations; traci.load): the engine stops itself,
+says so once and touches nothing. A clock that did not move (simulationStep(t) with t not after
+the current time) is no step. A clock that moved several steps (simulationStep(t) with a target
+time) means steps it could not act in: counted (`unseen_steps`), said once. traci.close() removes
+the listener; libsumo's close() does not, and `detach` after either asks SUMO nothing.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from typing import Callable, Sequence
 
@@ -27,7 +35,10 @@ from sumo_attacks.run.config import AttackPlan
 from sumo_attacks.run.controller import AttackController
 from sumo_attacks.sumo.session import SumoSession
 
+log = logging.getLogger(__name__)
+
 SUMO_DEFAULT_IDM_DELTA = 4.0
+CLOCK_TOLERANCE_S = 1e-6  # [s] SUMO's clock ticks in whole milliseconds
 
 
 class AttackEngine(StepListener):
@@ -86,11 +97,28 @@ class AttackEngine(StepListener):
                 observer.attach(self.controller)
         self.listener_id: int | None = None
         self.steps = 0
+        self.last_time_s: float | None = None  # SUMO's clock at the last step the engine ran (or at attach)
+        self.unseen_steps = 0  # SUMO steps made inside one simulationStep(t) call, before the one the engine ran after
+        self.stopped: str | None = None  # why the engine stopped itself (its simulation is gone), once it has
 
     # the StepListener ---------------------------------------------------------------------------
     def step(self, t=0) -> bool:
+        if self.stopped is not None:
+            return False
         session = self.session
-        session.begin_step()
+        now = session.read_clock_s()
+        last = self.last_time_s
+        if last is not None:
+            if now < last - CLOCK_TOLERANCE_S:
+                self._stop(f"the simulation's clock went back from {last:g} s to {now:g} s, so this is another simulation "
+                           "than the one it was attached to (libsumo keeps step listeners across simulations: call "
+                           "detach() before close())")
+                return False  # traci's and libsumo's step manager remove the listener
+            if now <= last + CLOCK_TOLERANCE_S:
+                return True  # simulationStep(t) with t not after the current time: SUMO made no step
+            self._count_unseen(now - last, t)
+        self.last_time_s = now
+        session.begin_step(now)
         self.steps += 1
         if self.controller is not None:
             self.controller.after_step(session)
@@ -105,22 +133,66 @@ class AttackEngine(StepListener):
                 self.collisions.append({"time_s": time_s, "collider": collider, "victim": victim, "kind": kind})
         return True
 
+    def _count_unseen(self, advanced_s: float, target_s) -> None:
+        """SUMO made more than one step since the last one the engine ran after: simulationStep(t) with a
+        target time runs the step listeners once per call, after the last of its steps."""
+        steps = round(advanced_s / self.session.step_length_s)
+        if steps <= 1:
+            return
+        if not self.unseen_steps:
+            log.warning("sumo_attacks: simulationStep(%g) advanced SUMO %d steps (%g s to %g s) in one call, and the "
+                        "attack acts once per simulationStep call, not per SUMO step: in the %d steps before the last one "
+                        "it did not act (a target it had commanded kept that speed, the others drove as SUMO drives them, "
+                        "no vehicle was taken over) and saw no collision. Call simulationStep() without a target time for "
+                        "an attack in every step (said once; run.json counts them as unseen_steps)",
+                        target_s, steps, self.last_time_s, self.last_time_s + advanced_s, steps - 1)
+        self.unseen_steps += steps - 1
+
+    def _stop(self, reason: str) -> None:
+        """The simulation is gone: forget every vehicle without a word to SUMO, and run no more."""
+        self.stopped = reason
+        log.warning("sumo_attacks: the attack (%s, targets %s) stops: %s", self.plan.attack, self.plan.targets, reason)
+        if self.controller is not None:
+            self.controller.abandon(self.last_time_s)
+
     # lifecycle ----------------------------------------------------------------------------------
     def attach(self) -> "AttackEngine":
+        self.last_time_s = self.session.time_s
         self.listener_id = self.session.add_listener(self)
         return self
+
+    def cleanUp(self) -> None:
+        """traci's step manager calls this when it removes the listener: at remove(), after step() returned
+        False, and at traci.close(), which removes every listener of its connection."""
+        self.listener_id = None
 
     def remove(self) -> None:
         """Remove the step listener (libsumo keeps listeners per process, across simulations)."""
         if self.listener_id is not None:
-            self.session.remove_listener(self.listener_id)
-            self.listener_id = None
+            listener_id, self.listener_id = self.listener_id, None
+            self.session.remove_listener(listener_id)
 
     def detach(self) -> None:
-        """Remove the listener and hand every vehicle still under attack back to SUMO."""
+        """Remove the listener and hand every vehicle still under attack back to SUMO; when the simulation
+        is closed or another one runs, forget them without asking SUMO anything."""
         self.remove()
+        if self.stopped is None and not self._same_simulation():
+            self.stopped = "the simulation was closed before detach()"
         if self.controller is not None:
-            self.controller.release_all(self.session)
+            if self.stopped is None:
+                self.controller.release_all(self.session)
+            else:
+                self.controller.abandon(self.last_time_s)
+
+    def _same_simulation(self) -> bool:
+        """Whether the simulation the engine ran in is still the one behind the connection, and open."""
+        if not self.session.is_open:
+            return False
+        try:
+            now = self.session.read_clock_s()
+        except Exception:  # noqa: BLE001 - a connection that broke: nothing is left to hand back
+            return False
+        return self.last_time_s is None or now >= self.last_time_s - CLOCK_TOLERANCE_S
 
     # results ------------------------------------------------------------------------------------
     def step_counts(self) -> dict[str, int]:

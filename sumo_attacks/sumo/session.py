@@ -153,11 +153,32 @@ class SumoSession:
         except Exception as exc:
             raise SimulationError(f"SUMO failed during a step: {first_line(exc)}") from exc
 
-    def begin_step(self) -> None:
-        """Called first thing after each SUMO step: forget the previous step's readings."""
+    def begin_step(self, time_s: float | None = None) -> None:
+        """Called first thing after each SUMO step: forget the previous step's readings (`time_s`: the
+        step's time, when the caller has read it already: read_clock_s)."""
         self._subs.drop_unused(self._watched)
-        self._now_s = self._departed = self._arrived = None
+        self._departed = self._arrived = None
+        self._now_s = time_s
         self._subs.new_step()
+
+    def read_clock_s(self) -> float:
+        """SUMO's clock, read now (time_s keeps one reading per step): the engine checks with it that its
+        simulation goes on before it reads or changes anything of a step."""
+        return self._api.simulation.getTime()
+
+    @property
+    def is_open(self) -> bool:
+        """Whether the simulation is still there to talk to, asking SUMO nothing of it: False once the user
+        closed it (libsumo's isLoaded(); a traci connection's socket, gone at traci.close())."""
+        api = self._api
+        if api is None:
+            return False
+        if self.backend == "libsumo":
+            try:
+                return bool(api.simulation.isLoaded())
+            except Exception:  # noqa: BLE001 - a libsumo without isLoaded: assumed open
+                return True
+        return getattr(api, "_socket", True) is not None
 
     def add_listener(self, listener) -> int:
         """Attach a traci StepListener to this connection; returns its id."""
