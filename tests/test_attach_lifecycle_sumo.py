@@ -146,3 +146,28 @@ def test_steps_inside_a_simulation_step_jump_are_counted_and_said_once(highway, 
     assert err.count("advanced SUMO 10 steps (1 s to 2 s) in one call") == 1, err[-2000:]
     assert err.count("the attack acts once per simulationStep call") == 1
     assert json.loads((out / "run.json").read_text())["unseen_steps"] == 59 * 9
+
+# --------------------------------------------------------------------------- D: vehicles already driving at attach
+
+MIDRUN = f"""
+from sumo_attacks.core.targets import parse_targets
+traci.start(CMD)
+until(30)
+driving = {{vid: traci.vehicle.getTypeID(vid) for vid in traci.vehicle.getIDList()}}
+by_ids = sumo_attacks.attach(traci, attack="ava", params={{"form": "sin"}}, targets="ids:f.5,f.30", windows=[(35, 60)], seed=1)
+drawn = sumo_attacks.attach(traci, {ATTACK}, windows=[(35, 60)])
+until(60)
+spec = parse_targets("fraction:0.5,type:acc", 7)
+result(f5_driving="f.5" in driving, f30_driving="f.30" in driving, by_ids=by_ids.attacked,
+       expected=sorted(v for v, t in driving.items() if spec.matches(v, t)), drawn=drawn.targeted, drawn_attacked=drawn.attacked)
+by_ids.detach(); drawn.detach(); traci.close()
+"""
+
+
+def test_vehicles_already_driving_at_attach_are_targets_like_departing_ones(highway):
+    got, err = _script(MIDRUN, "libsumo", str(highway))
+    assert got["f5_driving"] and not got["f30_driving"]
+    assert got["by_ids"] == ["f.30", "f.5"], got  # one driving at attach, one departing after it
+    driving_drawn = [v for v in got["drawn"] if v in got["expected"]]
+    assert got["expected"] and driving_drawn == got["expected"], got  # the same seeded draw for the ones driving
+    assert set(got["expected"]) <= set(got["drawn_attacked"])  # and attacked in the window (2 km: still on the road at 35 s)

@@ -162,7 +162,8 @@ def attach(
     V2X message logs of the taken-over vehicles into out/messages/ at `message_rate_hz` (docs/messages.md);
     `"veremi-gz"` writes them gzip-compressed.
 
-    The traci module stands for its current connection (traci.switch, traci.start(label=...)). The
+    Vehicles already driving when attach is called are candidates like the ones that depart
+    later (the same target rules and seeded draw). The traci module stands for its current connection (traci.switch, traci.start(label=...)). The
     attack acts after every `simulationStep()` call: one with a target time makes several SUMO steps
     it cannot act in (warned once). Call `detach()` before closing the simulation (docs/porting.md)."""
     if plan is not None:

@@ -303,6 +303,14 @@ class AttackController:
                 session.release_if_present(vid)
             self._drop(vid, session)
 
+    def take_in(self, vehicle_ids, session) -> None:
+        """Vehicles already in the simulation when the controller starts (attach mid-run): candidates
+        as if they departed now, by the same rules (listed targets, `select`)."""
+        for vid in vehicle_ids:
+            if vid in self._targets or (self.select is not None and self.select(vid, session)):
+                self._targets.add(vid)
+                self._present.add(vid)
+
     def abandon(self, time_s: float | None) -> None:
         """Forget every vehicle without a word to SUMO: the simulation is closed, or another one runs."""
         for vid in sorted(self._present):

@@ -157,8 +157,17 @@ class AttackEngine(StepListener):
 
     # lifecycle ----------------------------------------------------------------------------------
     def attach(self) -> "AttackEngine":
-        self.last_time_s = self.session.time_s
-        self.listener_id = self.session.add_listener(self)
+        """Add the step listener. Vehicles already driving (attach mid-run) are candidates like the
+        ones that depart later: the same target rules, the same seeded draw."""
+        session = self.session
+        self.last_time_s = session.time_s
+        driving = sorted(session.vehicle_ids())
+        if self.controller is not None:
+            self.controller.take_in(driving, session)
+        elif self.selector is not None:
+            for vid in driving:
+                self.selector(vid, session)
+        self.listener_id = session.add_listener(self)
         return self
 
     def cleanUp(self) -> None:
