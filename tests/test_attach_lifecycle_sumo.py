@@ -171,3 +171,29 @@ def test_vehicles_already_driving_at_attach_are_targets_like_departing_ones(high
     driving_drawn = [v for v in got["drawn"] if v in got["expected"]]
     assert got["expected"] and driving_drawn == got["expected"], got  # the same seeded draw for the ones driving
     assert set(got["expected"]) <= set(got["drawn_attacked"])  # and attacked in the window (2 km: still on the road at 35 s)
+
+# --------------------------------------------------------------------------- G: the online metrics read only targets still driving
+
+FLOOD = """
+traci.start(CMD)
+a = sumo_attacks.attach(traci, attack="truth", targets="ids:f.0,t.0", windows=[(20, 250)], seed=3, out=sys.argv[2])
+arrived = {}
+while traci.simulation.getTime() < 110 - 1e-9:
+    traci.simulationStep()
+    for vid in traci.simulation.getArrivedIDList():
+        arrived[vid] = traci.simulation.getTime()
+a.detach()
+result(arrived={k: v for k, v in arrived.items() if k in ("f.0", "t.0")}, targeted=a.targeted)
+traci.close()
+"""
+
+
+def test_the_online_metrics_ask_sumo_about_no_vehicle_that_has_arrived(highway, tmp_path):
+    out = tmp_path / "out"
+    got, err = _script(FLOOD, "traci", str(highway), str(out))
+    assert got["targeted"] == ["f.0", "t.0"] and set(got["arrived"]) == {"f.0", "t.0"}  # both arrive long before 110 s
+    assert max(got["arrived"].values()) < 100
+    unknown = [line for line in err.splitlines() if "is not known" in line]
+    assert not unknown, f"{len(unknown)} lines, e.g. {unknown[:2]}"
+    rows = {r.split(",")[1]: r.split(",") for r in (out / "metrics.csv").read_text().splitlines()[1:]}
+    assert rows["during"][8] == "2"  # both measured while they drove

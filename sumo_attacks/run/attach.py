@@ -44,18 +44,35 @@ from sumo_attacks.sumo.session import SumoSession
 
 class OnlineMetrics:
     """The paper's per-phase metrics over the targeted vehicles, from what SUMO reports each step
-    (speed, and the gap to the leader within the look-ahead), so `attach` needs no FCD file."""
+    (speed, and the gap to the leader within the look-ahead), so `attach` needs no FCD file.
+
+    It reads only the targets still in the simulation: a target is read from the step it is
+    targeted until it arrives (SUMO's arrived list) or is otherwise gone (no reading), never after,
+    so SUMO is not asked about vehicles it no longer knows (over traci each such question prints an
+    error line on SUMO's side)."""
 
     def __init__(self, engine: AttackEngine):
         self.engine = engine
         self.samples: list[tuple[float, str, float, float | None]] = []
+        self._present: set[str] = set()
+        self._known = 0  # how many of the selector's matches (in the order it made them) are in _present or gone
 
     def after_step(self, session: SumoSession) -> None:
         t = session.time_s
         lookahead = self.engine.plan.lookahead_m
-        for vid in self.engine.targeted:
+        matched = self.engine.selector.matched
+        if len(matched) > self._known:
+            self._present.update(matched[self._known:])
+            self._known = len(matched)
+        present = self._present
+        if not present:
+            return
+        for vid in session.arrived_ids():
+            present.discard(vid)
+        for vid in sorted(present):
             truth = session.perceive(vid, 1, lookahead)
-            if truth is None:
+            if truth is None:  # gone within the step (teleported, removed): not asked about again
+                present.discard(vid)
                 continue
             gap = truth.chain[0].gap_m
             self.samples.append((t, vid, truth.speed_mps, gap if gap != float("inf") else None))
