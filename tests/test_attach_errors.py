@@ -44,3 +44,26 @@ def test_the_cli_keeps_naming_its_flags(tmp_path, capsys, flags, start):
     cfg.write_text("<configuration/>", encoding="utf-8")
     assert main(["run", "--sumocfg", str(cfg), "--attack", "ba", *flags, "--out", str(tmp_path / "out")]) == 2
     assert capsys.readouterr().err.strip().startswith(start)
+
+
+def test_phases_are_clipped_to_what_the_run_observed():
+    from sumo_attacks.core.schedule import Schedule
+    from sumo_attacks.run.phases import phases_for
+
+    def spans(windows, begin_s, end_s):
+        return [(p.name, p.start_s, p.end_s) for p in phases_for(Schedule(tuple(windows)), begin_s, end_s)]
+
+    assert spans([(20, 50)], 0, 100) == [("pre", 0, 20), ("during", 20, 50), ("post", 50, 100)]  # unchanged
+    assert spans([(20, 50)], 100, 150.1) == [("pre", 100, 100), ("during", 100, 100), ("post", 100, 150.1)]  # attached after it
+    assert spans([(20, 250)], 0, 120.1) == [("pre", 0, 20), ("during", 20, 120.1), ("post", 120.1, 120.1)]  # closed inside it
+    assert spans([(20, 50), (60, 90)], 30, 70) == [("pre", 30, 30), ("during", 30, 70), ("post", 70, 70)]
+
+
+def test_a_phase_without_samples_is_not_valid():
+    from sumo_attacks.core.schedule import Phase
+    from sumo_attacks.run.metrics import PhaseAccumulator
+
+    acc = PhaseAccumulator([Phase("pre", 0, 10), Phase("during", 10, 10), Phase("post", 10, 20)])
+    acc.add(5.0, "a", 10.0, 20.0)
+    acc.add(15.0, "a", 10.0, 20.0)
+    assert [(m.phase, m.vehicles, m.valid) for m in acc.result(None)] == [("pre", 1, True), ("during", 0, False), ("post", 1, True)]

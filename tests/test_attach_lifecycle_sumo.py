@@ -197,3 +197,40 @@ def test_the_online_metrics_ask_sumo_about_no_vehicle_that_has_arrived(highway, 
     assert not unknown, f"{len(unknown)} lines, e.g. {unknown[:2]}"
     rows = {r.split(",")[1]: r.split(",") for r in (out / "metrics.csv").read_text().splitlines()[1:]}
     assert rows["during"][8] == "2"  # both measured while they drove
+
+# --------------------------------------------------------------------------- E: attachments that can do nothing; phases within the run
+
+IDLE = f"""
+import sumo_attacks.core.errors
+traci.start(CMD)
+ids = sumo_attacks.attach(traci, attack="ba", targets="ids:nope1,f.3", windows=[(20, 50)], seed=1)
+types = sumo_attacks.attach(traci, attack="ba", targets="type:NOPE", windows=[(20, 50)], seed=1)
+late = sumo_attacks.attach(traci, {ATTACK}, windows=[(200, 300)], out=sys.argv[2])   # after the end of what is run
+until(100)
+try:
+    sumo_attacks.attach(traci, {ATTACK}, windows=[(20, 50)])
+    past = None
+except sumo_attacks.core.errors.ConfigError as exc:
+    past = str(exc)
+for a in (ids, types, late):
+    a.detach()
+result(past=past, ids=ids.attacked, late_targeted=len(late.targeted))
+traci.close()
+"""
+
+
+def test_attachments_that_can_do_nothing_say_so(highway, tmp_path):
+    out = tmp_path / "out"
+    got, err = _script(IDLE, "libsumo", str(highway), str(out))
+    assert got["past"] == ("attach: windows: 20:50: every window ended before attach was called at 100 s, "
+                           "so the attack could never act")
+    assert got["ids"] == ["f.3"]
+    assert err.count("vehicle(s) nope1 never appeared between 0 s and 100 s") == 1, err[-2000:]
+    assert err.count("attach(targets='type:NOPE'): no vehicle matched the targets between 0 s and 100 s") == 1
+    assert got["late_targeted"] > 0
+    assert err.count("none attacked: none drove while a window (200:300) was open") == 1
+    # the late attachment's phases: within what it observed (0 to its last step, 100 s), the empty ones not valid
+    rows = [r.split(",") for r in (out / "metrics.csv").read_text().splitlines()[1:]]
+    assert [(r[1], float(r[2]), float(r[3])) for r in rows] == [("pre", 0.0, 100.1), ("during", 100.1, 100.1),
+                                                                 ("post", 100.1, 100.1)]
+    assert int(rows[0][8]) > 0 and [(r[8], r[9]) for r in rows[1:]] == [("0", "false"), ("0", "false")]

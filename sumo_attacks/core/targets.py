@@ -141,12 +141,15 @@ class TargetSelector:
         self.spec = spec
         self.matched: list[str] = []
         self.seen = 0
+        self.listed_seen: set[str] = set()  # the vehicles of an `ids:` clause that appeared (targeted or not)
 
     def __call__(self, vehicle_id: str, session) -> bool:
         self.seen += 1
         spec = self.spec
-        if spec.ids is not None and vehicle_id not in spec.ids:
-            return False
+        if spec.ids is not None:
+            if vehicle_id not in spec.ids:
+                return False
+            self.listed_seen.add(vehicle_id)
         if not spec.drawn(vehicle_id):
             return False
         type_id = session.vehicle_type(vehicle_id) if spec.needs_type else None

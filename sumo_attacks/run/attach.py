@@ -23,6 +23,7 @@ it cannot act in (one warning; run.json's `unseen_steps`).
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -40,6 +41,8 @@ from sumo_attacks.run.publish import SUMOCFG_METRICS_COLUMNS
 from sumo_attacks.sumo.fcd import Collision
 from sumo_attacks.sumo.options import MESOSIM_PROBLEM
 from sumo_attacks.sumo.session import SumoSession
+
+log = logging.getLogger(__name__)
 
 
 class OnlineMetrics:
@@ -125,9 +128,26 @@ class Attachment:
             return
         self.engine.detach()
         end_s = self.engine.last_time_s if self.engine.last_time_s is not None else self.begin_s
+        self._warn_if_idle(end_s)
         self.detached = True
         if self.out is not None:
             self._write(end_s)
+
+    def _warn_if_idle(self, end_s: float) -> None:
+        """One line each: listed target ids that never appeared, no vehicle targeted, none attacked."""
+        plan, selector = self.engine.plan, self.engine.selector
+        spec, span = plan.target_spec, f"between {self.begin_s:g} s and {end_s:g} s"
+        if spec.ids is not None:
+            missing = sorted(spec.ids - selector.listed_seen)
+            if missing:
+                log.warning("sumo_attacks.attach(targets=%r): vehicle(s) %s never appeared %s", plan.targets,
+                            ", ".join(missing), span)
+        if not selector.matched:
+            log.warning("sumo_attacks.attach(targets=%r): no vehicle matched the targets %s; nothing was attacked",
+                        plan.targets, span)
+        elif plan.attack != "none" and not self.attacked:
+            log.warning("sumo_attacks.attach(targets=%r): %d vehicle(s) targeted %s, none attacked: none drove while a "
+                        "window (%s) was open", plan.targets, len(selector.matched), span, plan.schedule.text())
 
     def _write(self, end_s: float) -> None:
         out = prepare_out_dir(self.out, "out")
@@ -182,7 +202,9 @@ def attach(
     Vehicles already driving when attach is called are candidates like the ones that depart
     later (the same target rules and seeded draw). The traci module stands for its current connection (traci.switch, traci.start(label=...)). The
     attack acts after every `simulationStep()` call: one with a target time makes several SUMO steps
-    it cannot act in (warned once). Call `detach()` before closing the simulation (docs/porting.md)."""
+    it cannot act in (warned once). Call `detach()` before closing the simulation (docs/porting.md).
+    Windows that all ended before now are a ConfigError; `detach()` warns about `ids:` targets that never
+    appeared and about an attachment that targeted or attacked no vehicle."""
     if plan is not None:
         attack_plan = load_plan(Path(plan))
         out = out if out is not None else attack_plan.out
@@ -198,6 +220,11 @@ def attach(
     session = SumoSession.adopt(conn)
     if session.mesoscopic:
         raise ConfigError("attach", "mesosim", MESOSIM_PROBLEM)
+    now_s = session.time_s
+    if attack_plan.schedule.last_end_s <= now_s:  # it could never act: refused, as run --sumocfg refuses a window outside the run
+        raise ConfigError(str(plan) if plan is not None else "attach", "windows",
+                          f"{attack_plan.schedule.text()}: every window ended before attach was called at {now_s:g} s, "
+                          "so the attack could never act")
     engine = AttackEngine(session, attack_plan)
     attachment = Attachment(session, engine, Path(out) if out is not None else None)
     if messages is not None:

@@ -228,7 +228,7 @@ class FcdScan:
                 ssd_mean_m=_mean(np.sqrt(gp.m2[vg] / gp.n[vg])),
                 thw_mean_s=_mean(th.mean[vt]),
                 vehicles=int(vs.sum()),
-                valid=first_collision_s is None or phase.end_s <= first_collision_s,
+                valid=bool(vs.any()) and (first_collision_s is None or phase.end_s <= first_collision_s),
             ))
         return out
 

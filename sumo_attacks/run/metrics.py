@@ -6,7 +6,8 @@
 
 s is the bumper-to-bumper gap to the leader. A sample's THW counts only while the vehicle
 moves faster than MIN_SPEED_FOR_THW_MPS (s / v is unbounded at a standstill). A phase that
-ends after the first collision is invalid: the paper prints '---' for it.
+ends after the first collision is invalid: the paper prints '---' for it; so is a phase without
+any sample (no vehicle in it, or empty: phases clipped to the run, sumo_attacks/run/phases.py).
 
 The accumulator streams (one pass, Welford's update), so an FCD file is never held in memory.
 """
@@ -125,7 +126,8 @@ class PhaseAccumulator:
                     ssd_mean_m=_mean(r.std for r in gaps.values()),
                     thw_mean_s=_mean(r.mean for r in thws.values()),
                     vehicles=len(speeds),
-                    valid=first_collision_s is None or phase.end_s <= first_collision_s,
+                    # a phase without a sample (empty, or no vehicle in it) has no numbers to trust
+                    valid=bool(speeds) and (first_collision_s is None or phase.end_s <= first_collision_s),
                 )
             )
         return out
