@@ -13,10 +13,17 @@
 after that happens inside the user's `simulationStep()` calls. With `out=DIR`, `detach` writes
 `collisions.csv`, `metrics.csv` (measured online over the targeted vehicles, see
 `OnlineMetrics`) and `run.json` (written last) into DIR.
+
+Call `detach()` before closing the simulation; after a close it asks SUMO nothing and writes DIR
+from what was recorded. A listener left attached stops itself (one warning) when its simulation's
+clock goes back: another simulation (libsumo keeps step listeners across simulations). The attack
+acts once per `simulationStep()` call: `simulationStep(t)` with a target time runs several SUMO steps
+it cannot act in (one warning; run.json's `unseen_steps`).
 """
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -35,21 +42,40 @@ from sumo_attacks.sumo.fcd import Collision
 from sumo_attacks.sumo.options import MESOSIM_PROBLEM
 from sumo_attacks.sumo.session import SumoSession
 
+log = logging.getLogger(__name__)
+
 
 class OnlineMetrics:
     """The paper's per-phase metrics over the targeted vehicles, from what SUMO reports each step
-    (speed, and the gap to the leader within the look-ahead), so `attach` needs no FCD file."""
+    (speed, and the gap to the leader within the look-ahead), so `attach` needs no FCD file.
+
+    It reads only the targets still in the simulation: a target is read from the step it is
+    targeted until it arrives (SUMO's arrived list) or is otherwise gone (no reading), never after,
+    so SUMO is not asked about vehicles it no longer knows (over traci each such question prints an
+    error line on SUMO's side)."""
 
     def __init__(self, engine: AttackEngine):
         self.engine = engine
         self.samples: list[tuple[float, str, float, float | None]] = []
+        self._present: set[str] = set()
+        self._known = 0  # how many of the selector's matches (in the order it made them) are in _present or gone
 
     def after_step(self, session: SumoSession) -> None:
         t = session.time_s
         lookahead = self.engine.plan.lookahead_m
-        for vid in self.engine.targeted:
+        matched = self.engine.selector.matched
+        if len(matched) > self._known:
+            self._present.update(matched[self._known:])
+            self._known = len(matched)
+        present = self._present
+        if not present:
+            return
+        for vid in session.arrived_ids():
+            present.discard(vid)
+        for vid in sorted(present):
             truth = session.perceive(vid, 1, lookahead)
-            if truth is None:
+            if truth is None:  # gone within the step (teleported, removed): not asked about again
+                present.discard(vid)
                 continue
             gap = truth.chain[0].gap_m
             self.samples.append((t, vid, truth.speed_mps, gap if gap != float("inf") else None))
@@ -69,6 +95,9 @@ class Attachment:
         self.engine = engine
         self.out = out
         self.begin_s = session.time_s
+        # read while the simulation is there: detach() after close() asks SUMO nothing
+        self.sumo_version = session.version_or_blank
+        self.step_length_s = session.step_length_s
         self._metrics = OnlineMetrics(engine) if out is not None else None
         if self._metrics is not None:
             engine.observers.append(self._metrics)
@@ -90,14 +119,35 @@ class Attachment:
         return [dict(c) for c in self.engine.collisions]
 
     def detach(self) -> None:
-        """Remove the step listener, hand every attacked vehicle back to SUMO, write `out` if given."""
+        """Remove the step listener, hand every attacked vehicle back to SUMO, write `out` if given.
+
+        Call it before closing the simulation. After traci.close() / libsumo.close(), or once the
+        engine stopped itself because another simulation runs, it asks SUMO nothing (there is nothing
+        left to hand back) and writes `out` from what was recorded up to the last step it saw."""
         if self.detached:
             return
-        end_s = self._session.time_s
         self.engine.detach()
+        end_s = self.engine.last_time_s if self.engine.last_time_s is not None else self.begin_s
+        self._warn_if_idle(end_s)
         self.detached = True
         if self.out is not None:
             self._write(end_s)
+
+    def _warn_if_idle(self, end_s: float) -> None:
+        """One line each: listed target ids that never appeared, no vehicle targeted, none attacked."""
+        plan, selector = self.engine.plan, self.engine.selector
+        spec, span = plan.target_spec, f"between {self.begin_s:g} s and {end_s:g} s"
+        if spec.ids is not None:
+            missing = sorted(spec.ids - selector.listed_seen)
+            if missing:
+                log.warning("sumo_attacks.attach(targets=%r): vehicle(s) %s never appeared %s", plan.targets,
+                            ", ".join(missing), span)
+        if not selector.matched:
+            log.warning("sumo_attacks.attach(targets=%r): no vehicle matched the targets %s; nothing was attacked",
+                        plan.targets, span)
+        elif plan.attack != "none" and not self.attacked:
+            log.warning("sumo_attacks.attach(targets=%r): %d vehicle(s) targeted %s, none attacked: none drove while a "
+                        "window (%s) was open", plan.targets, len(selector.matched), span, plan.schedule.text())
 
     def _write(self, end_s: float) -> None:
         out = prepare_out_dir(self.out, "out")
@@ -106,20 +156,22 @@ class Attachment:
         first = collisions[0].time_s if collisions else None
         write_text_atomic(out / "collisions.csv", collisions_csv(collisions))
         plan = self.engine.plan
-        step = self._session.step_length_s
+        step = self.step_length_s
         phases = phases_for(plan.schedule, self.begin_s, end_s + step)
         rows = [dict(m.row(), group="targeted", vehicles=m.vehicles) for m in self._metrics.result(phases, first)]
         write_text_atomic(out / "metrics.csv", csv_text(SUMOCFG_METRICS_COLUMNS, rows))
         if self.message_log is not None:
             self.message_log.finish(out, first, collisions)
         summary = {
-            "package": "sumo-attacks", "package_version": __version__, "sumo_version": self._session.version_or_blank,
+            "package": "sumo-attacks", "package_version": __version__, "sumo_version": self.sumo_version,
             "backend": self._session.backend, "attached": True, "begin_s": self.begin_s, "end_s": end_s,
             "step_length_s": step, "attack": {"name": plan.attack, "params": plan.params_dict}, "plan": plan.to_record(),
             "targets": plan.targets, "targeted": self.targeted, "attacked": self.attacked,
             "windows_s": [list(w) for w in plan.windows_s], "first_collision_s": first, "collisions": len(collisions),
         }
         summary.update(self.engine.step_counts())  # as run --sumocfg's run.json, docs/outputs.md
+        summary["unseen_steps"] = self.engine.unseen_steps  # SUMO steps inside simulationStep(t) jumps the attack could not act in
+        summary["stopped"] = self.engine.stopped  # why the attack stopped before detach() (the simulation closed or replaced), or null
         write_text_atomic(out / "run.json", json_text(summary))
 
 
@@ -145,7 +197,14 @@ def attach(
     the `libsumo` module). Keyword arguments mirror `sumo-attacks run --sumocfg`; `plan` names a
     plan file (docs/porting.md) that gives them instead. `messages="veremi"` (with `out`) writes the
     V2X message logs of the taken-over vehicles into out/messages/ at `message_rate_hz` (docs/messages.md);
-    `"veremi-gz"` writes them gzip-compressed."""
+    `"veremi-gz"` writes them gzip-compressed.
+
+    Vehicles already driving when attach is called are candidates like the ones that depart
+    later (the same target rules and seeded draw). The traci module stands for its current connection (traci.switch, traci.start(label=...)). The
+    attack acts after every `simulationStep()` call: one with a target time makes several SUMO steps
+    it cannot act in (warned once). Call `detach()` before closing the simulation (docs/porting.md).
+    Windows that all ended before now are a ConfigError; `detach()` warns about `ids:` targets that never
+    appeared and about an attachment that targeted or attacked no vehicle."""
     if plan is not None:
         attack_plan = load_plan(Path(plan))
         out = out if out is not None else attack_plan.out
@@ -161,6 +220,11 @@ def attach(
     session = SumoSession.adopt(conn)
     if session.mesoscopic:
         raise ConfigError("attach", "mesosim", MESOSIM_PROBLEM)
+    now_s = session.time_s
+    if attack_plan.schedule.last_end_s <= now_s:  # it could never act: refused, as run --sumocfg refuses a window outside the run
+        raise ConfigError(str(plan) if plan is not None else "attach", "windows",
+                          f"{attack_plan.schedule.text()}: every window ended before attach was called at {now_s:g} s, "
+                          "so the attack could never act")
     engine = AttackEngine(session, attack_plan)
     attachment = Attachment(session, engine, Path(out) if out is not None else None)
     if messages is not None:
