@@ -301,7 +301,7 @@ class AttackController:
         for vid in sorted(self._present):
             if vid in self._commanded:
                 session.release_if_present(vid)
-            self._drop(vid, session)
+            self._drop(vid, session, left=False)
 
     def take_in(self, vehicle_ids, session) -> None:
         """Vehicles already in the simulation when the controller starts (attach mid-run): candidates
@@ -330,8 +330,9 @@ class AttackController:
             if self.on_release is not None:
                 self.on_release(vid, session.time_s)
 
-    def _drop(self, vid: str, session) -> None:
-        """The vehicle left the simulation (arrived, removed): forget it without commanding it."""
+    def _drop(self, vid: str, session, left: bool = True) -> None:
+        """The vehicle `left` the simulation (arrived, removed), or the controller detaches: forget it
+        without commanding it."""
         self._present.discard(vid)
         self._mode.pop(vid, None)
         self._commanded.discard(vid)
@@ -341,4 +342,4 @@ class AttackController:
         if self._onset.pop(vid, None) is not None and self.on_release is not None:
             self.on_release(vid, session.time_s)
         self._history.pop(vid, None)
-        session.forget(vid)
+        session.forget(vid, left=left)

@@ -180,10 +180,10 @@ class SumoSession:
     def begin_step(self, time_s: float | None = None) -> None:
         """Called first thing after each SUMO step: forget the previous step's readings (`time_s`: the
         step's time, when the caller has read it already: read_clock_s)."""
-        self._subs.drop_unused(self._watched)
         self._departed = self._arrived = None
         self._now_s = time_s
         self._subs.new_step()
+        self._subs.drop_unused(self._watched)  # after new_step: this step's results tell who has left
 
     def read_clock_s(self) -> float:
         """SUMO's clock, read now (time_s keeps one reading per step): the engine checks with it that its
@@ -467,11 +467,17 @@ class SumoSession:
         except self._errors:
             return False
 
-    def forget(self, vehicle_id: str) -> None:
-        """Drop what is kept about a vehicle (it left, or the controller no longer reads it)."""
+    def forget(self, vehicle_id: str, left: bool = False) -> None:
+        """Drop what is kept about a vehicle (it `left` the simulation, or the controller no longer reads
+        it). A vehicle that left is not unsubscribed: SUMO has dropped its subscription (and would
+        answer an unsubscribe with an error line of its own)."""
         self._static_m.pop(vehicle_id, None)
         self._their_speed_mode.pop(vehicle_id, None)
         self.own_model.forget(vehicle_id)
         self._watched.discard(vehicle_id)
-        if vehicle_id not in self._subs.kept_set:
+        if vehicle_id in self._subs.kept_set:
+            return
+        if left:
+            self._subs.subscribed.pop(vehicle_id, None)
+        else:
             self._subs.unsubscribe(vehicle_id)

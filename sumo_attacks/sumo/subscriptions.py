@@ -161,8 +161,14 @@ class Subscriptions:
         """Unsubscribe the vehicles neither watched, kept nor read in the step before."""
         if len(self.subscribed) > len(self.kept_set):  # else every subscribed vehicle is kept
             kept, used = self.kept_set, self.used
-            for vid in [v for v in self.subscribed if v not in used and v not in watched and v not in kept]:
-                self.unsubscribe(vid)
+            unused = [v for v in self.subscribed if v not in used and v not in watched and v not in kept]
+            if unused:
+                present = self.all_results()  # a vehicle that left has no results: SUMO dropped its subscription
+                for vid in unused:
+                    if vid in present:
+                        self.unsubscribe(vid)
+                    else:  # unsubscribing it would make SUMO answer with an error line of its own
+                        self.subscribed.pop(vid, None)
         self.used = set()
 
     # kept vehicles (the fleet's recording) ------------------------------------------------------
