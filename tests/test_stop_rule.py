@@ -7,14 +7,16 @@ from types import SimpleNamespace
 
 import pytest
 
+from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.sumo.own_model import BUS_STOP, CHARGING_STATION, STOP_END_EPS_M, OwnModel
 
 PARKING_AREA = 64
 MIN_GAP_M = 2.5
 
 
-def _stop(lane="E_0", end_m=100.0, flags=0, place="", speed=0.0):
-    return SimpleNamespace(lane=lane, endPos=end_m, stopFlags=flags, stoppingPlaceID=place, speed=speed)
+def _stop(lane="E_0", end_m=100.0, flags=0, place="", speed=0.0, start_m=None):
+    return SimpleNamespace(lane=lane, startPos=end_m if start_m is None else start_m, endPos=end_m, stopFlags=flags,
+                           stoppingPlaceID=place, speed=speed)
 
 
 class _Vehicle:
@@ -62,10 +64,28 @@ def test_a_stop_on_this_edge_is_braked_for_to_its_end():
     assert limit == pytest.approx(10.0 - 4.5 * 0.5)  # its stop speed (4.0) is harder than decel: decel only
 
 
-def test_no_stop_a_waypoint_or_already_stopped_asks_nothing():
-    for vehicle in (_Vehicle([]), _Vehicle([_stop(speed=5.0)]), _Vehicle([_stop()], stopped=True)):
+def test_no_stop_or_already_stopped_asks_nothing():
+    for vehicle in (_Vehicle([]), _Vehicle([_stop()], stopped=True)):
         assert _model(vehicle)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False) is None
         assert vehicle.asked == []
+
+
+def test_a_waypoint_is_its_speed_over_its_range_and_the_approach_speed_before_it():
+    waypoint = _stop(start_m=80.0, end_m=120.0, speed=5.0)
+    limit = lambda vehicle, pos_m, speed_mps=10.0, lane="E_0": _model(vehicle)._next_stop_limit(  # noqa: E731
+        "v", speed_mps, 0.5, lane, pos_m, beyond_allowed=True)
+    assert limit(_Vehicle([waypoint]), 90.0) == 5.0 and limit(_Vehicle([waypoint]), 80.0) == 5.0  # in its range
+    assert limit(_Vehicle([waypoint]), 121.0) is None  # beyond it (SUMO then drops the stop)
+    # 20 m before: SUMO's free speed to 5 m/s at startPos, no harder than decel; no stop speed asked
+    vehicle = _Vehicle([waypoint])
+    assert limit(vehicle, 60.0, speed_mps=5.0) == pytest.approx(free_speed_mps(5.0, 4.5, 20.0, 5.0, 0.5))
+    assert limit(vehicle, 60.0, speed_mps=20.0) == pytest.approx(20.0 - 4.5 * 0.5)  # too fast: decel only
+    assert 5.0 < free_speed_mps(5.0, 4.5, 20.0, 5.0, 0.5) < 20.0 - 4.5 * 0.5 and vehicle.asked == []
+    # on a later edge: the driving distance to startPos, even where stopping short of the lane end allows
+    # the command (the gate does not bound a free speed)
+    later = _Vehicle([_stop(lane="F_0", start_m=10.0, end_m=50.0, speed=5.0)], driving_m=30.0)
+    assert limit(later, 60.0, speed_mps=5.0) == pytest.approx(free_speed_mps(5.0, 4.5, 30.0, 5.0, 0.5))
+    assert limit(_Vehicle([_stop(lane="F_0", speed=5.0)], driving_m=-1073741824.0), 60.0) is None  # not ahead
 
 
 def test_a_stop_beyond_this_lane_is_asked_only_when_it_can_bind():
