@@ -133,7 +133,8 @@ def test_sumocfg_sweep_records_a_sumo_error_and_runs_the_rest(tmp_path):
     frame, _ = read_results(tmp_path / "out")
     failed = frame[frame["status"] == "failed"]
     assert failed["sumocfg"].str.endswith("broken.sumocfg").all()
-    assert failed["error"].str.startswith("SimulationError").all()
+    # SUMO refusing the net as it starts: bad input naming the file (sumo/start_messages.py)
+    assert failed["error"].str.startswith("ConfigError").all() and failed["error"].str.contains("broken.net.xml").all()
     ok = frame[frame["status"] == "ok"]
     assert ok["sumocfg"].str.endswith("ring.sumocfg").all()
     assert ok["during_v_avg_mps"].notna().all() and ok["targeted_during_v_avg_mps"].notna().all()
