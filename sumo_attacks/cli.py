@@ -13,7 +13,7 @@ import sys
 import traceback
 
 from sumo_attacks import __version__
-from sumo_attacks.core.errors import ConfigError, SumoAttacksError
+from sumo_attacks.core.errors import ConfigError, SumoAttacksError, os_error_text
 
 PROG = "sumo-attacks"
 
@@ -69,6 +69,11 @@ def _main(argv: list[str], debug: bool) -> int:
     except BrokenPipeError:  # e.g. `sumo-attacks sweep ... --dry-run | head`
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a path the command cannot create, read or write (an output under a file, a symlink loop)
+        if debug:
+            traceback.print_exc()
+        sys.stderr.write(f"{PROG}: error: {os_error_text(exc)}\n")
+        return 2
 
 
 MESSAGE_FORMAT = "%(levelname)s: %(message)s"

@@ -119,3 +119,33 @@ def test_one_attachment_letting_go_does_not_end_anothers_targets(highway):
     assert alone["attacked"] == ["f.10", "f.12", "f.14"] and alone["counts"]["commands"] > 0
     assert together["counts"] == alone["counts"]  # `truth` commands nothing, so the second's run is the same
     assert together["speeds"] == alone["speeds"]
+
+
+OUT_OVER_A_RUN = textwrap.dedent(
+    """
+    import json, sys
+    import libsumo as traci
+    import sumo_attacks
+    cfg, out = sys.argv[1:]
+    traci.start(["sumo", "-c", cfg, "--collision.action", "warn", "--seed", "1", "--no-step-log", "true"])
+    attack = sumo_attacks.attach(traci, attack="ba", targets="ids:f.3", windows=[(20, 40)], seed=1, out=out)
+    while traci.simulation.getTime() < 50:
+        traci.simulationStep()
+    attack.detach()
+    print("RESULT " + json.dumps({"attacked": attack.attacked}))
+    traci.close()
+    """
+)
+
+
+def test_out_over_an_earlier_run_holds_this_run_whole_and_the_users_files(highway, tmp_path):
+    """Published as a run's outputs are (run/publish.py). Before, attach wrote its three files one by
+    one over the folder: the earlier run's fcd.csv and severity.csv stayed beside the new run.json."""
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("fcd.csv", "severity.csv", "run.json", "metrics.csv"):
+        (out / name).write_text("the earlier run's\n")
+    (out / "notes.txt").write_text("mine\n")
+    assert _script(OUT_OVER_A_RUN, str(highway), str(out))["attacked"] == ["f.3"]
+    assert sorted(p.name for p in out.iterdir()) == ["collisions.csv", "metrics.csv", "notes.txt", "run.json"]
+    assert (out / "notes.txt").read_text() == "mine\n" and '"attached": true' in (out / "run.json").read_text()

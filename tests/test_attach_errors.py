@@ -67,3 +67,26 @@ def test_a_phase_without_samples_is_not_valid():
     acc.add(5.0, "a", 10.0, 20.0)
     acc.add(15.0, "a", 10.0, 20.0)
     assert [(m.phase, m.vehicles, m.valid) for m in acc.result(None)] == [("pre", 1, True), ("during", 0, False), ("post", 1, True)]
+
+
+@pytest.mark.parametrize(("keywords", "field", "words"), [
+    ({"lookahead_m": -1}, "lookahead_m", "expected a finite distance > 0 in m, got -1"),
+    ({"lookahead_m": "100"}, "lookahead_m", "got '100'"),
+    ({"lookahead_m": float("inf")}, "lookahead_m", "got inf"),
+    ({"seed": 2**70}, "seed", "expected a whole number from 0 to 2^31 - 1"),
+    ({"windows": [("1", "10")]}, "windows", "expected (start, end) pairs in seconds"),
+    ({"windows": [(1, float("nan"))]}, "windows", "expected (start, end) pairs in seconds"),
+    ({"params": [1, 2]}, "params", "expected a mapping of parameter names to values"),
+    ({"intermittent": 5}, "intermittent", "expected ON:PERIOD in seconds as a string"),
+    ({"random_onset": [1]}, "random_onset", "expected a duration in seconds"),
+    ({"plan": 5}, "plan", "expected a path, got 5"),
+    ({"out": 5}, "out", "expected a path, got 5"),
+])
+def test_attach_refuses_keywords_of_the_wrong_type_as_the_cli_does(keywords, field, words):
+    """Before: accepted silently (a negative look-ahead, a huge seed, string window ends) or a raw
+    TypeError/AttributeError from deep inside (params, intermittent, plan, out)."""
+    arguments = {"attack": "ba", "targets": "fraction:0.1", "windows": [(10, 50)], "seed": 1, **keywords}
+    with pytest.raises(ConfigError) as info:
+        sumo_attacks.attach(NOT_A_CONNECTION, **arguments)
+    assert (info.value.source, info.value.field) == ("attach", field), str(info.value)
+    assert words in str(info.value), str(info.value)

@@ -197,3 +197,31 @@ def test_a_decompression_bomb_or_an_endless_line_is_refused_with_one_line_and_ex
     err = capsys.readouterr().err
     assert "line 81" in err and "longer than 1 MiB" in err and err.count("\n") == 1
     assert not (tmp_path / "out" / "scores.csv").exists()
+
+
+@pytest.mark.parametrize(("file", "key", "value", "words"), [
+    ("trace", "rcvTime", "abc", "rcvTime: expected a finite number of seconds, got 'abc'"),
+    ("trace", "rcvTime", float("nan"), "rcvTime: expected a finite number of seconds, got nan"),
+    ("trace", "type", "3", "type: expected a whole number (2, 3 or 4), got '3'"),
+    ("trace", "gap", "far", "gap: expected a number, got 'far'"),
+    ("trace", "messageID", 1.5, "messageID: expected a whole number, got 1.5"),
+    ("trace", "messageID", float("inf"), "messageID: expected a whole number, got inf"),
+    ("truth", "attackerType", "evil", "attackerType: expected a whole number >= 0, got 'evil'"),
+    ("truth", "attackerType", -5, "attackerType: expected a whole number >= 0, got -5"),
+    ("truth", "forced", "no", "forced: expected true or false, got 'no'"),  # before: read as true
+])
+def test_a_field_of_the_wrong_type_is_one_line_naming_the_file_and_field(tmp_path, capsys, file, key, value, words):
+    """Before: a traceback (float('abc') in the time order, int(inf), int('evil')) or, for forced, a silent true."""
+    _write(tmp_path / "log")
+    name = "traceJSON-7-13-A0-0-0.json" if file == "trace" else "traceGroundTruthJSON-0.json"
+    path = tmp_path / "log" / name
+    lines = path.read_text().splitlines()
+    at = next(i for i, line in enumerate(lines) if json.loads(line)["type"] in (3, 4))
+    record = json.loads(lines[at])
+    record[key] = value
+    lines[at] = json.dumps(record)
+    path.write_text("\n".join(lines) + "\n")
+    assert main(["detect", str(tmp_path / "log"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and name in err and words in err, err
+    assert not (tmp_path / "out" / "scores.csv").exists()

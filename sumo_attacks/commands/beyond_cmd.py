@@ -29,13 +29,16 @@ def handle(args: argparse.Namespace) -> int:
     from sumo_attacks.campaigns.reproduce import run_beyond
     from sumo_attacks.core.errors import ConfigError
     from sumo_attacks.reports.beyond_report import write_beyond_report
+    from sumo_attacks.run.outputs import prepare_out_dir
 
     if args.workers < 1:
         raise ConfigError("--workers", str(args.workers), "expected at least 1")
     known = {f.key for f in beyond_families()}
     families = None
-    if args.only:
+    if args.only is not None:
         families = [k.strip() for k in args.only.split(",") if k.strip()]
+        if not families:
+            raise ConfigError("--only", repr(args.only), "expected one or more families, comma-separated")
         for k in families:
             if k not in known:
                 raise ConfigError("--only", k, f"unknown family (known: {', '.join(sorted(known))})")
@@ -44,7 +47,10 @@ def handle(args: argparse.Namespace) -> int:
         if s not in SCENARIOS:
             raise ConfigError("--scenarios", s, f"expected one of {', '.join(SCENARIOS)}")
     failed = []
+    if args.report_only and not Path(args.out).is_dir():
+        raise ConfigError("--out", str(args.out), "no such folder: nothing to report on (--report-only)")
     if not args.report_only:
+        prepare_out_dir(args.out)  # an --out that cannot be made is said before any run
         records = run_beyond(args.out, beyond_experiments(families, scenarios), workers=args.workers,
                              mitigation=not args.no_mitigation, progress=not args.no_progress,
                              run_timeout_s=args.run_timeout, fcd=args.fcd)

@@ -23,6 +23,10 @@ def handle_ring(args: argparse.Namespace) -> int:
 
     spec = RingSpec(length_m=args.length, lanes=args.lanes, lane_speed_mps=args.lane_speed)
     validate_ring(spec, "--length/--lanes/--lane-speed")
+    if args.output.is_dir():
+        from sumo_attacks.core.errors import ConfigError
+
+        raise ConfigError("--output", str(args.output), "is a folder: expected the path of the .net.xml to write")
     path = write_ring_net(spec, args.output)
     print(f"wrote {path} ({spec.length_m:g} m, {spec.lanes} lane(s))")
     return 0

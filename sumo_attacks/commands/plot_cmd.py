@@ -26,6 +26,8 @@ def handle(args: argparse.Namespace) -> int:
     from sumo_attacks.core.errors import ConfigError
     from sumo_attacks.campaigns.results import read_results
 
+    if args.out.is_dir() or args.out.suffix.lower() != ".png":
+        raise ConfigError("--out", str(args.out), "expected the path of a .png file to write")
     frame, meta = read_results(args.results)
     frame = plots.filter_rows(frame, args.where)
     axes = plots.default_axes(frame, meta)

@@ -40,6 +40,7 @@ def handle(args: argparse.Namespace) -> int:
     from sumo_attacks.core.errors import ConfigError
     from sumo_attacks.campaigns.experiments import family, paper_experiments, select
     from sumo_attacks.campaigns.reproduce import reproduce
+    from sumo_attacks.run.outputs import prepare_out_dir
 
     if args.report_only:
         from sumo_attacks.campaigns.reproduce import rewrite_report
@@ -51,8 +52,10 @@ def handle(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", str(args.workers), "expected at least 1")
     experiments = paper_experiments()
-    if args.only:
+    if args.only is not None:
         keys = [k.strip() for k in args.only.split(",") if k.strip()]
+        if not keys:
+            raise ConfigError("--only", repr(args.only), "expected one or more families, comma-separated")
         for k in keys:
             try:
                 family(k)
@@ -62,6 +65,7 @@ def handle(args: argparse.Namespace) -> int:
     perturbations = _perturbations(args.robustness) if args.robustness else ()
     if perturbations and not any(e.family.paper for e in experiments):
         raise ConfigError("--robustness", args.only or "", "needs at least one of the paper's own families (--only)")
+    prepare_out_dir(args.out)  # an --out that cannot be made is said before any run
     result = reproduce(args.out, workers=args.workers, experiments=experiments,
                        figures=not args.no_figures, progress=not args.no_progress, mitigation=args.mitigation,
                        run_timeout_s=args.run_timeout, fcd=args.fcd)

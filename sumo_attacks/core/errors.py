@@ -43,6 +43,13 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
     return f" (did you mean {lowered[close[0]]}?)" if close else ""
 
 
+def os_error_text(exc: OSError) -> str:
+    """One line for an OSError: the path(s) it names and the system's words (Not a directory, ...)."""
+    paths = [str(p) for p in (exc.filename, exc.filename2) if p]
+    what = exc.strerror or str(exc) or type(exc).__name__
+    return f"{': '.join(paths)}: {what}" if paths else what
+
+
 class SimulationError(SumoAttacksError, RuntimeError):
     """SUMO failed while running a simulation (crash, libsumo exception, bad net at load)."""
 

@@ -24,6 +24,7 @@ it cannot act in (one warning; run.json's `unseen_steps`).
 from __future__ import annotations
 
 import logging
+import shutil
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -37,7 +38,7 @@ from sumo_attacks.run.metrics import PhaseAccumulator
 from sumo_attacks.run.outputs import collisions_csv, csv_text, json_text, prepare_out_dir, write_text_atomic
 from sumo_attacks.run.phases import phases_for
 from sumo_attacks.run.plan_file import load_plan
-from sumo_attacks.run.publish import SUMOCFG_METRICS_COLUMNS
+from sumo_attacks.run.publish import SUMOCFG_METRICS_COLUMNS, publish_staged, staging_folder
 from sumo_attacks.sumo.fcd import Collision
 from sumo_attacks.sumo.options import MESOSIM_PROBLEM
 from sumo_attacks.sumo.session import SumoSession
@@ -150,8 +151,18 @@ class Attachment:
                         "window (%s) was open", plan.targets, len(selector.matched), span, plan.schedule.text())
 
     def _write(self, end_s: float) -> None:
-        out = prepare_out_dir(self.out, "out")
-        (out / "run.json").unlink(missing_ok=True)
+        """The outputs, staged and published as a run's are (run/publish.py): `out` holds either the
+        previous run or this one whole, never a mix."""
+        out_dir = prepare_out_dir(self.out, "out")
+        out = staging_folder(out_dir)
+        try:
+            self._write_into(out, end_s)
+        except BaseException:
+            shutil.rmtree(out, ignore_errors=True)
+            raise
+        publish_staged(out, out_dir)
+
+    def _write_into(self, out: Path, end_s: float) -> None:
         collisions = [Collision(c["time_s"], c["collider"], c["victim"], c["kind"]) for c in self.engine.collisions]
         first = collisions[0].time_s if collisions else None
         write_text_atomic(out / "collisions.csv", collisions_csv(collisions))
@@ -205,6 +216,9 @@ def attach(
     it cannot act in (warned once). Call `detach()` before closing the simulation (docs/porting.md).
     Windows that all ended before now are a ConfigError; `detach()` warns about `ids:` targets that never
     appeared and about an attachment that targeted or attacked no vehicle."""
+    for name, value in (("plan", plan), ("out", out)):
+        if value is not None and not isinstance(value, (str, Path)):
+            raise ConfigError("attach", name, f"expected a path, got {value!r}")
     if plan is not None:
         attack_plan = load_plan(Path(plan))
         out = out if out is not None else attack_plan.out
@@ -234,5 +248,7 @@ def attach(
         log.attach(engine.controller)
         engine.observers.append(log)
         attachment.message_log = log
+    if attachment.out is not None:
+        prepare_out_dir(attachment.out, "out")  # a folder that cannot be made is said now, not after the run
     engine.attach()
     return attachment

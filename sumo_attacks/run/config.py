@@ -417,6 +417,13 @@ def keyword_error(exc: ConfigError, source: str) -> ConfigError:
     return ConfigError(source, field, f"{exc.field}: {problem}" if exc.field else problem)
 
 
+def _seconds(value) -> float:
+    """A window's end as given to attach: a number (not a string, not a bool), finite."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(value)
+    return float(value)
+
+
 def _make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | None, windows, seed: int | None, *,
                intermittent, random_onset, follow_model: str, lookahead_m: float, command_truth: bool,
                source: str) -> AttackPlan:
@@ -424,14 +431,23 @@ def _make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | Non
         raise ConfigError(source, "attack", f"expected an attack name, got {attack!r}")
     if not isinstance(targets, str) or not targets:
         raise ConfigError(source, "targets", "required: a target spec such as fraction:0.05 or ids:veh1,veh2")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        raise ConfigError(source, "seed", f"expected a whole number, got {seed!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31):
+        raise ConfigError(source, "seed", f"expected a whole number from 0 to 2^31 - 1 (SUMO's --seed), got {seed!r}")
+    if isinstance(lookahead_m, bool) or not isinstance(lookahead_m, (int, float)) or not (
+            math.isfinite(lookahead_m) and lookahead_m > 0):
+        raise ConfigError(source, "lookahead_m", f"expected a finite distance > 0 in m, got {lookahead_m!r}")
+    if params is not None and not isinstance(params, Mapping):
+        raise ConfigError(source, "params", f"expected a mapping of parameter names to values, got {params!r}")
+    if random_onset is not None and (isinstance(random_onset, bool) or not isinstance(random_onset, (str, int, float))):
+        raise ConfigError(source, "random_onset", f"expected a duration in seconds, got {random_onset!r}")
+    if intermittent is not None and not isinstance(intermittent, str):
+        raise ConfigError(source, "intermittent", f"expected ON:PERIOD in seconds as a string, e.g. '10:30', got {intermittent!r}")
     if follow_model not in FOLLOW_MODELS:
         raise ConfigError(source, "follow_model", f"expected one of {', '.join(FOLLOW_MODELS)}, got {follow_model!r}")
     if not isinstance(command_truth, bool):
         raise ConfigError(source, "command_truth", f"expected True or False, got {command_truth!r}")
     try:
-        pairs = [(float(a), float(b)) for a, b in (windows or ())]
+        pairs = [(_seconds(a), _seconds(b)) for a, b in (windows or ())]
     except (TypeError, ValueError):
         raise ConfigError(source, "windows", f"expected (start, end) pairs in seconds, got {windows!r}") from None
     if not pairs:

@@ -127,6 +127,7 @@ def _files(folder: Path, pattern: str) -> list[Path]:
 
 
 _NUMBER_TYPES = frozenset((int, float, bool))  # what isinstance(x, (int, float)) accepts of JSON's values
+_FLOAT_TYPES = frozenset((int, float))
 
 
 def _vec(record: dict, key: str, path: Path) -> list[float]:
@@ -143,8 +144,44 @@ def _norm(v: Sequence[float]) -> float:
 def _number(record: dict, key: str, path: Path) -> float:
     value = record.get(key)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(str(path), key, f"expected a number, got {value!r}")
+        raise ConfigError(str(path), key, f"expected a number, got {value!r} (messageID {record.get('messageID')})")
     return float(value)
+
+
+def _message_id(record: dict, path: Path) -> int:
+    value = _number(record, "messageID", path)
+    if not math.isfinite(value) or value != int(value):
+        raise ConfigError(str(path), "messageID", f"expected a whole number, got {record.get('messageID')!r}")
+    return int(value)
+
+
+def _attacker_type(record: dict, path: Path) -> int:
+    value = record.get("attackerType", GENUINE)
+    if type(value) is not int or value < 0:
+        raise ConfigError(str(path), "attackerType", f"expected a whole number >= 0, got {value!r} "
+                                                     f"(messageID {record.get('messageID')})")
+    return value
+
+
+def _forced(record: dict, path: Path) -> bool:
+    value = record.get("forced", False)
+    if type(value) is not bool:
+        raise ConfigError(str(path), "forced", f"expected true or false, got {value!r} (messageID {record.get('messageID')})")
+    return value
+
+
+def _order_key(path: Path):
+    """A record's place in time order, (rcvTime, type), both checked: a finite time, a whole-number type."""
+    def key(record: dict) -> tuple[float, int]:
+        t, kind = record.get("rcvTime", 0.0), record.get("type", 0)
+        if type(t) not in _FLOAT_TYPES or not math.isfinite(t):
+            raise ConfigError(str(path), "rcvTime", f"expected a finite number of seconds, got {t!r} "
+                                                    f"(messageID {record.get('messageID')})")
+        if type(kind) is not int:
+            raise ConfigError(str(path), "type", f"expected a whole number (2, 3 or 4), got {kind!r} "
+                                                 f"(messageID {record.get('messageID')})")
+        return float(t), kind
+    return key
 
 
 @contextmanager
@@ -186,8 +223,12 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
     truth: dict[int, dict] = {}
     for tpath in truths:
         for r in _jsonl(tpath):
-            if r.get("type") == 4:
-                truth[int(_number(r, "messageID", tpath))] = r
+            if r.get("type") == 4:  # its fields checked here, where the file is known
+                _attacker_type(r, tpath), _forced(r, tpath)
+                for key in ("gap", "ownSpd"):
+                    if key in r:
+                        _number(r, key, tpath)
+                truth[_message_id(r, tpath)] = r
     weights, crashes = _consequences(folder / "consequences.csv")
     out: list[LogMessage] = []
     for tpath in traces:
@@ -201,7 +242,7 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
                 continue
             if kind != 3:
                 continue
-            mid = int(_number(r, "messageID", tpath))
+            mid = _message_id(r, tpath)
             gt = truth.get(mid)
             if gt is None:
                 raise ConfigError(str(tpath), "messageID", f"{mid} has no type 4 record in the ground truth")
@@ -212,15 +253,15 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
                 continue  # no own position yet to range from
             own_true = float(gt["ownSpd"]) if "ownSpd" in gt else own_speed
             gap_true = float(gt["gap"]) if "gap" in gt else math.dist(gt_pos[:2], own_pos[:2]) - DEFAULT_LENGTH_M
-            gap_rx = float(r["gap"]) if "gap" in r else math.dist(pos[:2], own_pos[:2]) - DEFAULT_LENGTH_M
-            own_rx = float(r["ownSpd"]) if "ownSpd" in r else own_true
+            gap_rx = _number(r, "gap", tpath) if "gap" in r else math.dist(pos[:2], own_pos[:2]) - DEFAULT_LENGTH_M
+            own_rx = _number(r, "ownSpd", tpath) if "ownSpd" in r else own_true
             leader_true, leader_rx = _norm(_vec(gt, "spd", tpath)), _norm(_vec(r, "spd", tpath))
             stream = prefix + (receiver if ours else f"{receiver}<-{sender}")
             chain = (VehicleState(receiver, own_true, gap_true, DEFAULT_LENGTH_M),
                      VehicleState(sender, leader_true, math.inf, DEFAULT_LENGTH_M))
             obs = Observation(t, receiver, Perception(t, chain), Perceived(own_rx, gap_rx, leader_rx - own_rx),
                               idm.get(receiver, DEFAULT_IDM))
-            out.append(LogMessage(stream, mid, int(gt.get("attackerType", GENUINE)), obs, bool(gt.get("forced", False)),
+            out.append(LogMessage(stream, mid, gt.get("attackerType", GENUINE), obs, gt.get("forced", False),
                                   weights.get(mid, 1.0), crashes.get(mid, math.nan)))
     return out
 
@@ -231,7 +272,7 @@ def _trace_records(path: Path, ours: bool, truth: dict[int, dict]) -> list[dict]
     state, read only to range a beacon without them) are not parsed; where one lacks them after
     all, the file is read whole."""
     def in_order(records):
-        return sorted(records, key=lambda r: (float(r.get("rcvTime", 0.0)), r.get("type", 0)))
+        return sorted(records, key=_order_key(path))
 
     if not ours:
         return in_order(_jsonl(path))

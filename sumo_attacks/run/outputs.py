@@ -118,8 +118,15 @@ def prepare_out_dir(out_dir: Path, option: str = "--out") -> Path:
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(option, str(out_dir), "exists and is not a folder")
-    if ":" in str(out_dir.resolve()):
+    try:
+        resolved = out_dir.resolve()
+    except (RuntimeError, OSError):  # a symlink loop
+        raise ConfigError(option, str(out_dir), "a symbolic link loop, not a folder") from None
+    if ":" in str(resolved):
         # SUMO reads an output path of the form host:port as a socket to write to
         raise ConfigError(option, str(out_dir), "contains ':', which SUMO reads as host:port; choose a folder without ':'")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a parent that is a file, no permission, a read-only place
+        raise ConfigError(option, str(out_dir), f"cannot create the folder ({exc.strerror or exc})") from None
     return out_dir

@@ -60,11 +60,27 @@ def exchange_folders(a: Path, b: Path) -> bool:
     raise OSError(code, os.strerror(code), str(a), None, str(b))
 
 
+def staging_folder(work: Path) -> Path:
+    """A new hidden staging folder inside `work`, with the usual permissions (mkdtemp makes 0700)."""
+    stage = Path(tempfile.mkdtemp(prefix=".publish-", dir=work))
+    os.chmod(stage, 0o777 & ~_umask())
+    return stage
+
+
+def publish_staged(stage: Path, out_dir: Path) -> None:
+    """Make the finished staging folder (run.json written last) `out_dir` at once, the user's own
+    entries carried over and the previous run's outputs gone (the module's docstring)."""
+    _carry_user_entries(out_dir, stage)
+    if not _swap_in(stage, out_dir):
+        log.debug("%s: no atomic folder swap here; publishing file by file", out_dir)
+        _publish_file_by_file(stage, out_dir)
+        shutil.rmtree(stage, ignore_errors=True)
+
+
 def publish_run(out_dir: Path, work: Path, summary: dict, collisions, measured, observers: Sequence, first: float | None) -> None:
     """Write the run's outputs into a staging folder inside `work`, then make it `out_dir` at once."""
     out_dir = Path(out_dir)
-    stage = Path(tempfile.mkdtemp(prefix=".publish-", dir=work))
-    os.chmod(stage, 0o777 & ~_umask())  # the run folder keeps the usual permissions (mkdtemp makes 0700)
+    stage = staging_folder(work)
     if measured.devices is not None:
         measured.devices.publish(stage, work, measured.energy_rows)
     for observer in observers:
@@ -86,10 +102,7 @@ def publish_run(out_dir: Path, work: Path, summary: dict, collisions, measured, 
     elif measured.metrics:
         write_text_atomic(stage / "metrics.csv", metrics_csv(measured.metrics))
     write_text_atomic(stage / "run.json", json_text(summary))
-    _carry_user_entries(out_dir, stage)
-    if not _swap_in(stage, out_dir):
-        log.debug("%s: no atomic folder swap here; publishing file by file", out_dir)
-        _publish_file_by_file(stage, out_dir)
+    publish_staged(stage, out_dir)
 
 
 def _swap_in(stage: Path, out_dir: Path) -> bool:

@@ -62,12 +62,16 @@ def check_sumo_inputs(cfg_path: Path, extra_args: Sequence[str] = ()) -> None:
 
 def _check(path: Path, named_by: str, seen: set[Path], overridden: dict) -> None:
     """Check one file; for a configuration file, also every input it names (recursively)."""
-    key = path.resolve()
+    try:
+        key = path.resolve()
+    except (RuntimeError, OSError):  # Python raises RuntimeError for a symlink loop (3.13: OSError)
+        raise ConfigError(str(path), "", f"a symbolic link loop, no file (named by {named_by})") from None
     if key in seen:
         return
     seen.add(key)
     if not path.is_file():
-        raise ConfigError(str(path), "", f"file not found (named by {named_by})")
+        problem = "not a regular file" if path.exists() else "file not found"
+        raise ConfigError(str(path), "", f"{problem} (named by {named_by})")
     root = check_xml_prolog(path)
     if root is None or not _is_configuration(path, root):
         return
