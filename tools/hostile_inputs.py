@@ -36,6 +36,10 @@ Path("bomblog/traceGroundTruthJSON-0.json").write_text('{"type": 4, "messageID":
 with gzip.open("bomblog/traceJSON-1-1-A0-0-0.json.gz", "wb") as gz:  # about 200 kB that decompress to 200 MB
     for _ in range(400):
         gz.write(b" " * (1 << 19) + b"\n")
+Path("badedge.rou.xml").write_text('<routes><vehicle id="v" depart="0"><route edges="NOPE"/></vehicle></routes>\n')
+Path("cut.net.xml").write_text(Path("net.net.xml").read_text()[:2000])
+os.symlink("loop.net.xml", "loop.net.xml")
+Path("F").write_text("a file, not a folder\n")
 Path("nan.toml").write_text(re.sub(r"(?m)^duration_s\s*=.*$", "duration_s = nan", (ROOT / "scenarios" / "paper-IV.toml").read_text()))
 
 def cfg(name, net="net.net.xml", routes="r.rou.xml", add=None, inc=None):
@@ -55,6 +59,11 @@ cases = [
     ("foreign schema reference (`xsi:noNamespaceSchemaLocation=\"http://evil.example/...\"`)", ["run", "--sumocfg", cfg("c7.sumocfg", routes="schema.rou.xml"), *RUN[1:]]),
     ("DOCTYPE in the .sumocfg itself", ["run", "--sumocfg", "doctype.sumocfg", *RUN[1:]]),
     ("a net file that is not XML (`not a network`)", ["run", "--sumocfg", cfg("c8.sumocfg", net="broken.net.xml"), *RUN[1:]]),
+    ("a net file cut short (its first 2000 bytes)", ["run", "--sumocfg", cfg("c10.sumocfg", net="cut.net.xml"), *RUN[1:]]),
+    ("a route on an edge the net lacks", ["run", "--sumocfg", cfg("c11.sumocfg", routes="badedge.rou.xml"), *RUN[1:]]),
+    ("a net file that is a symbolic link to itself", ["run", "--sumocfg", cfg("c12.sumocfg", net="loop.net.xml"), *RUN[1:]]),
+    ("an unknown SUMO option after `--`", ["run", "--sumocfg", cfg("c13.sumocfg"), *RUN[1:], "--", "--frobnicate", "1"]),
+    ("an `--out` under a file (`F/sub`)", ["run", "--sumocfg", cfg("c14.sumocfg"), *RUN[1:-1], "F/sub"]),
     ("a .sumocfg naming a missing route file", ["run", "--sumocfg", cfg("c9.sumocfg", routes="nowhere.rou.xml"), *RUN[1:]]),
     ("external entity in an FCD file given to `tools/fcd_metrics.py`", ["@tool", "xxe.fcd.xml"]),
     ("scenario TOML with `duration_s = nan`", ["run", "nan.toml", "--out", "D"]),

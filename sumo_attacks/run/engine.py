@@ -169,6 +169,12 @@ class AttackEngine(StepListener):
             for vid in driving:
                 self.selector(vid, session)
         self.listener_id = session.add_listener(self)
+        if session.sublane_resolution_m() > 0 and self.plan.attack != "none":
+            log.warning("the simulation runs SUMO's sublane model (lateral-resolution %g m): in the steps the attack "
+                        "commands, SUMO's lane-change model loses the speed changes it asks for (SL2015 asks for many: "
+                        "a truthful run commanded in every step drove 26 %% slower than plain SUMO on a motorway with ramps; "
+                        "docs/porting.md)",
+                        session.sublane_resolution_m())
         return self
 
     def cleanUp(self) -> None:

@@ -165,6 +165,13 @@ class SumoSession:
         except Exception:  # noqa: BLE001 - an older SUMO without getOption: assumed microscopic
             return False
 
+    def sublane_resolution_m(self) -> float:
+        """SUMO's --lateral-resolution (0: no sublane model)."""
+        try:
+            return float_or(self._api.simulation.getOption("lateral-resolution"), 0.0)
+        except Exception:  # noqa: BLE001 - an older SUMO or a connection without getOption: none known
+            return 0.0
+
     # clock ------------------------------------------------------------------------------------
     def step(self) -> None:
         """One SUMO step; the step listeners (the engine) run inside it, after SUMO moved."""
