@@ -269,3 +269,23 @@ def test_rerun_of_a_run_with_devices_and_mitigation(tmp_path, capsys):
     target.write_bytes(target.read_bytes() + b"\n")
     assert main(["rerun", str(mitigated), "--out", str(tmp_path / "third")]) not in (0, 2)
     assert "mitigation.csv" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("change", "words"), [
+    (lambda rc: rc["plan"].update(seed="7"), "run_config.plan: malformed (seed '7')"),  # before: ran, then "differs"
+    (lambda rc: rc.update(sumo_args="--end 5"), "run_config.sumo_args: expected a list of strings"),  # before: split into characters
+    (lambda rc: rc["plan"].update(targets="ids:nosuch"), "run_config (--targets: ids:nosuch): vehicle(s) nosuch not in"),
+    (lambda rc: rc["plan"].update(windows_s=[[90, 60]]), "run_config (schedule: window): 90:60 is not a window"),
+    (lambda rc: rc.update(backend="carrier-pigeon"), "run_config (--backend: carrier-pigeon): expected one of libsumo, traci"),
+])
+def test_a_tampered_sumocfg_run_json_is_one_line_naming_it(ring_sumocfg, tmp_path, capsys, change, words):
+    out = tmp_path / "cfg-run"
+    assert main(["run", "--sumocfg", str(ring_sumocfg), "--attack", "dpda", "--targets", "ids:5,6", "--window", "60:90",
+                 "--no-fcd", "--out", str(out)]) == 0
+    record = json.loads((out / "run.json").read_text())
+    change(record["run_config"])
+    (out / "run.json").write_text(json.dumps(record))
+    capsys.readouterr()
+    assert main(["rerun", str(out), "--out", str(tmp_path / "again")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"sumo-attacks: error: {out / 'run.json'}: ") and words in err, err

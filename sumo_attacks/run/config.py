@@ -179,6 +179,8 @@ class RunConfig:
             )
             if not isinstance(plan.command_truth, bool):
                 raise TypeError(f"command_truth {plan.command_truth!r}")
+            if plan.seed is not None and (isinstance(plan.seed, bool) or not isinstance(plan.seed, int)):
+                raise TypeError(f"seed {plan.seed!r}")
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(source, "run_config.plan", f"malformed ({exc})") from None
         if isinstance(record.get("scenario"), Mapping):
@@ -190,11 +192,19 @@ class RunConfig:
                                       f"recorded scenario ({getattr(derived, name)!r})")
             config = cls(plan=dataclasses.replace(derived, command_truth=plan.command_truth), scenario=scenario, **flags)
         elif isinstance(record.get("sumocfg"), str):
-            config = cls(plan=plan, sumocfg=record["sumocfg"], sumo_args=tuple(str(a) for a in record.get("sumo_args") or ()),
-                         **flags)
+            sumo_args = record.get("sumo_args") or []
+            if not isinstance(sumo_args, list) or not all(isinstance(a, str) for a in sumo_args):
+                raise ConfigError(source, "run_config.sumo_args", f"expected a list of strings, got {sumo_args!r}")
+            config = cls(plan=plan, sumocfg=record["sumocfg"], sumo_args=tuple(sumo_args), **flags)
         else:
             raise ConfigError(source, "run_config", "names neither a scenario nor a sumocfg")
-        config.check()
+        try:
+            config.check()
+        except ConfigError as exc:  # a check names the option it would be on the command line: say where it came from
+            if exc.source == source:
+                raise
+            named = f"{exc.source}: {exc.field}" if exc.source and exc.field else (exc.source or exc.field)
+            raise ConfigError(source, f"run_config ({named})", exc.problem) from None
         return config
 
     # ------------------------------------------------------------------ checks

@@ -130,7 +130,13 @@ def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None
         raise ConfigError("--out", str(out_dir), "exists and is not an empty folder (a rerun goes into a fresh one)")
     if out_dir.resolve() == run_dir.resolve():
         raise ConfigError("--out", str(out_dir), "is the original run's folder")
-    result = isolation.run_isolated(config.replace(backend=backend, gui=False), out_dir)
+    try:
+        result = isolation.run_isolated(config.replace(backend=backend, gui=False), out_dir)
+    except ConfigError as exc:  # the run's own checks name the option (--targets, schedule): say it came from run.json
+        if exc.source in (source, str(out_dir)) or exc.source.startswith("--out"):
+            raise
+        named = f"{exc.source}: {exc.field}" if exc.source and exc.field else (exc.source or exc.field)
+        raise ConfigError(source, f"run_config ({named})", exc.problem) from None
     return RerunReport(
         original=run_dir,
         rerun=result.out_dir,
