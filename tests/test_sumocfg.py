@@ -88,3 +88,25 @@ def test_time_formats():
     assert parse_time_s("1:00:00:00", "f", "x") == 86400.0
     with pytest.raises(ConfigError):
         parse_time_s("soon", "f", "x")
+
+
+def test_a_time_given_after_the_double_dash_is_named_as_given(tmp_path):
+    """Before: `-- --end abc` was reported as the .sumocfg's `end`."""
+    with pytest.raises(ConfigError) as info:
+        read_sumocfg(_write(tmp_path, CFG), ["--end", "abc"])
+    assert str(info.value) == "-- --end: expected a time in seconds, got 'abc'"
+    with pytest.raises(ConfigError) as info:
+        read_sumocfg(_write(tmp_path, CFG), ["--step-length", "0"])
+    assert str(info.value) == "-- --step-length: expected a positive step length, got 0"
+    bad_file = CFG.replace('<end value="0:05:00"/>', '<end value="soon"/>')
+    with pytest.raises(ConfigError) as info:
+        read_sumocfg(_write(tmp_path, bad_file))
+    assert (info.value.source, info.value.field) == (str(tmp_path / "inputs" / "my.sumocfg"), "end")
+
+
+def test_a_flow_too_large_to_list_is_not_listed(tmp_path):
+    """A flow of 10^14 vehicles ran the id list out of memory (MemoryError); now it is not listed in
+    advance (None: --fcd-scope attacked then writes the FCD of all, with a warning)."""
+    huge = ROUTES.replace('number="5"', 'number="100000000000000"')
+    cfg = read_sumocfg(_write(tmp_path, CFG, routes=huge))
+    assert cfg.candidate_ids(lambda vid, t: True) is None

@@ -47,6 +47,10 @@ _OPTION_ALIASES = {
 }
 
 
+#: more vehicles than this in the files are not listed one by one in advance (candidate_ids: None)
+MAX_LISTED_VEHICLES = 10_000_000
+
+
 @dataclass(frozen=True)
 class VTypeInfo:
     id: str
@@ -110,9 +114,13 @@ class SumoConfig:
         """Every vehicle id the files can create for which keep(id, written type) holds, or None
         when a flow's size cannot be known (no number, no end)."""
         out = []
+        listed = 0
         for entry in self.demand:
             n = entry.max_vehicles(self.end_s)
             if n is None:
+                return None
+            listed += n if entry.flow else 1
+            if listed > MAX_LISTED_VEHICLES:  # a flow of 10^14 vehicles: not listed in advance (it ran out of memory)
                 return None
             ids = [entry.id] if not entry.flow else [f"{entry.id}.{k}" for k in range(n)]
             out.extend(i for i in ids if keep(i, entry.type_id))
@@ -251,13 +259,17 @@ def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> Su
         for f in group:
             if not f.is_file():
                 raise ConfigError(source, kind, f"file not found: {f}")
-    begin = parse_time_s(resolved["begin"], source, "begin") if "begin" in resolved else 0.0
-    end = parse_time_s(resolved["end"], source, "end") if "end" in resolved else None
+    def given(option: str) -> tuple[str, str]:
+        """(source, field) an error about this option names: `-- --end` when given after `--`, else the file's."""
+        return (f"-- --{option}", "") if any(a in cli for a in _OPTION_ALIASES[option]) else (source, option)
+
+    begin = parse_time_s(resolved["begin"], *given("begin")) if "begin" in resolved else 0.0
+    end = parse_time_s(resolved["end"], *given("end")) if "end" in resolved else None
     if end is not None and end < 0:
         end = None  # SUMO's -1: no end
-    step = parse_time_s(resolved["step-length"], source, "step-length") if "step-length" in resolved else 1.0
+    step = parse_time_s(resolved["step-length"], *given("step-length")) if "step-length" in resolved else 1.0
     if step <= 0:
-        raise ConfigError(source, "step-length", f"expected a positive step length, got {step:g}")
+        raise ConfigError(*given("step-length"), f"expected a positive step length, got {step:g}")
     fcd_params: list[tuple[str, str, str, str]] = []
     vtypes, distributions, known, demand = _read_demand(routes + additionals, fcd_params)
     merged = dict(options)
