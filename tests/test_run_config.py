@@ -175,3 +175,14 @@ def test_the_figures_fcd_is_parquet_only_where_every_vehicle_has_a_leader():
                     replace(s, simulation=replace(s.simulation, lookahead_m=s.ring.length_m - 1))):
         assert fcd_name(replace(figures, scenario=changed)) == "fcd.csv.gz"
     assert fcd_name(replace(figures, scenario=replace(s, simulation=replace(s.simulation, lookahead_m=s.ring.length_m)))) == "fcd.parquet"
+
+
+@pytest.mark.parametrize("scope", ["all", "none"])
+def test_an_fcd_radius_without_the_attacked_scope_is_refused(cfg_file, scope):
+    """Before: silently ignored (the FCD of all vehicles, or none, has no radius to add)."""
+    settings = {"sumocfg": str(cfg_file), "attack": "ba", "targets": "fraction:0.2", "window": "50:200",
+                "fcd_radius_m": 40.0, "fcd_scope": scope}
+    with pytest.raises(ConfigError) as info:
+        from_settings(settings)
+    assert info.value.source == "--fcd-radius" and "needs --fcd-scope attacked" in str(info.value)
+    assert from_settings({**settings, "fcd_radius_m": 0.0}).fcd_scope == scope

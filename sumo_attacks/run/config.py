@@ -227,6 +227,9 @@ class RunConfig:
                               "only for the ring scenarios (a --sumocfg or platoon run's metrics read its FCD)")
         if not (math.isfinite(self.fcd_radius_m) and self.fcd_radius_m >= 0):
             raise ConfigError("--fcd-radius", f"{self.fcd_radius_m:g}", "expected a distance >= 0 in m")
+        if self.fcd_radius_m > 0 and self.fcd_scope != "attacked":
+            raise ConfigError("--fcd-radius", f"{self.fcd_radius_m:g}", f"needs --fcd-scope attacked (with --fcd-scope "
+                              f"{self.fcd_scope} it would be ignored: the FCD has every vehicle or none)")
         if not (math.isfinite(self.plan.lookahead_m) and self.plan.lookahead_m > 0):
             raise ConfigError("--lookahead", f"{self.plan.lookahead_m:g}", "expected a distance > 0 in m")
         if self.plan.follow_model not in FOLLOW_MODELS:
