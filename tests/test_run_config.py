@@ -100,7 +100,7 @@ def test_command_truth_is_off_by_default_recorded_and_read_back(cfg_file):
 
 
 def test_attach_refuses_a_command_truth_that_is_not_a_flag():
-    from sumo_attacks.run.config import make_plan
+    from sumo_attacks.run.plan_keywords import make_plan
 
     assert make_plan("ba", {}, "fraction:0.1", [(0, 10)], 1, command_truth=True).command_truth is True
     with pytest.raises(ConfigError) as exc:

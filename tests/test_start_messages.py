@@ -56,3 +56,16 @@ def test_held_stderr_takes_the_descriptor_and_gives_it_back():
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == repr("Error: from C\n")
     assert proc.stderr == "after\nError: from C\n"  # held back while held, replayed when asked
+
+
+def test_a_failed_start_is_bad_input_when_sumo_says_why():
+    from sumo_attacks.core.errors import ConfigError, SimulationError
+    from sumo_attacks.sumo.start_messages import start_failure
+
+    args = ["-c", "my.sumocfg", "--end", "5"]
+    named = start_failure("Process Error", TRUNCATED_NET, args)  # SUMO's own lines name the file
+    assert isinstance(named, ConfigError) and (named.source, named.field) == ("/data/my net.net.xml", "line 61, column 3")
+    said = start_failure("The edge 'NOPE' within the route for vehicle 'v' is not known.", "", args)  # libsumo's message
+    assert isinstance(said, ConfigError) and said.source == "my.sumocfg" and "The edge 'NOPE'" in said.problem
+    for silent in ("Process Error", "Connection closed by SUMO.", ""):  # no word from SUMO: it failed, not the input
+        assert isinstance(start_failure(silent, "", args), SimulationError)

@@ -31,7 +31,8 @@ from typing import Any, Iterable, Mapping, Sequence
 from sumo_attacks import __version__
 from sumo_attacks.core.attacker_types import attacker_type
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.run.config import DEFAULT_LOOKAHEAD_M, MESSAGE_FORMATS, make_plan
+from sumo_attacks.run.config import DEFAULT_LOOKAHEAD_M, MESSAGE_FORMATS
+from sumo_attacks.run.plan_keywords import make_plan
 from sumo_attacks.run.engine import AttackEngine
 from sumo_attacks.run.messages import MessageLogObserver
 from sumo_attacks.run.metrics import PhaseAccumulator

@@ -33,7 +33,8 @@ from typing import Any, Mapping
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.schedule import parse_schedule
 from sumo_attacks.core.tomlio import load_toml
-from sumo_attacks.run.config import FCD_SCOPES, FOLLOW_MODELS, AttackPlan, keyword_error, make_plan
+from sumo_attacks.run.config import FCD_SCOPES, FOLLOW_MODELS, AttackPlan
+from sumo_attacks.run.plan_keywords import keyword_error, make_plan
 
 TOP_KEYS = ("attack", "targets", "window", "windows", "intermittent", "random_onset", "seed", "follow_model",
             "command_truth", "lookahead_m", "params", "outputs")

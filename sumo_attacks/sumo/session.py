@@ -12,55 +12,20 @@ import importlib
 import math
 from typing import Any
 
-from sumo_attacks.core.errors import ConfigError, SimulationError
+from sumo_attacks.core.errors import SimulationError
 from sumo_attacks.core.perception import Perception, VehicleState
-from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line, traci_constants
+from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line
 from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
-from sumo_attacks.sumo.start_messages import held_stderr, refusal
+from sumo_attacks.sumo.start_messages import held_stderr, start_failure
 from sumo_attacks.sumo.subscriptions import Subscriptions
+from sumo_attacks.sumo.subscriptions import variables as _variables
 from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
 BACKENDS = ("libsumo", "traci")
 DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
 #: car-following models whose free road in SUMO is the generic one (accelerate at accel up to the cap)
 #: rather than their own law at a far leader: SUMO's ACC (measured, docs/porting.md)
-
-
-class _Variables:
-    """The subscribed variable sets, made once (traci.constants is imported with the backend)."""
-
-    def __init__(self, tc):
-        self.watched = frozenset((tc.VAR_SPEED, tc.VAR_ALLOWED_SPEED, tc.VAR_LEADER, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION))
-        self.with_leader = frozenset((tc.VAR_SPEED, tc.VAR_LEADER))
-        self.speed_only = frozenset((tc.VAR_SPEED,))
-        self.speed, self.leader = tc.VAR_SPEED, tc.VAR_LEADER
-        self.allowed_speed, self.lane, self.lane_position = tc.VAR_ALLOWED_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION
-
-
-_VARIABLES: _Variables | None = None
-
-
-def _variables() -> _Variables:
-    global _VARIABLES
-    if _VARIABLES is None:
-        _VARIABLES = _Variables(traci_constants())
-    return _VARIABLES
-
-
-def _start_failure(exc: BaseException, said: str, sumo_args: list[str]) -> Exception:
-    """The error of a failed start: SUMO refusing its input (its first `Error:`, which names the file
-    and where in it, or libsumo's own message) is bad input, a ConfigError naming the file (the
-    configuration when SUMO names none); a start that failed without a word from SUMO (a sumo
-    process that died, a port) is a SimulationError."""
-    refused = refusal(said)
-    message = first_line(exc)
-    if refused is None and not (message and message != "Process Error" and "connection" not in message.lower()):
-        return SimulationError(f"SUMO could not start: {message}")
-    config = next((sumo_args[i + 1] for i, a in enumerate(sumo_args[:-1]) if a in ("-c", "--configuration-file")), "")
-    if refused is None:
-        return ConfigError(config or "SUMO", "", f"SUMO refused it: {message}")
-    return ConfigError(refused.file or config or "SUMO", refused.where, f"SUMO refused it: {refused.problem}")
 
 
 class SumoSession:
@@ -124,7 +89,7 @@ class SumoSession:
                     pass
             self._api = None
             said = held.text if held is not None else "".join(relay.text() for relay in relays)
-            raise _start_failure(exc, said, sumo_args) from exc
+            raise start_failure(first_line(exc), said, sumo_args) from exc
         if held is not None:
             held.replay()  # started: SUMO's warnings, as it wrote them
 
@@ -157,20 +122,21 @@ class SumoSession:
         except Exception:  # a closed or broken connection
             return ""
 
+    def _option(self, name: str) -> str:
+        """SUMO's option as the simulation runs with it ('' where the connection cannot say: an older SUMO)."""
+        try:
+            return str(self._api.simulation.getOption(name))
+        except Exception:  # noqa: BLE001 - an older SUMO without getOption: the default is assumed
+            return ""
+
     @property
     def mesoscopic(self) -> bool:
         """Whether the simulation runs SUMO's mesoscopic model (--mesosim): queues, no car-following."""
-        try:
-            return is_true(self._api.simulation.getOption("mesosim"))
-        except Exception:  # noqa: BLE001 - an older SUMO without getOption: assumed microscopic
-            return False
+        return is_true(self._option("mesosim"))
 
     def sublane_resolution_m(self) -> float:
         """SUMO's --lateral-resolution (0: no sublane model)."""
-        try:
-            return float_or(self._api.simulation.getOption("lateral-resolution"), 0.0)
-        except Exception:  # noqa: BLE001 - an older SUMO or a connection without getOption: none known
-            return 0.0
+        return float_or(self._option("lateral-resolution"), 0.0)
 
     # clock ------------------------------------------------------------------------------------
     def step(self) -> None:

@@ -22,6 +22,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Iterator
 
+from sumo_attacks.core.errors import ConfigError, SimulationError
+
 MAX_HELD_BYTES = 1 << 20  # [bytes] of SUMO's start messages read back (its warnings are short)
 _IN_FILE = re.compile(r"^\s*In file '(.*)'\.?\s*$")
 _AT = re.compile(r"^\s*At line/column (\d+)/(\d+)\.?\s*$")
@@ -57,6 +59,20 @@ def refusal(text: str) -> Refusal | None:
             problem.append(more.strip())
         return Refusal(file, where, " ".join(p for p in problem if p).rstrip("."))
     return None
+
+
+def start_failure(message: str, said: str, sumo_args: list[str]) -> Exception:
+    """The error of a failed start: SUMO refusing its input (its first `Error:`, which names the file
+    and where in it, or libsumo's own message) is bad input, a ConfigError naming the file (the
+    configuration when SUMO names none); a start that failed without a word from SUMO (a sumo
+    process that died, a port) is a SimulationError."""
+    refused = refusal(said)  # `message`: the first line of the exception the start raised
+    if refused is None and not (message and message != "Process Error" and "connection" not in message.lower()):
+        return SimulationError(f"SUMO could not start: {message}")
+    config = next((sumo_args[i + 1] for i, a in enumerate(sumo_args[:-1]) if a in ("-c", "--configuration-file")), "")
+    if refused is None:
+        return ConfigError(config or "SUMO", "", f"SUMO refused it: {message}")
+    return ConfigError(refused.file or config or "SUMO", refused.where, f"SUMO refused it: {refused.problem}")
 
 
 class Held:

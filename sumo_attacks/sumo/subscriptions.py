@@ -30,6 +30,27 @@ import bisect
 from sumo_attacks.sumo.connection import traci_constants
 
 
+class Variables:
+    """The subscribed variable sets, made once (traci.constants is imported with the backend)."""
+
+    def __init__(self, tc):
+        self.watched = frozenset((tc.VAR_SPEED, tc.VAR_ALLOWED_SPEED, tc.VAR_LEADER, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION))
+        self.with_leader = frozenset((tc.VAR_SPEED, tc.VAR_LEADER))
+        self.speed_only = frozenset((tc.VAR_SPEED,))
+        self.speed, self.leader = tc.VAR_SPEED, tc.VAR_LEADER
+        self.allowed_speed, self.lane, self.lane_position = tc.VAR_ALLOWED_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION
+
+
+_VARIABLES: Variables | None = None
+
+
+def variables() -> Variables:
+    global _VARIABLES
+    if _VARIABLES is None:
+        _VARIABLES = Variables(traci_constants())
+    return _VARIABLES
+
+
 class Subscriptions:
     def __init__(self, session):
         self.session = session  # its _api, _errors, backend and adopted are read when used (set by start/adopt)
