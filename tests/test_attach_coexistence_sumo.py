@@ -149,3 +149,15 @@ def test_out_over_an_earlier_run_holds_this_run_whole_and_the_users_files(highwa
     assert _script(OUT_OVER_A_RUN, str(highway), str(out))["attacked"] == ["f.3"]
     assert sorted(p.name for p in out.iterdir()) == ["collisions.csv", "metrics.csv", "notes.txt", "run.json"]
     assert (out / "notes.txt").read_text() == "mine\n" and '"attached": true' in (out / "run.json").read_text()
+
+
+def test_a_vehicle_that_left_is_not_unsubscribed(highway, tmp_path, capfd):
+    """SUMO drops a vehicle's subscription when it leaves, and answered our unsubscribe of it with an
+    error line of its own over traci ('The subscription to remove was not found', one per target
+    that arrived); the run now only forgets it."""
+    from sumo_attacks.cli import main
+
+    assert main(["run", "--sumocfg", str(highway), "--attack", "ba", "--targets", "fraction:0.5", "--window", "5:140",
+                 "--seed", "1", "--backend", "traci", "--no-fcd", "--out", str(tmp_path / "out")]) == 0
+    err = capfd.readouterr().err
+    assert "subscription to remove was not found" not in err, err[-500:]
