@@ -1,4 +1,4 @@
-"""Where a taken-over vehicle will stop and how it brakes for it (sumo/own_model.py, the next-stop
+"""Where a taken-over vehicle will stop and how it brakes for it (sumo/stop_rules.py, the next-stop
 rule of the junction rules), on a fake TraCI: no SUMO. tests/test_stops_sumo.py checks it in SUMO."""
 
 from __future__ import annotations
@@ -8,7 +8,8 @@ from types import SimpleNamespace
 import pytest
 
 from sumo_attacks.core.approach import free_speed_mps
-from sumo_attacks.sumo.own_model import BUS_STOP, CHARGING_STATION, STOP_END_EPS_M, OwnModel
+from sumo_attacks.sumo.own_model import OwnModel
+from sumo_attacks.sumo.stop_rules import BUS_STOP, CHARGING_STATION, STOP_END_EPS_M
 
 PARKING_AREA = 64
 MIN_GAP_M = 2.5
@@ -59,20 +60,20 @@ def _model(vehicle, at_bus_stop=(), at_charging_station=()):
 
 def test_a_stop_on_this_edge_is_braked_for_to_its_end():
     vehicle = _Vehicle([_stop(lane="E_1", end_m=100.0)])  # another lane of the same edge: SUMO brakes all the same
-    limit = _model(vehicle)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=True)
+    limit = _model(vehicle).stops.next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=True)
     assert vehicle.asked == [pytest.approx(40.0 + STOP_END_EPS_M)]
     assert limit == pytest.approx(10.0 - 4.5 * 0.5)  # its stop speed (4.0) is harder than decel: decel only
 
 
 def test_no_stop_or_already_stopped_asks_nothing():
     for vehicle in (_Vehicle([]), _Vehicle([_stop()], stopped=True)):
-        assert _model(vehicle)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False) is None
+        assert _model(vehicle).stops.next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False) is None
         assert vehicle.asked == []
 
 
 def test_a_waypoint_is_its_speed_over_its_range_and_the_approach_speed_before_it():
     waypoint = _stop(start_m=80.0, end_m=120.0, speed=5.0)
-    limit = lambda vehicle, pos_m, speed_mps=10.0, lane="E_0": _model(vehicle)._next_stop_limit(  # noqa: E731
+    limit = lambda vehicle, pos_m, speed_mps=10.0, lane="E_0": _model(vehicle).stops.next_stop_limit(  # noqa: E731
         "v", speed_mps, 0.5, lane, pos_m, beyond_allowed=True)
     assert limit(_Vehicle([waypoint]), 90.0) == 5.0 and limit(_Vehicle([waypoint]), 80.0) == 5.0  # in its range
     assert limit(_Vehicle([waypoint]), 121.0) is None  # beyond it (SUMO then drops the stop)
@@ -90,16 +91,16 @@ def test_a_waypoint_is_its_speed_over_its_range_and_the_approach_speed_before_it
 
 def test_a_stop_beyond_this_lane_is_asked_only_when_it_can_bind():
     vehicle = _Vehicle([_stop(lane="F_0", end_m=30.0)], driving_m=130.0)
-    assert _model(vehicle)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=True) is None  # the gate
-    limit = _model(vehicle)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False)
+    assert _model(vehicle).stops.next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=True) is None  # the gate
+    limit = _model(vehicle).stops.next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False)
     assert vehicle.asked == [pytest.approx(130.0 + STOP_END_EPS_M)] and limit == pytest.approx(13.0 + STOP_END_EPS_M / 10)
     # behind the vehicle on this edge (a looped route): the distance along the route, not a negative one
     behind = _Vehicle([_stop(lane="E_0", end_m=30.0)], driving_m=430.0)
-    _model(behind)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False)
+    _model(behind).stops.next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False)
     assert behind.asked == [pytest.approx(430.0 + STOP_END_EPS_M)]
     # not on the route ahead: SUMO's invalid distance
     lost = _Vehicle([_stop(lane="F_0")], driving_m=-1073741824.0)
-    assert _model(lost)._next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False) is None
+    assert _model(lost).stops.next_stop_limit("v", 10.0, 0.5, "E_0", 60.0, beyond_allowed=False) is None
 
 
 @pytest.mark.parametrize("flags, where", [(BUS_STOP, "bus"), (CHARGING_STATION, "charger")])
@@ -108,17 +109,17 @@ def test_at_a_stopping_place_it_queues_a_min_gap_behind_the_last_vehicle_there(f
     others = {"a": 100.0, "b": 92.0}  # their fronts; both 5 m long
     vehicle = _Vehicle([stop], positions=others, lengths={"a": 5.0, "b": 5.0})
     model = _model(vehicle, **({"at_bus_stop": others} if where == "bus" else {"at_charging_station": others}))
-    assert model._stop_end_m("v", stop) == pytest.approx(92.0 - 5.0 - MIN_GAP_M - STOP_END_EPS_M)
-    model._next_stop_limit("v", 10.0, 0.5, "E_0", 40.0, beyond_allowed=True)
+    assert model.stops.stop_end_m("v", stop) == pytest.approx(92.0 - 5.0 - MIN_GAP_M - STOP_END_EPS_M)
+    model.stops.next_stop_limit("v", 10.0, 0.5, "E_0", 40.0, beyond_allowed=True)
     assert vehicle.asked == [pytest.approx(92.0 - 5.0 - MIN_GAP_M - 40.0)]
     # an empty stopping place, or a parking area (SUMO picks a lot), ends where the stop does
-    assert _model(_Vehicle([stop]))._stop_end_m("v", stop) == 100.0
+    assert _model(_Vehicle([stop])).stops.stop_end_m("v", stop) == 100.0
     parking = _stop(end_m=100.0, flags=PARKING_AREA | 1, place="p")
-    assert _model(vehicle, at_bus_stop=others)._stop_end_m("v", parking) == 100.0
+    assert _model(vehicle, at_bus_stop=others).stops.stop_end_m("v", parking) == 100.0
 
 
 def test_past_the_free_place_it_brakes_to_a_standstill_at_once():
     stop = _stop(end_m=100.0, flags=BUS_STOP, place="s")
     vehicle = _Vehicle([stop], positions={"a": 100.0}, lengths={"a": 5.0})
-    _model(vehicle, at_bus_stop=("a",))._next_stop_limit("v", 2.0, 0.5, "E_0", 95.0, beyond_allowed=True)
+    _model(vehicle, at_bus_stop=("a",)).stops.next_stop_limit("v", 2.0, 0.5, "E_0", 95.0, beyond_allowed=True)
     assert vehicle.asked == [0.0]

@@ -1,5 +1,5 @@
 """A taken-over vehicle keeps its stops: it brakes for its next bus stop or <stop> as SUMO plans it
-(sumo/own_model.py `_next_stop_limit`), queues behind the vehicles already at a bus stop, and a
+(sumo/stop_rules.py `next_stop_limit`), queues behind the vehicles already at a bus stop, and a
 vehicle parked off the road is SUMO's until it drives on (run/controller.py).
 
 On a generated road: a bus stop on its second edge, a plain lane stop 10 m into that edge (braked

@@ -1,5 +1,5 @@
 """A taken-over vehicle keeps its waypoints (a <stop> with a speed: SUMO drives the stop's range at
-that speed, sumo/own_model.py `_waypoint_limit`).
+that speed, sumo/stop_rules.py `waypoint_limit`).
 
 On a generated road: a waypoint at 5 m/s on the first edge, 500 to 600 m, and one on the second
 edge from 15 m, so close after the junction that the vehicles brake for it on the first edge

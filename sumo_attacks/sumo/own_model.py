@@ -14,6 +14,7 @@ import random
 
 from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
+from sumo_attacks.sumo.stop_rules import StopRules
 
 FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
 TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
@@ -25,9 +26,6 @@ STATELESS_MODELS = frozenset({"Krauss", "KraussOrig1", "KraussPS", "IDM"})
 DEFAULT_MODEL = "Krauss"  # SUMO's carFollowModel when a vType names none
 UNREGULATED_MARGIN_M = 0.1  # [m] getJunctionFoes stops this far short of an unregulated junction
 GATE_PROBE_MARGIN_M = 0.01  # [m] taken off the gate's probe gap: a shorter gap never allows a higher stop speed
-STOP_END_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS, added to a stop's end position (MSVehicle::planMoveInternal)
-STOPPED = 1  # bit 0 of getStopState: the vehicle is at its stop
-BUS_STOP, CHARGING_STATION = 8, 32  # stopFlags bits of a stop at a bus stop, at a charging station
 
 
 class OwnModel:
@@ -52,6 +50,7 @@ class OwnModel:
         self._unregulated: frozenset[str] | None = None  # the network's unregulated junctions (read once)
         self._to_junction: dict[str, str] = {}  # edge id -> the junction it ends at (static)
         self._after_internal_m: dict[str, float] = {}  # internal lane id -> its end to the next normal lane's end (static)
+        self.stops = StopRules(session, self._decel)  # the next stop's rule (sumo/stop_rules.py)
         #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
         self.gate = True
 
@@ -220,7 +219,7 @@ class OwnModel:
         stop speeds are skipped when stopping short of that end (SUMO's own stop speed, which does
         not grow as the gap shrinks) still allows the command; the foes when the end is farther
         than JUNCTION_FOE_DISTANCE_M. The speed commanded is the same as without the gate
-        (tests/test_junction_gate_sumo.py). The vehicle's next stop (`_next_stop_limit`) is
+        (tests/test_junction_gate_sumo.py). The vehicle's next stop (sumo/stop_rules.py) is
         asked every time: it may lie on the current lane; beyond it, the same gate applies."""
         v = self._api.vehicle
         lane, pos_m = self._session.lane_and_position(vehicle_id)
@@ -233,7 +232,7 @@ class OwnModel:
         slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m, pos_m)
         if slower is not None:
             limit = slower if limit is None else min(limit, slower)
-        stop = self._next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed)
+        stop = self.stops.next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed)
         if stop is not None:
             limit = stop if limit is None else min(limit, stop)
         if gated and to_end_m > JUNCTION_FOE_DISTANCE_M:  # no junction within the foe distance
@@ -320,68 +319,6 @@ class OwnModel:
                     limit = stop if limit is None else min(limit, stop)
                 break
         return limit
-
-    def _next_stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float,
-                         beyond_allowed: bool) -> float | None:
-        """SUMO's braking for the vehicle's next stop (a <stop>, a bus stop, a parking area): the stop
-        speed to where it will stop, no harder than the vehicle's comfortable deceleration, as
-        MSVehicle::planMoveInternal plans it (docs/porting.md); for a waypoint (a stop passed at a
-        speed), `_waypoint_limit`. None without a stop ahead, at the stop (SUMO holds the vehicle
-        there), and, with `beyond_allowed` (stopping short of the lane end allows the command),
-        for a stop beyond the current lane."""
-        v = self._api.vehicle
-        stops = v.getStops(vehicle_id, 1)
-        if not stops:
-            return None
-        stop = stops[0]
-        if stop.speed > 0:
-            return self._waypoint_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, stop)
-        if v.getStopState(vehicle_id) & STOPPED:
-            return None
-        stop_edge, _, stop_index = stop.lane.rpartition("_")
-        if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge and stop.endPos + STOP_END_EPS_M >= pos_m:
-            # on this edge, SUMO brakes for it whatever lane the vehicle is on
-            distance_m = max(0.0, self._stop_end_m(vehicle_id, stop) + STOP_END_EPS_M - pos_m)
-        elif beyond_allowed:
-            return None
-        else:
-            distance_m = v.getDrivingDistance(vehicle_id, stop_edge, stop.endPos, int(stop_index))
-            if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
-                return None
-            distance_m = max(0.0, distance_m + self._stop_end_m(vehicle_id, stop) - stop.endPos + STOP_END_EPS_M)
-        return max(v.getStopSpeed(vehicle_id, speed_mps, distance_m), speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
-
-    def _waypoint_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float, stop) -> float | None:
-        """A waypoint: the stop's speed from its startPos to its endPos, and before it SUMO's approach
-        speed to that speed at startPos, no harder than decel (MSVehicle::planMoveInternal); None
-        beyond endPos or off the route ahead. Not gated by `beyond_allowed`: the approach is a free
-        speed, which a stop speed short of the lane end does not bound for every model. A waypoint's
-        `until` (SUMO stops there when the vehicle would pass it early) is not modelled."""
-        stop_edge, _, stop_index = stop.lane.rpartition("_")
-        if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge and pos_m + STOP_END_EPS_M >= stop.startPos:
-            return stop.speed if pos_m <= stop.endPos + STOP_END_EPS_M else None
-        if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge:
-            distance_m = stop.startPos - pos_m
-        else:
-            distance_m = self._api.vehicle.getDrivingDistance(vehicle_id, stop_edge, stop.startPos, int(stop_index))
-            if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
-                return None
-        decel = self._decel(vehicle_id)
-        return max(free_speed_mps(speed_mps, decel, distance_m, stop.speed, dt_s), speed_mps - decel * dt_s, 0.0)
-
-    def _stop_end_m(self, vehicle_id: str, stop) -> float:
-        """Where on its lane the vehicle will stop: the stop's end, or at a bus stop or charging station
-        where other vehicles stand, a minGap behind the last of them (SUMO's last free position of the
-        stopping place). Elsewhere (a parking area: SUMO picks a free lot) the stop's end."""
-        place, flags = stop.stoppingPlaceID, stop.stopFlags
-        if not place or not flags & (BUS_STOP | CHARGING_STATION):
-            return stop.endPos
-        domain = self._api.busstop if flags & BUS_STOP else self._api.chargingstation
-        v = self._api.vehicle
-        backs = [v.getLanePosition(other) - v.getLength(other) for other in domain.getVehicleIDs(place) if other != vehicle_id]
-        if not backs:
-            return stop.endPos
-        return min(stop.endPos, min(backs) - self._session._static(vehicle_id)[0] - STOP_END_EPS_M)
 
     def _tls_state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
         """The light's state in the step the command is driven in: SUMO switches lights before it moves

@@ -159,8 +159,7 @@ class SumoSession:
         self._subs.drop_unused(self._watched)  # after new_step: this step's results tell who has left
 
     def read_clock_s(self) -> float:
-        """SUMO's clock, read now (time_s keeps one reading per step): the engine checks with it that its
-        simulation goes on before it reads or changes anything of a step."""
+        """SUMO's clock read now (time_s keeps one reading per step): is it still the engine's simulation?"""
         return self._api.simulation.getTime()
 
     @property
@@ -442,15 +441,10 @@ class SumoSession:
 
     def forget(self, vehicle_id: str, left: bool = False) -> None:
         """Drop what is kept about a vehicle (it `left` the simulation, or the controller no longer reads
-        it). A vehicle that left is not unsubscribed: SUMO has dropped its subscription (and would
-        answer an unsubscribe with an error line of its own)."""
+        it). A vehicle that left is not unsubscribed (Subscriptions.forget_left)."""
         self._static_m.pop(vehicle_id, None)
         self._their_speed_mode.pop(vehicle_id, None)
         self.own_model.forget(vehicle_id)
         self._watched.discard(vehicle_id)
-        if vehicle_id in self._subs.kept_set:
-            return
-        if left:
-            self._subs.subscribed.pop(vehicle_id, None)
-        else:
-            self._subs.unsubscribe(vehicle_id)
+        if vehicle_id not in self._subs.kept_set:
+            (self._subs.forget_left if left else self._subs.unsubscribe)(vehicle_id)

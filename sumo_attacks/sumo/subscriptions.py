@@ -170,6 +170,11 @@ class Subscriptions:
         self._own_leaders[vehicle_id] = got
         return got
 
+    def forget_left(self, vehicle_id: str) -> None:
+        """A vehicle that left: SUMO has dropped its subscription (an unsubscribe would make SUMO answer
+        with an error line of its own), so it is only forgotten here."""
+        self.subscribed.pop(vehicle_id, None)
+
     def unsubscribe(self, vehicle_id: str) -> None:
         if self.subscribed.pop(vehicle_id, None) is None or self.session.adopted:
             return  # attach: never unsubscribed (the module's docstring)
@@ -188,8 +193,8 @@ class Subscriptions:
                 for vid in unused:
                     if vid in present:
                         self.unsubscribe(vid)
-                    else:  # unsubscribing it would make SUMO answer with an error line of its own
-                        self.subscribed.pop(vid, None)
+                    else:
+                        self.forget_left(vid)
         self.used = set()
 
     # kept vehicles (the fleet's recording) ------------------------------------------------------
