@@ -289,3 +289,35 @@ def test_a_tampered_sumocfg_run_json_is_one_line_naming_it(ring_sumocfg, tmp_pat
     assert main(["rerun", str(out), "--out", str(tmp_path / "again")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"sumo-attacks: error: {out / 'run.json'}: ") and words in err, err
+
+
+def test_rerun_from_another_folder_reads_the_run_relative_paths_from_the_run_folder(ring_sumocfg, tmp_path, capsys,
+                                                                                     monkeypatch):
+    """A run given a relative .sumocfg (and a relative file after `--`) reruns from any folder:
+    run.json's `cwd` is where those paths are read again. Before, a rerun from elsewhere said the
+    .sumocfg was not found."""
+    folder = ring_sumocfg.parent
+    (folder / "extra.add.xml").write_text('<additional><vType id="unused" accel="1"/></additional>\n', encoding="utf-8")
+    out = tmp_path / "cfg-run"
+    monkeypatch.chdir(folder)
+    assert main(["run", "--sumocfg", ring_sumocfg.name, "--attack", "dpda", "--set", "delay_s=6", "--targets", "ids:5,6",
+                 "--window", "60:90", "--no-fcd", "--out", str(out), "--", "--additional-files", "extra.add.xml"]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["cwd"] == str(folder) and record["run_config"]["sumocfg"] == ring_sumocfg.name
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    capsys.readouterr()
+    assert main(["rerun", str(out), "--out", "again"]) == 0, capsys.readouterr().err
+    assert "identical" in capsys.readouterr().out
+    assert (elsewhere / "again" / "collisions.csv").is_file()  # a relative --out is the caller's, not the run's folder
+    # a run folder that is gone: one line naming run.json's cwd
+    record["cwd"] = str(tmp_path / "gone")
+    (out / "run.json").write_text(json.dumps(record))
+    assert main(["rerun", str(out), "--out", "third"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{out / 'run.json'}: cwd: the run's working folder" in err, err
+    record["cwd"] = 5
+    (out / "run.json").write_text(json.dumps(record))
+    assert main(["rerun", str(out), "--out", "fourth"]) == 2
+    assert "cwd: expected the run's working folder as a string" in capsys.readouterr().err

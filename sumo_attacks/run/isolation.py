@@ -65,13 +65,15 @@ class IsolatedRun:
     config: Any = None
 
 
-def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=None) -> IsolatedRun:
-    """`runner.run(config, out_dir, ...)` in a child process; its result, or its error raised here."""
-    out_dir = Path(out_dir)
+def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=None, workdir: Path | None = None) -> IsolatedRun:
+    """`runner.run(config, out_dir, ...)` in a child process; its result, or its error raised here.
+    With `workdir`, the child runs in that folder (relative paths in config are read from there;
+    out_dir is made absolute first)."""
+    out_dir = Path(out_dir) if workdir is None else Path(out_dir).absolute()
     ctx = _context()
     receive, send = ctx.Pipe(duplex=False)
     child = ctx.Process(target=_child_main, args=(send, config, out_dir, tuple(observers), devices, os.getpid(),
-                                                  logging_levels()), name="sumo-attacks-run")
+                                                  logging_levels(), workdir), name="sumo-attacks-run")
     for stream in (sys.stdout, sys.stderr):  # a forked child would write what is still buffered again
         stream.flush()
     child.start()
@@ -128,8 +130,10 @@ def _context():
     return ctx
 
 
-def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int, levels: dict) -> None:
+def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int, levels: dict, workdir=None) -> None:
     _die_with_parent(parent_pid)
+    if workdir is not None:
+        os.chdir(workdir)
     lock = threading.Lock()  # one message at a time on the pipe, from any thread
     log_to_parent(send, lock, levels)
     from sumo_attacks.run.runner import run  # lazy: loads lxml, numpy, sumolib, traci

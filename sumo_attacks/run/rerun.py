@@ -4,7 +4,8 @@ run.json holds the run's RunConfig (`run_config`, sumo_attacks/run/config.py), w
 `RunConfig.from_record` reads back into the same config: the resolved scenario or the .sumocfg
 with its extra SUMO options, the attack plan (attack, parameters, targets, resolved windows,
 seed, follow model), the outputs and the instruments. That is all a rerun needs (the user's SUMO
-files are read again: they must not have changed). The rerun goes into a fresh folder, never over the
+files are read again, from the folder the run ran in, run.json's `cwd`: they must not have
+changed). The rerun goes into a fresh folder, never over the
 original, and `metrics.csv` and `collisions.csv` must come out byte-identical (a file the
 original run did not write, e.g. metrics.csv of a run without FCD, is not compared). A run with
 SUMO's devices, the detectors or the mitigation recorded them in run.json (`devices`,
@@ -91,6 +92,22 @@ def config_of(record: dict, source: str):
     return RunConfig.from_record(record["run_config"], source)
 
 
+def run_folder_of(record: dict, config, source: str) -> Path | None:
+    """The working folder a --sumocfg run ran in (run.json `cwd`), where its relative paths (the
+    .sumocfg, files named after `--`) are read again; None for a ring run or an older run.json."""
+    cwd = record.get("cwd")
+    if config.is_ring or cwd is None:
+        return None
+    if not isinstance(cwd, str) or not cwd:
+        raise ConfigError(source, "cwd", f"expected the run's working folder as a string, got {cwd!r}")
+    if not Path(cwd).is_dir():
+        if Path(config.sumocfg).is_absolute():
+            return None  # read from here (a relative path after `--` then too)
+        raise ConfigError(source, "cwd", f"the run's working folder {cwd} is gone: its relative paths "
+                          f"({config.sumocfg}) cannot be found (rerun from a copy of it)")
+    return Path(cwd)
+
+
 def fresh_folder(run_dir: Path) -> Path:
     """DIR.rerun, or DIR.rerun-2, -3, ... when taken."""
     run_dir = Path(run_dir)
@@ -130,8 +147,9 @@ def rerun(run_dir: Path, out_dir: Path | None = None, backend: str | None = None
         raise ConfigError("--out", str(out_dir), "exists and is not an empty folder (a rerun goes into a fresh one)")
     if out_dir.resolve() == run_dir.resolve():
         raise ConfigError("--out", str(out_dir), "is the original run's folder")
+    workdir = run_folder_of(record, config, source)
     try:
-        result = isolation.run_isolated(config.replace(backend=backend, gui=False), out_dir)
+        result = isolation.run_isolated(config.replace(backend=backend, gui=False), out_dir, workdir=workdir)
     except ConfigError as exc:  # the run's own checks name the option (--targets, schedule): say it came from run.json
         if exc.source in (source, str(out_dir)) or exc.source.startswith("--out"):
             raise

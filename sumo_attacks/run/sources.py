@@ -8,6 +8,7 @@ measured afterwards. The runner (sumo_attacks/run/runner.py) is the same for bot
 from __future__ import annotations
 
 import logging
+import os
 from pathlib import Path
 from typing import Sequence
 
@@ -307,6 +308,8 @@ class SumocfgSource:
         config = self.config
         return {
             "gui": config.gui,
+            # the folder the run's relative paths (the .sumocfg, files named after `--`) are relative to: rerun works from it
+            "cwd": os.getcwd(),
             "sumocfg": str(self.cfg.path),
             "sumo_args": self.sumo_args,
             "extra_sumo_args": list(config.sumo_args),
