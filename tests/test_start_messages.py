@@ -69,3 +69,6 @@ def test_a_failed_start_is_bad_input_when_sumo_says_why():
     assert isinstance(said, ConfigError) and said.source == "my.sumocfg" and "The edge 'NOPE'" in said.problem
     for silent in ("Process Error", "Connection closed by SUMO.", ""):  # no word from SUMO: it failed, not the input
         assert isinstance(start_failure(silent, "", args), SimulationError)
+    # a sumo process of the traci backend that quit on its input without its Error: line
+    quit = start_failure("Connection closed by SUMO.", "Quitting (on error).\n", args)
+    assert isinstance(quit, ConfigError) and quit.source == "my.sumocfg" and "--backend libsumo" in quit.problem

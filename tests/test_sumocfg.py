@@ -73,6 +73,15 @@ def test_missing_route_file_names_it(tmp_path):
         read_sumocfg(path)
 
 
+def test_a_configuration_without_a_network_is_refused_unless_one_comes_after_the_double_dash(tmp_path):
+    """Before, a traci run of it exited 1 with "Connection closed by SUMO" (its sumo quits silently)."""
+    path = _write(tmp_path, CFG.replace('<net-file value="net.net.xml"/>', ""))
+    with pytest.raises(ConfigError, match="none given") as caught:
+        read_sumocfg(path)
+    assert (caught.value.source, caught.value.field) == (str(path), "net-file")
+    assert read_sumocfg(path, ["-n", str(path.parent / "net.net.xml")]).net_file == path.parent / "net.net.xml"
+
+
 def test_doctype_and_broken_xml_are_refused(tmp_path):
     with pytest.raises(ConfigError, match="DOCTYPE|document type"):
         read_sumocfg(_write(tmp_path, '<?xml version="1.0"?><!DOCTYPE c [<!ENTITY x "y">]><configuration><end value="&x;"/></configuration>'))

@@ -21,6 +21,10 @@ def traci_constants():
     return _CONSTANTS
 
 
+#: [s] a sumo process that refused its input gets this long to exit (and write why) before it is killed
+EXIT_GRACE_S = 3.0
+
+
 def connect_traci(traci_module, cmd: list[str], relay_out: list | None = None):
     """A private traci connection (not traci's global default one) to a fresh sumo process.
 
@@ -50,7 +54,10 @@ def connect_traci(traci_module, cmd: list[str], relay_out: list | None = None):
             connection = traci_module.connect(port, numRetries=1500, proc=proc, waitBetweenRetries=0.02)
         # sumo accepts the connection before it loads its inputs: a bad net shows up here
         connection.getVersion()
-    except BaseException:
+    except BaseException as exc:
+        if isinstance(exc, Exception):  # a sumo that closed the connection writes its error as it exits: let it
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=EXIT_GRACE_S)
         proc.kill()
         proc.wait()
         raise

@@ -24,6 +24,9 @@ from typing import Iterator
 
 from sumo_attacks.core.errors import ConfigError, SimulationError
 
+#: what SUMO prints as it gives up on a bad input; a sumo process of the traci backend that refused
+#: an option prints only this (its `Error:` line is lost with the connection, measured in SUMO 1.28)
+QUIT_ON_ERROR = "Quitting (on error)."
 MAX_HELD_BYTES = 1 << 20  # [bytes] of SUMO's start messages read back (its warnings are short)
 _IN_FILE = re.compile(r"^\s*In file '(.*)'\.?\s*$")
 _AT = re.compile(r"^\s*At line/column (\d+)/(\d+)\.?\s*$")
@@ -67,9 +70,12 @@ def start_failure(message: str, said: str, sumo_args: list[str]) -> Exception:
     configuration when SUMO names none); a start that failed without a word from SUMO (a sumo
     process that died, a port) is a SimulationError."""
     refused = refusal(said)  # `message`: the first line of the exception the start raised
+    config = next((sumo_args[i + 1] for i, a in enumerate(sumo_args[:-1]) if a in ("-c", "--configuration-file")), "")
+    if refused is None and QUIT_ON_ERROR in said:  # SUMO quit on its input, but its message went elsewhere (traci)
+        return ConfigError(config or "SUMO", "", f"SUMO refused it without saying why ({QUIT_ON_ERROR!r}); "
+                           "--backend libsumo shows SUMO's own message")
     if refused is None and not (message and message != "Process Error" and "connection" not in message.lower()):
         return SimulationError(f"SUMO could not start: {message}")
-    config = next((sumo_args[i + 1] for i, a in enumerate(sumo_args[:-1]) if a in ("-c", "--configuration-file")), "")
     if refused is None:
         return ConfigError(config or "SUMO", "", f"SUMO refused it: {message}")
     return ConfigError(refused.file or config or "SUMO", refused.where, f"SUMO refused it: {refused.problem}")

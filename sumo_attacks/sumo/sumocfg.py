@@ -255,6 +255,8 @@ def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> Su
     net = files("net-file")
     routes = files("route-files")
     additionals = files("additional-files")
+    if not net:  # SUMO would refuse it, and a sumo process of the traci backend would not say why
+        raise ConfigError(source, "net-file", "none given (in the file or after --): SUMO needs a network")
     for kind, group in (("net-file", net), ("route-files", routes), ("additional-files", additionals)):
         for f in group:
             if not f.is_file():
