@@ -182,3 +182,13 @@ def test_sections_render_the_tables_numbers(folder):
     assert "### Shorter time to collision, from SUMO's SSM device" in text
     assert "| ba | ba | ev | ev | yes | 0.00 | 1.50 | 1 | 0 |" in text  # from the runs' min_ttc_s (0 and 1.5)
     assert "| ba | ev | 1 | 1 | 1 | 6.7 |" in text  # mitigation per attack: V_avg 14 vs 15 m/s -> 6.7 %
+
+
+def test_a_run_folder_whose_run_json_is_not_a_finished_runs_record_is_left_out_with_a_warning(folder, caplog):
+    """Before, a garbage run.json (or a failed run's) counted as a finished run of the report."""
+    (folder / "runs" / "ba_I_ice" / "run.json").write_text("garbage\n")
+    (folder / "runs" / "baseline_I_ice" / "run.json").write_text('{"status": "failed"}\n')
+    with caplog.at_level("WARNING", logger="sumo_attacks.reports.run_folder"):
+        runs = read_runs(folder / "runs")
+    assert set(runs) == {"baseline_I_ev", "ba_I_ev"}
+    assert sum("not a finished run's record" in r.getMessage() for r in caplog.records) == 2

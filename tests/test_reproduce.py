@@ -373,3 +373,30 @@ def test_reproduce_keeps_a_figures_fcd_only_where_a_figure_reads_it():
         for mode in ("keep", "gzip", "drop"):  # asked for: the full FCD (or none) everywhere
             assert reproduce_fcd_settings(e, False, mode) == {"fcd": mode}
     assert sum((e.family.key, e.scenario) in FIGURES for e in paper_experiments()) == 2 * len(FIGURES)
+
+
+@pytest.mark.parametrize(("run_json", "metrics_row", "words"), [
+    ("garbage\n", None, "run.json: not a finished run's record"),
+    ('{"status": "failed"}\n', None, "run.json: not a finished run's record"),
+    ('{"first_collision_s": "69"}\n', None, "run.json: not a finished run's record"),
+    ('{"first_collision_s": null}\n', "during,60,90,fast,0,0,0,true", "metrics.csv: malformed"),
+])
+def test_a_run_folder_that_is_not_a_finished_run_is_a_failed_outcome_not_a_run_without_collision(
+        tmp_path, run_json, metrics_row, words):
+    """Before, `reproduce --report-only` counted a garbage run.json as a run that did not collide,
+    and a malformed metrics.csv was a traceback."""
+    from sumo_attacks.reports.paper_tables import read_outcome
+
+    folder = tmp_path / "ba_I_ev"
+    folder.mkdir()
+    (folder / "run.json").write_text(run_json)
+    row = metrics_row or "during,60,90,15.0,0.1,0.2,1.5,true"
+    (folder / "metrics.csv").write_text("phase,start_s,end_s,v_avg_mps,vsd_mean_mps,ssd_mean_m,thw_mean_s,valid\n" + row + "\n")
+    (folder / "collisions.csv").write_text("time_s,collider,victim,kind\n")
+    got = read_outcome(Experiment(family("ba"), "I", "ev"), folder)
+    assert got.error and words in got.error and not got.collided
+    (folder / "run.json").write_text('{"first_collision_s": 69.0}\n')  # the same folder as a finished run
+    (folder / "metrics.csv").write_text("phase,start_s,end_s,v_avg_mps,vsd_mean_mps,ssd_mean_m,thw_mean_s,valid\n"
+                                        "during,60,90,15.0,0.1,0.2,1.5,true\n")
+    good = read_outcome(Experiment(family("ba"), "I", "ev"), folder)
+    assert not good.error and good.collided and good.value("during", "v_avg_mps") == 15.0

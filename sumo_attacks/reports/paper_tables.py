@@ -70,12 +70,24 @@ def read_outcome(experiment: Experiment, run_dir: Path) -> Outcome:
     run = RunFolder(run_dir)
     if not run.finished:
         return Outcome(experiment, None, error=f"no finished run in {Path(run_dir)}")
+    summary = run.summary
+    first = (summary or {}).get("first_collision_s")
+    if summary is None or summary.get("status", "ok") != "ok" or not (first is None or _is_number(first)):
+        # a run.json that is not a finished run's (garbage, a failed run, a tampered time): not a run without collision
+        return Outcome(experiment, None, error=f"{Path(run_dir) / 'run.json'}: not a finished run's record")
     metrics, valid = {}, {}
-    for row in run.metrics:
-        valid[row["phase"]] = row["valid"] == "true"
-        for m in METRICS:
-            metrics[(row["phase"], m)] = float(row[m]) if row[m] != "" else math.nan
-    return Outcome(experiment, (run.summary or {}).get("first_collision_s"), metrics, valid, run.first_pair)
+    try:
+        for row in run.metrics:
+            valid[row["phase"]] = row["valid"] == "true"
+            for m in METRICS:
+                metrics[(row["phase"], m)] = float(row[m]) if row[m] != "" else math.nan
+    except (KeyError, TypeError, ValueError) as exc:
+        return Outcome(experiment, None, error=f"{Path(run_dir) / 'metrics.csv'}: malformed ({exc})")
+    return Outcome(experiment, first, metrics, valid, run.first_pair)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def load_outcomes(out_dir: Path, experiments: Sequence[Experiment], errors: dict[str, str] | None = None) -> list[Outcome]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 import bisect
 from dataclasses import dataclass, field
@@ -19,6 +20,7 @@ from pathlib import Path
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.run.fcd_metrics import find_fcd
 
+log = logging.getLogger(__name__)
 
 
 def read_csv_rows(path: Path) -> list[dict]:
@@ -165,8 +167,18 @@ class RunFolder:
 
 
 def run_folders(folder: Path) -> list[RunFolder]:
-    """The finished run folders directly under folder, by name."""
+    """The finished run folders directly under folder, by name. A folder whose run.json is not a
+    finished run's record (unreadable, not an object, a failed run) is left out, with a warning."""
     folder = Path(folder)
     if not folder.is_dir():
         return []
-    return [RunFolder(p) for p in sorted(folder.iterdir()) if (p / "run.json").is_file()]
+    out = []
+    for p in sorted(folder.iterdir()):
+        if not (p / "run.json").is_file():
+            continue
+        run = RunFolder(p)
+        if run.summary is None or run.summary.get("status", "ok") != "ok":
+            log.warning("%s: not a finished run's record: left out of the report", p / "run.json")
+            continue
+        out.append(run)
+    return out
