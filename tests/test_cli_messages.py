@@ -107,3 +107,14 @@ def test_the_cli_warns_on_the_stderr_of_each_call(monkeypatch):
         logging.getLogger("sumo_attacks.run.sources").debug("shown")
     assert err.getvalue() == "DEBUG: shown\n"
     assert (list(package.handlers), package.level, package.propagate, logging.getLogger().level) == before
+
+
+def test_an_attack_with_no_targets_warns_and_a_baseline_does_not(caplog):
+    """Before, a ring run with `attack.targets = []` attacked nothing without a word."""
+    with caplog.at_level(logging.WARNING, logger="sumo_attacks.run.scenario"):
+        load_scenario("paper-IV", {"attack.name": "ba", "attack.targets": []})
+        load_scenario("paper-IV", {"attack.name": "none", "attack.targets": []})
+        load_scenario("paper-IV", {"attack.name": "ba"})
+    assert [r.getMessage() for r in caplog.records] == [
+        "paper-IV: attack.targets is empty: the attack 'ba' attacks no vehicle (the run is a baseline; "
+        "attack = \"none\" says so)"]

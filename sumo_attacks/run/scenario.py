@@ -259,6 +259,9 @@ def validate(data: dict, source: str, overridden: set[str] | None = None, label:
     attack_name = canonical_attack_name(check.string(at["name"], "attack.name"))
     at["name"] = attack_name  # the registered spelling in run.json too
     targets = _vehicle_numbers(check, at["targets"], "attack.targets", n)
+    if not targets and attack_name != "none":
+        log.warning("%s: attack.targets is empty: the attack %r attacks no vehicle (the run is a baseline; "
+                    "attack = \"none\" says so)", check.label, attack_name)
     window = check.interval(at["window_s"], "attack.window_s", duration)
     params = at["params"]
     if not isinstance(params, dict):
