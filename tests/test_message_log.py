@@ -225,3 +225,51 @@ def test_a_field_of_the_wrong_type_is_one_line_naming_the_file_and_field(tmp_pat
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and name in err and words in err, err
     assert not (tmp_path / "out" / "scores.csv").exists()
+
+
+IDM = {"accel_mps2": 2.0, "decel_mps2": 3.0, "delta": 4.0, "desired_speed_mps": 30.0, "min_gap_m": 2.0, "tau_s": 1.5}
+CONSEQUENCES = "messageID,severity,collision_s\n1,negligible,\n2,collision,3.5\n"
+
+
+@pytest.mark.parametrize(("file", "text", "words"), [
+    ("receivers.json", "{bad", "receivers.json: not valid JSON"),
+    ("receivers.json", "[1, 2]", "receivers.json: receivers: expected an object"),
+    ("receivers.json", json.dumps({"receivers": {"7": {"idm": IDM}}}), "receivers.7.file: expected the name of its trace file"),
+    ("receivers.json", json.dumps({"receivers": {"7": {"file": "traceJSON-7-13-A0-0-0.json", "idm": {**IDM, "tau_s": "x"}}}}),
+     "receivers.7.idm.tau_s: expected a finite number >= 0, got 'x'"),
+    ("receivers.json", json.dumps({"receivers": {"7": {"file": "traceJSON-7-13-A0-0-0.json", "idm": {**IDM, "foo": 1}}}}),
+     "receivers.7.idm: expected exactly accel_mps2"),
+    ("consequences.csv", CONSEQUENCES.replace("\n1,", "\nx,"), "consequences.csv: line 2: messageID: expected a whole number"),
+    ("consequences.csv", CONSEQUENCES.replace("negligible", "deadly"), "line 2: severity: expected one of non-effective"),
+    ("consequences.csv", CONSEQUENCES.replace("3.5", "soon"), "line 3: collision_s: expected a time in s or nothing"),
+    ("consequences.csv", CONSEQUENCES.replace("messageID", "mid"), "consequences.csv: messageID: missing column"),
+    ("trace", '{"type": 2, "rcvTime": 0.0, "pos": [0', "traceJSON-7-13-A0-0-0.json: line 1: not a JSON object (cut short)"),
+])
+def test_a_broken_file_beside_our_traces_is_one_line_naming_it(tmp_path, capsys, file, text, words):
+    """Before: tracebacks (json.loads, KeyError 'file', IdmParams(**...), int('x'), a severity not
+    in the classes), and a type 2 line cut short in our logs passed unread."""
+    log = tmp_path / "log"
+    _write(log)
+    (log / "receivers.json").write_text(json.dumps({"format": "veremi", "receivers": {
+        "7": {"file": "traceJSON-7-13-A0-0-0.json", "idm": IDM}}}))
+    (log / "consequences.csv").write_text(CONSEQUENCES)
+    assert main(["detect", str(log), "--out", str(tmp_path / "good")]) == 0  # the files as our writer writes them
+    if file == "trace":
+        path = log / "traceJSON-7-13-A0-0-0.json"
+        lines = path.read_text().splitlines()
+        path.write_text("\n".join([text, *lines[1:]]) + "\n")
+    else:
+        (log / file).write_text(text)
+    capsys.readouterr()
+    assert main(["detect", str(log), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err, err
+    assert not (tmp_path / "out" / "scores.csv").exists()
+
+
+def test_the_consequences_weigh_the_messages_and_give_their_collision_times(tmp_path):
+    from sumo_attacks.run.message_files import read_consequences
+
+    (tmp_path / "c.csv").write_text(CONSEQUENCES)
+    assert read_consequences(tmp_path / "c.csv") == ({1: 2.0, 2: 5.0}, {2: 3.5})
+    assert read_consequences(tmp_path / "missing.csv") == ({}, {})

@@ -14,7 +14,6 @@ without them the gap is the distance between the two positions minus `DEFAULT_LE
 
 from __future__ import annotations
 
-import csv
 import gc
 import gzip
 import io
@@ -28,7 +27,7 @@ from typing import Iterable, Sequence
 
 import orjson
 
-from sumo_attacks.core import scoring, severity
+from sumo_attacks.core import scoring
 from sumo_attacks.core.attacker_types import GENUINE, code_name
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.idm import IdmParams
@@ -36,6 +35,7 @@ from sumo_attacks.core.perception import Perceived, Perception, VehicleState
 from sumo_attacks.detectors import Detector, Observation, build_detector
 from sumo_attacks.detectors.base import registered
 from sumo_attacks.detectors.sensor import OnboardSensor
+from sumo_attacks.run.message_files import read_consequences, read_receivers
 
 DEFAULT_LENGTH_M = 5.0  # [m] vehicle length assumed when a log has no gaps (VeReMi: positions only)
 #: IDM parameters of a receiver whose log does not give them (the paper's ICE-ACC vType)
@@ -100,7 +100,11 @@ def _jsonl(path: Path, skip: bytes | None = None) -> Iterable[dict]:
                 if budget < 0:
                     raise ConfigError(str(path), "", f"decompresses to more than {MAX_GZIP_RATIO}x its size: refused "
                                                      f"(a decompression bomb?)")
-                if (skip is not None and line.startswith(skip)) or not line.strip():
+                if skip is not None and line.startswith(skip):
+                    if not line.rstrip().endswith(b"}"):  # passed over unparsed, but not a line cut short
+                        raise ConfigError(str(path), f"line {n}", "not a JSON object (cut short)")
+                    continue
+                if not line.strip():
                     continue
                 try:
                     record = orjson.loads(line)
@@ -213,13 +217,7 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
         raise ConfigError(str(folder), "LOGS", "expected traceJSON-*.json and traceGroundTruthJSON-*.json files, plain or .gz "
                                                "(VeReMi Extension layout)")
     ours = (folder / "receivers.json").is_file()
-    receivers, idm = {}, {}
-    if ours:
-        meta = json.loads((folder / "receivers.json").read_text(encoding="utf-8"))
-        for vid, info in (meta.get("receivers") or {}).items():
-            receivers[info["file"]] = vid
-            if info.get("idm"):
-                idm[vid] = IdmParams(**info["idm"])
+    receivers, idm = read_receivers(folder / "receivers.json") if ours else ({}, {})
     truth: dict[int, dict] = {}
     for tpath in truths:
         for r in _jsonl(tpath):
@@ -229,7 +227,7 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
                     if key in r:
                         _number(r, key, tpath)
                 truth[_message_id(r, tpath)] = r
-    weights, crashes = _consequences(folder / "consequences.csv")
+    weights, crashes = read_consequences(folder / "consequences.csv")
     out: list[LogMessage] = []
     for tpath in traces:
         receiver = receivers.get(tpath.name) or _receiver_of(tpath.name)
@@ -292,19 +290,6 @@ def _has_ranges(gt: dict | None) -> bool:
 def _receiver_of(name: str) -> str:
     m = re.match(r"traceJSON-([^-]+)-", name)
     return m.group(1) if m else name
-
-
-def _consequences(path: Path) -> tuple[dict[int, float], dict[int, float]]:
-    weights, crashes = {}, {}
-    if not path.is_file():
-        return weights, crashes
-    with open(path, encoding="utf-8", newline="") as f:
-        for row in csv.DictReader(f):
-            mid = int(row["messageID"])
-            weights[mid] = 1.0 + severity.rank(row["severity"])
-            if row.get("collision_s") not in (None, "", "nan"):
-                crashes[mid] = float(row["collision_s"])
-    return weights, crashes
 
 
 # ------------------------------------------------------------------------------ scoring
