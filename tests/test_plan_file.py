@@ -93,6 +93,38 @@ def test_cli_plan_requires_sumocfg_and_reports_one_line(tmp_path, capsys):
     assert len(err) == 1 and f"{path}: seed" in err[0]
 
 
+def test_a_plan_file_may_leave_the_targets_and_windows_to_the_command_line(tmp_path, capsys):
+    """Before, `--plan` with `--targets`/`--window` on the command line (which win) still said the
+    file's targets were required."""
+    from sumo_attacks.cli import build_parser
+    from sumo_attacks.commands.run_cmd import settings_from
+
+    path = _write(tmp_path, 'attack = "ba"\n[params]\nhidden = 1\n')
+    cfg = tmp_path / "x.sumocfg"
+    cfg.write_text("<configuration/>")
+    args = build_parser().parse_args(["run", "--sumocfg", str(cfg), "--plan", str(path), "--targets", "fraction:0.1",
+                                      "--window", "10:20", "--out", str(tmp_path / "o")])
+    settings = settings_from(args)
+    assert (settings["attack"], settings["hidden"], settings["targets"], settings["window"]) == ("ba", 1, "fraction:0.1", "10:20")
+    assert load_plan(path, given=frozenset({"targets", "window"})).plan is None
+    for missing, flags in (("targets", ["--window", "10:20"]), ("windows", ["--targets", "fraction:0.1"])):
+        assert main(["run", "--sumocfg", str(cfg), "--plan", str(path), *flags, "--out", str(tmp_path / "o")]) == 2
+        assert f"{path}: {missing}" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="targets"):  # attach and sweeps take the whole plan from the file
+        load_plan(path)
+
+
+def test_an_unknown_attack_or_parameter_of_a_sumocfg_run_names_the_option(tmp_path, capsys):
+    """Before: `attack: attack: unknown attack` (the registry's own names, not the option's)."""
+    cfg = tmp_path / "x.sumocfg"
+    cfg.write_text("<configuration/>")
+    common = ["run", "--sumocfg", str(cfg), "--targets", "fraction:0.1", "--window", "1:5", "--out", str(tmp_path / "o")]
+    assert main([*common, "--attack", "nosuch"]) == 2
+    assert capsys.readouterr().err.startswith("sumo-attacks: error: --attack: unknown attack 'nosuch'")
+    assert main([*common, "--attack", "ba", "--set", "foo=1"]) == 2
+    assert capsys.readouterr().err.startswith("sumo-attacks: error: --set foo: unknown parameter of attack 'ba'")
+
+
 def test_param_clause_parses_and_matches_true_values_only():
     spec = parse_targets("param")
     assert spec.param_key == TARGET_PARAM_KEY

@@ -107,7 +107,7 @@ def settings_from(args: argparse.Namespace) -> dict:
             raise ConfigError("--plan", str(args.plan), "only with --sumocfg (a ring scenario file holds its own plan)")
         from sumo_attacks.run.plan_file import load_plan
 
-        settings = {**load_plan(args.plan).settings, **settings}
+        settings = {**load_plan(args.plan, given=frozenset(settings)).settings, **settings}
     if settings.get("gui") and settings.get("backend") == "libsumo":
         raise ConfigError("--gui", "", "needs the traci backend (sumo-gui runs as its own process)")
     if args.sumocfg is not None and args.powertrain:

@@ -390,6 +390,10 @@ def _sumocfg_config(settings: dict, source: str, field_of, follow_model: str, co
     fcd_scope = "none" if no_fcd else settings.get("fcd_scope", "all")
     known = set(RUN_KEYS)
     params = tuple(sorted((k, v) for k, v in settings.items() if k not in known))
+    try:  # the attack and its parameters named as given (the ring's scenario checks do the same)
+        build_attack(str(settings.get("attack", "none")), dict(params))
+    except ConfigError as exc:
+        raise ConfigError(source, field_of(exc.field), exc.problem) from None
     plan = AttackPlan(
         attack=str(settings.get("attack", "none")), params=params, targets=spec.text, windows_s=schedule.windows, seed=seed,
         lookahead_m=_number(settings, "lookahead_m", DEFAULT_LOOKAHEAD_M, source, field_of), speed_mode=SUMOCFG_SPEED_MODE,

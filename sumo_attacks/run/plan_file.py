@@ -47,21 +47,23 @@ class PlanFile:
     settings it stands for (sumo_attacks/run/config.py: RUN_KEYS and attack parameters)."""
 
     path: Path
-    plan: AttackPlan
+    plan: AttackPlan | None  # None when the caller gives the targets or windows (load_plan's `given`)
     out: Path | None
     settings: dict[str, Any]
 
 
-def load_plan(path: str | Path) -> PlanFile:
-    """Read and check a plan file whole; ConfigError(file, field, ...) on anything wrong."""
+def load_plan(path: str | Path, given: frozenset[str] = frozenset()) -> PlanFile:
+    """Read and check a plan file whole; ConfigError(file, field, ...) on anything wrong. `given`:
+    the settings the caller gives itself (the CLI's `--targets`, `--window`), which the file may
+    then leave out; a plan file without them has `plan` None (the caller builds the run's plan)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "", "plan file not found")
     data = load_toml(path)
-    return parse_plan(data, path)
+    return parse_plan(data, path, given)
 
 
-def parse_plan(data: Mapping[str, Any], path: Path) -> PlanFile:
+def parse_plan(data: Mapping[str, Any], path: Path, given: frozenset[str] = frozenset()) -> PlanFile:
     source = str(path)
     if not isinstance(data, Mapping):
         raise ConfigError(source, "", "expected a TOML table")
@@ -71,14 +73,19 @@ def parse_plan(data: Mapping[str, Any], path: Path) -> PlanFile:
     settings: dict[str, Any] = {}
     attack = _string(data, "attack", source, "none")
     settings["attack"] = attack
-    if "targets" not in data:
+    targets, windows = None, None
+    if "targets" in data:
+        targets = _string(data, "targets", source)
+        settings["targets"] = targets
+    elif "targets" not in given:
         raise ConfigError(source, "targets", "required: a target spec such as fraction:0.05, type:T or param")
-    targets = _string(data, "targets", source)
-    settings["targets"] = targets
-    if ("window" in data) == ("windows" in data):
+    if "window" in data and "windows" in data:
         raise ConfigError(source, "windows", "give windows = [[start_s, end_s], ...] or window = \"START:END\", exactly one")
-    windows = _windows(data, source)
-    settings["window"] = ",".join(f"{a:g}:{b:g}" for a, b in windows)
+    if "window" in data or "windows" in data:
+        windows = _windows(data, source)
+        settings["window"] = ",".join(f"{a:g}:{b:g}" for a, b in windows)
+    elif "window" not in given:
+        raise ConfigError(source, "windows", "give windows = [[start_s, end_s], ...] or window = \"START:END\", exactly one")
     intermittent = data.get("intermittent")
     if intermittent is not None:
         if not isinstance(intermittent, str):
@@ -114,6 +121,8 @@ def parse_plan(data: Mapping[str, Any], path: Path) -> PlanFile:
             raise ConfigError(source, f"params.{key}", "is a plan key, not an attack parameter")
         settings[key] = value
     out = _outputs(data.get("outputs", {}), source, settings, path.parent)
+    if targets is None or windows is None:  # the caller gives them (and checks the whole run's settings)
+        return PlanFile(path=path, plan=None, out=out, settings=settings)
     try:
         plan = make_plan(attack, dict(params), targets, windows, seed, intermittent=intermittent, random_onset=random_onset,
                          follow_model=follow_model, lookahead_m=lookahead if lookahead is not None else 1000.0,
