@@ -4,8 +4,11 @@
     python tools/fcd_metrics.py out/fcd.csv --phases pre=30:60,during=60:90,post=90:120
 
 The FCD is SUMO's CSV (fcd.csv, fcd.csv.gz: read vectorised), its Parquet (fcd.parquet, as
-`reproduce` keeps for its figure runs: read the same way) or XML (fcd.xml, fcd.xml.gz: streamed). It needs `speed` and, for SSD and THW, `leaderGap` and `leaderID` (SUMO's
---fcd-output.attributes). A thin wrapper around sumo_attacks.run.fcd_metrics.phase_metrics.
+`reproduce` keeps for its figure runs: read the same way) or XML (fcd.xml, fcd.xml.gz: streamed).
+It needs `speed`, `leaderID` and `leaderGap` (SUMO writes the leader attributes with
+--fcd-output.max-leader-distance); a file without them exits 2 naming the attribute. Persons and
+containers in the FCD are not counted. A thin wrapper around sumo_attacks.run.fcd_metrics.phase_metrics
+(docs/outputs.md).
 """
 
 from __future__ import annotations

@@ -54,11 +54,11 @@ def _read(path: str, size: int, mtime_ns: int) -> FcdColumns:
 def _from_table(path: Path) -> FcdColumns:
     """A CSV or Parquet FCD (sumo/fcd_csv.py: the same record batches) as per-vehicle columns."""
     # lazy: loads pyarrow
-    from sumo_attacks.sumo.fcd_csv import GAP, ID, LANE, LEADER, POS, SPEED, TIME, TYPE, _batches, _floats, _gap, _indices
+    from sumo_attacks.sumo.fcd_csv import GAP, ID, LANE, LEADER, POS, SPEED, TIME, TYPE, _batches, _floats, _gap, _indices, vehicle_rows
     from sumo_attacks.sumo.fcd_csv import BLOCK_SIZE
 
     names: dict[str, dict[str, int]] = {"id": {}, "type": {}, "lane": {}}
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "speed", "gap", "pos", "id", "type", "lane")}
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "speed", "gap", "pos", "id", "type", "lane", "vehicle")}
 
     def codes(kind: str, column) -> np.ndarray:
         table = names[kind]
@@ -69,6 +69,7 @@ def _from_table(path: Path) -> FcdColumns:
         have = batch.schema.names
         n = batch.num_rows
         parts["t"].append(_floats(batch, TIME))
+        parts["vehicle"].append(vehicle_rows(batch))
         parts["speed"].append(_floats(batch, SPEED))
         if GAP in have and LEADER in have:
             gap, has = _gap(batch)
@@ -83,7 +84,7 @@ def _from_table(path: Path) -> FcdColumns:
         return FcdColumns((), {}, {}, {}, {}, {}, {}, {})
     t, speed, gap, pos, ids, types, lanes = (np.concatenate(parts[k]) for k in ("t", "speed", "gap", "pos", "id", "type", "lane"))
     id_names = _names(names["id"])
-    keep = np.array([bool(s) for s in id_names], dtype=bool)[ids]  # a timestep without vehicles has one empty row
+    keep = np.concatenate(parts["vehicle"])  # not a timestep without vehicles (one empty row), a person or container
     row = np.flatnonzero(keep)
     order = row[np.argsort(ids[row], kind="stable")]
     bounds = np.flatnonzero(np.diff(ids[order])) + 1

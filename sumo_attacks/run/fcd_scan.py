@@ -23,7 +23,7 @@ from sumo_attacks.run.metrics import PhaseMetrics
 from sumo_attacks.run.vehicle_energy import VehicleEnergy, vehicle_key as _vehicle_key
 from sumo_attacks.sumo.fcd_csv import (
     ACCELERATION, BLOCK_SIZE, CHUNK_ROWS, ELECTRICITY, FUEL, GAP, ID, LEADER, MIN_SPEED_FOR_THW_MPS, SPEED, TIME, TYPE, _batches,
-    _floats, _gap, _indices,
+    _floats, _gap, _indices, vehicle_rows,
 )
 
 class _Moments:
@@ -145,10 +145,8 @@ class FcdScan:
             out["fuel"] = np.nan_to_num(_floats(batch, FUEL)) if FUEL in names else np.zeros(n)
         if self._accel_times is not None and ACCELERATION in batch.schema.names:
             out["accel"] = _floats(batch, ACCELERATION)  # add() notes that the accelerations were read
-        ids = batch.column(ID)
-        empty = np.array([name == "" for name in ids.dictionary.to_pylist()], dtype=bool)
-        if empty.any():  # a timestep without any vehicle is one row with an empty id (SUMO's CSV)
-            keep = ~empty[_indices(ids)]
+        keep = vehicle_rows(batch)  # not a timestep without vehicles, nor a person or container
+        if not keep.all():
             out = {k: v[keep] for k, v in out.items()}
         return out
 

@@ -92,8 +92,15 @@ def iter_fcd(path: Path) -> Iterator[FcdSample]:
         )
 
 
+#: what the metrics read of every vehicle sample besides its speed (SUMO writes both with
+#: --fcd-output.max-leader-distance; the CSV reader asks for the same columns)
+LEADER_ATTRIBUTES = ("leaderID", "leaderGap")
+
+
 def iter_speed_gap(path: Path) -> Iterator[tuple[float, str, float, float | None]]:
-    """(time_s, vehicle_id, speed_mps, gap_m) of every sample: what the metrics need, as plain tuples."""
+    """(time_s, vehicle_id, speed_mps, gap_m) of every sample: what the metrics need, as plain tuples.
+    A vehicle sample without the leader attributes is refused (ConfigError naming the file and the
+    attribute), as the CSV reader refuses a file without their columns: no SSD or THW of NaN."""
     for time_s, element in _vehicles_with_time(path):
         get = element.get
         speed = get("speed")
@@ -101,7 +108,18 @@ def iter_speed_gap(path: Path) -> Iterator[tuple[float, str, float, float | None
             speed_mps = float(speed)
         except (TypeError, ValueError):
             speed_mps = _float(speed, path, "vehicle.speed")
+        gap = get("leaderGap")
+        if gap is None or get("leaderID") is None:
+            _refuse_leaderless(path, element, time_s)
         yield time_s, get("id", ""), speed_mps, _gap_m(get)
+
+
+def _refuse_leaderless(path: Path, element, time_s: float) -> None:
+    missing = next(name for name in LEADER_ATTRIBUTES if element.get(name) is None)
+    raise ConfigError(str(path), f"vehicle.{missing}",
+                      f"vehicle {element.get('id', '')!r} at t={time_s:g} s has no {missing} (the metrics need "
+                      f"{' and '.join(LEADER_ATTRIBUTES)}: SUMO's --fcd-output.max-leader-distance, and both in "
+                      "--fcd-output.attributes when it is given)")
 
 
 @dataclass(frozen=True, slots=True)

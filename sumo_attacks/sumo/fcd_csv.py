@@ -45,21 +45,46 @@ class FcdSample:
 
 
 def _header(path: Path) -> list[str]:
-    if str(path).endswith(".gz"):
-        import gzip
+    try:
+        if str(path).endswith(".gz"):
+            import gzip
 
-        with gzip.open(path, "rt", encoding="utf-8") as f:
+            with gzip.open(path, "rt", encoding="utf-8") as f:
+                return f.readline().rstrip("\r\n").split(";")
+        with Path(path).open("r", encoding="utf-8") as f:
             return f.readline().rstrip("\r\n").split(";")
-    with Path(path).open("r", encoding="utf-8") as f:
-        return f.readline().rstrip("\r\n").split(";")
+    except (OSError, EOFError, UnicodeDecodeError) as exc:  # not gzip, truncated, not text
+        raise ConfigError(str(path), "", f"not a readable FCD CSV ({exc})") from None
+
+
+def _ends_with_line_break(path: Path) -> bool:
+    with path.open("rb") as f:
+        f.seek(0, 2)
+        if f.tell() == 0:
+            return True  # an empty file: refused for its missing columns
+        f.seek(-1, 2)
+        return f.read(1) == b"\n"
+
+
+def _without_vehicles(header: list[str]) -> bool:
+    """SUMO's CSV FCD of a run in which no vehicle was ever written: the time column alone (its XML
+    holds empty <timestep/> elements), read as a file without samples, as the XML is."""
+    return header == [TIME]
 
 
 def open_batches(path: Path, columns: Sequence[str], *, block_size: int = BLOCK_SIZE, optional: Sequence[str] = ()):
-    """A pyarrow CSV stream reader of `columns` (ids as dictionaries) and those `optional` ones present."""
+    """A pyarrow CSV stream reader of `columns` (ids as dictionaries) and those `optional` ones present;
+    None for SUMO's CSV of a run without any vehicle (its time column alone)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "", "FCD file not found")
     header = _header(path)
+    if _without_vehicles(header):
+        return None
+    if not path.name.endswith(".gz") and not _ends_with_line_break(path):
+        # SUMO ends every row with a line break: a file cut while SUMO wrote it (a crash, a full
+        # disk) would otherwise give its last row's cut number (a .gz cut anywhere is refused by gzip)
+        raise ConfigError(str(path), "", "FCD CSV does not end with a line break: truncated")
     missing = [c for c in columns if c not in header]
     if missing:
         raise ConfigError(str(path), missing[0], f"FCD CSV lacks this column (has {', '.join(header)})")
@@ -74,7 +99,7 @@ def open_batches(path: Path, columns: Sequence[str], *, block_size: int = BLOCK_
             convert_options=pacsv.ConvertOptions(include_columns=wanted, column_types={c: types[c] for c in wanted if c in types},
                                                  strings_can_be_null=False, quoted_strings_can_be_null=False),
         )
-    except pa.ArrowInvalid as exc:
+    except (pa.ArrowInvalid, OSError) as exc:
         raise ConfigError(str(path), "", f"not a readable FCD CSV ({exc})") from None
 
 
@@ -99,12 +124,14 @@ def _raw_batches(path: Path, columns: Sequence[str], block_size: int, optional: 
         yield from parquet_batches(path, columns, optional, _STRINGS)
         return
     reader = open_batches(path, columns, block_size=block_size, optional=optional)
+    if reader is None:
+        return  # no vehicle in the whole file
     while True:
         try:
             yield reader.read_next_batch()
         except StopIteration:
             return
-        except pa.ArrowInvalid as exc:
+        except (pa.ArrowInvalid, OSError) as exc:  # OSError: a truncated or corrupt .gz
             raise ConfigError(str(path), "", f"malformed FCD CSV ({exc})") from None
 
 
@@ -136,6 +163,20 @@ def _gap(batch: pa.RecordBatch) -> tuple[np.ndarray, np.ndarray]:
     return gap, np.isfinite(gap) & ~((gap < 0) & no_leader)
 
 
+def vehicle_rows(batch: pa.RecordBatch) -> np.ndarray:
+    """Which rows are vehicle samples. SUMO's CSV (and Parquet) FCD writes a timestep without any
+    vehicle as one row with an empty id, and its persons and containers as rows of the same
+    `vehicle_*` columns (in XML they are <person> and <container> elements): those carry no leader
+    attributes, where every vehicle's row has a leaderGap (-1 without a leader) once the leader
+    attributes are written at all."""
+    ids = batch.column(ID)
+    named = np.array([name != "" for name in ids.dictionary.to_pylist()], dtype=bool)
+    keep = named[_indices(ids)] if named.size else np.zeros(batch.num_rows, dtype=bool)
+    if GAP in batch.schema.names:
+        keep &= ~np.isnan(_floats(batch, GAP))
+    return keep
+
+
 def iter_samples(path: Path, *, block_size: int = BLOCK_SIZE):
     """Every row of an FCD CSV as sumo_attacks.sumo.fcd.FcdSample, in file order (for figures and tools)."""
     for batch in _batches(path, [TIME, ID, SPEED], block_size, optional=(TYPE, LEADER, GAP, POS, LANE)):
@@ -151,8 +192,9 @@ def iter_samples(path: Path, *, block_size: int = BLOCK_SIZE):
             gaps = [g if h else None for g, h in zip(gap.tolist(), has.tolist())]
         else:
             gaps = [None] * n
+        vehicle = vehicle_rows(batch).tolist()
         for k in range(n):
-            if not ids[k]:
-                continue  # a timestep without any vehicle (SUMO writes one row with an empty id)
+            if not vehicle[k]:
+                continue  # a timestep without any vehicle, or a person or container (vehicle_rows)
             p = pos[k]
             yield FcdSample(t[k], ids[k], types[k], speed[k], gaps[k], None if p is None or p != p else p, lanes[k])

@@ -6,6 +6,8 @@ at all (where entity tricks live) is refused: SUMO's own files never need one.
 
 from __future__ import annotations
 
+import gzip
+import zlib
 from pathlib import Path
 from typing import Iterator
 
@@ -23,8 +25,26 @@ def iter_elements(path: Path, tags: tuple[str, ...]) -> Iterator[etree._Element]
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "", "file not found")
+    if _is_gzip(path):
+        # lxml 6 (libxml2 2.14) no longer inflates a file it iterparses by name: SUMO's own
+        # `.xml.gz` outputs (FCD, collisions) and gzipped inputs are inflated here, streamed
+        with gzip.open(path, "rb") as source:
+            try:
+                yield from _iter_elements(source, path, tags)
+            except (OSError, EOFError, zlib.error) as exc:
+                raise ConfigError(str(path), "", f"not a readable gzip file ({exc})") from None
+        return
+    yield from _iter_elements(str(path), path, tags)
+
+
+def _is_gzip(path: Path) -> bool:
+    with path.open("rb") as f:
+        return f.read(2) == b"\x1f\x8b"
+
+
+def _iter_elements(source, path: Path, tags: tuple[str, ...]) -> Iterator[etree._Element]:
     try:
-        context = etree.iterparse(str(path), events=("start", "end"), tag=tags, **_parser_kwargs())
+        context = etree.iterparse(source, events=("start", "end"), tag=tags, **_parser_kwargs())
         checked = False
         for event, element in context:
             if not checked:
