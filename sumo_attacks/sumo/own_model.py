@@ -14,6 +14,7 @@ import random
 
 from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
+from sumo_attacks.sumo.person_rules import PersonRules
 from sumo_attacks.sumo.stop_rules import StopRules
 
 FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
@@ -51,6 +52,7 @@ class OwnModel:
         self._to_junction: dict[str, str] = {}  # edge id -> the junction it ends at (static)
         self._after_internal_m: dict[str, float] = {}  # internal lane id -> its end to the next normal lane's end (static)
         self.stops = StopRules(session, self._decel)  # the next stop's rule (sumo/stop_rules.py)
+        self.persons = PersonRules(session, self._lane_length)  # persons on the way (sumo/person_rules.py)
         #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
         self.gate = True
 
@@ -209,7 +211,7 @@ class OwnModel:
     def junction_limit(self, vehicle_id: str, speed_mps: float, dt_s: float,
                        commanded_mps: float | None = None) -> tuple[float | None, bool]:
         """(the highest speed SUMO's junction rules allow this vehicle next, or None when none binds;
-        whether a junction foe is listed ahead). Red (and yellow, where stopping is comfortable)
+        whether a junction foe is listed ahead, or a person is on the way: sumo/person_rules.py). Red (and yellow, where stopping is comfortable)
         lights, the end of a lane that does not continue and the vehicle's next stop give a stop
         speed, as SUMO computes it.
 
@@ -235,13 +237,14 @@ class OwnModel:
         stop = self.stops.next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed)
         if stop is not None:
             limit = stop if limit is None else min(limit, stop)
+        walker = self.persons.person_on_path(vehicle_id, speed_mps, self._decel(vehicle_id), dt_s, lane, pos_m, links)
         if gated and to_end_m > JUNCTION_FOE_DISTANCE_M:  # no junction within the foe distance
             self._yielding.discard(vehicle_id)  # as _minor_link_ahead on a non-internal lane
-            return limit, False
+            return limit, walker
         foe_distance_m = self._foe_distance_m(vehicle_id, lane, to_end_m)
         foe = (foe_distance_m > 0 and bool(v.getJunctionFoes(vehicle_id, foe_distance_m))) or self._minor_link_ahead(
             vehicle_id, lane, to_end_m, links)
-        return limit, foe
+        return limit, foe or walker
 
     def track_approach(self, vehicle_id: str) -> None:
         """Keep the one piece of junction state of a vehicle that SUMO drove in this step (a truthful
