@@ -26,6 +26,7 @@ GENERIC_FREE_ROAD_MODELS = frozenset({"ACC"})
 STATELESS_MODELS = frozenset({"Krauss", "KraussOrig1", "KraussPS", "IDM"})
 DEFAULT_MODEL = "Krauss"  # SUMO's carFollowModel when a vType names none
 UNREGULATED_MARGIN_M = 0.1  # [m] getJunctionFoes stops this far short of an unregulated junction
+PREDICTABLE_TLS_TYPES = frozenset({0})  # SUMO's TrafficLightType of programs whose switches getNextSwitch tells: static
 GATE_PROBE_MARGIN_M = 0.01  # [m] taken off the gate's probe gap: a shorter gap never allows a higher stop speed
 
 
@@ -334,7 +335,10 @@ class OwnModel:
         phases = self._tls_phases.get(key)
         if phases is None:
             logic = next((p for p in tl.getAllProgramLogics(tls_id) if p.programID == program), None)
-            phases = self._tls_phases[key] = tuple(logic.phases) if logic is not None else ()
+            # only a fixed-time program's next phase is known: a rail crossing's changes when a train comes
+            # (its open phase ends "now" in every step), an actuated one's green may be extended
+            known = logic is not None and logic.type in PREDICTABLE_TLS_TYPES
+            phases = self._tls_phases[key] = tuple(logic.phases) if known else ()
         if not phases:
             return state
         phase = phases[tl.getPhase(tls_id) % len(phases)]
