@@ -166,6 +166,43 @@ def test_well_formed_fcd_without_doctype_still_reads(tmp_path):
     assert [(c.collider, c.victim) for c in fcd.read_collisions(path)] == [("1", "b")]
 
 
+def test_gzipped_fcd_reads_as_the_plain_one(tmp_path):
+    """SUMO writes fcd.xml.gz (`--fcd-format xml --fcd gzip`, the platoon's `--fcd gzip`); lxml
+    does not decompress it itself here, so the readers failed on SUMO's own file."""
+    import gzip
+
+    plain = tmp_path / "fcd.xml"
+    plain.write_text('<?xml version="1.0"?>\n' + FCD_BODY.replace("{ref}", "1"), encoding="utf-8")
+    packed = tmp_path / "fcd.xml.gz"
+    packed.write_bytes(gzip.compress(plain.read_bytes()))
+    assert list(fcd.iter_fcd(packed)) == list(fcd.iter_fcd(plain))
+    assert fcd.read_collisions(packed) == fcd.read_collisions(plain)
+    phases = [Phase("all", 0.0, 10.0)]
+    assert metrics.metrics_from_fcd(packed, phases) == metrics.metrics_from_fcd(plain, phases)
+    broken = tmp_path / "broken.xml.gz"
+    broken.write_bytes(packed.read_bytes()[:40])
+    with pytest.raises(ConfigError, match="broken.xml.gz"):
+        list(fcd.iter_fcd(broken))
+
+
+@pytest.mark.parametrize("reader", sorted(READERS))
+@pytest.mark.parametrize("name", HOSTILE_NAMES)
+def test_readers_refuse_hostile_xml_gzipped(hostile, reader, name, tmp_path):
+    import gzip
+
+    path = tmp_path / (hostile[name].name + ".gz")
+    path.write_bytes(gzip.compress(hostile[name].read_bytes()))
+    _Recorder.hits.clear()
+    started = time.perf_counter()
+    with pytest.raises(ConfigError) as info:
+        READERS[reader](path)
+    assert time.perf_counter() - started < MAX_SECONDS
+    message = str(info.value)
+    assert "\n" not in message and message.startswith(str(path))
+    _assert_no_leak(message)
+    assert _Recorder.hits == []
+
+
 # --------------------------------------------------------------------------- tools and the CLI
 
 

@@ -13,6 +13,7 @@ Written as `severity.csv` (one row) and a `severity` entry of run.json's `contro
 
 from __future__ import annotations
 
+import gzip
 import math
 import re
 from dataclasses import dataclass, field
@@ -131,7 +132,10 @@ def peak_decel_from_fcd(path: Path, since_s: float | None) -> float:
         return peak if peak is not None else _peak_decel_from_csv(Path(path), since)
     peak = 0.0
     on = since == -math.inf
-    with open(path, encoding="utf-8", errors="replace") as f:
+    with open(path, "rb") as f:
+        packed = f.read(2) == b"\x1f\x8b"  # SUMO's fcd.xml.gz (--fcd gzip of an XML FCD)
+    with (gzip.open(path, "rt", encoding="utf-8", errors="replace") if packed
+          else open(path, encoding="utf-8", errors="replace")) as f:
         if not on:
             for line in f:
                 m = _TIME.search(line)

@@ -6,6 +6,8 @@ at all (where entity tricks live) is refused: SUMO's own files never need one.
 
 from __future__ import annotations
 
+import gzip
+import zlib
 from pathlib import Path
 from typing import Iterator
 
@@ -18,13 +20,25 @@ def _parser_kwargs() -> dict:
     return dict(resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False, huge_tree=False)
 
 
+GZIP_MAGIC = b"\x1f\x8b"
+
+
+def _source(path: Path):
+    """What lxml reads: the path, or for a gzipped file (recognised by content, as SUMO does: its
+    fcd.xml.gz) a stream of the decompressed bytes, which libxml2 does not decompress itself here."""
+    with open(path, "rb") as f:
+        packed = f.read(2) == GZIP_MAGIC
+    return gzip.open(path, "rb") if packed else str(path)
+
+
 def iter_elements(path: Path, tags: tuple[str, ...]) -> Iterator[etree._Element]:
     """Stream the elements named `tags` (their attributes complete), clearing memory as it goes."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "", "file not found")
+    source = _source(path)
     try:
-        context = etree.iterparse(str(path), events=("start", "end"), tag=tags, **_parser_kwargs())
+        context = etree.iterparse(source, events=("start", "end"), tag=tags, **_parser_kwargs())
         checked = False
         for event, element in context:
             if not checked:
@@ -42,18 +56,29 @@ def iter_elements(path: Path, tags: tuple[str, ...]) -> Iterator[etree._Element]
             parse(path)
     except etree.XMLSyntaxError as exc:
         raise ConfigError(str(path), "", f"not well-formed XML ({exc})") from None
+    except (OSError, EOFError, zlib.error) as exc:  # a broken .gz
+        raise ConfigError(str(path), "", f"not a readable gzip file ({exc})") from None
+    finally:
+        if not isinstance(source, str):
+            source.close()
 
 
 def parse(path: Path) -> etree._ElementTree:
-    """Parse a whole (small) XML file safely."""
+    """Parse a whole (small) XML file safely (gzipped too)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "", "file not found")
     parser = etree.XMLParser(**_parser_kwargs())
+    source = _source(path)
     try:
-        tree = etree.parse(str(path), parser)
+        tree = etree.parse(source, parser)
     except etree.XMLSyntaxError as exc:
         raise ConfigError(str(path), "", f"not well-formed XML ({exc})") from None
+    except (OSError, EOFError, zlib.error) as exc:  # a broken .gz
+        raise ConfigError(str(path), "", f"not a readable gzip file ({exc})") from None
+    finally:
+        if not isinstance(source, str):
+            source.close()
     _refuse_doctype(tree, path)
     return tree
 
