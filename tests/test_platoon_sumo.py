@@ -50,3 +50,16 @@ def test_bad_platoon_field_is_named():
         from_settings(dict(SMALL, **{"platoon.headway_s": -1.0}))
     with pytest.raises(ConfigError, match="attack.targets"):
         from_settings(dict(SMALL, **{"attack.targets": [9]}))
+
+
+def test_fcd_gzip_keeps_the_platoon_fcd_gzipped_with_the_same_outputs(tmp_path):
+    # `--fcd gzip` promises a gzipped FCD written by SUMO; the platoon used to keep plain fcd.xml
+    attack = dict(SMALL, attack="dpda", delay_s=3.0, **{"platoon.fallback": True})
+    run_settings(attack, tmp_path / "plain")
+    run_settings(dict(attack, fcd="gzip"), tmp_path / "gz")
+    names = sorted(p.name for p in (tmp_path / "gz").iterdir())
+    assert "fcd.xml.gz" in names and "fcd.xml" not in names
+    with open(tmp_path / "gz" / "fcd.xml.gz", "rb") as f:
+        assert f.read(2) == b"\x1f\x8b"
+    for name in ("metrics.csv", "platoon.csv", "severity.csv", "fallback.csv", "collisions.csv"):
+        assert (tmp_path / "gz" / name).read_bytes() == (tmp_path / "plain" / name).read_bytes(), name

@@ -271,6 +271,11 @@ class PlatoonSource:
     def check(self) -> None:
         pass  # validated whole when it was made
 
+    def _fcd_name(self) -> str:
+        # the platoon writes its FCD as XML whatever --fcd-format says (platoon_rows reads positions
+        # from it); --fcd gzip has SUMO write it gzipped (lxml reads it as it is), --fcd drop keeps none
+        return "fcd.xml.gz" if self.config.fcd == "gzip" else "fcd.xml"
+
     def prepare(self, work: Path):
         from sumo_attacks.run.source_base import COLLISION_OPTIONS, Prepared, fcd_options  # lazy: loads lxml
 
@@ -287,7 +292,8 @@ class PlatoonSource:
             "--no-step-log", "true", "--duration-log.disable", "true",
             "--precision", "4",  # FCD speeds to 0.1 mm/s: the peak deceleration is read from speed differences
         ]
-        args += fcd_options(work / "fcd.xml", sim.lookahead_m)
+        fcd = work / self._fcd_name()
+        args += fcd_options(fcd, sim.lookahead_m)
         cacc = CaccControl(sc.cacc, desired_speed_mps=p["lane_speed_mps"], fallback=p["fallback"],
                            fallback_time_gap_s=p["fallback_time_gap_s"], fallback_ramp_s=p["fallback_ramp_s"],
                            clear_s=p["clear_s"],
@@ -299,7 +305,7 @@ class PlatoonSource:
         # severity as for the ring (run/severity.py, onset at the window's start); a falsified
         # leader acceleration that the law feeds forward is a deviation too
         onset = sc.attack.window_s[0] if sc.attack.name != "none" else None
-        outcome: list = [SeverityObserver(fcd_file=work / "fcd.xml", collisions_file=work / "collisions.xml",
+        outcome: list = [SeverityObserver(fcd_file=fcd, collisions_file=work / "collisions.xml",
                                           onset_s=onset, deviated_by=cacc.accel_deviated)]
         self.fallback_cost = None
         if p["fallback"]:
@@ -318,13 +324,13 @@ class PlatoonSource:
 
         collisions_file = work / "collisions.xml"
         collisions = read_collisions(collisions_file) if collisions_file.is_file() else []
-        self.leader.rows = platoon_rows(work / "fcd.xml", self.scenario, collisions)
-        metrics = metrics_from_fcd(work / "fcd.xml", self.scenario.phases, first_collision_s=first)
+        fcd = work / self._fcd_name()
+        self.leader.rows = platoon_rows(fcd, self.scenario, collisions)
+        metrics = metrics_from_fcd(fcd, self.scenario.phases, first_collision_s=first)
         if getattr(self, "fallback_cost", None) is not None:
             switches = {vid: f.switches for vid, f in self.cacc._state.items()}
-            self.fallback_cost.measure(work / "fcd.xml", switches, step_length_s)
-        # the platoon writes its FCD as XML (platoon_rows reads positions from it); --fcd drop keeps none
-        kept = "fcd.xml" if self.config.fcd != "drop" and (work / "fcd.xml").is_file() else None
+            self.fallback_cost.measure(fcd, switches, step_length_s)
+        kept = fcd.name if self.config.fcd != "drop" and fcd.is_file() else None
         return Measured(metrics, [], tuple(self.scenario.attack.targets), fcd_file=kept)
 
     def describe(self, engine, prepared, step_length_s: float, last_time_s: float) -> dict:
