@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """A space-time diagram of any SUMO FCD file: position along a path of edges against time, colour = speed.
 
-    python tools/spacetime.py out/run/fcd.xml --out st.png
+    python tools/spacetime.py out/run/fcd.csv --out st.png
     python tools/spacetime.py fcd.xml --edges E1,E2,E3 --collisions collisions.xml --out st.png
     python tools/spacetime.py fcd.xml --route veh42 --window 60:90 --out st.png
 
@@ -45,7 +45,7 @@ def _window(text: str | None) -> tuple[float, float] | None:
 
 def get_options(args: list[str] | None = None) -> argparse.Namespace:
     parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
-    parser.add_argument("fcd", type=Path, metavar="FCD", help="a SUMO FCD XML file")
+    parser.add_argument("fcd", type=Path, metavar="FCD", help="a SUMO FCD file: XML, CSV or Parquet (fcd.xml[.gz], fcd.csv[.gz], fcd.parquet)")
     parser.add_argument("--out", type=Path, required=True, metavar="PNG", help="the figure to write")
     path = parser.add_mutually_exclusive_group()
     path.add_argument("--edges", metavar="EDGE[,EDGE...]", help="the path, edges in driving order")

@@ -26,7 +26,7 @@ def add_fcd_options(parser, default_mode: str = "keep") -> None:
                         help=f"what the run folder keeps of the FCD: keep it, keep it gzipped (SUMO writes .gz), or drop it "
                              f"after the metrics are read (default {default_mode})")
     parser.add_argument("--fcd-format", choices=("csv", "xml"), default=None,
-                        help="FCD as SUMO's CSV (fcd.csv, read fast; default) or XML (fcd.xml)")
+                        help="FCD as SUMO's CSV (fcd.csv, read fast; default) or XML (fcd.xml); a platoon scenario always writes fcd.xml")
 
 
 def fcd_settings(args, default_mode: str | None = None) -> dict:

@@ -244,7 +244,7 @@ def render_markdown(results: Results, tables: dict[str, list[dict]], figures: Se
              f"Paper: {context.CITATION}", ""]
     parts += _summary_line(results, cs, changes, tables, wall_time_s)
     parts += [RULES, "",
-              "The runs are in `runs/<id>/` (metrics.csv, collisions.csv, run.json; fcd.csv.gz for the runs a figure draws); every table is also a CSV beside this file.", ""]
+              "The runs are in `runs/<id>/` (metrics.csv, collisions.csv, run.json, ...; with `--fcd auto`, the default, SUMO's fcd.parquet only for the runs a figure draws); every table is also a CSV beside this file.", ""]
     parts += ["## Software", "", context.render_versions(out_dir) if out_dir else "n/a¹", ""]
     parts += ["## Scenarios", "", "From the bundled scenario files (`scenarios/paper-*.toml`), as the paper's scenario table gives them.", "",
               context.render_scenarios(), ""]
