@@ -20,29 +20,23 @@ def _parser_kwargs() -> dict:
     return dict(resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False, huge_tree=False)
 
 
+GZIP_MAGIC = b"\x1f\x8b"
+
+
+def _source(path: Path):
+    """What lxml reads: the path, or for a gzipped file (recognised by content, as SUMO does: its
+    fcd.xml.gz) a stream of the decompressed bytes, which libxml2 does not decompress itself here."""
+    with open(path, "rb") as f:
+        packed = f.read(2) == GZIP_MAGIC
+    return gzip.open(path, "rb") if packed else str(path)
+
+
 def iter_elements(path: Path, tags: tuple[str, ...]) -> Iterator[etree._Element]:
     """Stream the elements named `tags` (their attributes complete), clearing memory as it goes."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "", "file not found")
-    if _is_gzip(path):
-        # lxml 6 (libxml2 2.14) no longer inflates a file it iterparses by name: SUMO's own
-        # `.xml.gz` outputs (FCD, collisions) and gzipped inputs are inflated here, streamed
-        with gzip.open(path, "rb") as source:
-            try:
-                yield from _iter_elements(source, path, tags)
-            except (OSError, EOFError, zlib.error) as exc:
-                raise ConfigError(str(path), "", f"not a readable gzip file ({exc})") from None
-        return
-    yield from _iter_elements(str(path), path, tags)
-
-
-def _is_gzip(path: Path) -> bool:
-    with path.open("rb") as f:
-        return f.read(2) == b"\x1f\x8b"
-
-
-def _iter_elements(source, path: Path, tags: tuple[str, ...]) -> Iterator[etree._Element]:
+    source = _source(path)
     try:
         context = etree.iterparse(source, events=("start", "end"), tag=tags, **_parser_kwargs())
         checked = False
@@ -62,18 +56,29 @@ def _iter_elements(source, path: Path, tags: tuple[str, ...]) -> Iterator[etree.
             parse(path)
     except etree.XMLSyntaxError as exc:
         raise ConfigError(str(path), "", f"not well-formed XML ({exc})") from None
+    except (OSError, EOFError, zlib.error) as exc:  # a broken .gz
+        raise ConfigError(str(path), "", f"not a readable gzip file ({exc})") from None
+    finally:
+        if not isinstance(source, str):
+            source.close()
 
 
 def parse(path: Path) -> etree._ElementTree:
-    """Parse a whole (small) XML file safely."""
+    """Parse a whole (small) XML file safely (gzipped too)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "", "file not found")
     parser = etree.XMLParser(**_parser_kwargs())
+    source = _source(path)
     try:
-        tree = etree.parse(str(path), parser)
+        tree = etree.parse(source, parser)
     except etree.XMLSyntaxError as exc:
         raise ConfigError(str(path), "", f"not well-formed XML ({exc})") from None
+    except (OSError, EOFError, zlib.error) as exc:  # a broken .gz
+        raise ConfigError(str(path), "", f"not a readable gzip file ({exc})") from None
+    finally:
+        if not isinstance(source, str):
+            source.close()
     _refuse_doctype(tree, path)
     return tree
 
