@@ -14,6 +14,7 @@ import traceback
 
 from sumo_attacks import __version__
 from sumo_attacks.core.errors import ConfigError, SumoAttacksError, os_error_text
+from sumo_attacks.core.interrupts import sigterm_as_interrupt
 
 PROG = "sumo-attacks"
 
@@ -42,7 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    with _messages_to_stderr(debug):
+    # `kill PID` stops any command as Ctrl-C does: its work folders removed, its children stopped, exit 130
+    with _messages_to_stderr(debug), sigterm_as_interrupt():
         return _main(argv, debug)
 
 

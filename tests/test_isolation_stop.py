@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import signal
 import threading
 import time
 
@@ -15,6 +16,7 @@ LOGGER = "sumo_attacks.test.cleanup"
 
 
 def _cleans_up_chattily(send, levels: dict, lines: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # already interrupted: stop_child's SIGINT is not news
     log_to_parent(send, threading.Lock(), levels)
     for k in range(lines):  # 2000 records of 1 kB: far more than a pipe holds
         logging.getLogger(LOGGER).warning("cleaning %d %s", k, "x" * 1000)
@@ -22,6 +24,7 @@ def _cleans_up_chattily(send, levels: dict, lines: int) -> None:
 
 
 def _hangs(send) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # hung inside SUMO: a signal reaches no Python code
     time.sleep(60)
 
 

@@ -19,6 +19,8 @@ import gc
 import logging
 import multiprocessing
 import os
+import signal
+import sys
 import threading
 import time
 from collections import deque
@@ -90,6 +92,7 @@ def _exit_with_parent(parent_pid: int) -> None:
 def _worker_main(conn, run_fn: RunFn, parent_pid: int, levels: dict) -> None:
     """A worker process: receive a task, run it, send ("ok", result) or ("error", text), after the
     ("log", record) messages of the run; None stops."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the terminal's Ctrl-C reaches the whole group: the parent's to handle
     _exit_with_parent(parent_pid)
     lock = threading.Lock()  # one message at a time on the pipe, from any thread
     log_to_parent(conn, lock, levels)
@@ -105,8 +108,11 @@ def _worker_main(conn, run_fn: RunFn, parent_pid: int, levels: dict) -> None:
             reply = ("ok", run_fn(task))
         except Exception as exc:  # noqa: BLE001 - the task function itself broke: reported, the worker goes on
             reply = ("error", error_text(exc))
-        with lock:
-            conn.send(reply)
+        try:
+            with lock:
+                conn.send(reply)
+        except OSError:  # the parent is gone (killed): nobody to tell
+            return
 
 
 class _Worker:
@@ -239,15 +245,18 @@ class LocalExecutor:
                         pending.extend(then(result))
                     yield result
         finally:
-            # stopped early (Ctrl-C, SIGTERM, the consumer gone): the runs in flight finish and
-            # publish, within their timeout; a second interrupt kills them
+            # stopped early (Ctrl-C, SIGTERM, the consumer gone): the runs in flight finish and publish, within their timeout
+            if busy and sys.exc_info()[0] is KeyboardInterrupt:
+                log.warning("interrupted: waiting for the %d run(s) in flight to finish (Ctrl-C again to stop them now)", len(busy))
+            stop_now, finished = False, None  # a second interrupt: the runs still in flight are killed, not waited for
             for worker in list(busy.values()):
                 left = worker.deadline - time.monotonic()
-                try:
-                    finished = worker.finish(None if left == float("inf") else max(0.0, left))
-                except KeyboardInterrupt:
-                    finished = None
-                if finished is not None:
+                if not stop_now:
+                    try:
+                        finished = worker.finish(None if left == float("inf") else max(0.0, left))
+                    except KeyboardInterrupt:
+                        stop_now, finished = True, None
+                if finished is not None and not stop_now:
                     worker.stop()
                 else:
                     worker.kill()

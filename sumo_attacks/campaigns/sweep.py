@@ -6,9 +6,7 @@ the outputs (run folders, results.parquet) sumo_attacks/campaigns/results.py.
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +18,7 @@ from sumo_attacks.campaigns import results
 from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S, make_executor
 from sumo_attacks.campaigns.sweep_file import RunSpec, Sweep, load_sweep, parse_sweep  # noqa: F401 - the sweep API in one place
 from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.interrupts import sigterm_as_interrupt
 from sumo_attacks.sumo.versions import check_sumo_versions
 from sumo_attacks.run.outputs import write_text_atomic
 
@@ -106,42 +105,25 @@ def run_sweep(
         counts = {"ok": 0, "failed": 0}
         bar = _progress(len(runs), len(finished), progress)
         last_write = time.monotonic()
-        previous_sigterm = _sigterm_as_interrupt()
-        try:
-            if tasks:
-                with engine:
-                    for row in engine.map_unordered(tasks):
-                        rows[row["run_id"]] = row
-                        counts["ok" if row["status"] == results.STATUS_OK else "failed"] += 1
-                        bar.set_postfix(ok=counts["ok"], failed=counts["failed"], skipped=len(finished), refresh=False)
-                        bar.update(1)
-                        if time.monotonic() - last_write > RESULTS_REFRESH_S:
-                            results.write_results(list(rows.values()), out_dir, meta)
-                            last_write = time.monotonic()
-        finally:
-            _restore_sigterm(previous_sigterm)
-            bar.close()
-            # from the folders on disk: what is published is what counts, even after an interrupt
-            path = results.write_results(results.collect_rows(out_dir, [r.run_id for r in runs]), out_dir, meta)
+        with sigterm_as_interrupt():  # `kill PID` stops a sweep as Ctrl-C does
+            try:
+                if tasks:
+                    with engine:
+                        for row in engine.map_unordered(tasks):
+                            rows[row["run_id"]] = row
+                            counts["ok" if row["status"] == results.STATUS_OK else "failed"] += 1
+                            bar.set_postfix(ok=counts["ok"], failed=counts["failed"], skipped=len(finished), refresh=False)
+                            bar.update(1)
+                            if time.monotonic() - last_write > RESULTS_REFRESH_S:
+                                results.write_results(list(rows.values()), out_dir, meta)
+                                last_write = time.monotonic()
+            finally:
+                bar.close()
+                # from the folders on disk: what is published is what counts, even after an interrupt
+                path = results.write_results(results.collect_rows(out_dir, [r.run_id for r in runs]), out_dir, meta)
     if progress:
         sys.stderr.flush()
     return SweepOutcome(out_dir, len(runs), counts["ok"], counts["failed"], len(finished), path, time.perf_counter() - started)
-
-
-def _sigterm_as_interrupt():
-    """`kill PID` stops a sweep like Ctrl-C: workers shut down, results.parquet written."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    return signal.signal(signal.SIGTERM, interrupt)
-
-
-def _restore_sigterm(previous) -> None:
-    if previous is not None:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _progress(total: int, initial: int, enabled: bool):

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sumo_attacks.core.errors import SimulationError, SumoAttacksError
+from sumo_attacks.core.interrupts import blocked_stop_signals, interrupt_once, unblock_stop_signals
 from sumo_attacks.core.process_logs import log_here, log_to_parent, logging_levels
 
 #: [s] how long an interrupted child may take to clean up before it is killed
@@ -74,10 +75,11 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
                                                   logging_levels()), name="sumo-attacks-run")
     for stream in (sys.stdout, sys.stderr):  # a forked child would write what is still buffered again
         stream.flush()
-    child.start()
-    send.close()
     try:
         try:
+            with blocked_stop_signals():  # the child unblocks them once its own handlers are set
+                child.start()
+            send.close()
             status, value = receive.recv()
             while status == "log":  # a message of the child's, logged here by the same logger
                 log_here(value)
@@ -87,9 +89,10 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
             raise _death(child.exitcode, child.pid, out_dir, ctx.get_start_method()) from None
         # no join: the child is exiting (its teardown overlaps with ours); multiprocessing reaps it
     except KeyboardInterrupt:
-        stop_child(child, receive, STOP_GRACE_S)  # it got the same SIGINT and cleans up its work folder
+        stop_child(child, receive, STOP_GRACE_S)  # told to stop, it cleans up its work folder
         raise
     finally:
+        send.close()
         receive.close()
     if status == "ok":
         return value
@@ -99,17 +102,28 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
 
 
 def stop_child(child, receive, grace_s: float) -> None:
-    """Wait up to grace_s for an interrupted child to clean up and exit, then kill it. What it
-    still sends is read meanwhile and its log messages logged: a child that logs while it cleans up
+    """Tell an interrupted child to stop (SIGINT: `kill -INT PID` or SIGTERM reach only this
+    process; a Ctrl-C the child got from the terminal too it does not count twice, see
+    `interrupt_once`), wait up to grace_s for it to clean up and exit, then kill it. What it still
+    sends is read meanwhile and its log messages logged: a child that logs while it cleans up
     would otherwise block on the full pipe and be killed before it is done. A second Ctrl-C kills
     it at once."""
+    if child.pid is None:  # interrupted before it started
+        return
     end = time.monotonic() + grace_s
     try:
-        while child.is_alive() and (left := end - time.monotonic()) > 0:
-            if receive.poll(min(left, 0.1)):
+        if child.is_alive():
+            os.kill(child.pid, signal.SIGINT)
+    except (ProcessLookupError, KeyboardInterrupt):
+        pass
+    try:
+        while (left := end - time.monotonic()) > 0:
+            if receive.poll(min(left, 0.1)):  # what it sent before it exited is read too, up to its EOF
                 status, value = receive.recv()
                 if status == "log":
                     log_here(value)
+            elif not child.is_alive():
+                break
     except (EOFError, OSError):  # the child closed the pipe: it is exiting
         child.join(max(0.0, end - time.monotonic()))
     except KeyboardInterrupt:
@@ -129,6 +143,8 @@ def _context():
 
 
 def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int, levels: dict) -> None:
+    interrupt_once()  # Ctrl-C from the terminal and the one the parent forwards: one interrupt, one cleanup
+    unblock_stop_signals()  # blocked by the parent while it started this process (fork keeps the mask)
     _die_with_parent(parent_pid)
     lock = threading.Lock()  # one message at a time on the pipe, from any thread
     log_to_parent(send, lock, levels)
@@ -139,7 +155,7 @@ def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int
         reply = ("ok", IsolatedRun(**{f.name: getattr(result, f.name) for f in fields(IsolatedRun)}))
     except KeyboardInterrupt:
         os._exit(130)
-    except SumoAttacksError as exc:
+    except (SumoAttacksError, OSError) as exc:  # bad input, SUMO failing; a full disk, a read-only folder
         reply = ("error", exc)
     except Exception:  # noqa: BLE001 - a bug, not a bad input: its traceback goes to the parent
         reply = ("bug", traceback.format_exc())

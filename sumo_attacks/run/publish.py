@@ -4,7 +4,8 @@ Every output of the new run (run.json last) is first written into a hidden stagi
 staging folder is then swapped with the run folder in one atomic rename (Linux
 `renameat2(RENAME_EXCHANGE)`), and the previous contents, now in the staging folder's place,
 are removed. A kill at any moment leaves the run folder holding either the previous complete
-run or the new complete run (docs/outputs.md). Entries of the run folder that no run writes
+run or the new complete run (docs/outputs.md); a Ctrl-C or SIGTERM while the folders are swapped
+takes effect once the swap and the removal are done, so it leaves nothing beside the run folder. Entries of the run folder that no run writes
 (a user's own files) are carried into the new folder as hard links; outputs of the previous run
 that the new run does not write are not, so a folder never mixes two runs.
 
@@ -26,6 +27,7 @@ import uuid
 from pathlib import Path
 from typing import Sequence
 
+from sumo_attacks.core.interrupts import deferred_interrupts
 from sumo_attacks.run.outputs import collisions_csv, csv_text, json_text, metrics_csv, move_atomic, write_text_atomic
 
 log = logging.getLogger(__name__)
@@ -71,10 +73,11 @@ def publish_staged(stage: Path, out_dir: Path) -> None:
     """Make the finished staging folder (run.json written last) `out_dir` at once, the user's own
     entries carried over and the previous run's outputs gone (the module's docstring)."""
     _carry_user_entries(out_dir, stage)
-    if not _swap_in(stage, out_dir):
-        log.debug("%s: no atomic folder swap here; publishing file by file", out_dir)
-        _publish_file_by_file(stage, out_dir)
-        shutil.rmtree(stage, ignore_errors=True)
+    with deferred_interrupts():  # Ctrl-C or SIGTERM now takes effect once the folder is published whole
+        if not _swap_in(stage, out_dir):
+            log.debug("%s: no atomic folder swap here; publishing file by file", out_dir)
+            _publish_file_by_file(stage, out_dir)
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 def publish_run(out_dir: Path, work: Path, summary: dict, collisions, measured, observers: Sequence, first: float | None) -> None:
@@ -115,7 +118,12 @@ def _swap_in(stage: Path, out_dir: Path) -> bool:
         if exc.errno in (errno.EXDEV, errno.EACCES, errno.EPERM, errno.EBUSY):  # a mount point, a read-only parent
             return False
         raise
-    if not exchange_folders(beside, target):
+    try:
+        swapped = exchange_folders(beside, target)
+    except OSError:  # renameat2 failed: nothing was swapped
+        os.rename(beside, stage)  # back where the run's cleanup removes it; the folder is as it was
+        raise
+    if not swapped:
         os.rename(beside, stage)  # nothing visible has changed: publish file by file from where it was
         return False
     # `beside` now holds the previous contents (and the finished work folder): gone
