@@ -51,11 +51,7 @@ def plot_detection_vs_collision(rows: Sequence[dict], out_path: Path) -> Path | 
     ax.legend(handles=handles, loc="lower right", fontsize=8)
     ax.set_title("Detection time vs time to collision")
     fig.tight_layout()
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_path, dpi=120)
-    plt.close(fig)
-    return out_path
+    return save_png(fig, Path(out_path), dpi=120)  # atomically: a figure cut short is never seen
 
 
 # --------------------------------------------------------------------------- rendering

@@ -11,7 +11,12 @@ def save_png(fig, out_path: Path, dpi: int = 110) -> Path:
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_name(f".{out_path.stem}.part{out_path.suffix}")
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    tmp.replace(out_path)
+    try:
+        fig.savefig(tmp, dpi=dpi)
+        tmp.replace(out_path)
+    except BaseException:  # a full disk, an interrupt: no half-written figure left behind
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
     return out_path

@@ -27,6 +27,7 @@ from sumo_attacks.run.sources import source_for
 from sumo_attacks.sumo.fcd import Collision, read_collisions
 from sumo_attacks.sumo.session import SumoSession
 from sumo_attacks.sumo.versions import check_sumo_versions
+from sumo_attacks.sumo.written import check_written
 
 OUTPUT_FILES = ("fcd.csv", "fcd.csv.gz", "fcd.xml", "fcd.xml.gz", "collisions.csv", "metrics.csv", "run.json", "sumo.log")
 
@@ -80,6 +81,7 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
         finally:
             engine.remove()
             session.close()
+        check_written(work, out_dir)  # SUMO says nothing when a full disk or `ulimit -f` cut its outputs short
         collisions_file = prepared.collisions_file
         collisions = read_collisions(collisions_file) if collisions_file.is_file() else []
         first = collisions[0].time_s if collisions else None
@@ -100,10 +102,12 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
             "run_config": config.to_record(),
         }
         publish_run(out_dir, work, summary, collisions, measured, [*prepared.observers, *observers], first)
-    except BaseException:
+    except BaseException as exc:
         shutil.rmtree(work, ignore_errors=True)
         if made and not any(out_dir.iterdir()):  # a failed run leaves no empty folder it made behind
             out_dir.rmdir()
+        if isinstance(exc, OSError) and not exc.filename:  # a full disk, a file size limit: say where
+            raise OSError(exc.errno, f"{exc.strerror or exc} (writing the run's outputs)", str(out_dir)) from exc
         raise
     shutil.rmtree(work, ignore_errors=True)
     return RunResult(out_dir, measured.metrics, collisions, first, tuple(measured.attacked), wall, summary,
