@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from sumo_attacks.reports.beyond_tables import ATTACK_PHASE, ENERGY_TOLERANCE_PCT, _costlier, build, mitigation_attack_rows
+from sumo_attacks.reports.png import save_png
 from sumo_attacks.run.outputs import csv_text, write_text_atomic
 
 FIGURE_NAME = "detection_vs_collision.png"
