@@ -241,11 +241,12 @@ class OwnModel:
         walker = self.persons.person_on_path(vehicle_id, speed_mps, self._decel(vehicle_id), dt_s, lane, pos_m, links)
         if gated and to_end_m > JUNCTION_FOE_DISTANCE_M:  # no junction within the foe distance
             self._yielding.discard(vehicle_id)  # as _minor_link_ahead on a non-internal lane
-            return limit, walker
+            return limit, walker or self._session.path_leaders.junction_foe(vehicle_id)
         foe_distance_m = self._foe_distance_m(vehicle_id, lane, to_end_m)
         foe = (foe_distance_m > 0 and bool(v.getJunctionFoes(vehicle_id, foe_distance_m))) or self._minor_link_ahead(
             vehicle_id, lane, to_end_m, links)
-        return limit, foe or walker
+        # SUMO's leader a junction foe (sumo/path_leaders.py): SUMO's safe speed yields to it as plain SUMO does
+        return limit, foe or walker or self._session.path_leaders.junction_foe(vehicle_id)
 
     def track_approach(self, vehicle_id: str) -> None:
         """Keep the one piece of junction state of a vehicle that SUMO drove in this step (a truthful

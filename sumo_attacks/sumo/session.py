@@ -17,6 +17,7 @@ from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line
 from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
+from sumo_attacks.sumo.path_leaders import PathLeaders
 from sumo_attacks.sumo.start_messages import held_stderr, start_failure
 from sumo_attacks.sumo.subscriptions import Subscriptions
 from sumo_attacks.sumo.subscriptions import variables as _variables
@@ -24,8 +25,6 @@ from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
 BACKENDS = ("libsumo", "traci")
 DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
-#: car-following models whose free road in SUMO is the generic one (accelerate at accel up to the cap)
-#: rather than their own law at a far leader: SUMO's ACC (measured, docs/porting.md)
 
 
 class SumoSession:
@@ -43,6 +42,7 @@ class SumoSession:
         self._errors: tuple[type[BaseException], ...] = ()
         self.vtype_of = None  # vType id -> its VTypeInfo (sumo/sumocfg.py) or None, when the input files are known
         self.own_model = OwnModel(self)
+        self.path_leaders = PathLeaders(self)  # the leader on a vehicle's own way (sumo/path_leaders.py)
         # SUMO's own model of a vehicle, asked about any input (sumo_attacks/sumo/own_model.py): its
         # methods, bound here once (the controller calls them per vehicle and step)
         own = self.own_model
@@ -344,14 +344,12 @@ class SumoSession:
         return results.get(_variables().allowed_speed) if results else None
 
     def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
-        """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO reports it.
-
-        Read from subscriptions (the vehicle is watched from its first perception on, the chain
-        vehicles while they are in a chain). chain[z] for z < vehicles_ahead carries its true gap;
-        the deepest one, chain[vehicles_ahead], only its speed (its gap is math.inf: no attack
-        reads it, and searching its leader would cost a lookup per step). None when the vehicle
-        is no longer in the simulation.
-        """
+        """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO reports it (a junction foe
+        replaced by the leader on the vehicle's own way: sumo/path_leaders.py). Read from subscriptions
+        (the vehicle is watched from its first perception on, the chain vehicles while they are in a
+        chain). chain[z] for z < vehicles_ahead carries its true gap; the deepest one only its speed (its
+        gap is math.inf: no attack reads it, and searching its leader would cost a lookup per step).
+        None when the vehicle is no longer in the simulation."""
         self.watch(vehicle_id, lookahead_m)
         variables = _variables()
         with_leader, speed_only, speed_key, leader_key = (variables.with_leader, variables.speed_only, variables.speed,
@@ -370,6 +368,8 @@ class SumoSession:
             sizes = static_m.get(current)
             min_gap, length = sizes if sizes is not None else self._static(current)
             found = None if last else results.get(leader_key)
+            if found and found[0] and (ahead := read(found[0], speed_only, lookahead_m)) is not None:
+                found = self.path_leaders.on_path(current, results.get(variables.lane), found, ahead.get(variables.lane), lookahead_m)
             if not found or not found[0]:  # SUMO's (id, gap) has no id: no leader in range; the deepest one's is not searched
                 chain.append(VehicleState(current, results[speed_key], math.inf, length))
                 break

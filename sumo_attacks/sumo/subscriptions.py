@@ -35,8 +35,9 @@ class Variables:
 
     def __init__(self, tc):
         self.watched = frozenset((tc.VAR_SPEED, tc.VAR_ALLOWED_SPEED, tc.VAR_LEADER, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION))
-        self.with_leader = frozenset((tc.VAR_SPEED, tc.VAR_LEADER))
-        self.speed_only = frozenset((tc.VAR_SPEED,))
+        # a chain vehicle's lane tells a junction foe from a leader on the follower's way (sumo/path_leaders.py)
+        self.with_leader = frozenset((tc.VAR_SPEED, tc.VAR_LEADER, tc.VAR_LANE_ID))
+        self.speed_only = frozenset((tc.VAR_SPEED, tc.VAR_LANE_ID))
         self.speed, self.leader = tc.VAR_SPEED, tc.VAR_LEADER
         self.allowed_speed, self.lane, self.lane_position = tc.VAR_ALLOWED_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION
 

@@ -1,0 +1,120 @@
+"""The leader a vehicle follows on its own way through a junction (part of the one door to SUMO,
+sumo/session.py's `perceive`).
+
+TraCI's `getLeader` also answers with a *junction foe*: a vehicle inside the junction ahead on an
+internal lane the vehicle's own way does not take (one crossing its path, or merging into its
+next lane). SUMO's own car-following does not follow such a vehicle: it drives up to the point
+where the two paths cross, and on when the foe will have passed it (MSVehicle::adaptToJunctionLeader,
+applied in its safe speed). Its follow speed for the foe (`getFollowSpeed`) is therefore often far
+lower than what SUMO drives: measured in plain SUMO on 4x4 grids (2 lanes, left turns), SUMO drove
+faster than getFollowSpeed for such a leader in 353 of 4,907 vehicle-steps at all-way stops, 28 of
+2,920 at priority junctions and 29 of 3,120 at traffic lights, and never faster for a leader on
+the vehicle's own lanes. A taken-over vehicle fed the foe as its leader braked for it, up to its
+emergency deceleration where SUMO's did not brake at all (`truth --command-truth` on the all-way
+stop grid: 5 emergency brakings, plain SUMO none).
+
+So the leader chain an attack corrupts is the one on the vehicle's own way: when SUMO's leader is
+a junction foe, the nearest vehicle ahead on the lanes the vehicle will drive (its lane, the
+junction lanes of its next links, the lanes after them) within the look-ahead takes its place, and
+the foe is left to SUMO: the vehicle runs with safe speed on in that step (`junction_foe`, read by
+sumo/own_model.py's junction rules), so it yields to the foe as SUMO's own vehicle does.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class PathLeaders:
+    """The on-path leader questions of one session (composition: the session owns one)."""
+
+    def __init__(self, session):
+        self._session = session
+        self._lane_length: dict[str, float] = {}  # lane id -> its length (static)
+        self._after_internal: dict[str, str] = {}  # internal lane -> the lane after it (static)
+        self._step = None  # the time of the foes below
+        self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
+
+    @property
+    def _api(self):
+        return self._session._api
+
+    def junction_foe(self, vehicle_id: str) -> bool:
+        """Whether SUMO's leader of this vehicle was a junction foe in this step (left to SUMO's safe speed)."""
+        return self._step == self._session.time_s and vehicle_id in self._foes
+
+    def on_path(self, vehicle_id: str, lane: str | None, found: tuple, leader_lane: str | None,
+                lookahead_m: float) -> tuple:
+        """SUMO's (leader id, gap less minGap) for this vehicle, or, when that leader is a junction foe
+        (on an internal lane its own way does not take), the nearest vehicle on its way (("", -1.0) when
+        none is within the look-ahead). `lane`, `leader_lane`: their lanes, when known (else asked)."""
+        if leader_lane is None:
+            leader_lane = self._api.vehicle.getLaneID(found[0])
+        if not leader_lane.startswith(":"):
+            return found
+        if lane is None:
+            lane = self._api.vehicle.getLaneID(vehicle_id)
+        if leader_lane == lane:
+            return found
+        way = self._way(vehicle_id, lane)
+        if leader_lane in way:
+            return found
+        now = self._session.time_s
+        if self._step != now:
+            self._step, self._foes = now, set()
+        self._foes.add(vehicle_id)
+        return self._nearest_on(vehicle_id, lane, way, lookahead_m)
+
+    def _way(self, vehicle_id: str, lane: str) -> list[str]:
+        """The lanes after the vehicle's current one that it will drive, in order: the rest of the junction
+        it is in, then, for each of its next links, the link's junction lanes and the lane it leads to."""
+        way = []
+        here = lane
+        while here.startswith(":"):
+            here = self._after(here)
+            if not here:
+                return way
+            way.append(here)
+        for link in self._api.vehicle.getNextLinks(vehicle_id):
+            internal = link[4]
+            while internal and internal.startswith(":"):
+                way.append(internal)
+                internal = self._after(internal)
+            if link[0] and (not way or way[-1] != link[0]):
+                way.append(link[0])
+        return way
+
+    def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float) -> tuple:
+        """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` (none on
+        its own lane ahead, or SUMO would have named that one), or ("", -1.0)."""
+        v = self._api.vehicle
+        seen = self._length(lane) - v.getLanePosition(vehicle_id)
+        min_gap = self._session._static(vehicle_id)[0]
+        for here in way:
+            if seen - min_gap > lookahead_m:
+                break
+            best, best_gap = "", math.inf
+            for other in self._api.lane.getLastStepVehicleIDs(here):
+                if other == vehicle_id:
+                    continue
+                gap = seen + v.getLanePosition(other) - self._session._static(other)[1]
+                if gap < best_gap:
+                    best, best_gap = other, gap
+            if best and best_gap - min_gap <= lookahead_m:
+                return best, best_gap - min_gap
+            seen += self._length(here)
+        return "", -1.0
+
+    def _length(self, lane: str) -> float:
+        got = self._lane_length.get(lane)
+        if got is None:
+            got = self._lane_length[lane] = self._api.lane.getLength(lane)
+        return got
+
+    def _after(self, internal_lane: str) -> str:
+        """The lane after an internal lane (its one link), '' at a dead end."""
+        got = self._after_internal.get(internal_lane)
+        if got is None:
+            links = self._api.lane.getLinks(internal_lane)
+            got = self._after_internal[internal_lane] = (links[0][4] or links[0][0]) if links else ""
+        return got

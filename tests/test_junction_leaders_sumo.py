@@ -1,0 +1,60 @@
+"""A junction foe is not the leader a taken-over vehicle follows (sumo/path_leaders.py).
+
+TraCI's getLeader also names a vehicle inside the junction ahead on a lane the vehicle's way does
+not take; SUMO's own model drives up to the crossing point instead of following it. Fed that foe
+as its leader, the commanded truth on a 3x3 all-way-stop grid (one lane, left turns) braked up to
+its emergency deceleration where plain SUMO did not brake (35 FCD samples beyond decel, 12
+emergency brakings) and drove the targets 3.7 % faster than plain SUMO (its queues dissolved
+differently). With the leader on the vehicle's own way, and the foe left to SUMO's safe speed,
+it is plain SUMO's to 1e-6 m/s.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from generated_nets import binary, write_sumocfg
+from sumo_attacks.cli import main
+
+pytestmark = pytest.mark.sumo
+
+
+def _run(cfg: Path, out: Path, *attack: str) -> tuple[float, int, int]:
+    """(the targets' during-window V_avg, collisions, FCD samples of a target braking harder than its decel)."""
+    code = main(["run", "--sumocfg", str(cfg), *attack, "--targets", "fraction:0.5", "--window", "0:200", "--seed", "7",
+                 "--out", str(out)])
+    assert code == 0
+    with open(out / "metrics.csv", newline="") as f:
+        v_avg = next(float(r["v_avg_mps"]) for r in csv.DictReader(f) if r["group"] == "targeted" and r["phase"] == "during")
+    with open(out / "collisions.csv", newline="") as f:
+        collisions = len(list(csv.DictReader(f)))
+    targeted = set(json.loads((out / "run.json").read_text())["targeted"])
+    assert len(targeted) > 50
+    with open(out / "fcd.csv", newline="") as f:
+        hard = sum(1 for r in csv.DictReader(f, delimiter=";")
+                   if r["vehicle_id"] in targeted and float(r["vehicle_acceleration"]) < -4.5 - 0.01)  # SUMO's default decel
+    return v_avg, collisions, hard
+
+
+def test_commanded_truth_does_not_follow_junction_foes(tmp_path):
+    subprocess.run([binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "150", "--default.lanenumber", "1",
+                    "--no-left-connections", "false", "--default-junction-type", "allway_stop", "-o", "g.net.xml"],
+                   cwd=tmp_path, check=True, capture_output=True)
+    import sumo
+
+    random_trips = Path(sumo.__file__).parent / "tools" / "randomTrips.py"
+    subprocess.run([sys.executable, str(random_trips), "-n", "g.net.xml", "-b", "0", "-e", "150", "-p", "1.0", "--seed", "42",
+                    "-o", "trips.xml", "--validate"], cwd=tmp_path, check=True, capture_output=True)
+    (tmp_path / "types.add.xml").write_text('<additional><vType id="DEFAULT_VEHTYPE" sigma="0" speedDev="0"/></additional>')
+    cfg = write_sumocfg(tmp_path, "g.net.xml", "trips.xml", 200, additional="types.add.xml")
+    plain = _run(cfg, tmp_path / "plain", "--attack", "none")
+    commanded = _run(cfg, tmp_path / "commanded", "--attack", "truth", "--command-truth")
+    assert plain[1:] == (0, 0)
+    assert commanded[1:] == (0, 0)  # was 35 samples braking beyond decel
+    assert commanded[0] == pytest.approx(plain[0], rel=1e-4)  # was +3.7 %
