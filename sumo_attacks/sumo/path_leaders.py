@@ -15,7 +15,7 @@ stop grid: 5 emergency brakings, plain SUMO none).
 
 So the leader chain an attack corrupts is the one on the vehicle's own way: when SUMO's leader is
 a junction foe, the nearest vehicle ahead on the lanes the vehicle will drive (its lane, the
-junction lanes of its next links, the lanes after them) within the look-ahead takes its place, and
+junction lanes of its route's next links, the lanes after them) within the look-ahead takes its place, and
 the foe is left to SUMO: the vehicle runs with safe speed on in that step (`junction_foe`, read by
 sumo/own_model.py's junction rules), so it yields to the foe as SUMO's own vehicle does.
 """
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 
+WAY_JUNCTIONS = 3  # how many junctions ahead the way is followed
 
 class PathLeaders:
     """The on-path leader questions of one session (composition: the session owns one)."""
@@ -32,6 +33,7 @@ class PathLeaders:
         self._session = session
         self._lane_length: dict[str, float] = {}  # lane id -> its length (static)
         self._after_internal: dict[str, str] = {}  # internal lane -> the lane after it (static)
+        self._lane_links: dict[str, tuple] = {}  # lane id -> its links (only their lanes are read: static)
         self._step = None  # the time of the foes below
         self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
 
@@ -67,22 +69,37 @@ class PathLeaders:
 
     def _way(self, vehicle_id: str, lane: str) -> list[str]:
         """The lanes after the vehicle's current one that it will drive, in order: the rest of the junction
-        it is in, then, for each of its next links, the link's junction lanes and the lane it leads to."""
-        way = []
-        here = lane
-        while here.startswith(":"):
-            here = self._after(here)
-            if not here:
-                return way
-            way.append(here)
-        for link in self._api.vehicle.getNextLinks(vehicle_id):
+        it is in, then, junction by junction along its route (up to WAY_JUNCTIONS), the junction lanes of
+        its lane's link to the next edge and the lane it leads to. Read from the lanes' links, not
+        getNextLinks: that evaluates whether each link is open, which draws from the vehicles' random
+        streams when a vType sets jmIgnoreFoeProb (measured: it changed plain SUMO's trajectories)."""
+        v = self._api.vehicle
+        route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
+        way, here = [], lane
+        if here.startswith(":"):
+            k += 1  # an internal lane lies between route[k] and route[k + 1]
+            while here.startswith(":"):
+                here = self._after(here)
+                if not here:
+                    return way
+                way.append(here)
+        for k in range(k + 1, min(len(route), k + 1 + WAY_JUNCTIONS)):
+            link = next((x for x in self._links(here) if x[0].rpartition("_")[0] == route[k]), None)
+            if link is None:  # its lane does not lead on (a lane change first): the way ends here
+                break
             internal = link[4]
             while internal and internal.startswith(":"):
                 way.append(internal)
                 internal = self._after(internal)
-            if link[0] and (not way or way[-1] != link[0]):
-                way.append(link[0])
+            way.append(link[0])
+            here = link[0]
         return way
+
+    def _links(self, lane: str) -> tuple:
+        got = self._lane_links.get(lane)
+        if got is None:
+            got = self._lane_links[lane] = tuple(self._api.lane.getLinks(lane))
+        return got
 
     def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float) -> tuple:
         """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` (none on
@@ -115,6 +132,6 @@ class PathLeaders:
         """The lane after an internal lane (its one link), '' at a dead end."""
         got = self._after_internal.get(internal_lane)
         if got is None:
-            links = self._api.lane.getLinks(internal_lane)
+            links = self._links(internal_lane)
             got = self._after_internal[internal_lane] = (links[0][4] or links[0][0]) if links else ""
         return got
