@@ -394,6 +394,25 @@ class OwnModel:
             self._after_internal_m[lane] = got
         return got
 
+    def _first_link(self, vehicle_id: str, lane: str):
+        """The first link ahead of a vehicle on a normal lane, as getNextLinks()[0] gives it (None when
+        there is none), read from the lane's links to the next edge of its route. Not getNextLinks: it
+        asks whether each link is open for this vehicle, which draws from SUMO's random streams when
+        its vType sets jmIgnoreFoeProb (measured: `truth` then changed plain SUMO's trajectories, in
+        the steps SUMO drove itself). Where the lane does not lead there (getNextLinks then starts on
+        the lane the vehicle is to change to) or leads there by links that differ in priority or
+        state, getNextLinks is asked after all."""
+        v = self._api.vehicle
+        route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
+        if not 0 <= k < len(route) - 1:
+            return None
+        following = route[k + 1]
+        found = [link for link in self._api.lane.getLinks(lane) if link[0].rsplit("_", 1)[0] == following]
+        if not found or any((link[1], link[5]) != (found[0][1], found[0][5]) for link in found[1:]):
+            links = v.getNextLinks(vehicle_id)
+            return links[0] if links else None
+        return found[0]
+
     def _minor_link_ahead(self, vehicle_id: str, lane: str, to_end_m: float | None, links=None) -> bool:
         """The next link, within JUNCTION_FOE_DISTANCE_M, must yield (a minor link, a permissive 'g'
         green). getJunctionFoes does not list the foes a yielding vehicle waits for (measured).
@@ -403,11 +422,10 @@ class OwnModel:
         self._yielding.discard(vehicle_id)
         if to_end_m > JUNCTION_FOE_DISTANCE_M:
             return False
-        if links is None:
-            links = self._api.vehicle.getNextLinks(vehicle_id)
-        if not links:
+        first = links[0] if links else self._first_link(vehicle_id, lane) if links is None else None
+        if first is None:
             return False
-        has_prio, state = links[0][1], links[0][5]
+        has_prio, state = first[1], first[5]
         if has_prio and state != "g":
             return False
         self._yielding.add(vehicle_id)
