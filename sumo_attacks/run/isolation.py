@@ -12,7 +12,8 @@ The child is forked when this process has not loaded libsumo (the CLI never has:
 about a millisecond, and the child inherits the already imported modules), and started through
 the forkserver otherwise (a process that holds a simulation is never forked). The child dies
 with the process that started it (Linux PR_SET_PDEATHSIG; a forkserver child polls for it), so
-killing the CLI stops its run too.
+killing the CLI stops its run too; the sumo process of a traci run dies with the child in turn
+(sumo_attacks/sumo/connection.py).
 
 The child's log messages (the package's warnings, and what the caller's logging levels let through)
 are sent to the process that started the run and logged there, by the logger that made them: they

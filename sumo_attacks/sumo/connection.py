@@ -2,6 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
+import threading
+
+_PR_SET_PDEATHSIG = 1  # prctl(2)
+
+
 def error_types(api) -> tuple[type[BaseException], ...]:
     return tuple(
         e for e in (getattr(api, "TraCIException", None), getattr(getattr(api, "exceptions", None), "FatalTraCIError", None)) if e
@@ -43,7 +51,8 @@ def connect_traci(traci_module, cmd: list[str], relay_out: list | None = None):
     from sumo_attacks.sumo.start_messages import StderrRelay
 
     port = getFreeSocketPort()
-    proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=die_with_this_process())
     relays = (StderrRelay(proc.stderr), StderrRelay(proc.stdout, pass_on=False))  # stdout: dropped, as before
     for relay in relays:
         relay.start()
@@ -64,6 +73,41 @@ def connect_traci(traci_module, cmd: list[str], relay_out: list | None = None):
     for relay in relays:
         relay.release()
     return connection
+
+
+def die_with_this_process():
+    """A preexec_fn that makes a child process die (SIGKILL) when this process does, or None.
+
+    A sumo started for a traci connection waits for its client for ever, and keeps running when the
+    process that started it is killed before it connected (SIGKILL, which no cleanup survives). On Linux
+    the kernel ends it instead (prctl PR_SET_PDEATHSIG, kept across exec). The signal comes when the
+    *thread* that started the child ends, so only the main thread asks for it (the run's own process
+    starts SUMO there); elsewhere, and on other systems, nothing changes (None).
+
+    Between fork and exec only one thread exists in the child, and the locks other threads held are
+    not released there, so the function runs nothing that could take one: the C function, resolved
+    here in the parent, two system calls and _exit (no import, no logging, no allocation beyond
+    Python's own under the child's GIL).
+    """
+    if not sys.platform.startswith("linux") or threading.current_thread() is not threading.main_thread():
+        return None
+    import ctypes
+
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    prctl.argtypes = (ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong)
+    prctl.restype = ctypes.c_int
+    parent, kill = os.getpid(), int(signal.SIGKILL)
+    getppid, exit_now = os.getppid, os._exit
+
+    def set_death_signal() -> None:
+        prctl(_PR_SET_PDEATHSIG, kill, 0, 0, 0)
+        if getppid() != parent:  # this process died before the request took effect
+            exit_now(1)
+
+    return set_death_signal
 
 
 def float_or(text: str, default: float) -> float:
