@@ -17,6 +17,7 @@ from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line
 from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
+from sumo_attacks.sumo.path_leader import PathLeaders
 from sumo_attacks.sumo.start_messages import held_stderr, start_failure
 from sumo_attacks.sumo.subscriptions import Subscriptions
 from sumo_attacks.sumo.subscriptions import variables as _variables
@@ -24,8 +25,6 @@ from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
 BACKENDS = ("libsumo", "traci")
 DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
-#: car-following models whose free road in SUMO is the generic one (accelerate at accel up to the cap)
-#: rather than their own law at a far leader: SUMO's ACC (measured, docs/porting.md)
 
 
 class SumoSession:
@@ -56,6 +55,7 @@ class SumoSession:
         self._departed = self._arrived = None  # this step's lists, read once
         self._step_length_s: float | None = None
         self._subs = Subscriptions(self)
+        self._path_leaders = PathLeaders(self)  # the leader SUMO's own model follows where getLeader drops it
         self._watched: set[str] = set()  # vehicles the controller perceives (kept until forget)
         self.adopted = False  # True when the simulation was started by someone else (attach)
         self._their_speed_mode: dict[str, int] = {}  # attach: a taken-over vehicle's speed mode before
@@ -151,8 +151,7 @@ class SumoSession:
             raise SimulationError(f"SUMO failed during a step: {first_line(exc)}") from exc
 
     def begin_step(self, time_s: float | None = None) -> None:
-        """Called first thing after each SUMO step: forget the previous step's readings (`time_s`: the
-        step's time, when the caller has read it already: read_clock_s)."""
+        """Called first thing after each SUMO step: forget the previous step's readings (`time_s`: the step's time, if read)."""
         self._departed = self._arrived = None
         self._now_s = time_s
         self._subs.new_step()
@@ -369,7 +368,7 @@ class SumoSession:
                 break  # a chain vehicle left within this step: the chain ends before it
             sizes = static_m.get(current)
             min_gap, length = sizes if sizes is not None else self._static(current)
-            found = None if last else results.get(leader_key)
+            found = None if last else self._path_leaders.corrected(current, results.get(leader_key), results)
             if not found or not found[0]:  # SUMO's (id, gap) has no id: no leader in range; the deepest one's is not searched
                 chain.append(VehicleState(current, results[speed_key], math.inf, length))
                 break
@@ -392,7 +391,7 @@ class SumoSession:
         if results is None:
             return None
         speed = results[variables.speed]
-        found = results.get(variables.leader)
+        found = self._path_leaders.corrected(vehicle_id, results.get(variables.leader), results)
         if not found or not found[0]:  # SUMO's (id, gap) has no id: no leader in range
             return self.time_s, speed, math.inf, speed
         leader = found[0]
@@ -445,6 +444,7 @@ class SumoSession:
         self._static_m.pop(vehicle_id, None)
         self._their_speed_mode.pop(vehicle_id, None)
         self.own_model.forget(vehicle_id)
+        self._path_leaders.forget(vehicle_id)
         self._watched.discard(vehicle_id)
         if vehicle_id not in self._subs.kept_set:
             (self._subs.forget_left if left else self._subs.unsubscribe)(vehicle_id)
