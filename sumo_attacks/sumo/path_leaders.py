@@ -58,6 +58,9 @@ class PathLeaders:
             lane = self._api.vehicle.getLaneID(vehicle_id)
         if leader_lane == lane:
             return found
+        if (any(link[4] == leader_lane for link in self._links(lane))
+                and self._api.vehicle.getLanePosition(found[0]) < self._session._static(found[0])[1]):
+            return found  # it entered the junction from this lane and its back is still on it: SUMO's own model follows it
         way = self._way(vehicle_id, lane)
         if leader_lane in way:
             return found

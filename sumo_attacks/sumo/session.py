@@ -17,6 +17,7 @@ from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line
 from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
+from sumo_attacks.sumo.overlap_leaders import OverlapLeaders
 from sumo_attacks.sumo.path_leaders import PathLeaders
 from sumo_attacks.sumo.start_messages import held_stderr, start_failure
 from sumo_attacks.sumo.subscriptions import Subscriptions
@@ -42,9 +43,9 @@ class SumoSession:
         self._errors: tuple[type[BaseException], ...] = ()
         self.vtype_of = None  # vType id -> its VTypeInfo (sumo/sumocfg.py) or None, when the input files are known
         self.own_model = OwnModel(self)
-        self.path_leaders = PathLeaders(self)  # the leader on a vehicle's own way (sumo/path_leaders.py)
-        # SUMO's own model of a vehicle, asked about any input (sumo_attacks/sumo/own_model.py): its
-        # methods, bound here once (the controller calls them per vehicle and step)
+        # the leader SUMO's own model follows: where getLeader drops an overlapping one, and on the vehicle's own way
+        self._overlap, self.path_leaders = OverlapLeaders(self), PathLeaders(self)  # (sumo/overlap_leaders.py, path_leaders.py)
+        # SUMO's own model of a vehicle, asked about any input (sumo/own_model.py): its methods, bound once
         own = self.own_model
         self.follow_speed = own.follow_speed  # (vid, v, gap, leader v, leader id, dt) -> its next speed
         self.dawdle = own.dawdle  # (vid, v, planned v, dt) -> the command dawdled as SUMO would
@@ -151,8 +152,7 @@ class SumoSession:
             raise SimulationError(f"SUMO failed during a step: {first_line(exc)}") from exc
 
     def begin_step(self, time_s: float | None = None) -> None:
-        """Called first thing after each SUMO step: forget the previous step's readings (`time_s`: the
-        step's time, when the caller has read it already: read_clock_s)."""
+        """Called first thing after each SUMO step: forget the previous step's readings (`time_s`: the step's time, if read)."""
         self._departed = self._arrived = None
         self._now_s = time_s
         self._subs.new_step()
@@ -344,12 +344,11 @@ class SumoSession:
         return results.get(_variables().allowed_speed) if results else None
 
     def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
-        """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO reports it (a junction foe
-        replaced by the leader on the vehicle's own way: sumo/path_leaders.py). Read from subscriptions
-        (the vehicle is watched from its first perception on, the chain vehicles while they are in a
-        chain). chain[z] for z < vehicles_ahead carries its true gap; the deepest one only its speed (its
-        gap is math.inf: no attack reads it, and searching its leader would cost a lookup per step).
-        None when the vehicle is no longer in the simulation."""
+        """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO's own model follows it (an
+        overlapping leader put back, a junction foe replaced by the leader on the vehicle's way), read from
+        subscriptions (the vehicle watched from its first perception, chain vehicles while in a chain).
+        chain[z] for z < vehicles_ahead carries its true gap; the deepest one only its speed (gap math.inf:
+        no attack reads it, and searching its leader costs a lookup per step). None when it has left."""
         self.watch(vehicle_id, lookahead_m)
         variables = _variables()
         with_leader, speed_only, speed_key, leader_key = (variables.with_leader, variables.speed_only, variables.speed,
@@ -367,7 +366,7 @@ class SumoSession:
                 break  # a chain vehicle left within this step: the chain ends before it
             sizes = static_m.get(current)
             min_gap, length = sizes if sizes is not None else self._static(current)
-            found = None if last else results.get(leader_key)
+            found = None if last else self._overlap.corrected(current, results.get(leader_key), results)
             if found and found[0] and (ahead := read(found[0], speed_only, lookahead_m)) is not None:
                 found = self.path_leaders.on_path(current, results.get(variables.lane), found, ahead.get(variables.lane), lookahead_m)
             if not found or not found[0]:  # SUMO's (id, gap) has no id: no leader in range; the deepest one's is not searched
@@ -392,7 +391,7 @@ class SumoSession:
         if results is None:
             return None
         speed = results[variables.speed]
-        found = results.get(variables.leader)
+        found = self._overlap.corrected(vehicle_id, results.get(variables.leader), results)
         if not found or not found[0]:  # SUMO's (id, gap) has no id: no leader in range
             return self.time_s, speed, math.inf, speed
         leader = found[0]
@@ -445,6 +444,7 @@ class SumoSession:
         self._static_m.pop(vehicle_id, None)
         self._their_speed_mode.pop(vehicle_id, None)
         self.own_model.forget(vehicle_id)
+        self._overlap.forget(vehicle_id)
         self._watched.discard(vehicle_id)
         if vehicle_id not in self._subs.kept_set:
             (self._subs.forget_left if left else self._subs.unsubscribe)(vehicle_id)
