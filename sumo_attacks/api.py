@@ -10,6 +10,7 @@ TraCI loop (docs/porting.md).
 
 from __future__ import annotations
 
+from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
 
@@ -43,6 +44,9 @@ def run(settings: Mapping[str, Any], out_dir: Path, *, isolated: bool = False) -
     under `if __name__ == "__main__":`."""
     if not isinstance(isolated, bool):
         raise ConfigError("api.run", "isolated", f"expected True or False, got {isolated!r}")
+    if not isinstance(out_dir, (str, PathLike)) or not str(out_dir).strip():
+        # Path("") is the current folder: the run would be published into it
+        raise ConfigError("api.run", "out_dir", f"expected the path of the output folder, got {out_dir!r}")
     if isolated:
         from sumo_attacks.run.isolation import run_isolated
 

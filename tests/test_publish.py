@@ -36,6 +36,9 @@ def _previous_run(out: Path) -> None:
     (out / "figures").mkdir()
     (out / "figures" / "a.png").write_bytes(b"png")
     (out / ".run-1-stale").mkdir()  # what a killed run left behind
+    (out / ".git").write_text("gitdir: elsewhere\n")  # the user's hidden entries
+    (out / ".notes").mkdir()
+    (out / ".notes" / "x").write_text("kept\n")
 
 
 def _publish(out: Path) -> None:
@@ -61,8 +64,10 @@ def test_the_new_run_replaces_the_previous_one_and_keeps_the_users_files(tmp_pat
     assert (out / "fcd.xml").read_text() == "<new/>\n"
     assert (out / "collisions.csv").read_text().splitlines()[1] == "1.500000,3,2,collision"
     assert (out / "notes.txt").read_text() == "the user's\n" and (out / "figures" / "a.png").read_bytes() == b"png"
+    # before: the swap dropped every hidden entry with the previous contents (a worktree's .git with it)
+    assert (out / ".git").read_text() == "gitdir: elsewhere\n" and (out / ".notes" / "x").read_text() == "kept\n"
     if swap:  # the whole previous folder is gone, leftovers and the work folder with it; nothing beside it
-        assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
+        assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == [".git", ".notes"]
         assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 

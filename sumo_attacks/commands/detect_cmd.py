@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sumo_attacks.commands.options import path_arg
+
 
 def register(sub) -> None:
     p = sub.add_parser("detect", help="score the detectors on message logs in the VeReMi Extension layout (docs/messages.md)")
     p.add_argument("logs", metavar="LOGS", nargs="+", type=Path,
                    help="a folder of traceJSON-*.json and traceGroundTruthJSON-*.json files (plain or .json.gz), or a run folder with messages/")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (scores.csv)")
+    p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="output folder (scores.csv)")
     p.set_defaults(handler=handle)
 
 

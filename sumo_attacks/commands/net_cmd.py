@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sumo_attacks.commands.options import path_arg, prepare_parent
+
 
 def register(sub) -> None:
     p = sub.add_parser("net", help="generate networks")
@@ -14,7 +16,7 @@ def register(sub) -> None:
     ring.add_argument("--length", type=float, default=300.0, metavar="M", help="drivable length in m (default 300)")
     ring.add_argument("--lanes", type=int, default=1, metavar="N", help="lanes (default 1)")
     ring.add_argument("--lane-speed", type=float, default=50.0, metavar="MPS", help="lane speed limit in m/s (default 50)")
-    ring.add_argument("--output", required=True, type=Path, metavar="FILE", help="the .net.xml to write")
+    ring.add_argument("--output", required=True, type=path_arg, metavar="FILE", help="the .net.xml to write")
     ring.set_defaults(handler=handle_ring)
 
 
@@ -27,6 +29,7 @@ def handle_ring(args: argparse.Namespace) -> int:
         from sumo_attacks.core.errors import ConfigError
 
         raise ConfigError("--output", str(args.output), "is a folder: expected the path of the .net.xml to write")
+    prepare_parent(args.output, "--output")
     path = write_ring_net(spec, args.output)
     print(f"wrote {path} ({spec.length_m:g} m, {spec.lanes} lane(s))")
     return 0

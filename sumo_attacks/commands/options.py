@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
 
 from sumo_attacks.run.scenario import parse_value
 from sumo_attacks.core.errors import ConfigError
@@ -17,6 +19,23 @@ def parse_sets(items: list[str] | None) -> dict:
         out[key] = parse_value(value.strip())
     return out
 
+
+def path_arg(text: str) -> Path:
+    """An argparse type for a file or folder path: an empty one is refused (Path('') is the current
+    folder, so `--out ''` would publish a run into it)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a path, got {text!r}")
+    return Path(text)
+
+
+def prepare_parent(path: Path, option: str) -> None:
+    """The folder an output file goes into, made now: one that cannot be made is this option's error."""
+    from sumo_attacks.run.outputs import prepare_out_dir
+
+    try:
+        prepare_out_dir(Path(path).parent, option)
+    except ConfigError as exc:
+        raise ConfigError(option, str(path), f"cannot write there: {exc.field}: {exc.problem}") from None
 
 
 

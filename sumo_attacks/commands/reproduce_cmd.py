@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sumo_attacks.commands.options import path_arg
+
 from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S
 
 
 def register(sub) -> None:
     p = sub.add_parser("reproduce", help="run every experiment of the paper in parallel; write report.md, CSVs and figures")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (runs/, figures/, report.md, *.csv)")
+    p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="output folder (runs/, figures/, report.md, *.csv)")
     p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the usable cores)")
     p.add_argument("--only", metavar="FAMILY[,FAMILY...]",
                    help="run only these experiment families, e.g. baseline,ba (default: all)")

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from sumo_attacks.commands.options import path_arg
+
 #: exit code when the rerun finished but its outputs differ (2 stays "bad input")
 EXIT_DIFFERENT = 1
 
@@ -13,7 +15,7 @@ EXIT_DIFFERENT = 1
 def register(sub) -> None:
     p = sub.add_parser("rerun", help="rerun a finished run from its run.json and check the outputs are identical")
     p.add_argument("run_dir", metavar="DIR", type=Path, help="output folder of a finished run (holds run.json)")
-    p.add_argument("--out", type=Path, metavar="DIR", help="fresh folder for the rerun (default: DIR.rerun)")
+    p.add_argument("--out", type=path_arg, metavar="DIR", help="fresh folder for the rerun (default: DIR.rerun)")
     p.add_argument("--backend", choices=("libsumo", "traci"), help="backend of the rerun (default: the run's)")
     p.set_defaults(handler=handle)
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sumo_attacks.commands.options import add_fcd_options, fcd_settings, parse_sets
+from sumo_attacks.commands.options import add_fcd_options, fcd_settings, parse_sets, path_arg
 from sumo_attacks.core.errors import ConfigError
 
 #: settings key -> the option that sets it (errors name the option)
@@ -26,7 +26,7 @@ def register(sub) -> None:
     p = sub.add_parser("run", help="run one scenario (a bundled name such as paper-IV, or a .toml file) or your own .sumocfg",
                        epilog="Options after a bare `--` go to SUMO unchanged (with --sumocfg), e.g. `-- --end 600`.")
     p.add_argument("scenario", metavar="SCENARIO", nargs="?", help="paper-I .. paper-IV, or a path to a scenario file (omit with --sumocfg)")
-    p.add_argument("--sumocfg", type=Path, metavar="FILE", help="run your own SUMO configuration instead of a scenario")
+    p.add_argument("--sumocfg", type=path_arg, metavar="FILE", help="run your own SUMO configuration instead of a scenario")
     p.add_argument("--powertrain", choices=("ev", "ice"), help="powertrain of the ACC vehicles (default: the file's)")
     p.add_argument("--attack", metavar="NAME", help="attack to inject (see `sumo-attacks attacks`); default: the file's")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="sets", default=[],
@@ -34,7 +34,7 @@ def register(sub) -> None:
     p.add_argument("--targets", metavar="SPEC",
                    help="attacked vehicles: ids:1,5,6 (ring); with --sumocfg also type:TYPEID, fraction:0.05, fraction:0.1,type:T")
     p.add_argument("--window", metavar="START:END[,START:END]", help="attack window(s) in seconds, e.g. 60:90 or 60:90,120:150")
-    p.add_argument("--plan", type=Path, metavar="FILE",
+    p.add_argument("--plan", type=path_arg, metavar="FILE",
                    help="(--sumocfg) a plan file: attack, params, targets, windows, follow model, outputs (docs/porting.md); options given here win")
     p.add_argument("--intermittent", metavar="ON:PERIOD", help="(--sumocfg) on for ON s at the start of every PERIOD s within --window")
     p.add_argument("--random-onset", metavar="DURATION", help="(--sumocfg) one DURATION s window at a seeded random start within --window")
@@ -70,7 +70,7 @@ def register(sub) -> None:
     p.add_argument("--gui", action="store_true", help="watch the run in sumo-gui (implies --backend traci)")
     p.add_argument("--seed", type=int, metavar="N", help="SUMO's random seed")
     p.add_argument("--backend", choices=("libsumo", "traci"), help="how to talk to SUMO (default libsumo; traci with --gui)")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="output folder")
     p.set_defaults(handler=handle, accepts_sumo_args=True)
 
 

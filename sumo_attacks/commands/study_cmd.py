@@ -10,6 +10,8 @@ import argparse
 import importlib
 from pathlib import Path
 
+from sumo_attacks.commands.options import path_arg
+
 from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S
 
 # study name -> (module under sumo_attacks.campaigns, one-line help)
@@ -25,7 +27,7 @@ def register(sub) -> None:
     studies.required = True
     for name, (module, help_text) in STUDIES.items():
         sp = studies.add_parser(name, help=help_text)
-        sp.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+        sp.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="output folder")
         sp.add_argument("--workers", type=int, default=2, metavar="N", help="worker processes (default: 2)")
         sp.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S, metavar="S",
                         help=f"stop a run after S seconds and report it as failed (default: {DEFAULT_RUN_TIMEOUT_S:g}; 0: no limit)")

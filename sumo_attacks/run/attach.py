@@ -218,7 +218,7 @@ def attach(
     Windows that all ended before now are a ConfigError; `detach()` warns about `ids:` targets that never
     appeared and about an attachment that targeted or attacked no vehicle."""
     for name, value in (("plan", plan), ("out", out)):
-        if value is not None and not isinstance(value, (str, Path)):
+        if value is not None and (not isinstance(value, (str, Path)) or not str(value).strip()):
             raise ConfigError("attach", name, f"expected a path, got {value!r}")
     if plan is not None:
         attack_plan = load_plan(Path(plan))

@@ -134,13 +134,20 @@ def _swap_in(stage: Path, out_dir: Path) -> bool:
 def _carry_user_entries(out_dir: Path, stage: Path) -> None:
     """Hard-link (or copy) into the staging folder what the user keeps in the run folder."""
     for entry in sorted(out_dir.iterdir()):
-        if entry.name.startswith(".") or entry.name in RUN_OUTPUTS or (stage / entry.name).exists():
+        if _ours(entry.name) or entry.name in RUN_OUTPUTS or (stage / entry.name).exists():
             continue  # our own temporaries; the previous run's outputs; what the new run wrote always wins
         dest = stage / entry.name
         if entry.is_dir() and not entry.is_symlink():
             shutil.copytree(entry, dest, symlinks=True, copy_function=_link_or_copy)
         else:
             _link_or_copy(entry, dest)
+
+
+def _ours(name: str) -> bool:
+    """A temporary of ours: a run's work folder (`.run-*`, of this run or a killed one) or an atomic
+    write's `.NAME.*.part`. Other hidden entries are the user's (before: a `.git` or `.gitignore` in the
+    run folder was dropped with the previous contents)."""
+    return name.startswith(".run-") or (name.startswith(".") and name.endswith(".part"))
 
 
 def _link_or_copy(src, dst) -> None:

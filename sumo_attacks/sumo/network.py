@@ -13,6 +13,7 @@ from sumo_attacks.core.errors import ConfigError, SimulationError
 from sumo_attacks.core.resources import bundled_network_path
 
 RING_EDGES = 4  # the loop is cut into this many edges of equal, explicit length
+MIN_EDGE_LENGTH_M = 0.1  # netconvert's shortest edge (a shorter explicit length becomes this)
 
 #: the committed reference net (networks/ring300.net.xml) is generated with these parameters
 REFERENCE_RING_FILE = "ring300.net.xml"
@@ -66,6 +67,10 @@ def _ring_edges_xml(spec: RingSpec) -> str:
 def validate_ring(spec: RingSpec, source: str = "ring") -> None:
     if not (isinstance(spec.length_m, (int, float)) and math.isfinite(spec.length_m) and spec.length_m > 0):
         raise ConfigError(source, "length_m", f"expected a positive length in metres, got {spec.length_m!r}")
+    if spec.length_m < RING_EDGES * MIN_EDGE_LENGTH_M:
+        # netconvert makes a shorter edge MIN_EDGE_LENGTH_M long: the ring would not have the length asked for
+        raise ConfigError(source, "length_m", f"expected at least {RING_EDGES * MIN_EDGE_LENGTH_M:g} m ({RING_EDGES} edges of "
+                          f"netconvert's shortest, {MIN_EDGE_LENGTH_M:g} m), got {spec.length_m!r}")
     if not (isinstance(spec.lanes, int) and 1 <= spec.lanes <= 8):
         raise ConfigError(source, "lanes", f"expected a whole number of lanes from 1 to 8, got {spec.lanes!r}")
     if not (math.isfinite(spec.lane_speed_mps) and spec.lane_speed_mps > 0):
