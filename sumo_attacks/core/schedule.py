@@ -23,6 +23,18 @@ from dataclasses import dataclass
 
 from sumo_attacks.core.errors import ConfigError
 
+#: a plain decimal number as written on a command line (float() would also take "1_0", "١" or "nan")
+_DECIMAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*", re.ASCII)
+#: the most windows --intermittent may make (each is checked at every step)
+MAX_WINDOWS = 100_000
+
+
+def _decimal(text: str) -> float:
+    """A plain ASCII decimal number (ValueError otherwise, as float() raises)."""
+    if not _DECIMAL.fullmatch(text):
+        raise ValueError(text)
+    return float(text)
+
 
 @dataclass(frozen=True)
 class Phase:
@@ -61,6 +73,10 @@ class Schedule:
         """On for `on_s` at the start of every `period_s`, from start_s until end_s."""
         if not (0 < on_s <= period_s) or not math.isfinite(period_s):
             raise ConfigError("--intermittent", f"{on_s:g}:{period_s:g}", "expected ON:PERIOD with 0 < ON <= PERIOD")
+        count = math.ceil((end_s - start_s) / period_s - 1e-9)
+        if count > MAX_WINDOWS:  # before: a period of 1e-9 s looped (and grew a list) for hours
+            raise ConfigError("--intermittent", f"{on_s:g}:{period_s:g}", f"would cut the --window span into {count:.3g} "
+                              f"windows (at most {MAX_WINDOWS}): choose a longer PERIOD")
         windows = []
         k = 0
         while True:
@@ -111,7 +127,7 @@ def parse_windows(text: str, option: str = "--window") -> tuple[tuple[float, flo
     for part in text.split(","):
         start, sep, end = part.strip().partition(":")
         try:
-            window = (float(start), float(end))
+            window = (_decimal(start), _decimal(end))
         except ValueError:
             raise ConfigError(option, text, "expected START:END[,START:END...] in seconds, e.g. 60:90") from None
         if not sep or not all(math.isfinite(x) for x in window):
@@ -136,14 +152,14 @@ def parse_schedule(window: str, intermittent: str | None = None, random_onset: s
         if intermittent is not None:
             on, sep, period = intermittent.partition(":")
             try:
-                on_s, period_s = float(on), float(period)
+                on_s, period_s = _decimal(on), _decimal(period)
             except ValueError:
                 raise ConfigError("--intermittent", intermittent, "expected ON:PERIOD in seconds, e.g. 10:30") from None
             if not sep:
                 raise ConfigError("--intermittent", intermittent, "expected ON:PERIOD in seconds, e.g. 10:30")
             return Schedule.intermittent(start, end, on_s, period_s)
         try:
-            duration_s = float(random_onset)  # type: ignore[arg-type]
+            duration_s = _decimal(str(random_onset))
         except ValueError:
             raise ConfigError("--random-onset", str(random_onset), "expected a duration in seconds, e.g. 30") from None
         return Schedule.random_onset(start, end, duration_s, seed)
@@ -153,16 +169,34 @@ def parse_schedule(window: str, intermittent: str | None = None, random_onset: s
         raise
 
 
-def check_within(schedule: Schedule, begin_s: float, end_s: float | None, source: str) -> None:
-    """A window outside the simulated time [begin_s, end_s] is bad input (end_s None: unknown end)."""
+def first_step_in(window: tuple[float, float], step_s: float, begin_s: float = 0.0) -> float | None:
+    """The first time the attack can act in `window`: a step's end begin_s + k * step_s (k >= 1, the
+    times the engine sees after each simulation step), or None when the window holds none."""
+    start, end = window
+    k = max(1, math.ceil((start - begin_s) / step_s - 1e-9))
+    t = begin_s + k * step_s
+    return t if t < end - 1e-9 else None
+
+
+def check_steps(schedule: Schedule, step_s: float, begin_s: float, source: str) -> None:
+    """Every window must hold a simulation step: in one that does not the attack never acts, and
+    the run would be a baseline labelled as an attack."""
+    for window in schedule.windows:
+        if first_step_in(window, step_s, begin_s) is None:
+            raise ConfigError("--window", schedule.text(), f"{window[0]:g}:{window[1]:g} holds no simulation step "
+                              f"(steps of {step_s:g} s from {begin_s:g} s, {source}): the attack would never act in it")
+
+
+def check_within(schedule: Schedule, begin_s: float, end_s: float | None, source: str, begin_source: str | None = None) -> None:
+    """A window outside the simulated time [begin_s, end_s] is bad input (end_s None: unknown end).
+    `source` names where end_s came from, `begin_source` (default: source) where begin_s did."""
     if schedule.first_start_s < begin_s:
-        raise ConfigError("--window", schedule.text(), f"starts before the simulation begins ({begin_s:g} s, {source})")
+        raise ConfigError("--window", schedule.text(), f"starts before the simulation begins ({begin_s:g} s, "
+                          f"{begin_source or source})")
     if end_s is not None and schedule.last_end_s > end_s + 1e-9:
         raise ConfigError("--window", schedule.text(), f"ends after the simulation ends ({end_s:g} s, {source})")
 
 
-#: a plain decimal number as written on a command line (float() would also take "1_0", "١" or "nan")
-_DECIMAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*", re.ASCII)
 def parse_window(text: str) -> list[float]:
     start, sep, end = text.partition(":")
     if not (_DECIMAL.fullmatch(start) and _DECIMAL.fullmatch(end)):

@@ -118,6 +118,11 @@ def parse_targets(text: str, seed: int = 0) -> TargetSpec:
     if "ids" in clauses:
         if not clauses["ids"]:
             raise ConfigError("--targets", text, "ids: needs at least one vehicle id")
+        seen: set[str] = set()
+        for vid in clauses["ids"]:
+            if vid in seen:  # as on the ring (`vehicle 1 is listed twice`): a typo, not a second target
+                raise ConfigError("--targets", text, f"ids: vehicle {vid!r} is listed twice")
+            seen.add(vid)
         ids = frozenset(clauses["ids"])
     if "type" in clauses:
         if len(clauses["type"]) != 1:

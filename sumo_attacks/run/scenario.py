@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.core.schedule import Phase  # noqa: F401  (re-exported: a scenario's phases)
+from sumo_attacks.core.schedule import Phase, first_step_in  # Phase re-exported: a scenario's phases
 from sumo_attacks.sumo.network import RingSpec
 from sumo_attacks.core.resources import resolve_toml, scenarios_dir
 from sumo_attacks.core.tomlio import load_toml, load_toml_text
@@ -263,6 +263,10 @@ def validate(data: dict, source: str, overridden: set[str] | None = None, label:
         log.warning("%s: attack.targets is empty: the attack %r attacks no vehicle (the run is a baseline; "
                     "attack = \"none\" says so)", check.label, attack_name)
     window = check.interval(at["window_s"], "attack.window_s", duration)
+    if first_step_in(window, step) is None:  # the attack would never act: a baseline labelled as an attack
+        raise check.fail("attack.window_s", f"[{window[0]:g}, {window[1]:g}] holds no simulation step (steps of "
+                         f"step_length_s = {step:g} s): the attack would never act",
+                         cli_problem=f"holds no simulation step (steps of {step:g} s): the attack would never act")
     params = at["params"]
     if not isinstance(params, dict):
         raise check.fail("attack.params", "expected a table of attack parameters")

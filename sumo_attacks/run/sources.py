@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Sequence
 
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.core.schedule import check_within
+from sumo_attacks.core.schedule import check_steps, check_within
 from sumo_attacks.run.config import RunConfig
 from sumo_attacks.run.fcd_metrics import FIGURE_FCD_FILE, fcd_file_name, metrics_groups
 from sumo_attacks.run.instruments import outcome_observers
@@ -196,6 +196,12 @@ class SumocfgSource:
 
     def check(self) -> None:
         cfg, plan, source = self.cfg, self.config.plan, str(self.config.sumocfg)
+        for name in ("remote-port", "num-clients"):  # before: SUMO waited for a TraCI client that never came
+            given = _extra_option(self.config.sumo_args, name)
+            if given is not None or cfg.options.get(name) not in (None, "", "0"):
+                where = (f"-- --{name}", given) if given is not None else (source, name)
+                raise ConfigError(*where, "SUMO would wait for a TraCI client of yours; sumo-attacks runs SUMO itself "
+                                  "(to drive SUMO from your own TraCI script, use sumo_attacks.attach there)")
         meso = switched_on(cfg.options, self.config.sumo_args, "mesosim")
         if meso is not None:
             raise ConfigError(*((source, "mesosim") if meso == "file" else ("-- --mesosim", "")), MESOSIM_PROBLEM)
@@ -204,8 +210,11 @@ class SumocfgSource:
             raise ConfigError("--targets", spec.text, f"{spec.type_id!r} is a vTypeDistribution in {source}: name one of its vTypes")
         determinable = bool(cfg.known_ids.vehicles or cfg.known_ids.flows)
         spec.validate(cfg.type_ids, cfg.known_ids if determinable else None, source)
-        end_source = "-- --end" if _extra_option(self.config.sumo_args, "end") is not None else f"{source} end"
-        check_within(plan.schedule, cfg.begin_s, cfg.end_s, end_source)
+        def named(option: str) -> str:  # where the value came from: after `--`, or the file
+            return f"-- --{option}" if _extra_option(self.config.sumo_args, option) is not None else f"{source} {option}"
+
+        check_within(plan.schedule, cfg.begin_s, cfg.end_s, named("end"), begin_source=named("begin"))
+        check_steps(plan.schedule, cfg.step_length_s, cfg.begin_s, named("step-length"))
 
     def prepare(self, work: Path) -> Prepared:
         """SUMO's options and the observers of the run (runner.run has called check() already)."""

@@ -17,7 +17,7 @@ from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line
 from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
-from sumo_attacks.sumo.start_messages import held_stderr, start_failure
+from sumo_attacks.sumo.start_messages import config_of, held_stderr, start_failure, step_failure
 from sumo_attacks.sumo.subscriptions import Subscriptions
 from sumo_attacks.sumo.subscriptions import variables as _variables
 from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
@@ -66,6 +66,7 @@ class SumoSession:
         from sumolib import checkBinary
 
         self.package_versions = check_sumo_versions()  # the four SUMO wheels must be one release
+        self._config_file = config_of(sumo_args)  # what a step's refusal of the input names
         self._api = import_libsumo() if self.backend == "libsumo" else importlib.import_module(self.backend)
         self._errors = error_types(self._api)
         binary = checkBinary("sumo-gui" if self.gui else "sumo")
@@ -148,11 +149,10 @@ class SumoSession:
         except SimulationError:
             raise
         except Exception as exc:
-            raise SimulationError(f"SUMO failed during a step: {first_line(exc)}") from exc
+            raise step_failure(first_line(exc), getattr(self, "_config_file", "")) from exc
 
     def begin_step(self, time_s: float | None = None) -> None:
-        """Called first thing after each SUMO step: forget the previous step's readings (`time_s`: the
-        step's time, when the caller has read it already: read_clock_s)."""
+        """First thing after each SUMO step: forget the last step's readings (`time_s`: read_clock_s's)."""
         self._departed = self._arrived = None
         self._now_s = time_s
         self._subs.new_step()

@@ -70,7 +70,7 @@ def start_failure(message: str, said: str, sumo_args: list[str]) -> Exception:
     configuration when SUMO names none); a start that failed without a word from SUMO (a sumo
     process that died, a port) is a SimulationError."""
     refused = refusal(said)  # `message`: the first line of the exception the start raised
-    config = next((sumo_args[i + 1] for i, a in enumerate(sumo_args[:-1]) if a in ("-c", "--configuration-file")), "")
+    config = config_of(sumo_args)
     if refused is None and QUIT_ON_ERROR in said:  # SUMO quit on its input, but its message went elsewhere (traci)
         return ConfigError(config or "SUMO", "", f"SUMO refused it without saying why ({QUIT_ON_ERROR!r}); "
                            "--backend libsumo shows SUMO's own message")
@@ -79,6 +79,23 @@ def start_failure(message: str, said: str, sumo_args: list[str]) -> Exception:
     if refused is None:
         return ConfigError(config or "SUMO", "", f"SUMO refused it: {message}")
     return ConfigError(refused.file or config or "SUMO", refused.where, f"SUMO refused it: {refused.problem}")
+
+
+def config_of(sumo_args: list[str]) -> str:
+    """The configuration file SUMO's options name (-c), or ''."""
+    return next((sumo_args[i + 1] for i, a in enumerate(sumo_args[:-1]) if a in ("-c", "--configuration-file")), "")
+
+
+#: SUMO's words for a route of the input that cannot be driven, said only when its vehicle departs
+ROUTE_REFUSALS = ("has no valid route", "No connection between edge")
+
+
+def step_failure(said: str, config: str) -> Exception:
+    """The error of a failed step: a route of the input SUMO cannot drive is bad input naming the
+    configuration (exit 2); anything else is SUMO failing (exit 1)."""
+    if any(words in said for words in ROUTE_REFUSALS):
+        return ConfigError(config or "SUMO", "", f"SUMO refused it during the run: {said}")
+    return SimulationError(f"SUMO failed during a step: {said}")
 
 
 class Held:

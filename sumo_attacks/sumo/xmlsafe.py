@@ -31,6 +31,11 @@ def _source(path: Path):
     return gzip.open(path, "rb") if packed else str(path)
 
 
+def _unreadable(path: Path, source, exc: Exception) -> ConfigError:
+    what = "not a readable gzip file" if not isinstance(source, str) else "cannot be read as XML"
+    return ConfigError(str(path), "", f"{what} ({exc})")
+
+
 def iter_elements(path: Path, tags: tuple[str, ...]) -> Iterator[etree._Element]:
     """Stream the elements named `tags` (their attributes complete), clearing memory as it goes."""
     path = Path(path)
@@ -56,8 +61,8 @@ def iter_elements(path: Path, tags: tuple[str, ...]) -> Iterator[etree._Element]
             parse(path)
     except etree.XMLSyntaxError as exc:
         raise ConfigError(str(path), "", f"not well-formed XML ({exc})") from None
-    except (OSError, EOFError, zlib.error) as exc:  # a broken .gz
-        raise ConfigError(str(path), "", f"not a readable gzip file ({exc})") from None
+    except (OSError, EOFError, zlib.error) as exc:  # a broken .gz; or a plain file lxml cannot decode
+        raise _unreadable(path, source, exc) from None
     finally:
         if not isinstance(source, str):
             source.close()
@@ -74,8 +79,8 @@ def parse(path: Path) -> etree._ElementTree:
         tree = etree.parse(source, parser)
     except etree.XMLSyntaxError as exc:
         raise ConfigError(str(path), "", f"not well-formed XML ({exc})") from None
-    except (OSError, EOFError, zlib.error) as exc:  # a broken .gz
-        raise ConfigError(str(path), "", f"not a readable gzip file ({exc})") from None
+    except (OSError, EOFError, zlib.error) as exc:  # a broken .gz; or a plain file lxml cannot decode
+        raise _unreadable(path, source, exc) from None
     finally:
         if not isinstance(source, str):
             source.close()
