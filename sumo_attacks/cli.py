@@ -42,7 +42,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in argv
+    own, sumo_args = split_sumo_args(argv)
+    debug = "--debug" in own
+    if debug:  # anywhere before `--` (after the command too: `run ... --debug`); argparse knows it first only
+        argv = ["--debug", *(a for a in own if a != "--debug"), *(["--", *sumo_args] if sumo_args else [])]
     # `kill PID` stops any command as Ctrl-C does: its work folders removed, its children stopped, exit 130
     with _messages_to_stderr(debug), sigterm_as_interrupt():
         return _main(argv, debug)
@@ -63,7 +66,7 @@ def _main(argv: list[str], debug: bool) -> int:
     except SumoAttacksError as exc:
         if debug:
             traceback.print_exc()
-        sys.stderr.write(f"{PROG}: error: {exc}\n")
+        sys.stderr.write(f"{PROG}: error: {shorten(str(exc))}\n")
         return exc.exit_code
     except KeyboardInterrupt:
         sys.stderr.write(f"{PROG}: interrupted\n")
@@ -76,6 +79,18 @@ def _main(argv: list[str], debug: bool) -> int:
             traceback.print_exc()
         sys.stderr.write(f"{PROG}: error: {os_error_text(exc)}\n")
         return 2
+
+
+#: an error line longer than this is cut in the middle (an echoed `--targets ids:` of 10k ids was 60 kB)
+MAX_ERROR_CHARS = 1000
+
+
+def shorten(text: str, limit: int = MAX_ERROR_CHARS) -> str:
+    """`text`, or its start and end around a note of what was left out: the problem is said at the end."""
+    if len(text) <= limit:
+        return text
+    head, tail = limit * 3 // 5, limit * 2 // 5
+    return f"{text[:head]} [... {len(text) - head - tail} characters left out ...] {text[-tail:]}"
 
 
 MESSAGE_FORMAT = "%(levelname)s: %(message)s"

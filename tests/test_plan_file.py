@@ -46,7 +46,7 @@ def test_a_full_plan_file_reads_into_the_attack_plan_and_its_settings(tmp_path):
     assert got.settings["fcd_scope"] == "attacked" and got.settings["fcd_radius_m"] == 25.0
     assert got.settings["window"] == "10:40,60:90" and got.settings["hidden"] == 3
     assert plan.command_truth is False and "command_truth" not in got.settings
-    marked = load_plan(_write(tmp_path, "command_truth = true\n" + FULL))
+    marked = load_plan(_write(tmp_path, "command_truth = true\n" + FULL.replace('"idm"', '"own"')))  # idm: refused (a no-op)
     assert marked.plan.command_truth is True and marked.settings["command_truth"] is True
     assert "command_truth" not in marked.plan.params_dict
 

@@ -95,7 +95,7 @@ def test_command_truth_is_off_by_default_recorded_and_read_back(cfg_file):
     assert RunConfig.from_record(from_settings(common).to_record()).plan.command_truth is False
     del record["plan"]["command_truth"]  # a record from before the setting: every step was commanded
     assert RunConfig.from_record(record).plan.command_truth is True
-    ring = from_settings({"scenario": "paper-IV", "command_truth": True})
+    ring = from_settings({"scenario": "paper-IV", "follow_model": "own", "command_truth": True})  # idm: refused (no-op)
     assert ring.plan.command_truth is True and RunConfig.from_record(ring.to_record()).plan.command_truth is True
 
 

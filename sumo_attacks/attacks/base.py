@@ -147,6 +147,8 @@ def build_attack(name: str, params: dict[str, Any] | None = None) -> Attack:
     spec = {p["name"]: p for p in parameters(cls)}
     kwargs = {}
     for key, value in (params or {}).items():
+        if not isinstance(key, str):  # before: an AttributeError from the did-you-mean
+            raise ConfigError("attack", repr(key), f"expected a parameter name (a string) of attack {name!r}")
         if key not in spec:
             known = ", ".join(spec) or "none"
             raise ConfigError("attack", key, f"unknown parameter of attack {name!r}{did_you_mean(key, spec)} "

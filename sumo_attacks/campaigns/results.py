@@ -315,7 +315,14 @@ def read_results(path: Path):
     except Exception as exc:  # noqa: BLE001 - pyarrow raises several types for a bad file
         raise ConfigError(str(path), "", f"not a readable Parquet file ({exc})") from None
     raw = (table.schema.metadata or {}).get(PARQUET_METADATA_KEY)
-    meta = json.loads(raw) if raw else {}
+    try:
+        meta = json.loads(raw) if raw else {}
+    except (ValueError, RecursionError) as exc:  # a table written by something else, or damaged
+        raise ConfigError(str(path), "metadata", f"not valid JSON ({exc})") from None
+    swept = meta.get("swept", []) if isinstance(meta, dict) else None
+    if not isinstance(swept, list) or not all(isinstance(c, str) for c in swept):
+        raise ConfigError(str(path), "metadata", f"expected an object with a list of column names "
+                          f"as 'swept', got {str(meta)[:80]!r}")
     return table.to_pandas(), meta
 
 

@@ -110,8 +110,10 @@ def options(args: argparse.Namespace):
         raise ConfigError("--grid", str(chosen["grid"]), "expected 2 to 10 junctions per side")
     if not 40.0 <= chosen["grid_end_s"] <= 3600.0:
         raise ConfigError("--grid-end", f"{chosen['grid_end_s']:g}", "expected 40 to 3600 s")
-    if any(s < 0 for s in chosen["seeds"]):
-        raise ConfigError("--seeds", str(args.seeds), "expected whole numbers >= 0")
+    if any(not 0 <= s < 2**31 for s in chosen["seeds"]):
+        raise ConfigError("--seeds", str(args.seeds), "expected whole numbers from 0 to 2^31 - 1 (SUMO's --seed)")
+    if not 0 <= args.net_seed < 2**31:  # before: -1 went to netgenerate and randomTrips
+        raise ConfigError("--net-seed", str(args.net_seed), "expected a whole number from 0 to 2^31 - 1")
     return chosen
 
 

@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sumo_attacks.commands.options import path_arg
+
 from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S
 
 
 def register(sub) -> None:
     p = sub.add_parser("beyond", help="runs with SUMO's SSM/emission devices, detectors and mitigation; write beyond.md, CSVs and a figure")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (runs/, mitigated/, figures/, beyond.md, *.csv)")
+    p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="output folder (runs/, mitigated/, figures/, beyond.md, *.csv)")
     p.add_argument("--workers", type=int, default=2, metavar="N", help="worker processes (default: 2)")
     p.add_argument("--only", metavar="FAMILY[,FAMILY...]", help="only these families, e.g. baseline,ba,eventual-stop (default: all)")
     p.add_argument("--scenarios", metavar="S[,S...]", default="I,II,III,IV", help="paper scenarios (default: I,II,III,IV)")
@@ -49,6 +51,8 @@ def handle(args: argparse.Namespace) -> int:
     failed = []
     if args.report_only and not Path(args.out).is_dir():
         raise ConfigError("--out", str(args.out), "no such folder: nothing to report on (--report-only)")
+    if args.report_only and not (Path(args.out) / "runs").is_dir():  # before: an empty report, exit 0
+        raise ConfigError("--out", str(args.out), "holds no runs/ folder of a beyond campaign: nothing to report on (--report-only)")
     if not args.report_only:
         prepare_out_dir(args.out)  # an --out that cannot be made is said before any run
         records = run_beyond(args.out, beyond_experiments(families, scenarios), workers=args.workers,

@@ -6,13 +6,15 @@ import argparse
 import os
 from pathlib import Path
 
+from sumo_attacks.commands.options import path_arg
+
 from sumo_attacks.campaigns.executors import DEFAULT_RUN_TIMEOUT_S
 
 
 def register(sub) -> None:
     p = sub.add_parser("sweep", help="run a parameter sweep (a SWEEP.toml, or a bundled study such as dpda-delay)")
     p.add_argument("sweep", metavar="SWEEP", help="a sweep file, or a bundled study: dpda-delay, penetration")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder: DIR/runs/<run_id>/, DIR/results.parquet")
+    p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="output folder: DIR/runs/<run_id>/, DIR/results.parquet")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="worker processes (default: the number of CPUs)")
     p.add_argument("--resume", action="store_true", help="continue a sweep in DIR: skip finished runs, rerun the others")
     p.add_argument("--executor", choices=("local", "dask"), default="local", help="local process pool (default) or Dask distributed")
@@ -33,6 +35,11 @@ def handle(args: argparse.Namespace) -> int:
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     if workers < 1:
         raise ConfigError("--workers", str(workers), "expected a whole number >= 1")
+    from sumo_attacks.campaigns.executors import check_timeout
+
+    check_timeout(args.run_timeout)  # checked by --dry-run too (before: only once runs started)
+    if args.scheduler and args.executor != "dask":
+        raise ConfigError("--scheduler", args.scheduler, "needs --executor dask")
     sweep = load_sweep(args.sweep)
     if args.fcd is not None:
         import dataclasses

@@ -22,7 +22,7 @@ def load_toml_text(text: str, source: str) -> dict:
 
 def load_toml(path: Path) -> dict:
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8-sig")  # a byte order mark (Windows editors write one) is no TOML
     except FileNotFoundError:
         raise ConfigError(str(path), "", "file not found") from None
     except (OSError, UnicodeDecodeError) as exc:

@@ -29,6 +29,17 @@ def _require(frame, columns: Sequence[str], source: str) -> None:
             raise ConfigError(source, col, f"no such column in the results (columns: {known})")
 
 
+def check_value(frame, value: str, source: str) -> None:
+    """The shown column must be numbers or yes/no: a text column would be drawn as nothing (all NaN)."""
+    _require(frame, [value], source)
+    series = frame[value]
+    if not _is_bool(series) and str(series.dtype) in ("object", "string", "str") and not series.dropna().empty:
+        import pandas as pd
+
+        if pd.to_numeric(series.dropna(), errors="coerce").isna().all():
+            raise ConfigError("--value", value, "is a text column: give a numeric or yes/no one (e.g. collided, first_collision_s)")
+
+
 def _is_bool(series) -> bool:
     return str(series.dtype) in ("bool", "boolean")
 

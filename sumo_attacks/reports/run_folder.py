@@ -87,7 +87,7 @@ class RunFolder:
         """run.json, or None when it is missing or unreadable."""
         try:
             data = json.loads((self.path / "run.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):  # RecursionError: nested too deep
             return None
         return data if isinstance(data, dict) else None
 

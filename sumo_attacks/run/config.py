@@ -281,6 +281,11 @@ def _window_text(value: Any, source: str, field: str) -> str:
 def from_settings(settings: Mapping[str, Any], source: str = "settings", field_of=None) -> RunConfig:
     """The validated RunConfig of a flat settings mapping (nothing is run)."""
     field_of = field_of or (lambda key: key)
+    if not isinstance(settings, Mapping):  # before: dict() raised TypeError or ValueError, or took a list of pairs
+        raise ConfigError(source, "", f"expected a mapping of setting names to values, got {type(settings).__name__}")
+    for key in settings:
+        if not isinstance(key, str) or not key.strip():
+            raise ConfigError(source, repr(key), "expected a setting name (a non-empty string)")
     settings = dict(settings)
     if isinstance(settings.get("attack"), str):  # attack names in any case (`DPDA`)
         settings["attack"] = canonical_attack_name(settings["attack"])
@@ -309,12 +314,17 @@ def from_settings(settings: Mapping[str, Any], source: str = "settings", field_o
         common["message_rate_hz"] = _number(settings, "message_rate_hz", DEFAULT_MESSAGE_RATE_HZ, source, field_of)
         if common["message_rate_hz"] <= 0:
             raise ConfigError(source, field_of("message_rate_hz"), f"expected a rate > 0 in Hz, got {common['message_rate_hz']:g}")
+    elif settings.get("message_rate_hz") is not None:  # before: silently ignored
+        raise ConfigError(source, field_of("message_rate_hz"), "needs messages (--messages veremi): without them no message is written")
     follow_model = settings.get("follow_model", "idm" if has_ring else "own")
     if has_ring:
         config = _ring_config(settings, source, field_of, follow_model, common)
     else:
         config = _sumocfg_config(settings, source, field_of, follow_model, common)
     command_truth = _flag(settings, "command_truth", source, field_of)
+    if command_truth and config.plan.follow_model != "own":  # before: silently ignored (only "own" hands steps back)
+        raise ConfigError(source, field_of("command_truth"), f"only with follow model own (--follow-model own); with "
+                          f"{config.plan.follow_model!r} every step of a window is commanded anyway")
     if command_truth:
         config = dataclasses.replace(config, plan=dataclasses.replace(config.plan, command_truth=True))
     config.check()

@@ -26,6 +26,8 @@ def read_receivers(path: Path) -> tuple[dict[str, str], dict[str, IdmParams]]:
         raise ConfigError(str(path), "", f"cannot be read ({exc})") from None
     except json.JSONDecodeError as exc:
         raise ConfigError(str(path), "", f"not valid JSON ({exc})") from None
+    except RecursionError:
+        raise ConfigError(str(path), "", "not valid JSON (nested too deep)") from None
     if not isinstance(meta, dict) or not isinstance(meta.get("receivers", {}), dict):
         raise ConfigError(str(path), "receivers", "expected an object of receiver id -> {file, idm}")
     files: dict[str, str] = {}

@@ -113,6 +113,8 @@ def _jsonl(path: Path, skip: bytes | None = None) -> Iterable[dict]:
                         record = json.loads(line)
                     except json.JSONDecodeError as exc:
                         raise ConfigError(str(path), f"line {n}", f"not a JSON object ({exc.msg})") from None
+                    except RecursionError:  # before: a traceback
+                        raise ConfigError(str(path), f"line {n}", "not a JSON object (nested too deep)") from None
                 if not isinstance(record, dict):
                     raise ConfigError(str(path), f"line {n}", "not a JSON object")
                 yield record

@@ -74,6 +74,9 @@ def _make_plan(attack: str, params: Mapping[str, Any] | None, targets: str | Non
         raise ConfigError(source, "follow_model", f"expected one of {', '.join(FOLLOW_MODELS)}, got {follow_model!r}")
     if not isinstance(command_truth, bool):
         raise ConfigError(source, "command_truth", f"expected True or False, got {command_truth!r}")
+    if command_truth and follow_model != "own":  # only "own" hands truthful steps back to SUMO
+        raise ConfigError(source, "command_truth", f"only with follow_model 'own'; with {follow_model!r} every step of a "
+                          "window is commanded anyway")
     try:
         pairs = [(_seconds(a), _seconds(b)) for a, b in (windows or ())]
     except (TypeError, ValueError):

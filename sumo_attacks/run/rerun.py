@@ -72,6 +72,8 @@ def read_record(run_dir: Path) -> dict:
         raise ConfigError(str(path), "", f"cannot be read ({exc})") from None
     except json.JSONDecodeError as exc:
         raise ConfigError(str(path), "", f"not valid JSON ({exc})") from None
+    except RecursionError:  # before: a traceback
+        raise ConfigError(str(path), "", "not valid JSON (nested too deep)") from None
     if not isinstance(record, dict):
         raise ConfigError(str(path), "", "expected a JSON object")
     status = record.get("status", "ok")
