@@ -144,10 +144,11 @@ def _carry_user_entries(out_dir: Path, stage: Path) -> None:
 
 
 def _ours(name: str) -> bool:
-    """A temporary of ours: a run's work folder (`.run-*`, of this run or a killed one) or an atomic
-    write's `.NAME.*.part`. Other hidden entries are the user's (before: a `.git` or `.gitignore` in the
-    run folder was dropped with the previous contents)."""
-    return name.startswith(".run-") or (name.startswith(".") and name.endswith(".part"))
+    """A temporary of ours: a run's work folder (`.run-*`, of this run or a killed one), a staging folder
+    (`.publish-*`: attach stages in the run folder itself) or an atomic write's `.NAME.*.part`. Other
+    hidden entries are the user's (before: a `.git` or `.gitignore` in the run folder was dropped with
+    the previous contents)."""
+    return name.startswith((".run-", ".publish-")) or (name.startswith(".") and name.endswith(".part"))
 
 
 def _link_or_copy(src, dst) -> None:

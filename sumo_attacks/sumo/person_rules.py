@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from typing import Callable
 
+from sumo_attacks.sumo.connection import float_or
+
 PERSON_DISTANCE_M = 50.0  # [m] how far ahead persons are looked for (at least; the braking distance when longer)
 PEDESTRIAN = "pedestrian"
 
@@ -33,8 +35,8 @@ class PersonRules:
         self._foot_foes: dict[str, tuple[str, ...]] = {}  # internal lane -> its pedestrian-only foe edges (static)
         self._next_internal: dict[str, str] = {}  # internal lane -> the lane after it (static)
         self._step = None  # the time the cache below is of
-        self._any = False  # persons in the simulation in that step
         self._on_edge: dict[str, tuple[str, ...]] = {}  # edge -> its persons in that step
+        self._active: int | None = None  # persons in the simulation (departed less arrived), counted by count_step
 
     @property
     def _api(self):
@@ -82,14 +84,26 @@ class PersonRules:
                 seen += self._lane_length(next_lane)
         return False
 
+    def count_step(self) -> None:
+        """Count the persons that departed and arrived in the step just made (every step: the session's
+        begin_step). SUMO's own counters, not person.getIDCount, which creates SUMO's person control when
+        the simulation has none, and that then costs every later step: 3 % of MSNet::simulationStep on
+        bench_perf.py's grid without persons (callgrind, 200 s: 3.736 G against 3.628 G)."""
+        sim = self._api.simulation
+        if self._active is None:  # the first step counted: persons already in when attach came in late
+            late = self._session.adopted and sim.getTime() > float_or(self._session._option("begin"), 0.0) + sim.getDeltaT()
+            self._active = self._api.person.getIDCount() if late else 0
+            if late:
+                return
+        self._active += sim.getDepartedPersonNumber() - sim.getArrivedPersonNumber()
+
     def _persons_now(self) -> bool:
-        """Whether any person is in the simulation in this step (read once per step)."""
+        """Whether any person is in the simulation in this step (its edge cache kept for the step)."""
         now = self._session.time_s
         if self._step != now:
             self._step = now
             self._on_edge = {}
-            self._any = self._api.person.getIDCount() > 0
-        return self._any
+        return bool(self._active)
 
     def _persons_on(self, edge: str, lane: str | None = None) -> bool:
         """Whether a person is on this edge (on `lane` of it, when given and the edge has other lanes)."""

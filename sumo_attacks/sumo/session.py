@@ -153,8 +153,8 @@ class SumoSession:
 
     def begin_step(self, time_s: float | None = None) -> None:
         """First thing after each SUMO step: forget the last step's readings (`time_s`: read_clock_s's)."""
-        self._departed = self._arrived = None
-        self._now_s = time_s
+        self._departed, self._arrived, self._now_s = None, None, time_s
+        self.own_model.persons.count_step()  # the persons in the simulation, counted (sumo/person_rules.py)
         self._subs.new_step()
         self._subs.drop_unused(self._watched)  # after new_step: this step's results tell who has left
 
