@@ -184,18 +184,33 @@ def test_the_paper_law_commands_every_step():
     assert controller.truthful_steps == 0
 
 
+LINK = ("f_0", False, True, False, ":j_0", "g", "s", 10.0)  # (lane, has priority, open, foe, via, state, ...)
+
+
 class _Api:
-    """getNextLinks and lane lengths of one approach: lane e_0 (100 m) ends at a yielding link."""
+    """The route, links and lane lengths of one approach: lane e_0 (100 m) ends at a yielding link to f."""
 
     class vehicle:
         @staticmethod
-        def getNextLinks(vid):
-            return [("f_0", False, True, False, 1.0, "g", "s", 10.0)]  # (lane, has priority, ..., state, ...)
+        def getRoute(vid):
+            return ("e", "f")
+
+        @staticmethod
+        def getRouteIndex(vid):
+            return 0
+
+        @staticmethod
+        def getNextLinks(vid):  # not asked: it draws from SUMO's random streams (jmIgnoreFoeProb)
+            raise AssertionError("getNextLinks asked in a step SUMO drove")
 
     class lane:
         @staticmethod
         def getLength(lane):
             return 100.0
+
+        @staticmethod
+        def getLinks(lane):
+            return [LINK] if lane == "e_0" else []
 
 
 class _Place:
