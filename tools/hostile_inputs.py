@@ -74,7 +74,15 @@ cases = [
     ("`--targets ids:+1`", ["run", "paper-IV", "--attack", "dpda", "--targets", "ids:+1", "--out", "D"]),
     ("unknown attack (`--attack nope`)", ["run", "paper-IV", "--attack", "nope", "--out", "D"]),
     ("SUMO packages of two releases (a `traci 1.27.0` dist-info first on the path)", ["@mixed", "run", "paper-IV", "--out", "D"]),
+    ("a .sumocfg naming no network, traci backend", ["run", "--sumocfg", "nonet.sumocfg", *RUN[1:-2], "--backend", "traci", "--out", "D"]),
+    ("an empty `--out ''`", ["run", "paper-IV", "--out", ""]),
+    ("a message log whose `receivers.json` is not JSON", ["detect", "badmeta", "--out", "D"]),
 ]
+Path("nonet.sumocfg").write_text('<configuration><input><route-files value="r.rou.xml"/></input><time><end value="20"/></time></configuration>\n')
+Path("badmeta").mkdir()
+Path("badmeta/traceGroundTruthJSON-0.json").write_text('{"type": 4, "messageID": 1}\n')
+Path("badmeta/traceJSON-1-1-A0-0-0.json").write_text('{"type": 3, "rcvTime": 0.0, "messageID": 1}\n')
+Path("badmeta/receivers.json").write_text("{not json\n")
 fake = D / "fake" / "traci-1.27.0.dist-info"
 fake.mkdir(parents=True)
 (fake / "METADATA").write_text("Metadata-Version: 2.1\nName: traci\nVersion: 1.27.0\n")
@@ -89,7 +97,7 @@ for what, args in cases:
         shown = "python tools/fcd_metrics.py " + " ".join(args[1:])
     else:
         cmd = CLI + args
-        shown = "sumo-attacks " + " ".join(args)
+        shown = "sumo-attacks " + " ".join(a or "''" for a in args)
     p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
     lines = [l for l in p.stderr.strip().splitlines() if l.strip()]
     msg = lines[-1] if lines else p.stdout.strip().splitlines()[-1]
