@@ -9,30 +9,17 @@ the first link from the lane's links instead (sumo/own_model.py `_first_link`), 
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
-from generated_nets import binary, write_sumocfg
+from generated_nets import one_lane_grid
 from sumo_attacks.cli import main
 
 pytestmark = pytest.mark.sumo
 
 
 def test_truth_is_plain_sumo_with_foes_ignored_at_random(tmp_path):
-    subprocess.run([binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "150", "--default.lanenumber", "1",
-                    "--no-left-connections", "false", "--default-junction-type", "priority", "-o", "g.net.xml"],
-                   cwd=tmp_path, check=True, capture_output=True)
-    import sumo
-
-    random_trips = Path(sumo.__file__).parent / "tools" / "randomTrips.py"
-    subprocess.run([sys.executable, str(random_trips), "-n", "g.net.xml", "-b", "0", "-e", "150", "-p", "1.0", "--seed", "42",
-                    "-o", "trips.xml", "--validate"], cwd=tmp_path, check=True, capture_output=True)
-    (tmp_path / "types.add.xml").write_text('<additional><vType id="DEFAULT_VEHTYPE" sigma="0" speedDev="0" '
-                                            'jmIgnoreFoeProb="0.2" jmIgnoreFoeSpeed="5"/></additional>')
-    cfg = write_sumocfg(tmp_path, "g.net.xml", "trips.xml", 200, additional="types.add.xml")
+    cfg = one_lane_grid(tmp_path, "priority", 'sigma="0" speedDev="0" jmIgnoreFoeProb="0.2" jmIgnoreFoeSpeed="5"')
     fcd = {}
     for attack in ("none", "truth"):
         out = tmp_path / attack

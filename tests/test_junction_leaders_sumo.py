@@ -13,13 +13,11 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from generated_nets import binary, write_sumocfg
+from generated_nets import one_lane_grid
 from sumo_attacks.cli import main
 
 pytestmark = pytest.mark.sumo
@@ -43,16 +41,7 @@ def _run(cfg: Path, out: Path, *attack: str) -> tuple[float, int, int]:
 
 
 def test_commanded_truth_does_not_follow_junction_foes(tmp_path):
-    subprocess.run([binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "150", "--default.lanenumber", "1",
-                    "--no-left-connections", "false", "--default-junction-type", "allway_stop", "-o", "g.net.xml"],
-                   cwd=tmp_path, check=True, capture_output=True)
-    import sumo
-
-    random_trips = Path(sumo.__file__).parent / "tools" / "randomTrips.py"
-    subprocess.run([sys.executable, str(random_trips), "-n", "g.net.xml", "-b", "0", "-e", "150", "-p", "1.0", "--seed", "42",
-                    "-o", "trips.xml", "--validate"], cwd=tmp_path, check=True, capture_output=True)
-    (tmp_path / "types.add.xml").write_text('<additional><vType id="DEFAULT_VEHTYPE" sigma="0" speedDev="0"/></additional>')
-    cfg = write_sumocfg(tmp_path, "g.net.xml", "trips.xml", 200, additional="types.add.xml")
+    cfg = one_lane_grid(tmp_path, "allway_stop", 'sigma="0" speedDev="0"')
     plain = _run(cfg, tmp_path / "plain", "--attack", "none")
     commanded = _run(cfg, tmp_path / "commanded", "--attack", "truth", "--command-truth")
     assert plain[1:] == (0, 0)
