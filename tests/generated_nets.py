@@ -7,6 +7,13 @@ import sys
 from pathlib import Path
 
 
+def sumo_release() -> tuple[int, ...]:
+    """The installed SUMO release, (1, 28, 0)."""
+    from importlib.metadata import version
+
+    return tuple(int(x) for x in version("eclipse-sumo").split(".")[:3] if x.isdigit())
+
+
 def binary(name: str) -> str:
     from sumolib import checkBinary
 

@@ -141,6 +141,19 @@ def test_persons_and_containers_of_a_csv_are_not_vehicles(tmp_path, name):
     assert {s.vehicle_id for s in iter_samples(tmp_path / name)} == {"a", "b"}
 
 
+def test_persons_written_with_fewer_columns_by_an_older_sumo_are_skipped(tmp_path):
+    """SUMO 1.26 writes a person's CSV row with its own, fewer attributes (measured: 11 cells under a
+    14-column header); pyarrow refused the whole file ('Expected 14 columns, got 11')."""
+    rows = [HEADER]
+    for t, cars, others in _steps():
+        rows += [f"{t:.2f};{vid};car;{v:.2f};e_0;;{lead};{gap:.2f}" for vid, v, lead, gap in cars]
+        rows += [f"{t:.2f};{pid};DEFAULT_PEDTYPE;{v:.2f};e" for _, pid, v in others]  # 5 of the 8 columns
+    short = phase_metrics(_write(tmp_path / "short.csv", "\n".join(rows) + "\n"), PHASES)
+    assert short == phase_metrics(_write(tmp_path / "f.csv", _csv()), PHASES)
+    with pytest.raises(ConfigError, match="not a readable FCD CSV"):  # a row with more cells is still an error
+        phase_metrics(_write(tmp_path / "long.csv", _csv().replace(";e_0;;b;", ";e_0;;b;x;", 1)), PHASES)
+
+
 def test_xml_without_leader_attributes_is_refused_like_the_csv(tmp_path, capsys):
     """It gave V_avg and VSD with SSD and THW silently empty (exit 0); the CSV without the columns exits 2."""
     path = _write(tmp_path / "f.xml", _xml(with_leader=False))

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from generated_nets import netconvert_net
+from generated_nets import netconvert_net, sumo_release
 
 pytestmark = pytest.mark.sumo
 
@@ -107,6 +107,8 @@ def _run(net: Path, route: str, model: str, mode: str, hold_m: float, forced: bo
     return json.loads(lines[-1][len("RESULT "):])
 
 
+@pytest.mark.skipif(sumo_release() < (1, 28), reason="SUMO 1.26's W99 does not creep into minGap here: the case "
+                                                  "does not arise (the gap tests below cover the rule)")
 @pytest.mark.parametrize("route", ["end", "on"])
 def test_a_commanded_w99_car_stops_behind_a_leader_whose_tail_is_on_its_lane(junction, route):
     """P stops 2 m into the junction (3 m of it still on AB). Plain SUMO's W99 follower creeps up to

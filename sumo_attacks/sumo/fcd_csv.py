@@ -95,12 +95,19 @@ def open_batches(path: Path, columns: Sequence[str], *, block_size: int = BLOCK_
         return pacsv.open_csv(
             source,
             read_options=pacsv.ReadOptions(block_size=block_size, use_threads=False),
-            parse_options=pacsv.ParseOptions(delimiter=";"),
+            parse_options=pacsv.ParseOptions(delimiter=";", invalid_row_handler=_short_row),
             convert_options=pacsv.ConvertOptions(include_columns=wanted, column_types={c: types[c] for c in wanted if c in types},
                                                  strings_can_be_null=False, quoted_strings_can_be_null=False),
         )
     except (pa.ArrowInvalid, OSError) as exc:
         raise ConfigError(str(path), "", f"not a readable FCD CSV ({exc})") from None
+
+
+def _short_row(row) -> str:
+    """pyarrow's handler of a row whose column count is not the header's: SUMO before 1.28 writes a
+    person's or container's row with its own, fewer attributes (measured in 1.26); persons are not
+    vehicles (vehicle_rows leaves them out), so such a row is skipped. Any other is an error."""
+    return "skip" if row.actual_columns < row.expected_columns else "error"
 
 
 def _batches(path: Path, columns: Sequence[str], block_size: int, optional: Sequence[str] = ()) -> Iterator[pa.RecordBatch]:
