@@ -41,7 +41,7 @@ class FakePerson:
 def _rules(departed, arrived, *, adopted=False, time_s=0.0, count=0):
     api = SimpleNamespace(simulation=FakeSimulation(departed, arrived, time_s), person=FakePerson(count))
     session = SimpleNamespace(_api=api, adopted=adopted, time_s=time_s, _option=lambda name: "0")
-    return PersonRules(session, lambda lane: 100.0), session, api
+    return PersonRules(session, lambda lane: 100.0, lambda lane: ""), session, api
 
 
 def test_persons_are_counted_from_departures_and_arrivals_without_asking_getidcount():

@@ -51,9 +51,10 @@ class OwnModel:
         self._lane_length_m: dict[str, float] = {}  # lane id -> its length (static)
         self._unregulated: frozenset[str] | None = None  # the network's unregulated junctions (read once)
         self._to_junction: dict[str, str] = {}  # edge id -> the junction it ends at (static)
+        self._lane_after: dict[str, str] = {}  # internal lane id -> the lane after it (static)
         self._after_internal_m: dict[str, float] = {}  # internal lane id -> its end to the next normal lane's end (static)
         self.stops = StopRules(session, self._decel)  # the next stop's rule (sumo/stop_rules.py)
-        self.persons = PersonRules(session, self._lane_length)  # persons on the way (sumo/person_rules.py)
+        self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
         #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
         self.gate = True
 
@@ -203,10 +204,20 @@ class OwnModel:
             self._loaded_vtypes = None
         return self._loaded_vtypes
 
-    def _lane_length(self, lane: str) -> float:
+    def lane_length(self, lane: str) -> float:
+        """A lane's length (static: read once; the person and leader rules read it here too)."""
         got = self._lane_length_m.get(lane)
         if got is None:
             got = self._lane_length_m[lane] = self._api.lane.getLength(lane)
+        return got
+
+    def lane_after(self, internal_lane: str) -> str:
+        """The lane after an internal lane (the next internal one of an internal junction, else the next
+        normal lane: its one link's); '' at a dead end inside a junction. Static: read once."""
+        got = self._lane_after.get(internal_lane)
+        if got is None:
+            links = self._api.lane.getLinks(internal_lane)
+            got = self._lane_after[internal_lane] = (links[0][4] or links[0][0]) if links else ""
         return got
 
     def junction_limit(self, vehicle_id: str, speed_mps: float, dt_s: float,
@@ -226,7 +237,7 @@ class OwnModel:
         asked every time: it may lie on the current lane; beyond it, the same gate applies."""
         v = self._api.vehicle
         lane, pos_m = self._session.lane_and_position(vehicle_id)
-        to_end_m = None if lane.startswith(":") else self._lane_length(lane) - pos_m
+        to_end_m = None if lane.startswith(":") else self.lane_length(lane) - pos_m
         gated = commanded_mps is not None and self.gate and to_end_m is not None
         limit = None
         beyond_allowed = gated and self._stop_allows(vehicle_id, speed_mps, to_end_m, commanded_mps)
@@ -254,7 +265,7 @@ class OwnModel:
         which a later commanded step inside that junction reads (junction_limit's foe)."""
         lane, pos_m = self._session.lane_and_position(vehicle_id)
         if not lane.startswith(":"):  # inside a junction it keeps how it entered
-            self._minor_link_ahead(vehicle_id, lane, self._lane_length(lane) - pos_m)
+            self._minor_link_ahead(vehicle_id, lane, self.lane_length(lane) - pos_m)
 
     def _foe_distance_m(self, vehicle_id: str, lane: str, to_end_m: float | None) -> float:
         """How far ahead getJunctionFoes may look: JUNCTION_FOE_DISTANCE_M, but short of the first
@@ -271,7 +282,7 @@ class OwnModel:
             if lane[1:].rsplit("_", 2)[0] in self._unregulated:
                 return 0.0
             k += 1
-            end_m = self._lane_length(route[k] + "_0") if k < len(route) else math.inf
+            end_m = self.lane_length(route[k] + "_0") if k < len(route) else math.inf
         else:
             end_m = to_end_m
         # distance to the junction at the end of route[k]; internal lanes are not counted, so it is
@@ -281,7 +292,7 @@ class OwnModel:
                 return max(0.0, end_m - UNREGULATED_MARGIN_M)
             k += 1
             if k < len(route):
-                end_m += self._lane_length(route[k] + "_0")
+                end_m += self.lane_length(route[k] + "_0")
         return JUNCTION_FOE_DISTANCE_M
 
     def _junction_at_end(self, edge_id: str) -> str:
@@ -356,7 +367,7 @@ class OwnModel:
         if to_end_m is not None:
             seen = to_end_m
         else:  # inside a junction: getNextLinks starts at the end of the next normal lane (measured)
-            seen = self._lane_length(lane) - pos_m + self._after_internal(lane)
+            seen = self.lane_length(lane) - pos_m + self._after_internal(lane)
         horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
         if seen > horizon:  # the next lane is beyond braking distance: the loop below would stop at once
             return None, None
@@ -375,7 +386,7 @@ class OwnModel:
                 if target < speed_mps:
                     approach = max(free_speed_mps(speed_mps, decel, seen, target, dt_s), floor)
                     limit = approach if limit is None else min(limit, approach)
-                seen += self._lane_length(next_lane)
+                seen += self.lane_length(next_lane)
         return limit, links
 
     def _after_internal(self, lane: str) -> float:
@@ -386,11 +397,10 @@ class OwnModel:
         if got is None:
             got, here = 0.0, lane
             while here.startswith(":"):
-                links = self._api.lane.getLinks(here)
-                if not links:  # a dead end inside a junction: nothing beyond it
+                here = self.lane_after(here)
+                if not here:  # a dead end inside a junction: nothing beyond it
                     break
-                here = links[0][4] or links[0][0]
-                got += self._lane_length(here)
+                got += self.lane_length(here)
             self._after_internal_m[lane] = got
         return got
 

@@ -31,8 +31,6 @@ class PathLeaders:
 
     def __init__(self, session):
         self._session = session
-        self._lane_length: dict[str, float] = {}  # lane id -> its length (static)
-        self._after_internal: dict[str, str] = {}  # internal lane -> the lane after it (static)
         self._lane_links: dict[str, tuple] = {}  # lane id -> its links (only their lanes are read: static)
         self._step = None  # the time of the foes below
         self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
@@ -82,7 +80,7 @@ class PathLeaders:
         if here.startswith(":"):
             k += 1  # an internal lane lies between route[k] and route[k + 1]
             while here.startswith(":"):
-                here = self._after(here)
+                here = self._session.own_model.lane_after(here)
                 if not here:
                     return way
                 way.append(here)
@@ -93,7 +91,7 @@ class PathLeaders:
             internal = link[4]
             while internal and internal.startswith(":"):
                 way.append(internal)
-                internal = self._after(internal)
+                internal = self._session.own_model.lane_after(internal)
             way.append(link[0])
             here = link[0]
         return way
@@ -108,7 +106,7 @@ class PathLeaders:
         """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` (none on
         its own lane ahead, or SUMO would have named that one), or ("", -1.0)."""
         v = self._api.vehicle
-        seen = self._length(lane) - v.getLanePosition(vehicle_id)
+        seen = self._session.own_model.lane_length(lane) - v.getLanePosition(vehicle_id)
         min_gap = self._session._static(vehicle_id)[0]
         for here in way:
             if seen - min_gap > lookahead_m:
@@ -122,19 +120,5 @@ class PathLeaders:
                     best, best_gap = other, gap
             if best and best_gap - min_gap <= lookahead_m:
                 return best, best_gap - min_gap
-            seen += self._length(here)
+            seen += self._session.own_model.lane_length(here)
         return "", -1.0
-
-    def _length(self, lane: str) -> float:
-        got = self._lane_length.get(lane)
-        if got is None:
-            got = self._lane_length[lane] = self._api.lane.getLength(lane)
-        return got
-
-    def _after(self, internal_lane: str) -> str:
-        """The lane after an internal lane (its one link), '' at a dead end."""
-        got = self._after_internal.get(internal_lane)
-        if got is None:
-            links = self._links(internal_lane)
-            got = self._after_internal[internal_lane] = (links[0][4] or links[0][0]) if links else ""
-        return got

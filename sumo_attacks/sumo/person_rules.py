@@ -27,13 +27,13 @@ PEDESTRIAN = "pedestrian"
 class PersonRules:
     """The person questions of one session's own model (`lane_length`: lane id -> its length)."""
 
-    def __init__(self, session, lane_length: Callable[[str], float]):
+    def __init__(self, session, lane_length: Callable[[str], float], lane_after: Callable[[str], str]):
         self._session = session
         self._lane_length = lane_length
+        self._after = lane_after  # internal lane -> the lane after it (the own model's, static)
         self._walkable: dict[str, bool] = {}  # lane id -> pedestrians may walk on it (static)
         self._edge: dict[str, str] = {}  # lane id -> its edge (static)
         self._foot_foes: dict[str, tuple[str, ...]] = {}  # internal lane -> its pedestrian-only foe edges (static)
-        self._next_internal: dict[str, str] = {}  # internal lane -> the lane after it (static)
         self._step = None  # the time the cache below is of
         self._on_edge: dict[str, tuple[str, ...]] = {}  # edge -> its persons in that step
         self._active: int | None = None  # persons in the simulation (departed less arrived), counted by count_step
@@ -146,13 +146,4 @@ class PersonRules:
         got = self._edge.get(lane)
         if got is None:
             got = self._edge[lane] = self._api.lane.getEdgeID(lane)
-        return got
-
-    def _after(self, internal_lane: str) -> str:
-        """The lane after an internal lane (the next internal one of an internal junction, else the next
-        normal lane); '' at a dead end inside a junction."""
-        got = self._next_internal.get(internal_lane)
-        if got is None:
-            links = self._api.lane.getLinks(internal_lane)
-            got = self._next_internal[internal_lane] = (links[0][4] or links[0][0]) if links else ""
         return got
