@@ -118,3 +118,14 @@ def test_an_attack_with_no_targets_warns_and_a_baseline_does_not(caplog):
     assert [r.getMessage() for r in caplog.records] == [
         "paper-IV: attack.targets is empty: the attack 'ba' attacks no vehicle (the run is a baseline; "
         "attack = \"none\" says so)"]
+
+
+def test_a_human_driven_target_warns(caplog):
+    """Before, a ring target outside fleet.acc_vehicles was taken over without a word."""
+    with caplog.at_level(logging.WARNING, logger="sumo_attacks.run.scenario"):
+        load_scenario("paper-IV", {"attack.name": "ba", "attack.targets": [1, 2, 4]})
+        load_scenario("paper-IV", {"attack.name": "none", "attack.targets": [2]})
+        load_scenario("paper-IV", {"attack.name": "ba", "attack.targets": [1, 5, 6]})
+    assert [r.getMessage() for r in caplog.records] == [
+        "paper-IV: attack.targets 2, 4 not in fleet.acc_vehicles: the attack 'ba' takes over a human-driven "
+        "vehicle as if it received V2V data"]

@@ -83,4 +83,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # Ctrl-C: one line, as the CLI does (the temporary folder is removed above)
+        sys.stderr.write("check_golden: interrupted\n")
+        sys.exit(130)

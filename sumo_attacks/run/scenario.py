@@ -262,6 +262,12 @@ def validate(data: dict, source: str, overridden: set[str] | None = None, label:
     if not targets and attack_name != "none":
         log.warning("%s: attack.targets is empty: the attack %r attacks no vehicle (the run is a baseline; "
                     "attack = \"none\" says so)", check.label, attack_name)
+    human = [k for k in targets if k not in acc]
+    if human and attack_name != "none":
+        # the paper's attacks corrupt V2V data that only ACC vehicles use; a human-driven target is
+        # taken over as if it were one (its IDM fed the corrupted data), which a study may want
+        log.warning("%s: attack.targets %s not in fleet.acc_vehicles: the attack %r takes over a human-driven "
+                    "vehicle as if it received V2V data", check.label, ", ".join(map(str, human)), attack_name)
     window = check.interval(at["window_s"], "attack.window_s", duration)
     if first_step_in(window, step) is None:  # the attack would never act: a baseline labelled as an attack
         raise check.fail("attack.window_s", f"[{window[0]:g}, {window[1]:g}] holds no simulation step (steps of "
