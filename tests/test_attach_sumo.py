@@ -139,11 +139,16 @@ def test_out_folder_gets_collisions_metrics_and_run_json(highway, tmp_path):
         counted[k] for k in ("commands", "truthful_steps", "unaffected_steps")]
 
 
-def test_attach_refuses_what_is_not_a_connection():
+@pytest.mark.parametrize("conn", [None, object(), "traci"])
+def test_attach_refuses_what_is_not_a_connection(conn):
+    """A ConfigError naming the argument, as every other bad argument of attach (before: a TypeError)."""
     import sumo_attacks
+    from sumo_attacks.core.errors import ConfigError
 
-    with pytest.raises(TypeError, match="traci module, a traci.Connection or the libsumo module"):
-        sumo_attacks.attach(object(), attack="ba", targets="fraction:0.1", windows=[(1, 2)])
+    with pytest.raises(ConfigError, match=r"^attach: conn: expected the traci module, a traci.Connection or the libsumo "
+                                          r"module, got (None|<object object at|'traci')") as raised:
+        sumo_attacks.attach(conn, attack="ba", targets="fraction:0.1", windows=[(1, 2)])
+    assert "\n" not in str(raised.value)
 
 
 PLUGIN = textwrap.dedent(

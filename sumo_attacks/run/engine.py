@@ -8,10 +8,12 @@ own `simpla` plug-in works too.
 
 What it changes on the user's vehicles: only the targets, only while their window is open (speed
 mode and setSpeed; docs/porting.md); at `detach` every vehicle still under attack is handed back
-to SUMO, in the speed mode it had before (sumo/session.py `release`). Subscriptions: it subscribes
+to SUMO, in the user's latest speed mode (sumo/hand_over.py). Subscriptions: it subscribes
 the targets and their leader chains (speed, allowed speed, lane, position) and asks their leaders;
 on a simulation someone else started it never unsubscribes or changes a subscription's parameter,
-so the user's own subscriptions of the same vehicles stay as they were (sumo/subscriptions.py).
+so the user's own subscriptions of the same vehicles stay as they were, and over libsumo it asks
+instead of subscribing (a user's remove of a subscribed vehicle breaks libsumo's next steps;
+sumo/subscriptions.py).
 
 Its simulation's life: each step it first reads SUMO's clock. A clock that went back means another
 simulation (libsumo keeps step listeners across simulations; traci.load): the engine stops itself,

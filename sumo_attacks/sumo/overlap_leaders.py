@@ -102,8 +102,8 @@ class OverlapLeaders:
         best = None  # (id, gap, its front on this lane's axis)
         arrived = session.arrived_ids()
         for other in candidates:
-            if other == vehicle_id or other in arrived:  # over traci, asking about a vehicle gone makes SUMO print an error
-                continue
+            if other == vehicle_id or other in arrived or session._subs.has_left(other):
+                continue  # over traci, asking about a vehicle gone (arrived, removed by the user) makes SUMO print an error
             other_lane, other_pos = session.lane_and_position(other)
             start = starts.get(other_lane)
             if start is None:

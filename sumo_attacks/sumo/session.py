@@ -13,9 +13,10 @@ import importlib
 import math
 from typing import Any
 
-from sumo_attacks.core.errors import SimulationError
+from sumo_attacks.core.errors import ConfigError, SimulationError
 from sumo_attacks.core.perception import Perception, VehicleState
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line
+from sumo_attacks.sumo.hand_over import HandOver
 from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
 from sumo_attacks.sumo.overlap_leaders import OverlapLeaders
@@ -26,7 +27,6 @@ from sumo_attacks.sumo.subscriptions import variables as _variables
 from sumo_attacks.sumo.versions import check_sumo_versions, import_libsumo
 
 BACKENDS = ("libsumo", "traci")
-DEFAULT_SPEED_MODE = 31  # SUMO's default: all safety checks on
 
 
 class SumoSession:
@@ -60,7 +60,7 @@ class SumoSession:
         self._subs = Subscriptions(self)
         self._watched: set[str] = set()  # vehicles the controller perceives (kept until forget)
         self.adopted = False  # True when the simulation was started by someone else (attach)
-        self._their_speed_mode: dict[str, int] = {}  # attach: a taken-over vehicle's speed mode before
+        self._hand_over = HandOver(self)  # speed mode and speed set and put back (attach: the user's, sumo/hand_over.py)
         self.package_versions: dict[str, str | None] = {}  # the SUMO packages and pyarrow, set by start
 
     # lifecycle -------------------------------------------------------------------------------
@@ -209,7 +209,8 @@ class SumoSession:
             session = cls("traci")
             session._api = connection
         else:
-            raise TypeError(f"attach needs the traci module, a traci.Connection or the libsumo module, got {type(connection).__name__}")
+            raise ConfigError("attach", "conn", "expected the traci module, a traci.Connection or the libsumo module, "
+                                                f"got {connection!r:.60}")
         session._errors = error_types(connection if name else __import__("traci"))
         session.adopted = True
         return session
@@ -416,19 +417,17 @@ class SumoSession:
         return pos if pos is not None else self._api.vehicle.getLanePosition(vehicle_id)
 
     def take_over(self, vehicle_id: str, speed_mode: int) -> None:
-        if self.adopted and vehicle_id not in self._their_speed_mode:  # attach: the user's own, put back by release
-            self._their_speed_mode[vehicle_id] = self._api.vehicle.getSpeedMode(vehicle_id)
-        self._api.vehicle.setSpeedMode(vehicle_id, speed_mode)
+        """Set the attack's speed mode (attach: the user's own kept to put back, sumo/hand_over.py)."""
+        self._hand_over.take_over(vehicle_id, speed_mode)
 
     def command_speed(self, vehicle_id: str, speed_mps: float) -> None:
         """Takes effect in the next step, like SUMO's own car-following update."""
         self._api.vehicle.setSpeed(vehicle_id, speed_mps)
 
     def release(self, vehicle_id: str) -> None:
-        """Hand a vehicle back to SUMO's own model with the default speed mode (attach: the speed mode
-        the vehicle had when first taken over, the user's script's)."""
-        self._api.vehicle.setSpeed(vehicle_id, -1)
-        self._api.vehicle.setSpeedMode(vehicle_id, self._their_speed_mode.get(vehicle_id, DEFAULT_SPEED_MODE))
+        """Hand a vehicle back to SUMO's own model: setSpeed(-1) and the default speed mode (attach: the
+        user's latest speed mode, sumo/hand_over.py)."""
+        self._hand_over.release(vehicle_id)
 
     def release_if_present(self, vehicle_id: str) -> bool:
         """release() a vehicle that may have left the simulation; False when it had."""
@@ -442,7 +441,7 @@ class SumoSession:
         """Drop what is kept about a vehicle (it `left` the simulation, or the controller no longer reads
         it). A vehicle that left is not unsubscribed (Subscriptions.forget_left)."""
         self._static_m.pop(vehicle_id, None)
-        self._their_speed_mode.pop(vehicle_id, None)
+        self._hand_over.forget(vehicle_id)
         self.own_model.forget(vehicle_id)
         self._overlap.forget(vehicle_id)
         self._watched.discard(vehicle_id)

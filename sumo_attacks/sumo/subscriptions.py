@@ -21,6 +21,11 @@ subscription per vehicle, one parameter per variable. So there nothing of it is 
   * a vehicle whose results are gone while it still drives (someone else unsubscribed it) is
     subscribed again, not taken for gone.
 The user then sees our variables among their vehicles' results; none of theirs changes.
+
+Over libsumo nothing is subscribed on a simulation someone else started: the values are asked, once
+per vehicle and step (in-process calls cost little). libsumo raises `Vehicle '...' is not known` from
+every later simulationStep once a subscribed vehicle is removed with vehicle.remove (plain libsumo does
+it too), so a subscription of ours would turn the user's own remove of a target into a broken run.
 """
 
 from __future__ import annotations
@@ -63,12 +68,22 @@ class Subscriptions:
         self.kept: list[str] = []  # subscribed until they leave, by id as a string
         self.kept_set: set[str] = set()
         self._kept_ids: tuple[str, ...] | None = None  # tuple(kept), rebuilt when it changes
+        self._polls: dict[str, dict] = {}  # attach over libsumo: this step's values asked, by vehicle
+        self._driving: frozenset[str] | None = None  # attach: this step's vehicle ids, read when one is missed
+
+    @property
+    def polled(self) -> bool:
+        """attach over libsumo: values asked, never subscribed (the module's docstring)."""
+        return self.session.adopted and self.session.backend == "libsumo"
 
     def new_step(self) -> None:
         self.step_results = None
         self.fresh = set()
         if self._own_leaders:
             self._own_leaders = {}
+        if self._polls:
+            self._polls = {}
+        self._driving = None
 
     def subscribe(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
         session, tc = self.session, traci_constants()
@@ -78,6 +93,10 @@ class Subscriptions:
         if variables <= have:
             return
         wanted = have | variables
+        if self.polled:
+            self._ask(vehicle_id, wanted)  # raises when the vehicle is gone, as subscribe does
+            self.subscribed[vehicle_id] = wanted
+            return
         params = {}
         if tc.VAR_LEADER in wanted:
             params[tc.VAR_LEADER] = lookahead_m if session.backend == "libsumo" else ("d", lookahead_m)
@@ -93,6 +112,11 @@ class Subscriptions:
         """
         if vehicle_id in self.fresh:
             return self.session._api.vehicle.getSubscriptionResults(vehicle_id)
+        if self.polled:
+            try:
+                return self._ask(vehicle_id, self.subscribed.get(vehicle_id, frozenset()))
+            except self.session._errors:  # it has left (arrived, removed by the user's script)
+                return {}
         found = self.step_results
         if found is None:
             found = self.all_results()
@@ -101,9 +125,45 @@ class Subscriptions:
             got = self._resubscribed(vehicle_id, self.subscribed[vehicle_id], 0.0)
         return got or {}
 
+    def _ask(self, vehicle_id: str, variables: frozenset[int]) -> dict:
+        """attach over libsumo: the values of `variables` asked now (kept for the step)."""
+        got = self._polls.get(vehicle_id)
+        if got is None:
+            got = self._polls[vehicle_id] = {}
+        missing = [var for var in variables if var not in got]
+        if missing:
+            v, tc = self.session._api.vehicle, traci_constants()
+            getters = {tc.VAR_SPEED: v.getSpeed, tc.VAR_ALLOWED_SPEED: v.getAllowedSpeed, tc.VAR_LANE_ID: v.getLaneID,
+                       tc.VAR_LANEPOSITION: v.getLanePosition}
+            for var in sorted(missing):
+                got[var] = getters[var](vehicle_id)
+        return got
+
+    def has_left(self, vehicle_id: str) -> bool:
+        """attach: whether a vehicle read before has left the simulation although no arrived list said so
+        (the user's script removed it: SUMO lists it as arrived at once, in the step the plug-in does not
+        read). Over traci, asking SUMO about it makes SUMO print an error line of its own."""
+        session = self.session
+        if not session.adopted:
+            return False
+        if self.polled:
+            try:
+                self._ask(vehicle_id, frozenset((traci_constants().VAR_SPEED,)))
+                return False
+            except session._errors:
+                return True
+        if vehicle_id not in self.subscribed or vehicle_id in self.fresh or self.all_results().get(vehicle_id):
+            return False
+        if self._driving is None:  # one list per step, asked only when a subscribed vehicle has no results
+            self._driving = frozenset(session._api.vehicle.getIDList())
+        return vehicle_id not in self._driving
+
     def _resubscribed(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
         """attach: a subscribed vehicle without results, subscribed again (someone else may have
         unsubscribed it); None when it has left the simulation."""
+        if self.has_left(vehicle_id):
+            self.subscribed.pop(vehicle_id, None)
+            return None
         self.subscribed.pop(vehicle_id, None)
         try:
             self.subscribe(vehicle_id, variables, lookahead_m)
@@ -120,7 +180,7 @@ class Subscriptions:
     def results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
         """Subscribe (or grow) and read one vehicle that is read in this step; None when it has left."""
         have = self.subscribed.get(vehicle_id)
-        if have is not None and variables <= have and vehicle_id not in self.fresh:
+        if have is not None and variables <= have and vehicle_id not in self.fresh and not self.polled:
             # the common case, read per vehicle and step: subscribed before this step, nothing to add
             self.used.add(vehicle_id)
             found = self.step_results
@@ -190,7 +250,7 @@ class Subscriptions:
             kept, used = self.kept_set, self.used
             unused = [v for v in self.subscribed if v not in used and v not in watched and v not in kept]
             if unused:
-                present = self.all_results()  # a vehicle that left has no results: SUMO dropped its subscription
+                present = {} if self.polled else self.all_results()  # a vehicle that left has no results: SUMO dropped its subscription
                 for vid in unused:
                     if vid in present:
                         self.unsubscribe(vid)
