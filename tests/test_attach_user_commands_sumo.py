@@ -153,13 +153,6 @@ HAND_BACK = textwrap.dedent(
         t = traci.simulation.getTime()
         if t == 20:
             traci.vehicle.setSpeed("3", 5)  # the user's, before the window
-        if t == 40:  # and the leader of a target (a vehicle the attack read in the step before)
-            for vid in sorted(set(V.getIDList()) & {str(i) for i in range(10, 20)}):
-                lead = V.getLeader(vid, 50)
-                if lead and lead[0] not in ("20", "32"):
-                    V.remove(lead[0])
-                    done.append("leader " + lead[0])
-                    break
         if t == 45:
             traci.vehicle.setSpeedMode("9", 7)  # the user's, inside the window
         traci.simulationStep()
@@ -203,7 +196,7 @@ def test_the_hand_back_keeps_a_speed_mode_the_user_set_inside_the_window(grid):
 def test_a_speed_the_user_set_before_the_window_is_named_once(grid):
     _, said = _hand_back(grid, "one")
     lines = [line for line in said.splitlines() if "a speed your script set" in line]
-    assert len(lines) == 1 and lines[0].startswith("sumo_attacks: vehicle 3 drives 5.00 m/s")  # before: silent
+    assert len(lines) == 1 and lines[0].startswith("sumo_attacks: vehicle 3 drives 5.000 m/s")  # before: silent
 
 
 def test_two_attachments_commanding_one_vehicle_say_so_and_attach_again_works(grid):

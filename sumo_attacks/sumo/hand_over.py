@@ -95,7 +95,7 @@ class HandOver:
         if abs(speed - own) <= SPEED_TOLERANCE_MPS:
             return
         self._warned.add(vehicle_id)
-        log.warning("sumo_attacks: vehicle %s drives %.2f m/s where SUMO's own model would drive %.2f m/s when the attack "
+        log.warning("sumo_attacks: vehicle %s drives %.3f m/s where SUMO's own model would drive %.3f m/s when the attack "
                     "takes it over at %g s: a speed your script set (setSpeed, slowDown). The attack commands its speed "
                     "while its window is open, and the hand back's setSpeed(-1) cancels yours (TraCI cannot report it to "
                     "put back): set it again after the window (said once per vehicle; docs/porting.md)",
