@@ -32,12 +32,12 @@ def write_sumocfg(d: Path, net: str, routes: str, end_s: float, additional: str 
     return cfg
 
 
-def one_lane_grid(d: Path, junction_type: str, vtype_attributes: str = 'sigma="0" speedDev="0"') -> Path:
-    """A 3x3 one-lane grid of `junction_type` junctions with left turns (netgenerate), randomTrips
-    demand every 1 s for 150 s (seed 42) and the default vType with these attributes, 200 s at 0.5 s
-    steps; returns its .sumocfg."""
+def one_lane_grid(d: Path, junction_type: str, vtype_attributes: str = 'sigma="0" speedDev="0"', *options: str) -> Path:
+    """A 3x3 one-lane grid of `junction_type` junctions with left turns (netgenerate, with these extra
+    options), randomTrips demand every 1 s for 150 s (seed 42) and the default vType with these
+    attributes, 200 s at 0.5 s steps; returns its .sumocfg."""
     subprocess.run([binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "150", "--default.lanenumber", "1",
-                    "--no-left-connections", "false", "--default-junction-type", junction_type, "-o", "g.net.xml"],
+                    "--no-left-connections", "false", "--default-junction-type", junction_type, *options, "-o", "g.net.xml"],
                    cwd=d, check=True, capture_output=True)
     import sumo
 

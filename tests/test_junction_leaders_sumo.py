@@ -49,3 +49,16 @@ def test_commanded_truth_does_not_follow_junction_foes(tmp_path):
     assert plain[1:] == (0, 0)
     assert commanded[1:] == (0, 0)  # was 35 samples braking beyond decel
     assert commanded[0] == pytest.approx(plain[0], rel=1e-4)  # was +3.7 %
+
+
+def test_commanded_truth_does_not_follow_a_leader_beyond_its_red_light(tmp_path):
+    """SUMO's model stops looking ahead at a closed link: a vehicle past the stop line of the red light
+    a car stops at is not its leader (sumo/path_leaders.py). On this actuated grid a car commanded with
+    the truth braked for one (it had made a U-turn through the short junction) at 5.28 m/s2, beyond
+    its decel; plain SUMO braked at 4.5 for the stop line."""
+    cfg = one_lane_grid(tmp_path, "traffic_light", 'sigma="0" speedDev="0"', "--tls.default-type", "actuated")
+    plain = _run(cfg, tmp_path / "plain", "--attack", "none")
+    commanded = _run(cfg, tmp_path / "commanded", "--attack", "truth", "--command-truth")
+    assert plain[1:] == (0, 0)
+    assert commanded[1:] == (0, 0)  # was 1 sample braking beyond decel
+    assert commanded[0] == pytest.approx(plain[0], rel=1e-4)

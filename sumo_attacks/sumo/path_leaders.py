@@ -18,13 +18,25 @@ a junction foe, the nearest vehicle ahead on the lanes the vehicle will drive (i
 junction lanes of its route's next links, the lanes after them) within the look-ahead takes its place, and
 the foe is left to SUMO: the vehicle runs with safe speed on in that step (`junction_foe`, read by
 sumo/own_model.py's junction rules), so it yields to the foe as SUMO's own vehicle does.
+
+Nor does SUMO's model follow a vehicle beyond a red light it stops at: MSVehicle::planMoveInternal
+looks along its lanes and stops looking at the first closed link, so a leader whose back is past the
+stop line at the end of the vehicle's lane (one that turned into the same next lane, or that
+crossed on the green before) is not followed while the light is red for the vehicle (or yellow,
+where it stops). getLeader names it, and its follow speed can be lower than the stop speed: on a 3x3
+actuated one-lane grid, a car commanded with the truth braked for a car beyond its red light (a
+U-turn through a short junction) at -5.28 m/s2 where plain SUMO braked at its decel, 4.5, for the
+stop line. Such a leader is dropped (`_stops_before`).
 """
 
 from __future__ import annotations
 
 import math
 
+from sumo_attacks.sumo.own_model import TLS_STOP_MARGIN_M
+
 WAY_JUNCTIONS = 3  # how many junctions ahead the way is followed
+LIGHT_AT_END_M = 0.1  # [m] a light whose stop line is this close to the lane's end is the one at its end
 
 class PathLeaders:
     """The on-path leader questions of one session (composition: the session owns one)."""
@@ -34,6 +46,7 @@ class PathLeaders:
         self._lane_links: dict[str, tuple] = {}  # lane id -> its links (only their lanes are read: static)
         self._step = None  # the time of the foes below
         self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
+        self._tls_lanes: frozenset | None = None  # the lanes that end at a traffic light (static)
 
     @property
     def _api(self):
@@ -50,6 +63,9 @@ class PathLeaders:
         none is within the look-ahead). `lane`, `leader_lane`: their lanes, when known (else asked)."""
         if leader_lane is None:
             leader_lane = self._api.vehicle.getLaneID(found[0])
+        if (lane is not None and leader_lane != lane and lane in self._light_lanes()
+                and self._stops_before(vehicle_id, lane, found[0], leader_lane)):
+            return "", -1.0
         if not leader_lane.startswith(":"):
             return found
         if lane is None:
@@ -67,6 +83,38 @@ class PathLeaders:
             self._step, self._foes = now, set()
         self._foes.add(vehicle_id)
         return self._nearest_on(vehicle_id, lane, way, lookahead_m)
+
+    def _light_lanes(self) -> frozenset:
+        """The lanes that end at a traffic light (static: read once)."""
+        if self._tls_lanes is None:
+            tl = self._api.trafficlight
+            self._tls_lanes = frozenset(lane for tls in tl.getIDList() for lane in tl.getControlledLanes(tls))
+        return self._tls_lanes
+
+    def _stops_before(self, vehicle_id: str, lane: str, leader: str, leader_lane: str) -> bool:
+        """Whether the vehicle stops at the light at the end of its lane before its leader, on another
+        lane: the leader's back is past the lane's end, and the light's state in the step the command
+        is driven in is red, or yellow where the vehicle stops (as the red-light rule of
+        sumo/own_model.py's junction_limit decides it)."""
+        session = self._session
+        own = session.own_model
+        v = self._api.vehicle
+        if (any(link[4] == leader_lane for link in self._links(lane))
+                and v.getLanePosition(leader) < session._static(leader)[1]):
+            return False  # it entered the junction from this lane and its back is still on it: SUMO follows it
+        to_end_m = own.lane_length(lane) - session.position_m(vehicle_id)
+        tls = v.getNextTLS(vehicle_id)
+        if not tls or tls[0][2] > to_end_m + LIGHT_AT_END_M:
+            return False
+        tls_id, link, dist_m, state = tls[0]
+        dt_s = session.step_length_s
+        state = own._tls_state_next_step(tls_id, link, state, dt_s)
+        if state in "rRu":
+            return True
+        if state in "yY":
+            speed = v.getSpeed(vehicle_id)
+            return v.getStopSpeed(vehicle_id, speed, dist_m - TLS_STOP_MARGIN_M) >= speed - own._decel(vehicle_id) * dt_s
+        return False
 
     def _way(self, vehicle_id: str, lane: str) -> list[str]:
         """The lanes after the vehicle's current one that it will drive, in order: the rest of the junction
