@@ -62,3 +62,16 @@ def test_commanded_truth_does_not_follow_a_leader_beyond_its_red_light(tmp_path)
     assert plain[1:] == (0, 0)
     assert commanded[1:] == (0, 0)  # was 1 sample braking beyond decel
     assert commanded[0] == pytest.approx(plain[0], rel=1e-4)
+
+
+def test_commanded_truth_does_not_follow_a_leader_past_the_internal_junction_it_waits_at(tmp_path):
+    """SUMO's model stops looking ahead at a closed link out of an internal lane too (an internal
+    junction it waits at): a car on the U-turn of this delay-based grid, waiting for a car merging
+    into its next lane, was given the car beyond the internal junction (inside its minGap) and
+    stopped at once (-6.51 m/s2) where plain SUMO braked at its decel to the internal stop point."""
+    cfg = one_lane_grid(tmp_path, "traffic_light", 'sigma="0" speedDev="0"', "--tls.default-type", "delay_based")
+    plain = _run(cfg, tmp_path / "plain", "--attack", "none")
+    commanded = _run(cfg, tmp_path / "commanded", "--attack", "truth", "--command-truth")
+    assert plain[1] == commanded[1] == 0
+    assert commanded[2] <= plain[2]  # braking beyond decel only where plain SUMO brakes so too
+    assert commanded[0] == pytest.approx(plain[0], rel=1e-4)

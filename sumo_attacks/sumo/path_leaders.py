@@ -144,6 +144,12 @@ class PathLeaders:
             here = link[0]
         return way
 
+    def _open(self, internal_lane: str, following: str) -> bool:
+        """Whether the link from an internal lane to the next lane of the way is open now (TraCI's
+        lane links, asked afresh: an internal junction's link opens and closes with its foes)."""
+        link = next((x for x in self._api.lane.getLinks(internal_lane) if following in (x[0], x[4])), None)
+        return link is None or bool(link[2])
+
     def _links(self, lane: str) -> tuple:
         got = self._lane_links.get(lane)
         if got is None:
@@ -152,13 +158,22 @@ class PathLeaders:
 
     def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float) -> tuple:
         """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` (none on
-        its own lane ahead, or SUMO would have named that one), or ("", -1.0)."""
+        its own lane ahead, or SUMO would have named that one), or ("", -1.0). The search stops at a
+        closed link out of an internal lane (an internal junction the vehicle waits at, for a foe
+        that merges or crosses there): SUMO's model stops looking ahead at the first closed link.
+        Before, a car commanded with the truth that waited at the internal junction of a U-turn on a
+        3x3 delay-based light grid was given the car beyond it (0.87 m inside its minGap) and
+        stopped at once (-6.51 m/s2) where plain SUMO braked at 4.5 to the junction's stop point."""
         v = self._api.vehicle
         seen = self._session.own_model.lane_length(lane) - v.getLanePosition(vehicle_id)
         min_gap = self._session._static(vehicle_id)[0]
+        before = lane
         for here in way:
             if seen - min_gap > lookahead_m:
                 break
+            if before.startswith(":") and not self._open(before, here):
+                break  # it waits at this internal junction: SUMO's model does not look past it
+            before = here
             best, best_gap = "", math.inf
             for other in self._api.lane.getLastStepVehicleIDs(here):
                 if other == vehicle_id:
