@@ -32,20 +32,21 @@ def write_sumocfg(d: Path, net: str, routes: str, end_s: float, additional: str 
     return cfg
 
 
-def one_lane_grid(d: Path, junction_type: str, vtype_attributes: str = 'sigma="0" speedDev="0"', *options: str) -> Path:
+def one_lane_grid(d: Path, junction_type: str, vtype_attributes: str = 'sigma="0" speedDev="0"', *options: str,
+                  period_s: float = 1.0, trips_end_s: float = 150.0, end_s: float = 200.0) -> Path:
     """A 3x3 one-lane grid of `junction_type` junctions with left turns (netgenerate, with these extra
-    options), randomTrips demand every 1 s for 150 s (seed 42) and the default vType with these
-    attributes, 200 s at 0.5 s steps; returns its .sumocfg."""
+    options), randomTrips demand every period_s for trips_end_s (seed 42) and the default vType with these
+    attributes, end_s at 0.5 s steps; returns its .sumocfg."""
     subprocess.run([binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "150", "--default.lanenumber", "1",
                     "--no-left-connections", "false", "--default-junction-type", junction_type, *options, "-o", "g.net.xml"],
                    cwd=d, check=True, capture_output=True)
     import sumo
 
     random_trips = Path(sumo.__file__).parent / "tools" / "randomTrips.py"
-    subprocess.run([sys.executable, str(random_trips), "-n", "g.net.xml", "-b", "0", "-e", "150", "-p", "1.0", "--seed", "42",
+    subprocess.run([sys.executable, str(random_trips), "-n", "g.net.xml", "-b", "0", "-e", f"{trips_end_s:g}", "-p", f"{period_s:g}", "--seed", "42",
                     "-o", "trips.xml", "--validate"], cwd=d, check=True, capture_output=True)
     (d / "types.add.xml").write_text(f'<additional><vType id="DEFAULT_VEHTYPE" {vtype_attributes}/></additional>')
-    return write_sumocfg(d, "g.net.xml", "trips.xml", 200, additional="types.add.xml")
+    return write_sumocfg(d, "g.net.xml", "trips.xml", end_s, additional="types.add.xml")
 
 
 def netconvert_net(d: Path, name: str, nodes: str, edges: str, *options: str) -> Path:

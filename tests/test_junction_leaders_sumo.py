@@ -23,9 +23,9 @@ from sumo_attacks.cli import main
 pytestmark = pytest.mark.sumo
 
 
-def _run(cfg: Path, out: Path, *attack: str) -> tuple[float, int, int]:
+def _run(cfg: Path, out: Path, *attack: str, window: str = "0:200") -> tuple[float, int, int]:
     """(the targets' during-window V_avg, collisions, FCD samples of a target braking harder than its decel)."""
-    code = main(["run", "--sumocfg", str(cfg), *attack, "--targets", "fraction:0.5", "--window", "0:200", "--seed", "7",
+    code = main(["run", "--sumocfg", str(cfg), *attack, "--targets", "fraction:0.5", "--window", window, "--seed", "7",
                  "--out", str(out)])
     assert code == 0
     with open(out / "metrics.csv", newline="") as f:
@@ -74,4 +74,17 @@ def test_commanded_truth_does_not_follow_a_leader_past_the_internal_junction_it_
     commanded = _run(cfg, tmp_path / "commanded", "--attack", "truth", "--command-truth")
     assert plain[1] == commanded[1] == 0
     assert commanded[2] <= plain[2]  # braking beyond decel only where plain SUMO brakes so too
+    assert commanded[0] == pytest.approx(plain[0], rel=1e-4)
+
+
+def test_commanded_truth_does_not_follow_a_leader_past_the_minor_link_it_waits_at(tmp_path):
+    """At a priority junction too: SUMO's model waits at a closed minor link without following the
+    vehicle beyond it. A car about to make a U-turn through a minor link, with a car standing in the
+    junction across its way, was given the car that had made the U-turn before it and braked at 5.25
+    m/s2 (decel 4.5); plain SUMO braked at 4.34 for the link."""
+    cfg = one_lane_grid(tmp_path, "priority", 'sigma="0" speedDev="0"', period_s=0.8, trips_end_s=250, end_s=100)
+    plain = _run(cfg, tmp_path / "plain", "--attack", "none", window="0:100")
+    commanded = _run(cfg, tmp_path / "commanded", "--attack", "truth", "--command-truth", window="0:100")
+    assert plain[1:] == (0, 0)
+    assert commanded[1:] == (0, 0)  # was 1 sample braking beyond decel
     assert commanded[0] == pytest.approx(plain[0], rel=1e-4)

@@ -26,14 +26,19 @@ crossed on the green before) is not followed while the light is red for the vehi
 where it stops). getLeader names it, and its follow speed can be lower than the stop speed: on a 3x3
 actuated one-lane grid, a car commanded with the truth braked for a car beyond its red light (a
 U-turn through a short junction) at -5.28 m/s2 where plain SUMO braked at its decel, 4.5, for the
-stop line. Such a leader is dropped (`_stops_before`).
+stop line. Such a leader is dropped (`_stops_before`); so is one past a yielding link (a minor link,
+a permissive green) that is closed and that the vehicle, within the junction foe distance, can
+still stop at (a car about to make a U-turn at a priority junction braked at 5.25 m/s2 for the car
+that had made it before; plain SUMO braked at 4.34 for the link). There the vehicle runs with safe
+speed on (the yielding-link rule of sumo/own_model.py), so SUMO's own safe speed still holds any
+leader it does follow.
 """
 
 from __future__ import annotations
 
 import math
 
-from sumo_attacks.sumo.own_model import TLS_STOP_MARGIN_M
+from sumo_attacks.sumo.own_model import JUNCTION_FOE_DISTANCE_M, TLS_STOP_MARGIN_M
 
 WAY_JUNCTIONS = 3  # how many junctions ahead the way is followed
 LIGHT_AT_END_M = 0.1  # [m] a light whose stop line is this close to the lane's end is the one at its end
@@ -63,7 +68,7 @@ class PathLeaders:
         none is within the look-ahead). `lane`, `leader_lane`: their lanes, when known (else asked)."""
         if leader_lane is None:
             leader_lane = self._api.vehicle.getLaneID(found[0])
-        if (lane is not None and leader_lane != lane and lane in self._light_lanes()
+        if (lane is not None and leader_lane != lane and not lane.startswith(":")
                 and self._stops_before(vehicle_id, lane, found[0], leader_lane)):
             return "", -1.0
         if not leader_lane.startswith(":"):
@@ -92,29 +97,50 @@ class PathLeaders:
         return self._tls_lanes
 
     def _stops_before(self, vehicle_id: str, lane: str, leader: str, leader_lane: str) -> bool:
-        """Whether the vehicle stops at the light at the end of its lane before its leader, on another
-        lane: the leader's back is past the lane's end, and the light's state in the step the command
-        is driven in is red, or yellow where the vehicle stops (as the red-light rule of
-        sumo/own_model.py's junction_limit decides it)."""
+        """Whether the vehicle stops at the end of its (normal) lane before its leader, on another lane:
+        the leader's back is past the lane's end, and the link there is closed for the vehicle in the
+        step the command is driven in: a red light, a yellow one where it stops (as the red-light rule
+        of sumo/own_model.py's junction_limit decides it), or a yielding link, within the junction foe
+        distance, that is not open and that it can still stop at (SUMO drives on through a closed
+        link it cannot stop at, with its emergency deceleration)."""
         session = self._session
         own = session.own_model
         v = self._api.vehicle
+        to_end_m = own.lane_length(lane) - session.position_m(vehicle_id)
+        light = lane in self._light_lanes()
+        if not light and to_end_m > JUNCTION_FOE_DISTANCE_M:
+            return False
         if (any(link[4] == leader_lane for link in self._links(lane))
                 and v.getLanePosition(leader) < session._static(leader)[1]):
             return False  # it entered the junction from this lane and its back is still on it: SUMO follows it
-        to_end_m = own.lane_length(lane) - session.position_m(vehicle_id)
-        tls = v.getNextTLS(vehicle_id)
-        if not tls or tls[0][2] > to_end_m + LIGHT_AT_END_M:
-            return False
-        tls_id, link, dist_m, state = tls[0]
         dt_s = session.step_length_s
-        state = own._tls_state_next_step(tls_id, link, state, dt_s)
-        if state in "rRu":
-            return True
-        if state in "yY":
-            speed = v.getSpeed(vehicle_id)
-            return v.getStopSpeed(vehicle_id, speed, dist_m - TLS_STOP_MARGIN_M) >= speed - own._decel(vehicle_id) * dt_s
-        return False
+        if light:
+            tls = v.getNextTLS(vehicle_id)
+            if tls and tls[0][2] <= to_end_m + LIGHT_AT_END_M:
+                tls_id, link, dist_m, state = tls[0]
+                state = own._tls_state_next_step(tls_id, link, state, dt_s)
+                if state in "rRu":
+                    return True
+                if state in "yY":
+                    speed = v.getSpeed(vehicle_id)
+                    stop = v.getStopSpeed(vehicle_id, speed, dist_m - TLS_STOP_MARGIN_M)
+                    return stop >= speed - own._decel(vehicle_id) * dt_s
+            if to_end_m > JUNCTION_FOE_DISTANCE_M:
+                return False
+        link = self._link_to_route(vehicle_id, lane)
+        if link is None or link[2] or (link[1] and link[5] != "g"):
+            return False  # open now, or a link with priority
+        speed = v.getSpeed(vehicle_id)
+        return to_end_m > speed * speed / (2.0 * v.getEmergencyDecel(vehicle_id))
+
+    def _link_to_route(self, vehicle_id: str, lane: str):
+        """The link from a normal lane to the next edge of the vehicle's route, as TraCI's lane links give
+        it now (whether it is open included; None when there is none)."""
+        v = self._api.vehicle
+        route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
+        if not 0 <= k < len(route) - 1:
+            return None
+        return next((x for x in self._api.lane.getLinks(lane) if x[0].rpartition("_")[0] == route[k + 1]), None)
 
     def _way(self, vehicle_id: str, lane: str) -> list[str]:
         """The lanes after the vehicle's current one that it will drive, in order: the rest of the junction
