@@ -108,8 +108,9 @@ class PathLeaders:
         v = self._api.vehicle
         to_end_m = own.lane_length(lane) - session.position_m(vehicle_id)
         light = lane in self._light_lanes()
-        if not light and to_end_m > JUNCTION_FOE_DISTANCE_M:
-            return False
+        if not light and (to_end_m > JUNCTION_FOE_DISTANCE_M
+                          or all(link[1] and link[5] != "g" for link in self._links(lane))):
+            return False  # no yielding link at its end (static without a light): asked nothing
         if (any(link[4] == leader_lane for link in self._links(lane))
                 and v.getLanePosition(leader) < session._static(leader)[1]):
             return False  # it entered the junction from this lane and its back is still on it: SUMO follows it
