@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from generated_nets import one_lane_grid, sumo_release
+from generated_nets import one_lane_grid
 from sumo_attacks.cli import main
 
 pytestmark = pytest.mark.sumo
@@ -40,8 +40,6 @@ def _run(cfg: Path, out: Path, *attack: str, window: str = "0:200") -> tuple[flo
     return v_avg, collisions, hard
 
 
-@pytest.mark.skipif(sumo_release() < (1, 28), reason="measured on SUMO 1.28; on 1.26 the commanded truth still braked "
-                                                  "beyond decel in 3 samples of this grid (not investigated)")
 def test_commanded_truth_does_not_follow_junction_foes(tmp_path):
     cfg = one_lane_grid(tmp_path, "allway_stop", 'sigma="0" speedDev="0"')
     plain = _run(cfg, tmp_path / "plain", "--attack", "none")
