@@ -18,13 +18,30 @@ a junction foe, the nearest vehicle ahead on the lanes the vehicle will drive (i
 junction lanes of its route's next links, the lanes after them) within the look-ahead takes its place, and
 the foe is left to SUMO: the vehicle runs with safe speed on in that step (`junction_foe`, read by
 sumo/own_model.py's junction rules), so it yields to the foe as SUMO's own vehicle does.
+
+Nor does SUMO's model follow a vehicle beyond a red light it stops at: MSVehicle::planMoveInternal
+looks along its lanes and stops looking at the first closed link, so a leader whose back is past the
+stop line at the end of the vehicle's lane (one that turned into the same next lane, or that
+crossed on the green before) is not followed while the light is red for the vehicle (or yellow,
+where it stops). getLeader names it, and its follow speed can be lower than the stop speed: on a 3x3
+actuated one-lane grid, a car commanded with the truth braked for a car beyond its red light (a
+U-turn through a short junction) at -5.28 m/s2 where plain SUMO braked at its decel, 4.5, for the
+stop line. Such a leader is dropped (`_stops_before`); so is one past a yielding link (a minor link,
+a permissive green) that is closed and that the vehicle, within the junction foe distance, can
+still stop at (a car about to make a U-turn at a priority junction braked at 5.25 m/s2 for the car
+that had made it before; plain SUMO braked at 4.34 for the link). There the vehicle runs with safe
+speed on (the yielding-link rule of sumo/own_model.py), so SUMO's own safe speed still holds any
+leader it does follow.
 """
 
 from __future__ import annotations
 
 import math
 
+from sumo_attacks.sumo.own_model import JUNCTION_FOE_DISTANCE_M, TLS_STOP_MARGIN_M
+
 WAY_JUNCTIONS = 3  # how many junctions ahead the way is followed
+LIGHT_AT_END_M = 0.1  # [m] a light whose stop line is this close to the lane's end is the one at its end
 
 class PathLeaders:
     """The on-path leader questions of one session (composition: the session owns one)."""
@@ -34,6 +51,7 @@ class PathLeaders:
         self._lane_links: dict[str, tuple] = {}  # lane id -> its links (only their lanes are read: static)
         self._step = None  # the time of the foes below
         self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
+        self._tls_lanes: frozenset | None = None  # the lanes that end at a traffic light (static)
 
     @property
     def _api(self):
@@ -50,6 +68,9 @@ class PathLeaders:
         none is within the look-ahead). `lane`, `leader_lane`: their lanes, when known (else asked)."""
         if leader_lane is None:
             leader_lane = self._api.vehicle.getLaneID(found[0])
+        if (lane is not None and leader_lane != lane and not lane.startswith(":")
+                and self._stops_before(vehicle_id, lane, found[0], leader_lane)):
+            return "", -1.0
         if not leader_lane.startswith(":"):
             return found
         if lane is None:
@@ -67,6 +88,60 @@ class PathLeaders:
             self._step, self._foes = now, set()
         self._foes.add(vehicle_id)
         return self._nearest_on(vehicle_id, lane, way, lookahead_m)
+
+    def _light_lanes(self) -> frozenset:
+        """The lanes that end at a traffic light (static: read once)."""
+        if self._tls_lanes is None:
+            tl = self._api.trafficlight
+            self._tls_lanes = frozenset(lane for tls in tl.getIDList() for lane in tl.getControlledLanes(tls))
+        return self._tls_lanes
+
+    def _stops_before(self, vehicle_id: str, lane: str, leader: str, leader_lane: str) -> bool:
+        """Whether the vehicle stops at the end of its (normal) lane before its leader, on another lane:
+        the leader's back is past the lane's end, and the link there is closed for the vehicle in the
+        step the command is driven in: a red light, a yellow one where it stops (as the red-light rule
+        of sumo/own_model.py's junction_limit decides it), or a yielding link, within the junction foe
+        distance, that is not open and that it can still stop at (SUMO drives on through a closed
+        link it cannot stop at, with its emergency deceleration)."""
+        session = self._session
+        own = session.own_model
+        v = self._api.vehicle
+        to_end_m = own.lane_length(lane) - session.position_m(vehicle_id)
+        light = lane in self._light_lanes()
+        if not light and (to_end_m > JUNCTION_FOE_DISTANCE_M
+                          or all(link[1] and link[5] != "g" for link in self._links(lane))):
+            return False  # no yielding link at its end (static without a light): asked nothing
+        if (any(link[4] == leader_lane for link in self._links(lane))
+                and v.getLanePosition(leader) < session._static(leader)[1]):
+            return False  # it entered the junction from this lane and its back is still on it: SUMO follows it
+        dt_s = session.step_length_s
+        if light:
+            tls = v.getNextTLS(vehicle_id)
+            if tls and tls[0][2] <= to_end_m + LIGHT_AT_END_M:
+                tls_id, link, dist_m, state = tls[0]
+                state = own._tls_state_next_step(tls_id, link, state, dt_s)
+                if state in "rRu":
+                    return True
+                if state in "yY":
+                    speed = v.getSpeed(vehicle_id)
+                    stop = v.getStopSpeed(vehicle_id, speed, dist_m - TLS_STOP_MARGIN_M)
+                    return stop >= speed - own._decel(vehicle_id) * dt_s
+            if to_end_m > JUNCTION_FOE_DISTANCE_M:
+                return False
+        link = self._link_to_route(vehicle_id, lane)
+        if link is None or link[2] or (link[1] and link[5] != "g"):
+            return False  # open now, or a link with priority
+        speed = v.getSpeed(vehicle_id)
+        return to_end_m > speed * speed / (2.0 * v.getEmergencyDecel(vehicle_id))
+
+    def _link_to_route(self, vehicle_id: str, lane: str):
+        """The link from a normal lane to the next edge of the vehicle's route, as TraCI's lane links give
+        it now (whether it is open included; None when there is none)."""
+        v = self._api.vehicle
+        route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
+        if not 0 <= k < len(route) - 1:
+            return None
+        return next((x for x in self._api.lane.getLinks(lane) if x[0].rpartition("_")[0] == route[k + 1]), None)
 
     def _way(self, vehicle_id: str, lane: str) -> list[str]:
         """The lanes after the vehicle's current one that it will drive, in order: the rest of the junction
@@ -96,6 +171,12 @@ class PathLeaders:
             here = link[0]
         return way
 
+    def _open(self, internal_lane: str, following: str) -> bool:
+        """Whether the link from an internal lane to the next lane of the way is open now (TraCI's
+        lane links, asked afresh: an internal junction's link opens and closes with its foes)."""
+        link = next((x for x in self._api.lane.getLinks(internal_lane) if following in (x[0], x[4])), None)
+        return link is None or bool(link[2])
+
     def _links(self, lane: str) -> tuple:
         got = self._lane_links.get(lane)
         if got is None:
@@ -104,13 +185,22 @@ class PathLeaders:
 
     def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float) -> tuple:
         """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` (none on
-        its own lane ahead, or SUMO would have named that one), or ("", -1.0)."""
+        its own lane ahead, or SUMO would have named that one), or ("", -1.0). The search stops at a
+        closed link out of an internal lane (an internal junction the vehicle waits at, for a foe
+        that merges or crosses there): SUMO's model stops looking ahead at the first closed link.
+        Before, a car commanded with the truth that waited at the internal junction of a U-turn on a
+        3x3 delay-based light grid was given the car beyond it (0.87 m inside its minGap) and
+        stopped at once (-6.51 m/s2) where plain SUMO braked at 4.5 to the junction's stop point."""
         v = self._api.vehicle
         seen = self._session.own_model.lane_length(lane) - v.getLanePosition(vehicle_id)
         min_gap = self._session._static(vehicle_id)[0]
+        before = lane
         for here in way:
             if seen - min_gap > lookahead_m:
                 break
+            if before.startswith(":") and not self._open(before, here):
+                break  # it waits at this internal junction: SUMO's model does not look past it
+            before = here
             best, best_gap = "", math.inf
             for other in self._api.lane.getLastStepVehicleIDs(here):
                 if other == vehicle_id:
