@@ -72,6 +72,7 @@ class OwnModel:
         self._dawdle.pop(vehicle_id, None)
         self._action_step_s.pop(vehicle_id, None)
         self._speed_factor.pop(vehicle_id, None)
+        self.stops.lots.forget(vehicle_id)
 
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)

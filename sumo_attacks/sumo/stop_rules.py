@@ -8,10 +8,11 @@ from __future__ import annotations
 from typing import Callable
 
 from sumo_attacks.core.approach import free_speed_mps
+from sumo_attacks.sumo.parking_lots import ParkingLots
 
 STOP_END_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS, added to a stop's end position (MSVehicle::planMoveInternal)
 STOPPED = 1  # bit 0 of getStopState: the vehicle is at its stop
-BUS_STOP, CHARGING_STATION = 8, 32  # stopFlags bits of a stop at a bus stop, at a charging station
+BUS_STOP, CHARGING_STATION, PARKING_AREA = 8, 32, 64  # stopFlags bits of a stop at a bus stop, a charging station, a parking area
 
 
 class StopRules:
@@ -20,6 +21,7 @@ class StopRules:
     def __init__(self, session, decel: Callable[[str], float]):
         self._session = session
         self._decel = decel
+        self.lots = ParkingLots(session)  # where in a parking area SUMO stops a vehicle
 
     @property
     def _api(self):
@@ -43,16 +45,19 @@ class StopRules:
         if v.getStopState(vehicle_id) & STOPPED:
             return None
         stop_edge, _, stop_index = stop.lane.rpartition("_")
-        if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge and stop.endPos + STOP_END_EPS_M >= pos_m:
+        on_stop_edge = not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge
+        if on_stop_edge and stop.endPos + STOP_END_EPS_M >= pos_m:
             # on this edge, SUMO brakes for it whatever lane the vehicle is on
-            distance_m = max(0.0, self.stop_end_m(vehicle_id, stop) + STOP_END_EPS_M - pos_m)
+            at = (pos_m, speed_mps, dt_s)  # where on the stop's lane the vehicle is, for SUMO's brake position
+            distance_m = max(0.0, self.stop_end_m(vehicle_id, stop, at) + STOP_END_EPS_M - pos_m)
         elif beyond_allowed:
             return None
         else:
             distance_m = v.getDrivingDistance(vehicle_id, stop_edge, stop.endPos, int(stop_index))
             if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
                 return None
-            distance_m = max(0.0, distance_m + self.stop_end_m(vehicle_id, stop) - stop.endPos + STOP_END_EPS_M)
+            at = (stop.endPos - distance_m, speed_mps, dt_s)  # short of the stop's lane: a negative position on it
+            distance_m = max(0.0, distance_m + self.stop_end_m(vehicle_id, stop, at) - stop.endPos + STOP_END_EPS_M)
         return max(v.getStopSpeed(vehicle_id, speed_mps, distance_m), speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
 
     def waypoint_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float, stop) -> float | None:
@@ -73,11 +78,19 @@ class StopRules:
         decel = self._decel(vehicle_id)
         return max(free_speed_mps(speed_mps, decel, distance_m, stop.speed, dt_s), speed_mps - decel * dt_s, 0.0)
 
-    def stop_end_m(self, vehicle_id: str, stop) -> float:
+    def stop_end_m(self, vehicle_id: str, stop, at: tuple[float, float, float] | None = None) -> float:
         """Where on its lane the vehicle will stop: the stop's end, or at a bus stop or charging station
         where other vehicles stand, a minGap behind the last of them (SUMO's last free position of the
-        stopping place). Elsewhere (a parking area: SUMO picks a free lot) the stop's end."""
+        stopping place); at a parking area, the end of the lot SUMO gives it (sumo/parking_lots.py; `at`:
+        the vehicle's position on the stop's lane, negative short of it, its speed and the step, for
+        SUMO's brake position)."""
         place, flags = stop.stoppingPlaceID, stop.stopFlags
+        if place and flags & PARKING_AREA:
+            # SUMO's brake position there (MSVehicle::planMoveInternal), and its stop at the lot's end
+            # itself, without the NUMERICAL_EPS other stops get (taken off again here)
+            brake_pos_m = at[0] + self.lots.brake_gap_m(vehicle_id, at[1], at[2]) if at is not None else 0.0
+            lot_end_m = self.lots.stop_pos_m(vehicle_id, place, stop.endPos, brake_pos_m)
+            return stop.endPos if lot_end_m is None else lot_end_m - STOP_END_EPS_M
         if not place or not flags & (BUS_STOP | CHARGING_STATION):
             return stop.endPos
         domain = self._api.busstop if flags & BUS_STOP else self._api.chargingstation
