@@ -11,6 +11,7 @@ from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.sumo.parking_lots import ParkingLots
 
 STOP_END_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS, added to a stop's end position (MSVehicle::planMoveInternal)
+POSITION_EPS_M = 0.1  # [m] SUMO's POSITION_EPS
 STOPPED = 1  # bit 0 of getStopState: the vehicle is at its stop
 BUS_STOP, CHARGING_STATION, PARKING_AREA = 8, 32, 64  # stopFlags bits of a stop at a bus stop, a charging station, a parking area
 
@@ -63,20 +64,43 @@ class StopRules:
     def waypoint_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float, stop) -> float | None:
         """A waypoint: the stop's speed from its startPos to its endPos, and before it SUMO's approach
         speed to that speed at startPos, no harder than decel (MSVehicle::planMoveInternal); None
-        beyond endPos or off the route ahead. Not gated by `beyond_allowed`: the approach is a free
-        speed, which a stop speed short of the lane end does not bound for every model. A waypoint's
-        `until` (SUMO stops there when the vehicle would pass it early) is not modelled."""
+        from endPos on (or POSITION_EPS short of the lane's end) and off the route ahead. Not gated by `beyond_allowed`: the approach is a free
+        speed, which a stop speed short of the lane end does not bound for every model. With an
+        `until` the vehicle would reach before passing the range at its speed, SUMO's stop speed to
+        the range's end (it waits there until then: `_early_waypoint_limit`)."""
         stop_edge, _, stop_index = stop.lane.rpartition("_")
+        decel = self._decel(vehicle_id)
         if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge and pos_m + STOP_END_EPS_M >= stop.startPos:
-            return stop.speed if pos_m <= stop.endPos + STOP_END_EPS_M else None
+            early = self._early_waypoint_limit(vehicle_id, speed_mps, dt_s, decel, stop,
+                                               max(0.0, stop.endPos - pos_m) / stop.speed, stop.endPos + STOP_END_EPS_M - pos_m)
+            if pos_m >= min(stop.endPos, self._session.own_model.lane_length(lane) - POSITION_EPS_M):
+                return early  # passed (MSVehicle::keepStopping), or held at its end until `until`
+            return stop.speed if early is None else min(stop.speed, early)
         if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge:
             distance_m = stop.startPos - pos_m
         else:
             distance_m = self._api.vehicle.getDrivingDistance(vehicle_id, stop_edge, stop.startPos, int(stop_index))
             if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
                 return None
-        decel = self._decel(vehicle_id)
-        return max(free_speed_mps(speed_mps, decel, distance_m, stop.speed, dt_s), speed_mps - decel * dt_s, 0.0)
+        limit = max(free_speed_mps(speed_mps, decel, distance_m, stop.speed, dt_s), speed_mps - decel * dt_s, 0.0)
+        range_m = stop.endPos - stop.startPos
+        early = self._early_waypoint_limit(vehicle_id, speed_mps, dt_s, decel, stop,
+                                           distance_m / ((speed_mps + stop.speed) / 2) + range_m / stop.speed,
+                                           distance_m + range_m)
+        return limit if early is None else min(limit, early)
+
+    def _early_waypoint_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, decel: float, stop,
+                              time_to_end_s: float, to_end_m: float) -> float | None:
+        """SUMO's waypoint with `until` (MSVehicle::planMoveInternal): when the vehicle would pass the
+        range's end before `until` (in `time_to_end_s`, whole milliseconds as SUMO rounds it), the
+        stop speed to that end (`to_end_m` ahead), no harder than decel; else None."""
+        if stop.until < 0:
+            return None
+        now_ms = round(self._api.simulation.getTime() * 1000)
+        until_ms = round(stop.until * 1000)
+        if until_ms <= now_ms or until_ms <= now_ms + int(time_to_end_s * 1000 + 0.5):
+            return None
+        return max(self._api.vehicle.getStopSpeed(vehicle_id, speed_mps, max(0.0, to_end_m)), speed_mps - decel * dt_s, 0.0)
 
     def stop_end_m(self, vehicle_id: str, stop, at: tuple[float, float, float] | None = None) -> float:
         """Where on its lane the vehicle will stop: the stop's end, or at a bus stop or charging station
