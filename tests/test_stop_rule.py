@@ -15,9 +15,9 @@ PARKING_AREA = 64
 MIN_GAP_M = 2.5
 
 
-def _stop(lane="E_0", end_m=100.0, flags=0, place="", speed=0.0, start_m=None):
+def _stop(lane="E_0", end_m=100.0, flags=0, place="", speed=0.0, start_m=None, until=-1.0):
     return SimpleNamespace(lane=lane, startPos=end_m if start_m is None else start_m, endPos=end_m, stopFlags=flags,
-                           stoppingPlaceID=place, speed=speed)
+                           stoppingPlaceID=place, speed=speed, until=until)
 
 
 class _Vehicle:
@@ -50,10 +50,11 @@ class _Vehicle:
         return 4.5
 
 
-def _model(vehicle, at_bus_stop=(), at_charging_station=()):
+def _model(vehicle, at_bus_stop=(), at_charging_station=(), now_s=0.0):
     place = SimpleNamespace(getVehicleIDs=lambda sid: list(at_bus_stop))
     charger = SimpleNamespace(getVehicleIDs=lambda sid: list(at_charging_station))
-    api = SimpleNamespace(vehicle=vehicle, busstop=place, chargingstation=charger)
+    api = SimpleNamespace(vehicle=vehicle, busstop=place, chargingstation=charger,
+                          simulation=SimpleNamespace(getTime=lambda: now_s), lane=SimpleNamespace(getLength=lambda lane: 1000.0))
     session = SimpleNamespace(_api=api, _static=lambda vid: (MIN_GAP_M, 5.0))
     return OwnModel(session)
 
@@ -77,6 +78,7 @@ def test_a_waypoint_is_its_speed_over_its_range_and_the_approach_speed_before_it
         "v", speed_mps, 0.5, lane, pos_m, beyond_allowed=True)
     assert limit(_Vehicle([waypoint]), 90.0) == 5.0 and limit(_Vehicle([waypoint]), 80.0) == 5.0  # in its range
     assert limit(_Vehicle([waypoint]), 121.0) is None  # beyond it (SUMO then drops the stop)
+    assert limit(_Vehicle([waypoint]), 120.0) is None  # at its end (SUMO's keepStopping ends there)
     # 20 m before: SUMO's free speed to 5 m/s at startPos, no harder than decel; no stop speed asked
     vehicle = _Vehicle([waypoint])
     assert limit(vehicle, 60.0, speed_mps=5.0) == pytest.approx(free_speed_mps(5.0, 4.5, 20.0, 5.0, 0.5))
@@ -123,3 +125,24 @@ def test_past_the_free_place_it_brakes_to_a_standstill_at_once():
     vehicle = _Vehicle([stop], positions={"a": 100.0}, lengths={"a": 5.0})
     _model(vehicle, at_bus_stop=("a",)).stops.next_stop_limit("v", 2.0, 0.5, "E_0", 95.0, beyond_allowed=True)
     assert vehicle.asked == [0.0]
+
+
+def test_a_waypoint_reached_before_its_until_is_stopped_at_its_end():
+    early = _stop(start_m=80.0, end_m=120.0, speed=5.0, until=60.0)
+    limit = lambda vehicle, pos_m, now_s, speed_mps=5.0: _model(vehicle, now_s=now_s).stops.next_stop_limit(  # noqa: E731
+        "v", speed_mps, 0.5, "E_0", pos_m, beyond_allowed=True)
+    # in its range 20 m before the end: 4 s at 5 m/s, so until 60 s is early from t < 56 s: the stop speed to the end
+    vehicle = _Vehicle([early])
+    assert limit(vehicle, 100.0, now_s=50.0) == pytest.approx(5.0 - 4.5 * 0.5)  # its stop speed (2.0), no harder than decel
+    assert vehicle.asked == [pytest.approx(20.0 + STOP_END_EPS_M)]
+    assert limit(_Vehicle([early]), 100.0, now_s=50.0, speed_mps=2.5) == pytest.approx(2.0001)
+    assert limit(_Vehicle([early]), 100.0, now_s=56.0) == 5.0  # not early: the waypoint's speed
+    # held at its end until then, released after
+    assert limit(_Vehicle([early]), 120.0, now_s=58.0, speed_mps=0.0) == pytest.approx(STOP_END_EPS_M / 10.0)
+    assert limit(_Vehicle([early]), 120.0, now_s=60.0, speed_mps=0.0) is None
+    # before the range, 20 m short of it at 8 m/s: 3.1 s there and 8 s through it
+    vehicle = _Vehicle([early])
+    assert limit(vehicle, 60.0, now_s=40.0, speed_mps=8.0) == pytest.approx(6.0)  # the stop speed to its end, 60 m ahead
+    assert vehicle.asked == [pytest.approx(60.0)]
+    late = limit(_Vehicle([early]), 60.0, now_s=49.0, speed_mps=8.0)
+    assert late == pytest.approx(max(free_speed_mps(8.0, 4.5, 20.0, 5.0, 0.5), 8.0 - 4.5 * 0.5)) and late != pytest.approx(6.0)

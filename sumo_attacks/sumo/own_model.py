@@ -53,7 +53,7 @@ class OwnModel:
         self._to_junction: dict[str, str] = {}  # edge id -> the junction it ends at (static)
         self._lane_after: dict[str, str] = {}  # internal lane id -> the lane after it (static)
         self._after_internal_m: dict[str, float] = {}  # internal lane id -> its end to the next normal lane's end (static)
-        self.stops = StopRules(session, self._decel)  # the next stop's rule (sumo/stop_rules.py)
+        self.stops = StopRules(session, self._decel, self.lane_length)  # the next stop's rule (sumo/stop_rules.py)
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
         #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
         self.gate = True

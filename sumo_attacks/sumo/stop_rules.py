@@ -17,11 +17,13 @@ BUS_STOP, CHARGING_STATION, PARKING_AREA = 8, 32, 64  # stopFlags bits of a stop
 
 
 class StopRules:
-    """The next-stop questions of one session's own model (`decel`: vehicle id -> its decel)."""
+    """The next-stop questions of one session's own model (`decel`: vehicle id -> its decel;
+    `lane_length`: lane id -> its length)."""
 
-    def __init__(self, session, decel: Callable[[str], float]):
+    def __init__(self, session, decel: Callable[[str], float], lane_length: Callable[[str], float]):
         self._session = session
         self._decel = decel
+        self._lane_length = lane_length
         self.lots = ParkingLots(session)  # where in a parking area SUMO stops a vehicle
 
     @property
@@ -73,7 +75,7 @@ class StopRules:
         if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge and pos_m + STOP_END_EPS_M >= stop.startPos:
             early = self._early_waypoint_limit(vehicle_id, speed_mps, dt_s, decel, stop,
                                                max(0.0, stop.endPos - pos_m) / stop.speed, stop.endPos + STOP_END_EPS_M - pos_m)
-            if pos_m >= min(stop.endPos, self._session.own_model.lane_length(lane) - POSITION_EPS_M):
+            if pos_m >= min(stop.endPos, self._lane_length(lane) - POSITION_EPS_M):
                 return early  # passed (MSVehicle::keepStopping), or held at its end until `until`
             return stop.speed if early is None else min(stop.speed, early)
         if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge:
