@@ -14,6 +14,7 @@ import random
 
 from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
+from sumo_attacks.sumo.arrival_rule import ArrivalRule
 from sumo_attacks.sumo.person_rules import PersonRules
 from sumo_attacks.sumo.stop_rules import StopRules
 
@@ -54,6 +55,7 @@ class OwnModel:
         self._lane_after: dict[str, str] = {}  # internal lane id -> the lane after it (static)
         self._after_internal_m: dict[str, float] = {}  # internal lane id -> its end to the next normal lane's end (static)
         self.stops = StopRules(session, self._decel, self.lane_length)  # the next stop's rule (sumo/stop_rules.py)
+        self.arrival = ArrivalRule(session, self._decel, self.lane_length)  # an arrivalSpeed (sumo/arrival_rule.py)
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
         #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
         self.gate = True
@@ -73,6 +75,7 @@ class OwnModel:
         self._action_step_s.pop(vehicle_id, None)
         self._speed_factor.pop(vehicle_id, None)
         self.stops.lots.forget(vehicle_id)
+        self.arrival.forget(vehicle_id)
 
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
@@ -247,9 +250,10 @@ class OwnModel:
         slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m, pos_m)
         if slower is not None:
             limit = slower if limit is None else min(limit, slower)
-        stop = self.stops.next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed)
-        if stop is not None:
-            limit = stop if limit is None else min(limit, stop)
+        for rule in (self.stops.next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed),
+                     self.arrival.limit(vehicle_id, speed_mps, dt_s, lane, pos_m)):
+            if rule is not None:
+                limit = rule if limit is None else min(limit, rule)
         walker = self.persons.person_on_path(vehicle_id, speed_mps, self._decel(vehicle_id), dt_s, lane, pos_m, links)
         if gated and to_end_m > JUNCTION_FOE_DISTANCE_M:  # no junction within the foe distance
             self._yielding.discard(vehicle_id)  # as _minor_link_ahead on a non-internal lane
