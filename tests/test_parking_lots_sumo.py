@@ -39,11 +39,11 @@ def road(tmp_path_factory) -> Path:
     return write_sumocfg(d, "p.net.xml", "p.rou.xml", 200, additional="p.add.xml")
 
 
-def _parked(cfg: Path, out: Path, attack: str, *extra: str) -> dict[str, float]:
+def _parked(cfg: Path, out: Path, attack: str, *extra: str, sumo: tuple[str, ...] = ()) -> dict[str, float]:
     """vehicle -> where it parked (its first stop there)."""
     stops = out.parent / f"{out.name}-stops.xml"
     code = main(["run", "--sumocfg", str(cfg), "--attack", attack, "--targets", "fraction:1", "--window", "1:200",
-                 "--seed", "3", *extra, "--out", str(out), "--", "--stop-output", str(stops)])
+                 "--seed", "3", *extra, "--out", str(out), "--", "--stop-output", str(stops), *sumo])
     assert code == 0, f"{attack}: exit code {code}"
     parked: dict[str, float] = {}
     for info in ET.parse(stops).getroot().iter("stopinfo"):
@@ -51,11 +51,12 @@ def _parked(cfg: Path, out: Path, attack: str, *extra: str) -> dict[str, float]:
     return parked
 
 
-def test_a_commanded_vehicle_parks_in_the_lot_plain_sumo_gives_it(road, tmp_path):
-    plain = _parked(road, tmp_path / "plain", "none")
+@pytest.mark.parametrize("sumo", [(), ("--parking.maneuver", "true")], ids=["plain", "maneuver"])
+def test_a_commanded_vehicle_parks_in_the_lot_plain_sumo_gives_it(sumo, road, tmp_path):
+    plain = _parked(road, tmp_path / "plain", "none", sumo=sumo)
     first = ["f.0", "f.1", "f.2", "f.3", "f.4", "f.5"]  # until the area is first full
     assert [plain[v] for v in first[:3]] == list(LOT_ENDS_M)
-    commanded = _parked(road, tmp_path / "commanded", "truth", "--command-truth")
+    commanded = _parked(road, tmp_path / "commanded", "truth", "--command-truth", sumo=sumo)
     assert [commanded.get(v) for v in first] == [plain[v] for v in first]
 
 

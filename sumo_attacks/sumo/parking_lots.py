@@ -2,8 +2,9 @@
 will take, as MSParkingArea::getLastFreePos picks it, not the area's end.
 
 A parking area's roadside lots (`roadsideCapacity`) split its range evenly, lot i ending at
-begin + (i + 1) (end - begin) / capacity; its `<space>` lots end at the area's end (without
-`--parking.maneuver`). SUMO gives an arriving vehicle the first free lot, or, when the vehicle can
+begin + (i + 1) (end - begin) / capacity; its `<space>` lots end at the area's end (with
+`--parking.maneuver` where the space projects onto the lane, not modelled: such an area keeps the
+area's end). SUMO gives an arriving vehicle the first free lot, or, when the vehicle can
 no longer brake before that one (its position plus its brake gap, on the area's edge), the first
 free lot beyond; a full area queues it a minGap behind. TraCI reports neither the lots nor which
 one a parked vehicle holds: the lots are read from the parking areas of the files SUMO loaded, and
@@ -44,16 +45,16 @@ class ParkingLots:
         areas: dict[str, tuple[int, int, bool]] = {}
         try:
             sim = self._api.simulation
-            if str(sim.getOption("parking.maneuver")).lower() in ("true", "1"):
-                self._areas = areas  # lots then end where their spaces project onto the lane: not modelled
-                return areas
+            # with manoeuvres, a <space> lot ends where the space projects onto the lane: not modelled
+            maneuver = str(sim.getOption("parking.maneuver")).lower() in ("true", "1")
             files = [Path(f) for option in ("additional-files", "route-files")
                      for f in sim.getOption(option).split(",") if f.strip()]
             for path in files:
                 for element in iter_elements(path, ("parkingArea",)):
                     spaces = sum(1 for child in element if child.tag == "space")
                     on_road = element.get("onRoad", "false").lower() in ("true", "1", "yes", "on", "x")
-                    areas[element.get("id", "")] = (int(float(element.get("roadsideCapacity", "0"))), spaces, on_road)
+                    if not (maneuver and spaces):
+                        areas[element.get("id", "")] = (int(float(element.get("roadsideCapacity", "0"))), spaces, on_road)
         except Exception:  # noqa: BLE001 - an older SUMO, a file gone or unreadable: the area's end, as before
             areas = {}
         self._areas = areas
