@@ -50,10 +50,13 @@ class PathLeaders:
         none is within the look-ahead). `lane`, `leader_lane`: their lanes, when known (else asked)."""
         if leader_lane is None:
             leader_lane = self._api.vehicle.getLaneID(found[0])
-        if not leader_lane.startswith(":"):
-            return found
         if lane is None:
             lane = self._api.vehicle.getLaneID(vehicle_id)
+        if not leader_lane.startswith(":"):
+            if leader_lane == lane or not self._merged_from_foe_lane(vehicle_id, lane, found[0], leader_lane):
+                return found
+            self._mark_foe(vehicle_id)
+            return self._nearest_on(vehicle_id, lane, self._way(vehicle_id, lane), lookahead_m, skip=found[0])
         if leader_lane == lane:
             return found
         if (any(link[4] == leader_lane for link in self._links(lane))
@@ -62,11 +65,32 @@ class PathLeaders:
         way = self._way(vehicle_id, lane)
         if leader_lane in way:
             return found
+        self._mark_foe(vehicle_id)
+        return self._nearest_on(vehicle_id, lane, way, lookahead_m)
+
+    def _mark_foe(self, vehicle_id: str) -> None:
         now = self._session.time_s
         if self._step != now:
             self._step, self._foes = now, set()
         self._foes.add(vehicle_id)
-        return self._nearest_on(vehicle_id, lane, way, lookahead_m)
+
+    def _merged_from_foe_lane(self, vehicle_id: str, lane: str, leader: str, leader_lane: str) -> bool:
+        """Whether a leader on a normal lane of the vehicle's way still has its back in the junction
+        before it, on an internal lane the vehicle's own way does not take (it merged into that lane
+        from another approach). SUMO's own model does not follow it as a leader on that lane (a lane's
+        leader search starts at the lane's begin), only as a junction leader, in its safe speed; its
+        follow speed at getLeader's gap was far lower than what SUMO drives (a netgenerate spider with
+        turnarounds and rerouting, docs/porting.md)."""
+        v = self._api.vehicle
+        if v.getLanePosition(leader) >= self._session._static(leader)[1]:
+            return False  # wholly on its lane
+        route, k = v.getRoute(leader), v.getRouteIndex(leader)
+        if k < 1:
+            return False  # where it came from is not known (a route replaced at this edge)
+        edge = route[k - 1]
+        vias = {link[4] for i in range(self._api.edge.getLaneNumber(edge)) for link in self._links(f"{edge}_{i}")
+                if link[0] == leader_lane and link[4]}
+        return bool(vias) and lane not in vias and not vias.intersection(self._way(vehicle_id, lane))
 
     def _way(self, vehicle_id: str, lane: str) -> list[str]:
         """The lanes after the vehicle's current one that it will drive, in order: the rest of the junction
@@ -102,9 +126,9 @@ class PathLeaders:
             got = self._lane_links[lane] = tuple(self._api.lane.getLinks(lane))
         return got
 
-    def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float) -> tuple:
-        """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` (none on
-        its own lane ahead, or SUMO would have named that one), or ("", -1.0)."""
+    def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float, skip: str = "") -> tuple:
+        """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` other than
+        `skip` (none on its own lane ahead, or SUMO would have named that one), or ("", -1.0)."""
         v = self._api.vehicle
         seen = self._session.own_model.lane_length(lane) - v.getLanePosition(vehicle_id)
         min_gap = self._session._static(vehicle_id)[0]
@@ -113,7 +137,7 @@ class PathLeaders:
                 break
             best, best_gap = "", math.inf
             for other in self._api.lane.getLastStepVehicleIDs(here):
-                if other == vehicle_id:
+                if other == vehicle_id or other == skip:
                     continue
                 gap = seen + v.getLanePosition(other) - self._session._static(other)[1]
                 if gap < best_gap:
