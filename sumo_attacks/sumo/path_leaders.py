@@ -32,6 +32,7 @@ class PathLeaders:
     def __init__(self, session):
         self._session = session
         self._lane_links: dict[str, tuple] = {}  # lane id -> its links (only their lanes are read: static)
+        self._vias: dict[tuple[str, str], frozenset] = {}  # (edge, lane) -> the junction lanes between them (static)
         self._step = None  # the time of the foes below
         self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
 
@@ -87,9 +88,12 @@ class PathLeaders:
         route, k = v.getRoute(leader), v.getRouteIndex(leader)
         if k < 1:
             return False  # where it came from is not known (a route replaced at this edge)
-        edge = route[k - 1]
-        vias = {link[4] for i in range(self._api.edge.getLaneNumber(edge)) for link in self._links(f"{edge}_{i}")
-                if link[0] == leader_lane and link[4]}
+        key = (route[k - 1], leader_lane)
+        vias = self._vias.get(key)
+        if vias is None:  # static: the junction lanes from that edge into the leader's lane
+            edge = key[0]
+            vias = self._vias[key] = frozenset(link[4] for i in range(self._api.edge.getLaneNumber(edge))
+                                               for link in self._links(f"{edge}_{i}") if link[0] == leader_lane and link[4])
         return bool(vias) and lane not in vias and not vias.intersection(self._way(vehicle_id, lane))
 
     def _way(self, vehicle_id: str, lane: str) -> list[str]:
