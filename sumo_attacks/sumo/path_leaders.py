@@ -49,6 +49,7 @@ class PathLeaders:
     def __init__(self, session):
         self._session = session
         self._lane_links: dict[str, tuple] = {}  # lane id -> its links (only their lanes are read: static)
+        self._vias: dict[tuple[str, str], frozenset] = {}  # (edge, lane) -> the junction lanes between them (static)
         self._step = None  # the time of the foes below
         self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
         self._tls_lanes: frozenset | None = None  # the lanes that end at a traffic light (static)
@@ -71,10 +72,13 @@ class PathLeaders:
         if (lane is not None and leader_lane != lane and not lane.startswith(":")
                 and self._stops_before(vehicle_id, lane, found[0], leader_lane)):
             return "", -1.0
-        if not leader_lane.startswith(":"):
-            return found
         if lane is None:
             lane = self._api.vehicle.getLaneID(vehicle_id)
+        if not leader_lane.startswith(":"):
+            if leader_lane == lane or not self._merged_from_foe_lane(vehicle_id, lane, found[0], leader_lane):
+                return found
+            self._mark_foe(vehicle_id)
+            return self._nearest_on(vehicle_id, lane, self._way(vehicle_id, lane), lookahead_m, skip=found[0])
         if leader_lane == lane:
             return found
         if (any(link[4] == leader_lane for link in self._links(lane))
@@ -83,11 +87,35 @@ class PathLeaders:
         way = self._way(vehicle_id, lane)
         if leader_lane in way:
             return found
+        self._mark_foe(vehicle_id)
+        return self._nearest_on(vehicle_id, lane, way, lookahead_m)
+
+    def _mark_foe(self, vehicle_id: str) -> None:
         now = self._session.time_s
         if self._step != now:
             self._step, self._foes = now, set()
         self._foes.add(vehicle_id)
-        return self._nearest_on(vehicle_id, lane, way, lookahead_m)
+
+    def _merged_from_foe_lane(self, vehicle_id: str, lane: str, leader: str, leader_lane: str) -> bool:
+        """Whether a leader on a normal lane of the vehicle's way still has its back in the junction
+        before it, on an internal lane the vehicle's own way does not take (it merged into that lane
+        from another approach). SUMO's own model does not follow it as a leader on that lane (a lane's
+        leader search starts at the lane's begin), only as a junction leader, in its safe speed; its
+        follow speed at getLeader's gap was far lower than what SUMO drives (a netgenerate spider with
+        turnarounds and rerouting, docs/porting.md)."""
+        v = self._api.vehicle
+        if v.getLanePosition(leader) >= self._session._static(leader)[1]:
+            return False  # wholly on its lane
+        route, k = v.getRoute(leader), v.getRouteIndex(leader)
+        if k < 1:
+            return False  # where it came from is not known (a route replaced at this edge)
+        key = (route[k - 1], leader_lane)
+        vias = self._vias.get(key)
+        if vias is None:  # static: the junction lanes from that edge into the leader's lane
+            edge = key[0]
+            vias = self._vias[key] = frozenset(link[4] for i in range(self._api.edge.getLaneNumber(edge))
+                                               for link in self._links(f"{edge}_{i}") if link[0] == leader_lane and link[4])
+        return bool(vias) and lane not in vias and not vias.intersection(self._way(vehicle_id, lane))
 
     def _light_lanes(self) -> frozenset:
         """The lanes that end at a traffic light (static: read once)."""
@@ -183,11 +211,11 @@ class PathLeaders:
             got = self._lane_links[lane] = tuple(self._api.lane.getLinks(lane))
         return got
 
-    def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float) -> tuple:
-        """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` (none on
-        its own lane ahead, or SUMO would have named that one), or ("", -1.0). The search stops at a
-        closed link out of an internal lane (an internal junction the vehicle waits at, for a foe
-        that merges or crosses there): SUMO's model stops looking ahead at the first closed link.
+    def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float, skip: str = "") -> tuple:
+        """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` other than
+        `skip` (none on its own lane ahead, or SUMO would have named that one), or ("", -1.0). The search
+        stops at a closed link out of an internal lane (an internal junction the vehicle waits at, for a
+        foe that merges or crosses there): SUMO's model stops looking ahead at the first closed link.
         Before, a car commanded with the truth that waited at the internal junction of a U-turn on a
         3x3 delay-based light grid was given the car beyond it (0.87 m inside its minGap) and
         stopped at once (-6.51 m/s2) where plain SUMO braked at 4.5 to the junction's stop point."""
@@ -203,7 +231,7 @@ class PathLeaders:
             before = here
             best, best_gap = "", math.inf
             for other in self._api.lane.getLastStepVehicleIDs(here):
-                if other == vehicle_id:
+                if other == vehicle_id or other == skip:
                     continue
                 gap = seen + v.getLanePosition(other) - self._session._static(other)[1]
                 if gap < best_gap:
