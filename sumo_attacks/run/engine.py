@@ -36,6 +36,7 @@ from sumo_attacks.core.idm import IdmParams
 from sumo_attacks.core.targets import TargetSelector
 from sumo_attacks.run.config import AttackPlan
 from sumo_attacks.run.controller import AttackController
+from sumo_attacks.sumo.junction_types import zipper_junctions
 from sumo_attacks.sumo.session import SumoSession
 
 log = logging.getLogger(__name__)
@@ -177,6 +178,12 @@ class AttackEngine(StepListener):
                         "a truthful run commanded in every step drove 26 %% slower than plain SUMO on a motorway with ramps; "
                         "docs/porting.md)",
                         session.sublane_resolution_m())
+        net_file = session.option("net-file")
+        zippers = zipper_junctions(net_file) if net_file and self.plan.attack != "none" else ()
+        if zippers:
+            log.warning("the network has %d zipper junction(s) (%s): in the steps the attack commands, SUMO's zipper "
+                        "merging speed is lost (TraCI's setSpeed replaces it, in every speed mode), so a commanded "
+                        "vehicle may brake late at the merge (docs/porting.md)", len(zippers), ", ".join(sorted(zippers)[:3]))
         return self
 
     def cleanUp(self) -> None:

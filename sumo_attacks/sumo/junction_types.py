@@ -1,5 +1,6 @@
-"""Which junctions of a SUMO network have no right-of-way logic, read from its net file: type
-`unregulated`, and `traffic_light_unregulated` (a light and no further rules).
+"""Junctions of a SUMO network by type, read from its net file: those without right-of-way logic
+(type `unregulated`, and `traffic_light_unregulated`: a light and no further rules), and the `zipper`
+merges.
 
 SUMO 1.26-1.28 crash (SIGSEGV) in `vehicle.getJunctionFoes` when the distance asked reaches a
 junction of either type (netgenerate's spider centre is `unregulated`; measured on plain libsumo, no
@@ -19,11 +20,22 @@ from pathlib import Path
 _TAG = re.compile(rb"<junction\s[^>]*>")
 _ID = re.compile(rb'\sid\s*=\s*"([^"]*)"')
 _UNREGULATED = re.compile(rb'\stype\s*=\s*"(?:traffic_light_)?unregulated"')
+_ZIPPER = re.compile(rb'\stype\s*=\s*"zipper"')
 
 
 @lru_cache(maxsize=8)
 def unregulated_junctions(net_file: str) -> frozenset[str]:
     """The ids of this net file's junctions without right-of-way logic (empty when it cannot be read)."""
+    return _junctions(net_file, _UNREGULATED)
+
+
+@lru_cache(maxsize=8)
+def zipper_junctions(net_file: str) -> frozenset[str]:
+    """The ids of this net file's zipper junctions (empty when it cannot be read)."""
+    return _junctions(net_file, _ZIPPER)
+
+
+def _junctions(net_file: str, of_type: re.Pattern) -> frozenset[str]:
     path = Path(net_file)
     try:
         raw = path.read_bytes()
@@ -34,7 +46,7 @@ def unregulated_junctions(net_file: str) -> frozenset[str]:
     out = set()
     for tag in _TAG.finditer(raw):
         text = tag.group(0)
-        if _UNREGULATED.search(text):
+        if of_type.search(text):
             found = _ID.search(text)
             if found:
                 out.add(found.group(1).decode("utf-8", "replace"))

@@ -91,7 +91,7 @@ class PersonRules:
         bench_perf.py's grid without persons (callgrind, 200 s: 3.736 G against 3.628 G)."""
         sim = self._api.simulation
         if self._active is None:  # the first step counted: persons already in when attach came in late
-            late = self._session.adopted and sim.getTime() > float_or(self._session._option("begin"), 0.0) + sim.getDeltaT()
+            late = self._session.adopted and sim.getTime() > float_or(self._session.option("begin"), 0.0) + sim.getDeltaT()
             self._active = self._api.person.getIDCount() if late else 0
             if late:
                 return

@@ -123,7 +123,7 @@ class SumoSession:
         except Exception:  # a closed or broken connection
             return ""
 
-    def _option(self, name: str) -> str:
+    def option(self, name: str) -> str:
         """SUMO's option as the simulation runs with it ('' where the connection cannot say: an older SUMO)."""
         try:
             return str(self._api.simulation.getOption(name))
@@ -133,11 +133,11 @@ class SumoSession:
     @property
     def mesoscopic(self) -> bool:
         """Whether the simulation runs SUMO's mesoscopic model (--mesosim): queues, no car-following."""
-        return is_true(self._option("mesosim"))
+        return is_true(self.option("mesosim"))
 
     def sublane_resolution_m(self) -> float:
         """SUMO's --lateral-resolution (0: no sublane model)."""
-        return float_or(self._option("lateral-resolution"), 0.0)
+        return float_or(self.option("lateral-resolution"), 0.0)
 
     # clock ------------------------------------------------------------------------------------
     def step(self) -> None:
