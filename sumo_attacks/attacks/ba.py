@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from sumo_attacks.attacks.base import Attack, param, register
@@ -31,9 +32,15 @@ class Blinding(Attack):
 
     def perceive(self, now: Perception, history: History, onset: Perception) -> Perceived:
         p = self.hidden
-        total_m = sum(now.gap_of(z) for z in range(p + 1))
+        chain = now.chain  # read directly (now.gap_of(z), now.ahead(z)): every step of every attacked vehicle
+        n = len(chain)
+        gaps = [state.gap_m for state in chain[:p + 1]]
+        if n < p + 1:
+            gaps += [math.inf] * (p + 1 - n)  # gap_of past the end of the chain
+        total_m = sum(gaps)
         if self.include_lengths:
-            total_m += sum(now.ahead(z).length_m for z in range(1, p + 1))
+            total_m += sum(chain[min(z, n - 1)].length_m for z in range(1, p + 1))
         s_tilde = min(total_m, self.max_gap_m)
-        v_j = now.ahead(p + 1).speed_mps
-        return Perceived(speed_mps=now.speed_mps, gap_m=s_tilde, relative_speed_mps=v_j - now.speed_mps)
+        v = chain[0].speed_mps
+        v_j = chain[min(p + 1, n - 1)].speed_mps
+        return Perceived(speed_mps=v, gap_m=s_tilde, relative_speed_mps=v_j - v)

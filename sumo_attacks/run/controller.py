@@ -55,11 +55,12 @@ SAFE_SPEED_TOLERANCE_MPS = 1e-9  # [m/s] a command this close to the true leader
 def _is_truth(received: Perceived, now: Perception) -> bool:
     """received's (v, s, dv) is Perceived.truth(now)'s, compared as tuples compare (without building it):
     identity first, so one NaN object equals itself."""
-    own = now.chain[0]
+    chain = now.chain
+    own = chain[0]
     own_v, v, gap, dv = own.speed_mps, received.speed_mps, received.gap_m, received.relative_speed_mps
     if not (v is own_v or v == own_v) or not (gap is own.gap_m or gap == own.gap_m):
         return False
-    true_dv = now.leader_speed_mps - own_v
+    true_dv = chain[1 if len(chain) > 1 else 0].speed_mps - own_v  # now.leader_speed_mps - own_v
     return dv is true_dv or dv == true_dv
 
 
@@ -166,6 +167,8 @@ class AttackController:
 
     def _command(self, vid: str, now: Perception, history: History, session, dt: float) -> None:
         perceived = received = self.attack.perceive(now, history, self._onset[vid])
+        chain = now.chain
+        v_now = chain[0].speed_mps  # now.speed_mps, read once
         safe = None  # follow model "own": its speed for the true input (SUMO's own safe speed for the leader)
         acting = True  # follow model "own": the step is one of the vehicle's action points (it plans anew)
         fallback = self.policy(vid, now, received) if self.policy is not None else None
@@ -176,25 +179,24 @@ class AttackController:
             self._truthful_step(vid, now, received, session)
             return
         if perceived.forced_speed_mps is not None:
-            accel = (perceived.forced_speed_mps - now.speed_mps) / dt
+            accel = (perceived.forced_speed_mps - v_now) / dt
             speed = max(0.0, perceived.forced_speed_mps)
         elif self.follow_model == "cacc":
             speed = self.cacc.command(vid, now, perceived, history, session, dt)
-            accel = (speed - now.speed_mps) / dt
+            accel = (speed - v_now) / dt
         elif self.follow_model == "own" and fallback is None and (
-                held := session.held_speed(vid, now.time_s, now.speed_mps, dt)) is not None:
+                held := session.held_speed(vid, now.time_s, v_now, dt)) is not None:
             # between its action points (vType actionStepLength) SUMO's own model keeps its acceleration
             # and plans nothing new, so no dawdling; safe speed stays on (docs/porting.md)
             speed = held
-            accel = (speed - now.speed_mps) / dt
+            accel = (speed - v_now) / dt
             safe, acting = speed, False
         elif self.follow_model == "own" and fallback is None:
-            chain = now.chain
             leader = chain[1].vehicle_id if len(chain) > 1 else ""
             xi = self._xi(vid)
             v, gap, dv = perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps
             speed = session.follow_speed(vid, v, gap, v + dv, leader, dt)
-            own_v, own_gap, leader_v = chain[0].speed_mps, chain[0].gap_m, now.leader_speed_mps
+            own_v, own_gap, leader_v = v_now, chain[0].gap_m, chain[1 if len(chain) > 1 else 0].speed_mps  # now.leader_speed_mps
             floor = max(0.0, own_v - xi * dt)  # no harder than the emergency deceleration
             speed = max(floor, speed)
             accel = (speed - own_v) / dt
@@ -224,24 +226,24 @@ class AttackController:
             xi = self._xi(vid)
             raw = idm_acceleration_mps2(params, perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps)
             accel = clamp(raw, -xi, params.accel_mps2)
-            speed = max(0.0, now.speed_mps + accel * dt)
+            speed = max(0.0, v_now + accel * dt)
         if vid not in self._commanded:
             session.take_over(vid, self.speed_mode)
             self._commanded.add(vid)
         if self.junction_rules:
-            limit, foe = session.junction_limit(vid, now.speed_mps, dt, commanded_mps=speed)
+            limit, foe = session.junction_limit(vid, v_now, dt, commanded_mps=speed)
             own = safe is not None
             # with safe speed on (a foe or a yielding link ahead) SUMO's own junction approach caps the
             # command of its own car-following model; a lower command would change how SUMO plans the
             # vehicle's approach to the link (docs/porting.md: the spider)
             if limit is not None and limit < speed and not (foe and own):
                 speed = limit
-                accel = (speed - now.speed_mps) / dt
+                accel = (speed - v_now) / dt
         if safe is not None and acting:  # the own model's dawdling (Krauss sigma), which SUMO skips for a commanded vehicle
-            dawdled = session.dawdle(vid, now.speed_mps, speed, dt)
+            dawdled = session.dawdle(vid, v_now, speed, dt)
             if dawdled != speed:
                 speed = dawdled
-                accel = (speed - now.speed_mps) / dt
+                accel = (speed - v_now) / dt
         if self.junction_rules:
             mode = self.speed_mode | 1 if foe else self.speed_mode  # safe speed on while a junction foe is listed
             if own and speed <= safe + SAFE_SPEED_TOLERANCE_MPS:

@@ -51,13 +51,19 @@ class OverlapLeaders:
         self._last.pop(vehicle_id, None)
         self._this.pop(vehicle_id, None)
 
+    def step_memory(self, now: float) -> tuple[dict, dict]:
+        """(vehicle -> its leader returned in the step before, the same for this step, `now`): the leaders
+        of this step become the step before's at the first question of a new step."""
+        if now != self._now:
+            self._now, self._last, self._this = now, self._this, {}
+        return self._last, self._this
+
     def corrected(self, vehicle_id: str, found, results: dict):
         """SUMO's (leader id, gap less minGap) of the vehicle as its own model follows it; `found` is
         getLeader's answer (None or ('', -1) for none), `results` the vehicle's subscription results of
         this step (its lane and position are read from them when there)."""
-        now = self._session.time_s
-        if now != self._now:  # a new step: this step's leaders become the step before's
-            self._now, self._last, self._this = now, self._this, {}
+        now = self._session._now_s  # the step's time, set by begin_step (else asked)
+        self.step_memory(now if now is not None else self._session.time_s)
         leader, gap = (found[0], found[1]) if found and found[0] else ("", math.inf)
         before = self._last.get(vehicle_id)
         if before is None:

@@ -35,6 +35,7 @@ class OwnModel:
 
     def __init__(self, session):
         self._session = session
+        self._allowed_key: int | None = None  # the subscription's allowed-speed variable, once known
         self._accel_mps2: dict[str, float] = {}
         self._decel_mps2: dict[str, float] = {}
         self._follow_params: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (minGap, accel, decel)
@@ -58,10 +59,6 @@ class OwnModel:
         #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
         self.gate = True
 
-    @property
-    def _api(self):
-        return self._session._api
-
     def forget(self, vehicle_id: str) -> None:
         self._accel_mps2.pop(vehicle_id, None)
         self._decel_mps2.pop(vehicle_id, None)
@@ -84,25 +81,37 @@ class OwnModel:
         """The speed SUMO's own car-following model of this vehicle (its vType's: Krauss, IDM, ACC, ...)
         would drive next, given this (possibly corrupted) input: min(v + accel dt, its speed cap,
         getFollowSpeed(v, gap - minGap, leader speed)). A gap of math.inf is the free road."""
-        v = self._session._api.vehicle
+        session = self._session
+        v = session._api.vehicle
         own = self._follow_params.get(vehicle_id)
         if own is None:
             accel = self._accel_mps2.get(vehicle_id)
             if accel is None:
                 accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
-            own = self._follow_params[vehicle_id] = (self._session._static(vehicle_id)[0], accel, self._decel(vehicle_id))
+            own = self._follow_params[vehicle_id] = (session._static(vehicle_id)[0], accel, self._decel(vehicle_id))
         min_gap, accel, decel = own
-        cap = self._session.speed_cap_mps(vehicle_id)
+        read = session._read_now  # session.speed_cap_mps, without its calls when perceive just read the vehicle
+        if read is not None and read[0] == vehicle_id:
+            cap = read[1].get(self._allowed_key or self._keys())
+        else:
+            cap = session.speed_cap_mps(vehicle_id)
         if cap is None:
             cap = v.getAllowedSpeed(vehicle_id)  # already times the speedFactor (session.speed_cap_mps)
         if math.isfinite(gap_m):
-            leader_decel = self._decel(leader_id) if leader_id else decel
+            leader_decel = (self._decel_mps2.get(leader_id) or self._decel(leader_id)) if leader_id else decel
             follow = v.getFollowSpeed(vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
         elif self._generic_free_road(vehicle_id):
             follow = cap
         else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
             follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
         return min(speed_mps + accel * dt_s, cap, follow)
+
+    def _keys(self) -> int:
+        """The subscription's allowed-speed variable (read once: traci's constants come with the backend)."""
+        from sumo_attacks.sumo.subscriptions import variables
+
+        self._allowed_key = variables().allowed_speed
+        return self._allowed_key
 
     def _generic_free_road(self, vehicle_id: str) -> bool:
         got = self._free_road_generic.get(vehicle_id)
@@ -138,10 +147,10 @@ class OwnModel:
         from getLastActionTime, in SUMO's whole milliseconds)."""
         action_s = self._action_step_s.get(vehicle_id)
         if action_s is None:
-            action_s = self._action_step_s[vehicle_id] = self._api.vehicle.getActionStepLength(vehicle_id)
+            action_s = self._action_step_s[vehicle_id] = self._session._api.vehicle.getActionStepLength(vehicle_id)
         if action_s <= dt_s + 1e-9:
             return None
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         if round((time_s - v.getLastActionTime(vehicle_id)) * 1000.0) % round(action_s * 1000.0) == 0:
             return None
         return max(0.0, speed_mps + v.getAcceleration(vehicle_id) * dt_s)
@@ -150,21 +159,21 @@ class OwnModel:
         """The vehicle's speedFactor (drawn once, at its insertion)."""
         got = self._speed_factor.get(vehicle_id)
         if got is None:
-            got = self._speed_factor[vehicle_id] = self._api.vehicle.getSpeedFactor(vehicle_id)
+            got = self._speed_factor[vehicle_id] = self._session._api.vehicle.getSpeedFactor(vehicle_id)
         return got
 
     def _dawdler(self, vehicle_id: str, dt_s: float) -> tuple | None:
         model = self._model(vehicle_id)
         if model not in DAWDLING_MODELS:
             return None
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         sigma = v.getImperfection(vehicle_id)
         info = self._vtype(v.getTypeID(vehicle_id))
         sigma_step = (info.attributes.get("sigmaStep") if info is not None else None) or None
         if sigma <= 0.0 or (sigma_step is not None and abs(float(sigma_step) - dt_s) > 1e-9):
             return None  # no dawdling, or a sigmaStep other than the step (not modelled)
         if self._seed is None:
-            self._seed = self._api.simulation.getOption("seed")
+            self._seed = self._session._api.simulation.getOption("seed")
         accel = self._accel_mps2.get(vehicle_id)
         if accel is None:
             accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
@@ -173,7 +182,7 @@ class OwnModel:
     def _model(self, vehicle_id: str) -> str | None:
         """The carFollowModel of the vehicle's vType as its files name it (SUMO's default Krauss when
         they name none); None when the files are not known (TraCI does not report it)."""
-        type_id = self._api.vehicle.getTypeID(vehicle_id)
+        type_id = self._session._api.vehicle.getTypeID(vehicle_id)
         if self._session.vtype_of is None and self._read_loaded_vtypes() is None:
             return None
         info = self._vtype(type_id)
@@ -198,7 +207,7 @@ class OwnModel:
 
         try:
             files = [Path(f) for option in ("route-files", "additional-files")
-                     for f in self._api.simulation.getOption(option).split(",") if f.strip()]
+                     for f in self._session._api.simulation.getOption(option).split(",") if f.strip()]
             self._loaded_vtypes = _read_demand(tuple(files))[0]
         except Exception:  # noqa: BLE001 - an older SUMO, a file gone or unreadable: the model stays unknown
             self._loaded_vtypes = None
@@ -208,7 +217,7 @@ class OwnModel:
         """A lane's length (static: read once; the person and leader rules read it here too)."""
         got = self._lane_length_m.get(lane)
         if got is None:
-            got = self._lane_length_m[lane] = self._api.lane.getLength(lane)
+            got = self._lane_length_m[lane] = self._session._api.lane.getLength(lane)
         return got
 
     def lane_after(self, internal_lane: str) -> str:
@@ -216,7 +225,7 @@ class OwnModel:
         normal lane: its one link's); '' at a dead end inside a junction. Static: read once."""
         got = self._lane_after.get(internal_lane)
         if got is None:
-            links = self._api.lane.getLinks(internal_lane)
+            links = self._session._api.lane.getLinks(internal_lane)
             got = self._lane_after[internal_lane] = (links[0][4] or links[0][0]) if links else ""
         return got
 
@@ -235,7 +244,7 @@ class OwnModel:
         than JUNCTION_FOE_DISTANCE_M. The speed commanded is the same as without the gate
         (tests/test_junction_gate_sumo.py). The vehicle's next stop (sumo/stop_rules.py) is
         asked every time: it may lie on the current lane; beyond it, the same gate applies."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         lane, pos_m = self._session.lane_and_position(vehicle_id)
         to_end_m = None if lane.startswith(":") else self.lane_length(lane) - pos_m
         gated = commanded_mps is not None and self.gate and to_end_m is not None
@@ -249,7 +258,9 @@ class OwnModel:
         stop = self.stops.next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed)
         if stop is not None:
             limit = stop if limit is None else min(limit, stop)
-        walker = self.persons.person_on_path(vehicle_id, speed_mps, self._decel(vehicle_id), dt_s, lane, pos_m, links)
+        persons = self.persons  # no person in the simulation: none on the way (person_on_path's first test)
+        walker = bool(persons._active) and persons.person_on_path(vehicle_id, speed_mps, self._decel(vehicle_id), dt_s,
+                                                                  lane, pos_m, links)
         if gated and to_end_m > JUNCTION_FOE_DISTANCE_M:  # no junction within the foe distance
             self._yielding.discard(vehicle_id)  # as _minor_link_ahead on a non-internal lane
             return limit, walker or self._session.path_leaders.junction_foe(vehicle_id)
@@ -276,7 +287,7 @@ class OwnModel:
             self._unregulated = self._read_unregulated()
         if not self._unregulated:
             return JUNCTION_FOE_DISTANCE_M
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
         if lane.startswith(":"):  # internal lane ':J_i_k' of junction J, between route[k] and route[k + 1]
             if lane[1:].rsplit("_", 2)[0] in self._unregulated:
@@ -298,14 +309,14 @@ class OwnModel:
     def _junction_at_end(self, edge_id: str) -> str:
         got = self._to_junction.get(edge_id)
         if got is None:
-            got = self._to_junction[edge_id] = self._api.edge.getToJunction(edge_id)
+            got = self._to_junction[edge_id] = self._session._api.edge.getToJunction(edge_id)
         return got
 
     def _read_unregulated(self) -> frozenset[str]:
         from sumo_attacks.sumo.junction_types import unregulated_junctions
 
         try:
-            net_file = self._api.simulation.getOption("net-file")
+            net_file = self._session._api.simulation.getOption("net-file")
         except Exception:  # noqa: BLE001 - an older SUMO or a connection without it: no junction is known
             return frozenset()
         return unregulated_junctions(net_file) if net_file else frozenset()
@@ -314,11 +325,11 @@ class OwnModel:
         """Whether SUMO's stop speed short of the lane end (less the stop-line margin) still allows
         the command: then no light's stop line or lane end, all at or beyond it, can bind."""
         probe_m = to_end_m - TLS_STOP_MARGIN_M - GATE_PROBE_MARGIN_M
-        return self._api.vehicle.getStopSpeed(vehicle_id, speed_mps, probe_m) >= commanded_mps
+        return self._session._api.vehicle.getStopSpeed(vehicle_id, speed_mps, probe_m) >= commanded_mps
 
     def _stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float) -> float | None:
         """The stop speed for a red (or yellow) light ahead and for the end of a lane that does not continue."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         limit = None
         tls = v.getNextTLS(vehicle_id)
         if tls:
@@ -339,7 +350,7 @@ class OwnModel:
     def _tls_state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
         """The light's state in the step the command is driven in: SUMO switches lights before it moves
         the vehicles, so a vehicle held at red would start one step late at green (measured)."""
-        tl = self._api.trafficlight
+        tl = self._session._api.trafficlight
         if tl.getNextSwitch(tls_id) > self._session.time_s + dt_s + 1e-6:
             return state
         program = tl.getProgram(tls_id)
@@ -362,7 +373,7 @@ class OwnModel:
         """SUMO's braking for a slower lane ahead (a turn inside a junction, a ramp): the approach speed
         of core/approach.py to every slower lane within braking distance, as MSVehicle::planMove does;
         and the next links when it read them (None otherwise)."""
-        v, lanes = self._api.vehicle, self._api.lane
+        v, lanes = self._session._api.vehicle, self._session._api.lane
         decel = self._decel(vehicle_id)
         if to_end_m is not None:
             seen = to_end_m
@@ -412,12 +423,12 @@ class OwnModel:
         the steps SUMO drove itself). Where the lane does not lead there (getNextLinks then starts on
         the lane the vehicle is to change to) or leads there by links that differ in priority or
         state, getNextLinks is asked after all."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
         if not 0 <= k < len(route) - 1:
             return None
         following = route[k + 1]
-        found = [link for link in self._api.lane.getLinks(lane) if link[0].rsplit("_", 1)[0] == following]
+        found = [link for link in self._session._api.lane.getLinks(lane) if link[0].rsplit("_", 1)[0] == following]
         if not found or any((link[1], link[5]) != (found[0][1], found[0][5]) for link in found[1:]):
             links = v.getNextLinks(vehicle_id)
             return links[0] if links else None

@@ -35,13 +35,9 @@ class PathLeaders:
         self._step = None  # the time of the foes below
         self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
 
-    @property
-    def _api(self):
-        return self._session._api
-
     def junction_foe(self, vehicle_id: str) -> bool:
         """Whether SUMO's leader of this vehicle was a junction foe in this step (left to SUMO's safe speed)."""
-        return self._step == self._session.time_s and vehicle_id in self._foes
+        return vehicle_id in self._foes and self._step == self._session.time_s
 
     def on_path(self, vehicle_id: str, lane: str | None, found: tuple, leader_lane: str | None,
                 lookahead_m: float) -> tuple:
@@ -49,15 +45,15 @@ class PathLeaders:
         (on an internal lane its own way does not take), the nearest vehicle on its way (("", -1.0) when
         none is within the look-ahead). `lane`, `leader_lane`: their lanes, when known (else asked)."""
         if leader_lane is None:
-            leader_lane = self._api.vehicle.getLaneID(found[0])
+            leader_lane = self._session._api.vehicle.getLaneID(found[0])
         if not leader_lane.startswith(":"):
             return found
         if lane is None:
-            lane = self._api.vehicle.getLaneID(vehicle_id)
+            lane = self._session._api.vehicle.getLaneID(vehicle_id)
         if leader_lane == lane:
             return found
         if (any(link[4] == leader_lane for link in self._links(lane))
-                and self._api.vehicle.getLanePosition(found[0]) < self._session._static(found[0])[1]):
+                and self._session._api.vehicle.getLanePosition(found[0]) < self._session._static(found[0])[1]):
             return found  # it entered the junction from this lane and its back is still on it: SUMO's own model follows it
         way = self._way(vehicle_id, lane)
         if leader_lane in way:
@@ -74,7 +70,7 @@ class PathLeaders:
         its lane's link to the next edge and the lane it leads to. Read from the lanes' links, not
         getNextLinks: that evaluates whether each link is open, which draws from the vehicles' random
         streams when a vType sets jmIgnoreFoeProb (measured: it changed plain SUMO's trajectories)."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
         way, here = [], lane
         if here.startswith(":"):
@@ -99,20 +95,20 @@ class PathLeaders:
     def _links(self, lane: str) -> tuple:
         got = self._lane_links.get(lane)
         if got is None:
-            got = self._lane_links[lane] = tuple(self._api.lane.getLinks(lane))
+            got = self._lane_links[lane] = tuple(self._session._api.lane.getLinks(lane))
         return got
 
     def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float) -> tuple:
         """(id, bumper-to-bumper gap less the vehicle's minGap) of the nearest vehicle on `way` (none on
         its own lane ahead, or SUMO would have named that one), or ("", -1.0)."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         seen = self._session.own_model.lane_length(lane) - v.getLanePosition(vehicle_id)
         min_gap = self._session._static(vehicle_id)[0]
         for here in way:
             if seen - min_gap > lookahead_m:
                 break
             best, best_gap = "", math.inf
-            for other in self._api.lane.getLastStepVehicleIDs(here):
+            for other in self._session._api.lane.getLastStepVehicleIDs(here):
                 if other == vehicle_id:
                     continue
                 gap = seen + v.getLanePosition(other) - self._session._static(other)[1]

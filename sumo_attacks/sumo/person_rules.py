@@ -38,10 +38,6 @@ class PersonRules:
         self._on_edge: dict[str, tuple[str, ...]] = {}  # edge -> its persons in that step
         self._active: int | None = None  # persons in the simulation (departed less arrived), counted by count_step
 
-    @property
-    def _api(self):
-        return self._session._api
-
     def person_on_path(self, vehicle_id: str, speed_mps: float, decel_mps2: float, dt_s: float, lane: str,
                        pos_m: float, links) -> bool:
         """Whether a person is on the vehicle's lane ahead of it, on a lane of its route within the look-ahead
@@ -67,7 +63,7 @@ class PersonRules:
         if seen > horizon:
             return False
         if links is None:
-            links = self._api.vehicle.getNextLinks(vehicle_id)
+            links = self._session._api.vehicle.getNextLinks(vehicle_id)
         for link in links:
             if seen > horizon:
                 break
@@ -89,17 +85,19 @@ class PersonRules:
         begin_step). SUMO's own counters, not person.getIDCount, which creates SUMO's person control when
         the simulation has none, and that then costs every later step: 3 % of MSNet::simulationStep on
         bench_perf.py's grid without persons (callgrind, 200 s: 3.736 G against 3.628 G)."""
-        sim = self._api.simulation
+        sim = self._session._api.simulation
         if self._active is None:  # the first step counted: persons already in when attach came in late
             late = self._session.adopted and sim.getTime() > float_or(self._session._option("begin"), 0.0) + sim.getDeltaT()
-            self._active = self._api.person.getIDCount() if late else 0
+            self._active = self._session._api.person.getIDCount() if late else 0
             if late:
                 return
         self._active += sim.getDepartedPersonNumber() - sim.getArrivedPersonNumber()
 
     def _persons_now(self) -> bool:
         """Whether any person is in the simulation in this step (its edge cache kept for the step)."""
-        now = self._session.time_s
+        now = self._session._now_s  # the step's time, set by begin_step (else asked)
+        if now is None:
+            now = self._session.time_s
         if self._step != now:
             self._step = now
             self._on_edge = {}
@@ -109,10 +107,10 @@ class PersonRules:
         """Whether a person is on this edge (on `lane` of it, when given and the edge has other lanes)."""
         ids = self._on_edge.get(edge)
         if ids is None:
-            ids = self._on_edge[edge] = tuple(self._api.edge.getLastStepPersonIDs(edge))
+            ids = self._on_edge[edge] = tuple(self._session._api.edge.getLastStepPersonIDs(edge))
         if not ids or lane is None:
             return bool(ids)
-        person = self._api.person
+        person = self._session._api.person
         return any(person.getLaneID(p) == lane for p in ids)
 
     def _person_ahead_on(self, lane: str, from_m: float) -> bool:
@@ -120,30 +118,30 @@ class PersonRules:
         edge = self._edge_of(lane)
         if not self._persons_on(edge):
             return False
-        person = self._api.person
+        person = self._session._api.person
         return any(person.getLaneID(p) == lane and person.getLanePosition(p) >= from_m for p in self._on_edge[edge])
 
     def _crossed_occupied(self, internal_lane: str) -> bool:
         """Whether a person is on one of the crossings or walking areas this junction lane crosses."""
         foes = self._foot_foes.get(internal_lane)
         if foes is None:
-            lanes = self._api.lane
+            lanes = self._session._api.lane
             foes = self._foot_foes[internal_lane] = tuple(dict.fromkeys(
                 self._edge_of(f) for f in lanes.getInternalFoes(internal_lane) if self._pedestrians_only(f)))
         return any(self._persons_on(edge) for edge in foes)
 
     def _pedestrians_only(self, lane: str) -> bool:
-        allowed = self._api.lane.getAllowed(lane)
+        allowed = self._session._api.lane.getAllowed(lane)
         return tuple(allowed) == (PEDESTRIAN,)
 
     def _walkable_lane(self, lane: str) -> bool:
         got = self._walkable.get(lane)
         if got is None:
-            got = self._walkable[lane] = PEDESTRIAN not in self._api.lane.getDisallowed(lane)
+            got = self._walkable[lane] = PEDESTRIAN not in self._session._api.lane.getDisallowed(lane)
         return got
 
     def _edge_of(self, lane: str) -> str:
         got = self._edge.get(lane)
         if got is None:
-            got = self._edge[lane] = self._api.lane.getEdgeID(lane)
+            got = self._edge[lane] = self._session._api.lane.getEdgeID(lane)
         return got

@@ -14,9 +14,10 @@ import math
 from typing import Any
 
 from sumo_attacks.core.errors import SimulationError
-from sumo_attacks.core.perception import Perception, VehicleState
+from sumo_attacks.core.perception import Perception
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line
 from sumo_attacks.sumo.options import is_true
+from sumo_attacks.sumo.leader_chain import perceive as _read_chain
 from sumo_attacks.sumo.own_model import OwnModel
 from sumo_attacks.sumo.overlap_leaders import OverlapLeaders
 from sumo_attacks.sumo.path_leaders import PathLeaders
@@ -55,6 +56,9 @@ class SumoSession:
         self.junction_limit = own.junction_limit  # (vid, v, dt, commanded_mps=None) -> (limit or None, foe)
         self.track_approach = own.track_approach  # (vid): the junction state of a step SUMO drove
         self._now_s: float | None = None
+        # (vehicle id, its subscription results) of the watched vehicle perceive() read last in this step:
+        # the controller's next questions about it (lane, position, allowed speed) are read from them
+        self._read_now: tuple[str, dict] | None = None
         self._departed = self._arrived = None  # this step's lists, read once
         self._step_length_s: float | None = None
         self._subs = Subscriptions(self)
@@ -142,7 +146,7 @@ class SumoSession:
     # clock ------------------------------------------------------------------------------------
     def step(self) -> None:
         """One SUMO step; the step listeners (the engine) run inside it, after SUMO moved."""
-        self._now_s = self._departed = self._arrived = None
+        self._now_s = self._departed = self._arrived = self._read_now = None
         self._subs.new_step()
         try:
             self._api.simulationStep()
@@ -153,7 +157,7 @@ class SumoSession:
 
     def begin_step(self, time_s: float | None = None) -> None:
         """First thing after each SUMO step: forget the last step's readings (`time_s`: read_clock_s's)."""
-        self._departed, self._arrived, self._now_s = None, None, time_s
+        self._departed, self._arrived, self._now_s, self._read_now = None, None, time_s, None
         self.own_model.persons.count_step()  # the persons in the simulation, counted (sumo/person_rules.py)
         self._subs.new_step()
         self._subs.drop_unused(self._watched)  # after new_step: this step's results tell who has left
@@ -314,9 +318,16 @@ class SumoSession:
             self._watched.discard(vehicle_id)
             self._subs.subscribed.pop(vehicle_id, None)
 
+    def _results_now(self, vehicle_id: str) -> dict | None:
+        """This step's subscription results of a watched vehicle (None when it is not watched; {} when gone)."""
+        read = self._read_now
+        if read is not None and read[0] == vehicle_id:
+            return read[1]  # perceive's reading of it in this step
+        return self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
+
     def lane_id(self, vehicle_id: str) -> str:
         """The vehicle's current lane, from the subscription of a watched vehicle (else asked)."""
-        results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
+        results = self._results_now(vehicle_id)
         lane = results.get(_variables().lane) if results else None
         return lane if lane is not None else self._api.vehicle.getLaneID(vehicle_id)
 
@@ -327,7 +338,7 @@ class SumoSession:
 
     def lane_and_position(self, vehicle_id: str) -> tuple[str, float]:
         """(lane_id, position_m) of a vehicle in one reading of its subscription (the junction rules)."""
-        results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
+        results = self._results_now(vehicle_id)
         if results:
             variables = _variables()
             lane, pos = results.get(variables.lane), results.get(variables.lane_position)
@@ -340,7 +351,7 @@ class SumoSession:
         (the lane's limit for its vClass times its speedFactor, at most its vType's maxSpeed: TraCI's
         allowed speed already holds both: tests/test_randomness_fidelity_sumo.py), from the subscription of a
         watched vehicle; None when it is not watched or gone."""
-        results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
+        results = self._results_now(vehicle_id)
         return results.get(_variables().allowed_speed) if results else None
 
     def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
@@ -349,36 +360,7 @@ class SumoSession:
         subscriptions (the vehicle watched from its first perception, chain vehicles while in a chain).
         chain[z] for z < vehicles_ahead carries its true gap; the deepest one only its speed (gap math.inf:
         no attack reads it, and searching its leader costs a lookup per step). None when it has left."""
-        self.watch(vehicle_id, lookahead_m)
-        variables = _variables()
-        with_leader, speed_only, speed_key, leader_key = (variables.with_leader, variables.speed_only, variables.speed,
-                                                          variables.leader)
-        read, static_m = self._subs.results, self._static_m
-        chain = []
-        current = vehicle_id
-        seen = {vehicle_id}
-        for depth in range(vehicles_ahead + 1):
-            last = depth == vehicles_ahead
-            results = read(current, speed_only if last else with_leader, lookahead_m)
-            if results is None:
-                if depth == 0:
-                    return None  # the attacked vehicle left (arrived, teleported away, removed)
-                break  # a chain vehicle left within this step: the chain ends before it
-            sizes = static_m.get(current)
-            min_gap, length = sizes if sizes is not None else self._static(current)
-            found = None if last else self._overlap.corrected(current, results.get(leader_key), results)
-            if found and found[0] and (ahead := read(found[0], speed_only, lookahead_m)) is not None:
-                found = self.path_leaders.on_path(current, results.get(variables.lane), found, ahead.get(variables.lane), lookahead_m)
-            if not found or not found[0]:  # SUMO's (id, gap) has no id: no leader in range; the deepest one's is not searched
-                chain.append(VehicleState(current, results[speed_key], math.inf, length))
-                break
-            # SUMO's gap minus the follower's minGap, bumper to bumper
-            chain.append(VehicleState(current, results[speed_key], found[1] + min_gap, length))
-            if found[0] in seen:
-                break  # the chain went once around a loop
-            current = found[0]
-            seen.add(current)
-        return Perception(self.time_s, tuple(chain))
+        return _read_chain(self, vehicle_id, vehicles_ahead, lookahead_m)  # (sumo/leader_chain.py)
 
     def leader_state(self, vehicle_id: str, lookahead_m: float) -> tuple[float, float, float, float] | None:
         """perceive(vehicle_id, 1, lookahead_m) as plain numbers, for readers of every step (the
@@ -411,7 +393,7 @@ class SumoSession:
     def position_m(self, vehicle_id: str) -> float:
         """The vehicle's position on its current lane (jamming areas on the platoon road, the junction
         rules), from the subscription of a watched vehicle (else asked)."""
-        results = self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
+        results = self._results_now(vehicle_id)
         pos = results.get(_variables().lane_position) if results else None
         return pos if pos is not None else self._api.vehicle.getLanePosition(vehicle_id)
 
@@ -446,5 +428,7 @@ class SumoSession:
         self.own_model.forget(vehicle_id)
         self._overlap.forget(vehicle_id)
         self._watched.discard(vehicle_id)
+        if self._read_now is not None and self._read_now[0] == vehicle_id:
+            self._read_now = None
         if vehicle_id not in self._subs.kept_set:
             (self._subs.forget_left if left else self._subs.unsubscribe)(vehicle_id)

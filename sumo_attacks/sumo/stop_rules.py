@@ -21,10 +21,6 @@ class StopRules:
         self._session = session
         self._decel = decel
 
-    @property
-    def _api(self):
-        return self._session._api
-
     def next_stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float,
                          beyond_allowed: bool) -> float | None:
         """SUMO's braking for the vehicle's next stop (a <stop>, a bus stop, a parking area): the stop
@@ -33,7 +29,7 @@ class StopRules:
         speed), `waypoint_limit`. None without a stop ahead, at the stop (SUMO holds the vehicle
         there), and, with `beyond_allowed` (stopping short of the lane end allows the command),
         for a stop beyond the current lane."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         stops = v.getStops(vehicle_id, 1)
         if not stops:
             return None
@@ -67,7 +63,7 @@ class StopRules:
         if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge:
             distance_m = stop.startPos - pos_m
         else:
-            distance_m = self._api.vehicle.getDrivingDistance(vehicle_id, stop_edge, stop.startPos, int(stop_index))
+            distance_m = self._session._api.vehicle.getDrivingDistance(vehicle_id, stop_edge, stop.startPos, int(stop_index))
             if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
                 return None
         decel = self._decel(vehicle_id)
@@ -80,8 +76,8 @@ class StopRules:
         place, flags = stop.stoppingPlaceID, stop.stopFlags
         if not place or not flags & (BUS_STOP | CHARGING_STATION):
             return stop.endPos
-        domain = self._api.busstop if flags & BUS_STOP else self._api.chargingstation
-        v = self._api.vehicle
+        domain = self._session._api.busstop if flags & BUS_STOP else self._session._api.chargingstation
+        v = self._session._api.vehicle
         backs = [v.getLanePosition(other) - v.getLength(other) for other in domain.getVehicleIDs(place) if other != vehicle_id]
         if not backs:
             return stop.endPos
