@@ -54,7 +54,7 @@ def _model(vehicle, at_bus_stop=(), at_charging_station=()):
     place = SimpleNamespace(getVehicleIDs=lambda sid: list(at_bus_stop))
     charger = SimpleNamespace(getVehicleIDs=lambda sid: list(at_charging_station))
     api = SimpleNamespace(vehicle=vehicle, busstop=place, chargingstation=charger)
-    session = SimpleNamespace(_api=api, _static=lambda vid: (MIN_GAP_M, 5.0))
+    session = SimpleNamespace(_api=api, raw=None, _static=lambda vid: (MIN_GAP_M, 5.0))  # raw: no libsumo module
     return OwnModel(session)
 
 

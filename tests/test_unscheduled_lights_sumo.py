@@ -1,5 +1,5 @@
-"""A light whose next switch is not fixed in advance is not predicted (sumo/own_model.py
-`_tls_state_next_step`): a rail crossing's open phase ends "now" in every step (SUMO re-decides it
+"""A light whose next switch is not fixed in advance is not predicted (sumo/tls_rules.py
+`LightPhases.state_next_step`): a rail crossing's open phase ends "now" in every step (SUMO re-decides it
 each step, and it stays open until a train comes), and an actuated light's green may be extended
 past getNextSwitch. Reading the program's next phase there made commanded cars brake for a yellow
 that never came: `truth --command-truth` at an open rail crossing drove the cars' V_avg from plain

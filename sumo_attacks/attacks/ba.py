@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import attrgetter
 
 from sumo_attacks.attacks.base import Attack, param, register
 from sumo_attacks.core.perception import History, Perceived, Perception
+
+_GAP_M = attrgetter("gap_m")
 
 
 @register
@@ -34,10 +37,10 @@ class Blinding(Attack):
         p = self.hidden
         chain = now.chain  # read directly (now.gap_of(z), now.ahead(z)): every step of every attacked vehicle
         n = len(chain)
-        gaps = [state.gap_m for state in chain[:p + 1]]
-        if n < p + 1:
-            gaps += [math.inf] * (p + 1 - n)  # gap_of past the end of the chain
-        total_m = sum(gaps)
+        if n > p:
+            total_m = sum(map(_GAP_M, chain[:p + 1]))
+        else:  # gap_of past the end of the chain: inf
+            total_m = sum([*map(_GAP_M, chain), *([math.inf] * (p + 1 - n))])
         if self.include_lengths:
             total_m += sum(chain[min(z, n - 1)].length_m for z in range(1, p + 1))
         s_tilde = min(total_m, self.max_gap_m)

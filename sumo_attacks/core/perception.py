@@ -89,12 +89,14 @@ class History:
         return len(self._items)
 
     def append(self, p: Perception) -> None:
-        if self._times and p.time_s <= self._times[-1]:
-            raise ValueError(f"history must grow in time: {p.time_s} after {self._times[-1]}")
-        self._times.append(p.time_s)
+        times, t = self._times, p.time_s
+        if times and t <= times[-1]:
+            raise ValueError(f"history must grow in time: {t} after {times[-1]}")
+        times.append(t)
         self._items.append(p)
-        while self._times and self._times[0] < p.time_s - self.horizon_s - 1.0:
-            self._times.popleft()
+        oldest = t - self.horizon_s - 1.0
+        while times and times[0] < oldest:
+            times.popleft()
             self._items.popleft()
 
     def at(self, time_s: float) -> Perception:

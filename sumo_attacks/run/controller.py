@@ -193,7 +193,9 @@ class AttackController:
             safe, acting = speed, False
         elif self.follow_model == "own" and fallback is None:
             leader = chain[1].vehicle_id if len(chain) > 1 else ""
-            xi = self._xi(vid)
+            xi = self._xi_mps2.get(vid)
+            if xi is None:
+                xi = self._xi(vid)
             v, gap, dv = perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps
             speed = session.follow_speed(vid, v, gap, v + dv, leader, dt)
             own_v, own_gap, leader_v = v_now, chain[0].gap_m, chain[1 if len(chain) > 1 else 0].speed_mps  # now.leader_speed_mps

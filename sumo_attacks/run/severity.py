@@ -55,7 +55,14 @@ class SeverityObserver:
     def attach(self, controller) -> None:
         if controller is None:
             return
-        controller.add_command_hook(lambda vid, truth, received, accel: self.observe(truth, received, accel))
+        controller.add_command_hook(self._command_hook)
+
+    def _command_hook(self, vid: str, truth: Perception, received: Perceived, accel: float) -> None:
+        """observe(truth, received, accel), as the controller calls its hooks (one call per command)."""
+        if not self.deviated:
+            self.observe(truth, received, accel)
+        elif -accel > self._commanded_decel:
+            self._commanded_decel = -accel
 
     def observe(self, truth: Perception, received: Perceived, accel: float) -> None:
         if not self.deviated:

@@ -16,6 +16,26 @@ def error_types(api) -> tuple[type[BaseException], ...]:
     )
 
 
+#: the calls made for every command, which libsumo's Python wrappers only pass on to its SWIG module
+_PASS_THROUGH = (("vehicle", "getFollowSpeed"), ("vehicle", "getStopSpeed"), ("vehicle", "getStops"), ("vehicle", "setSpeed"),
+                 ("vehicle", "getJunctionFoes"), ("vehicle", "getNextTLS"), ("vehicle", "getBestLanes"))
+
+
+def raw_libsumo(api):
+    """libsumo's SWIG module (`libsumo._libsumo`) when `api` is libsumo and its Python wrappers of the
+    calls in _PASS_THROUGH do nothing but pass their arguments on to it (`_libsumo.vehicle_setSpeed`
+    for `vehicle.setSpeed`): calling it directly is the same call, one Python call fewer. None
+    otherwise (traci, or a libsumo whose wrappers do more)."""
+    raw = getattr(api, "_libsumo", None)
+    if raw is None or getattr(api, "__name__", "") != "libsumo":
+        return None
+    for domain, name in _PASS_THROUGH:
+        code = getattr(getattr(getattr(api, domain, None), name, None), "__code__", None)
+        if code is None or code.co_names != ("_libsumo", f"{domain}_{name}") or not hasattr(raw, f"{domain}_{name}"):
+            return None
+    return raw
+
+
 _CONSTANTS = None
 
 

@@ -22,7 +22,11 @@ _INF = math.inf
 
 
 def perceive(session, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
-    """SumoSession.perceive (its docstring); None when the vehicle has left."""
+    """SumoSession.perceive: the true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO's own model
+    follows it (an overlapping leader put back, a junction foe replaced by the leader on the vehicle's way),
+    read from subscriptions (the vehicle watched from its first perception, chain vehicles while in a chain).
+    chain[z] for z < vehicles_ahead carries its true gap; the deepest one only its speed (gap math.inf: no
+    attack reads it, and searching its leader costs a lookup per step). None when it has left."""
     subs = session._subs
     subscribed = subs.subscribed
     if vehicle_id not in session._watched or vehicle_id not in subscribed:
@@ -33,9 +37,9 @@ def perceive(session, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) 
     read, static_m = subs.results, session._static_m
     fast = not session.adopted
     fresh, used = subs.fresh, subs.used
-    step_results = subs.step_results
+    step_results = subs.all_results() if fast else None  # the step's one result set (read once per step)
     overlap, path_leaders = session._overlap, session.path_leaders
-    memory = None  # the overlap check's (leaders of the step before, of this step), once it is needed
+    before_of = this_step = None  # the overlap check's leaders of the step before and of this step, once needed
     chain = []
     current = vehicle_id
     seen = {vehicle_id}
@@ -45,48 +49,46 @@ def perceive(session, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) 
         have = subscribed.get(current)
         if fast and have is not None and current not in fresh and wanted <= have:
             used.add(current)
-            if step_results is None:
-                step_results = subs.all_results()
-            results = step_results.get(current) or None
+            results = step_results.get(current)
         else:
             results = read(current, wanted, lookahead_m)
-            step_results = subs.step_results
-        if results is None:
+        if not results:
             if depth == 0:
                 return None  # the attacked vehicle left (arrived, teleported away, removed)
             break  # a chain vehicle left within this step: the chain ends before it
         if depth == 0:
-            session._read_now = (vehicle_id, results)  # watched: the session's lane_id, speed_cap_mps, ... read them
+            # watched: the session's lane_id, lane_and_position, speed_cap_mps, ... read these in this step
+            session._read_now = (vehicle_id, results.get(lane_key), results.get(names.lane_position),
+                                 results.get(names.allowed_speed))
         sizes = static_m.get(current)
         min_gap, length = sizes if sizes is not None else session._static(current)
         if last:
             chain.append(VehicleState(current, results[speed_key], _INF, length))
             break  # the deepest one's leader is not searched
         found = results.get(leader_key)
-        if memory is None:
+        if before_of is None:
             now = session._now_s
-            memory = overlap.step_memory(now if now is not None else session.time_s)
+            before_of, this_step = overlap.step_memory(now if now is not None else session.time_s)
+        before = before_of.get(current)
         if found and found[0]:
-            leader, gap = found[0], found[1]
-        else:
-            leader, gap = "", _INF
-        before = memory[0].get(current)
-        if gap < 0.0 or (before is not None and (not before or before == leader) and not (leader and gap == 0.0)):
-            memory[1][current] = leader  # OverlapLeaders.corrected: nothing to check
+            leader = found[0]
+            gap = found[1]
+            if gap < 0.0 or (before is not None and (not before or before == leader) and gap != 0.0):
+                this_step[current] = leader  # OverlapLeaders.corrected: nothing to check
+            else:
+                found = overlap.corrected(current, found, results)
+        elif before is not None and not before:
+            this_step[current] = ""  # no leader, nor in the step before: nothing to check
         else:
             found = overlap.corrected(current, found, results)
-        if found and found[0]:
-            ahead_id = found[0]
+        if found and (ahead_id := found[0]):
             have = subscribed.get(ahead_id)
             if fast and have is not None and ahead_id not in fresh and speed_only <= have:
                 used.add(ahead_id)
-                if step_results is None:
-                    step_results = subs.all_results()
-                ahead = step_results.get(ahead_id) or None
+                ahead = step_results.get(ahead_id)
             else:
                 ahead = read(ahead_id, speed_only, lookahead_m)
-                step_results = subs.step_results
-            if ahead is not None:
+            if ahead:
                 leader_lane = ahead.get(lane_key)
                 if leader_lane is None or leader_lane.startswith(":"):  # perhaps a junction foe
                     found = path_leaders.on_path(current, results.get(lane_key), found, leader_lane, lookahead_m)

@@ -16,6 +16,7 @@ from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
 from sumo_attacks.sumo.person_rules import PersonRules
 from sumo_attacks.sumo.stop_rules import StopRules
+from sumo_attacks.sumo.tls_rules import LightPhases
 
 FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
 TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
@@ -26,7 +27,6 @@ GENERIC_FREE_ROAD_MODELS = frozenset({"ACC"})
 STATELESS_MODELS = frozenset({"Krauss", "KraussOrig1", "KraussPS", "IDM"})
 DEFAULT_MODEL = "Krauss"  # SUMO's carFollowModel when a vType names none
 UNREGULATED_MARGIN_M = 0.1  # [m] getJunctionFoes stops this far short of an unregulated junction
-PREDICTABLE_TLS_TYPES = frozenset({0})  # SUMO's TrafficLightType of programs whose switches getNextSwitch tells: static
 GATE_PROBE_MARGIN_M = 0.01  # [m] taken off the gate's probe gap: a shorter gap never allows a higher stop speed
 
 
@@ -35,7 +35,6 @@ class OwnModel:
 
     def __init__(self, session):
         self._session = session
-        self._allowed_key: int | None = None  # the subscription's allowed-speed variable, once known
         self._accel_mps2: dict[str, float] = {}
         self._decel_mps2: dict[str, float] = {}
         self._follow_params: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (minGap, accel, decel)
@@ -47,7 +46,7 @@ class OwnModel:
         self._action_step_s: dict[str, float] = {}  # vehicle id -> its actionStepLength
         self._speed_factor: dict[str, float] = {}  # vehicle id -> its speedFactor
         self._models_read = False
-        self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
+        self._lights = LightPhases(session)  # a light's state in the next step (sumo/tls_rules.py)
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
         self._lane_length_m: dict[str, float] = {}  # lane id -> its length (static)
         self._unregulated: frozenset[str] | None = None  # the network's unregulated junctions (read once)
@@ -90,28 +89,20 @@ class OwnModel:
                 accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
             own = self._follow_params[vehicle_id] = (session._static(vehicle_id)[0], accel, self._decel(vehicle_id))
         min_gap, accel, decel = own
-        read = session._read_now  # session.speed_cap_mps, without its calls when perceive just read the vehicle
-        if read is not None and read[0] == vehicle_id:
-            cap = read[1].get(self._allowed_key or self._keys())
-        else:
-            cap = session.speed_cap_mps(vehicle_id)
+        read = session._read_now  # session.speed_cap_mps, without its call when perceive just read the vehicle
+        cap = read[3] if read is not None and read[0] == vehicle_id else session.speed_cap_mps(vehicle_id)
         if cap is None:
             cap = v.getAllowedSpeed(vehicle_id)  # already times the speedFactor (session.speed_cap_mps)
         if math.isfinite(gap_m):
             leader_decel = (self._decel_mps2.get(leader_id) or self._decel(leader_id)) if leader_id else decel
-            follow = v.getFollowSpeed(vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
+            raw = session.raw  # libsumo's own call, without its wrapper (sumo/connection.py raw_libsumo)
+            follow = (raw.vehicle_getFollowSpeed if raw is not None else v.getFollowSpeed)(
+                vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
         elif self._generic_free_road(vehicle_id):
             follow = cap
         else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
             follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
         return min(speed_mps + accel * dt_s, cap, follow)
-
-    def _keys(self) -> int:
-        """The subscription's allowed-speed variable (read once: traci's constants come with the backend)."""
-        from sumo_attacks.sumo.subscriptions import variables
-
-        self._allowed_key = variables().allowed_speed
-        return self._allowed_key
 
     def _generic_free_road(self, vehicle_id: str) -> bool:
         got = self._free_road_generic.get(vehicle_id)
@@ -244,31 +235,51 @@ class OwnModel:
         than JUNCTION_FOE_DISTANCE_M. The speed commanded is the same as without the gate
         (tests/test_junction_gate_sumo.py). The vehicle's next stop (sumo/stop_rules.py) is
         asked every time: it may lie on the current lane; beyond it, the same gate applies."""
-        v = self._session._api.vehicle
-        lane, pos_m = self._session.lane_and_position(vehicle_id)
-        to_end_m = None if lane.startswith(":") else self.lane_length(lane) - pos_m
+        session = self._session
+        v = session._api.vehicle
+        read = session._read_now  # session.lane_and_position, without its call when perceive just read the vehicle
+        if read is not None and read[0] == vehicle_id and read[1] is not None and read[2] is not None:
+            lane, pos_m = read[1], read[2]
+        else:
+            lane, pos_m = session.lane_and_position(vehicle_id)
+        if lane.startswith(":"):
+            to_end_m = None
+        else:
+            length = self._lane_length_m.get(lane)
+            to_end_m = (length if length is not None else self.lane_length(lane)) - pos_m
         gated = commanded_mps is not None and self.gate and to_end_m is not None
         limit = None
         beyond_allowed = gated and self._stop_allows(vehicle_id, speed_mps, to_end_m, commanded_mps)
         if not beyond_allowed:
             limit = self._stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m)
-        slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m, pos_m)
+        decel = self._decel_mps2.get(vehicle_id)
+        if decel is None:
+            decel = self._decel(vehicle_id)
+        if to_end_m is not None and to_end_m > speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s:
+            slower, links = None, None  # _slower_lanes_limit's first test: the next lane is beyond braking distance
+        else:
+            slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m, pos_m)
         if slower is not None:
             limit = slower if limit is None else min(limit, slower)
-        stop = self.stops.next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed)
-        if stop is not None:
-            limit = stop if limit is None else min(limit, stop)
+        raw = session.raw  # libsumo's own calls, without their wrappers (sumo/connection.py raw_libsumo)
+        stops = raw.vehicle_getStops(vehicle_id, 1) if raw is not None else v.getStops(vehicle_id, 1)
+        if stops:  # no stop ahead: next_stop_limit's first test
+            stop = self.stops.next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed, stops)
+            if stop is not None:
+                limit = stop if limit is None else min(limit, stop)
         persons = self.persons  # no person in the simulation: none on the way (person_on_path's first test)
-        walker = bool(persons._active) and persons.person_on_path(vehicle_id, speed_mps, self._decel(vehicle_id), dt_s,
-                                                                  lane, pos_m, links)
+        walker = bool(persons._active) and persons.person_on_path(vehicle_id, speed_mps, decel, dt_s, lane, pos_m, links)
         if gated and to_end_m > JUNCTION_FOE_DISTANCE_M:  # no junction within the foe distance
             self._yielding.discard(vehicle_id)  # as _minor_link_ahead on a non-internal lane
-            return limit, walker or self._session.path_leaders.junction_foe(vehicle_id)
-        foe_distance_m = self._foe_distance_m(vehicle_id, lane, to_end_m)
-        foe = (foe_distance_m > 0 and bool(v.getJunctionFoes(vehicle_id, foe_distance_m))) or self._minor_link_ahead(
-            vehicle_id, lane, to_end_m, links)
+            return limit, walker or session.path_leaders.junction_foe(vehicle_id)
+        if self._unregulated is not None and not self._unregulated:  # no unregulated junction: _foe_distance_m's
+            foe_distance_m = JUNCTION_FOE_DISTANCE_M
+        else:
+            foe_distance_m = self._foe_distance_m(vehicle_id, lane, to_end_m)
+        foe = (foe_distance_m > 0 and bool((raw.vehicle_getJunctionFoes if raw is not None else v.getJunctionFoes)(
+            vehicle_id, foe_distance_m))) or self._minor_link_ahead(vehicle_id, lane, to_end_m, links)
         # SUMO's leader a junction foe (sumo/path_leaders.py): SUMO's safe speed yields to it as plain SUMO does
-        return limit, foe or walker or self._session.path_leaders.junction_foe(vehicle_id)
+        return limit, foe or walker or session.path_leaders.junction_foe(vehicle_id)
 
     def track_approach(self, vehicle_id: str) -> None:
         """Keep the one piece of junction state of a vehicle that SUMO drove in this step (a truthful
@@ -325,48 +336,31 @@ class OwnModel:
         """Whether SUMO's stop speed short of the lane end (less the stop-line margin) still allows
         the command: then no light's stop line or lane end, all at or beyond it, can bind."""
         probe_m = to_end_m - TLS_STOP_MARGIN_M - GATE_PROBE_MARGIN_M
+        raw = self._session.raw  # libsumo's own call, without its wrapper (sumo/connection.py raw_libsumo)
+        if raw is not None:
+            return raw.vehicle_getStopSpeed(vehicle_id, speed_mps, probe_m) >= commanded_mps
         return self._session._api.vehicle.getStopSpeed(vehicle_id, speed_mps, probe_m) >= commanded_mps
 
     def _stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float) -> float | None:
         """The stop speed for a red (or yellow) light ahead and for the end of a lane that does not continue."""
         v = self._session._api.vehicle
+        raw = self._session.raw  # libsumo's own calls, without their wrappers (sumo/connection.py raw_libsumo)
         limit = None
-        tls = v.getNextTLS(vehicle_id)
+        tls = raw.vehicle_getNextTLS(vehicle_id) if raw is not None else v.getNextTLS(vehicle_id)
         if tls:
             tls_id, link, dist_m, state = tls[0]
-            state = self._tls_state_next_step(tls_id, link, state, dt_s)
+            state = self._lights.state_next_step(tls_id, link, state, dt_s)  # (sumo/tls_rules.py)
             if state in "rRuyY":
                 stop = v.getStopSpeed(vehicle_id, speed_mps, dist_m - TLS_STOP_MARGIN_M)
                 if state in "rRu" or stop >= speed_mps - self._decel(vehicle_id) * dt_s:
                     limit = stop
-        for entry in v.getBestLanes(vehicle_id):
+        for entry in (raw.vehicle_getBestLanes(vehicle_id) if raw is not None else v.getBestLanes(vehicle_id)):
             if entry[0] == lane:
                 if not entry[4]:  # the lane ends ahead (a ramp, a lane drop): stop at its end unless changed
                     stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - pos_m)
                     limit = stop if limit is None else min(limit, stop)
                 break
         return limit
-
-    def _tls_state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
-        """The light's state in the step the command is driven in: SUMO switches lights before it moves
-        the vehicles, so a vehicle held at red would start one step late at green (measured)."""
-        tl = self._session._api.trafficlight
-        if tl.getNextSwitch(tls_id) > self._session.time_s + dt_s + 1e-6:
-            return state
-        program = tl.getProgram(tls_id)
-        key = (tls_id, program)
-        phases = self._tls_phases.get(key)
-        if phases is None:
-            logic = next((p for p in tl.getAllProgramLogics(tls_id) if p.programID == program), None)
-            # only a fixed-time program's next phase is known: a rail crossing's changes when a train comes
-            # (its open phase ends "now" in every step), an actuated one's green may be extended
-            known = logic is not None and logic.type in PREDICTABLE_TLS_TYPES
-            phases = self._tls_phases[key] = tuple(logic.phases) if known else ()
-        if not phases:
-            return state
-        phase = phases[tl.getPhase(tls_id) % len(phases)]
-        following = phases[(phase.next[0] if phase.next else tl.getPhase(tls_id) + 1) % len(phases)]
-        return following.state[link] if link < len(following.state) else state
 
     def _slower_lanes_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str,
                             to_end_m: float | None, pos_m: float) -> tuple[float | None, tuple | None]:

@@ -95,9 +95,7 @@ class PersonRules:
 
     def _persons_now(self) -> bool:
         """Whether any person is in the simulation in this step (its edge cache kept for the step)."""
-        now = self._session._now_s  # the step's time, set by begin_step (else asked)
-        if now is None:
-            now = self._session.time_s
+        now = self._session.time_s
         if self._step != now:
             self._step = now
             self._on_edge = {}

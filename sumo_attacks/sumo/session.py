@@ -14,10 +14,9 @@ import math
 from typing import Any
 
 from sumo_attacks.core.errors import SimulationError
-from sumo_attacks.core.perception import Perception
-from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line
-from sumo_attacks.sumo.options import is_true
+from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line, raw_libsumo
 from sumo_attacks.sumo.leader_chain import perceive as _read_chain
+from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
 from sumo_attacks.sumo.overlap_leaders import OverlapLeaders
 from sumo_attacks.sumo.path_leaders import PathLeaders
@@ -41,6 +40,7 @@ class SumoSession:
         self.backend = backend
         self.gui = gui
         self._api: Any = None
+        self.raw = None  # libsumo's SWIG module, for the calls its wrappers only pass on (connection.raw_libsumo)
         self._static_m: dict[str, tuple[float, float]] = {}  # vehicle id -> (minGap, length), read once
         self._errors: tuple[type[BaseException], ...] = ()
         self.vtype_of = None  # vType id -> its VTypeInfo (sumo/sumocfg.py) or None, when the input files are known
@@ -56,9 +56,9 @@ class SumoSession:
         self.junction_limit = own.junction_limit  # (vid, v, dt, commanded_mps=None) -> (limit or None, foe)
         self.track_approach = own.track_approach  # (vid): the junction state of a step SUMO drove
         self._now_s: float | None = None
-        # (vehicle id, its subscription results) of the watched vehicle perceive() read last in this step:
-        # the controller's next questions about it (lane, position, allowed speed) are read from them
-        self._read_now: tuple[str, dict] | None = None
+        # (vehicle id, lane, lane position, allowed speed) of the watched vehicle perceive() read last in this
+        # step, from its subscription results (None where they lack one): the controller's next questions
+        self._read_now: tuple | None = None
         self._departed = self._arrived = None  # this step's lists, read once
         self._step_length_s: float | None = None
         self._subs = Subscriptions(self)
@@ -99,9 +99,10 @@ class SumoSession:
             raise start_failure(first_line(exc), said, sumo_args) from exc
         if held is not None:
             held.replay()  # started: SUMO's warnings, as it wrote them
+        self.raw = raw_libsumo(self._api)
 
     def close(self) -> None:
-        self._now_s = self._step_length_s = None
+        self._now_s = self._step_length_s = self.raw = None
         if self.adopted:  # the user's simulation: not ours to close
             self._api = None
             return
@@ -215,6 +216,7 @@ class SumoSession:
         else:
             raise TypeError(f"attach needs the traci module, a traci.Connection or the libsumo module, got {type(connection).__name__}")
         session._errors = error_types(connection if name else __import__("traci"))
+        session.raw = raw_libsumo(session._api)
         session.adopted = True
         return session
 
@@ -320,13 +322,13 @@ class SumoSession:
 
     def _results_now(self, vehicle_id: str) -> dict | None:
         """This step's subscription results of a watched vehicle (None when it is not watched; {} when gone)."""
-        read = self._read_now
-        if read is not None and read[0] == vehicle_id:
-            return read[1]  # perceive's reading of it in this step
         return self._subs.results_of(vehicle_id) if vehicle_id in self._watched else None
 
     def lane_id(self, vehicle_id: str) -> str:
         """The vehicle's current lane, from the subscription of a watched vehicle (else asked)."""
+        read = self._read_now
+        if read is not None and read[0] == vehicle_id and read[1] is not None:
+            return read[1]  # perceive's reading of it in this step
         results = self._results_now(vehicle_id)
         lane = results.get(_variables().lane) if results else None
         return lane if lane is not None else self._api.vehicle.getLaneID(vehicle_id)
@@ -334,10 +336,16 @@ class SumoSession:
     def off_road(self, vehicle_id: str) -> bool:
         """Whether the vehicle is parked off the road (a parking area, a <stop parking="true">): it is
         on no lane, SUMO holds it, and it has no one to follow."""
+        read = self._read_now
+        if read is not None and read[0] == vehicle_id and read[1] is not None:
+            return read[1] == ""  # perceive's reading of it in this step
         return self.lane_id(vehicle_id) == ""
 
     def lane_and_position(self, vehicle_id: str) -> tuple[str, float]:
         """(lane_id, position_m) of a vehicle in one reading of its subscription (the junction rules)."""
+        read = self._read_now
+        if read is not None and read[0] == vehicle_id and read[1] is not None and read[2] is not None:
+            return read[1], read[2]  # perceive's reading of it in this step
         results = self._results_now(vehicle_id)
         if results:
             variables = _variables()
@@ -351,16 +359,15 @@ class SumoSession:
         (the lane's limit for its vClass times its speedFactor, at most its vType's maxSpeed: TraCI's
         allowed speed already holds both: tests/test_randomness_fidelity_sumo.py), from the subscription of a
         watched vehicle; None when it is not watched or gone."""
+        read = self._read_now
+        if read is not None and read[0] == vehicle_id:
+            return read[3]  # perceive's reading of it in this step
         results = self._results_now(vehicle_id)
         return results.get(_variables().allowed_speed) if results else None
 
-    def perceive(self, vehicle_id: str, vehicles_ahead: int, lookahead_m: float) -> Perception | None:
-        """The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO's own model follows it (an
-        overlapping leader put back, a junction foe replaced by the leader on the vehicle's way), read from
-        subscriptions (the vehicle watched from its first perception, chain vehicles while in a chain).
-        chain[z] for z < vehicles_ahead carries its true gap; the deepest one only its speed (gap math.inf:
-        no attack reads it, and searching its leader costs a lookup per step). None when it has left."""
-        return _read_chain(self, vehicle_id, vehicles_ahead, lookahead_m)  # (sumo/leader_chain.py)
+    # The true leader chain of one vehicle, `vehicles_ahead` deep, as SUMO's own model follows it:
+    # perceive(vehicle_id, vehicles_ahead, lookahead_m) -> Perception | None (sumo/leader_chain.py)
+    perceive = _read_chain
 
     def leader_state(self, vehicle_id: str, lookahead_m: float) -> tuple[float, float, float, float] | None:
         """perceive(vehicle_id, 1, lookahead_m) as plain numbers, for readers of every step (the
@@ -393,6 +400,9 @@ class SumoSession:
     def position_m(self, vehicle_id: str) -> float:
         """The vehicle's position on its current lane (jamming areas on the platoon road, the junction
         rules), from the subscription of a watched vehicle (else asked)."""
+        read = self._read_now
+        if read is not None and read[0] == vehicle_id and read[2] is not None:
+            return read[2]  # perceive's reading of it in this step
         results = self._results_now(vehicle_id)
         pos = results.get(_variables().lane_position) if results else None
         return pos if pos is not None else self._api.vehicle.getLanePosition(vehicle_id)
@@ -404,7 +414,11 @@ class SumoSession:
 
     def command_speed(self, vehicle_id: str, speed_mps: float) -> None:
         """Takes effect in the next step, like SUMO's own car-following update."""
-        self._api.vehicle.setSpeed(vehicle_id, speed_mps)
+        raw = self.raw
+        if raw is not None:
+            raw.vehicle_setSpeed(vehicle_id, speed_mps)  # vehicle.setSpeed without its wrapper
+        else:
+            self._api.vehicle.setSpeed(vehicle_id, speed_mps)
 
     def release(self, vehicle_id: str) -> None:
         """Hand a vehicle back to SUMO's own model with the default speed mode (attach: the speed mode

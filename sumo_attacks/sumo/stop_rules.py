@@ -22,15 +22,16 @@ class StopRules:
         self._decel = decel
 
     def next_stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float,
-                         beyond_allowed: bool) -> float | None:
+                         beyond_allowed: bool, stops=None) -> float | None:
         """SUMO's braking for the vehicle's next stop (a <stop>, a bus stop, a parking area): the stop
         speed to where it will stop, no harder than the vehicle's comfortable deceleration, as
         MSVehicle::planMoveInternal plans it (docs/porting.md); for a waypoint (a stop passed at a
         speed), `waypoint_limit`. None without a stop ahead, at the stop (SUMO holds the vehicle
         there), and, with `beyond_allowed` (stopping short of the lane end allows the command),
-        for a stop beyond the current lane."""
+        for a stop beyond the current lane. `stops`: getStops(vehicle_id, 1), when already read."""
         v = self._session._api.vehicle
-        stops = v.getStops(vehicle_id, 1)
+        if stops is None:
+            stops = v.getStops(vehicle_id, 1)
         if not stops:
             return None
         stop = stops[0]
