@@ -46,4 +46,4 @@ class Blinding(Attack):
         s_tilde = min(total_m, self.max_gap_m)
         v = chain[0].speed_mps
         v_j = chain[min(p + 1, n - 1)].speed_mps
-        return Perceived(speed_mps=v, gap_m=s_tilde, relative_speed_mps=v_j - v)
+        return Perceived(v, s_tilde, v_j - v)  # (speed_mps, gap_m, relative_speed_mps)

@@ -9,6 +9,7 @@ vehicle so delay attacks can look back in time.
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import itertools
 import math
 from collections import deque
@@ -75,6 +76,44 @@ class Perceived:
     @classmethod
     def truth(cls, p: Perception) -> "Perceived":
         return cls(p.speed_mps, p.gap_m, p.leader_speed_mps - p.speed_mps)
+
+
+# The three value types above are built for every read of an attacked vehicle, and a frozen dataclass's
+# generated __init__ sets each field through object.__setattr__ (about 1.3 k instructions a field in
+# CPython 3.11, measured with callgrind). These __init__s set the same slots through their member
+# descriptors (about 0.6 k): the same frozen objects (equality, hash, repr, replace), built faster.
+_VEHICLE_STATE_SET = tuple(getattr(VehicleState, f.name).__set__ for f in dataclasses.fields(VehicleState))
+_PERCEPTION_SET = tuple(getattr(Perception, f.name).__set__ for f in dataclasses.fields(Perception))
+_PERCEIVED_SET = tuple(getattr(Perceived, f.name).__set__ for f in dataclasses.fields(Perceived))
+_NO_POSITION = dataclasses.fields(Perception)[2].default
+
+
+def _vehicle_state_init(self, vehicle_id: str, speed_mps: float, gap_m: float, length_m: float) -> None:
+    _set = _VEHICLE_STATE_SET
+    _set[0](self, vehicle_id)
+    _set[1](self, speed_mps)
+    _set[2](self, gap_m)
+    _set[3](self, length_m)
+
+
+def _perception_init(self, time_s: float, chain: tuple, position_m: float = _NO_POSITION) -> None:
+    _set = _PERCEPTION_SET
+    _set[0](self, time_s)
+    _set[1](self, chain)
+    _set[2](self, position_m)
+
+
+def _perceived_init(self, speed_mps: float, gap_m: float, relative_speed_mps: float, forced_speed_mps: float | None = None,
+                    leader_accel_mps2: float | None = None) -> None:
+    _set = _PERCEIVED_SET
+    _set[0](self, speed_mps)
+    _set[1](self, gap_m)
+    _set[2](self, relative_speed_mps)
+    _set[3](self, forced_speed_mps)
+    _set[4](self, leader_accel_mps2)
+
+
+VehicleState.__init__, Perception.__init__, Perceived.__init__ = _vehicle_state_init, _perception_init, _perceived_init
 
 
 class History:
