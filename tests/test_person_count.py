@@ -40,7 +40,7 @@ class FakePerson:
 
 def _rules(departed, arrived, *, adopted=False, time_s=0.0, count=0):
     api = SimpleNamespace(simulation=FakeSimulation(departed, arrived, time_s), person=FakePerson(count))
-    session = SimpleNamespace(_api=api, adopted=adopted, time_s=time_s, _option=lambda name: "0")
+    session = SimpleNamespace(_api=api, adopted=adopted, time_s=time_s, option=lambda name: "0")
     return PersonRules(session, lambda lane: 100.0, lambda lane: ""), session, api
 
 

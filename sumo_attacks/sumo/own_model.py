@@ -17,6 +17,7 @@ from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
 from sumo_attacks.sumo.arrival_rule import ArrivalRule
 from sumo_attacks.sumo.person_rules import PersonRules
 from sumo_attacks.sumo.stop_rules import StopRules
+from sumo_attacks.sumo.tls_rules import LightPhases
 
 FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
 TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
@@ -27,7 +28,6 @@ GENERIC_FREE_ROAD_MODELS = frozenset({"ACC"})
 STATELESS_MODELS = frozenset({"Krauss", "KraussOrig1", "KraussPS", "IDM"})
 DEFAULT_MODEL = "Krauss"  # SUMO's carFollowModel when a vType names none
 UNREGULATED_MARGIN_M = 0.1  # [m] getJunctionFoes stops this far short of an unregulated junction
-PREDICTABLE_TLS_TYPES = frozenset({0})  # SUMO's TrafficLightType of programs whose switches getNextSwitch tells: static
 GATE_PROBE_MARGIN_M = 0.01  # [m] taken off the gate's probe gap: a shorter gap never allows a higher stop speed
 
 
@@ -47,7 +47,7 @@ class OwnModel:
         self._action_step_s: dict[str, float] = {}  # vehicle id -> its actionStepLength
         self._speed_factor: dict[str, float] = {}  # vehicle id -> its speedFactor
         self._models_read = False
-        self._tls_phases: dict[tuple[str, str], tuple] = {}  # (tls id, program) -> its phases
+        self._lights = LightPhases(session)  # a light's state in the next step (sumo/tls_rules.py)
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
         self._lane_length_m: dict[str, float] = {}  # lane id -> its length (static)
         self._unregulated: frozenset[str] | None = None  # the network's unregulated junctions (read once)
@@ -59,10 +59,6 @@ class OwnModel:
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
         #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
         self.gate = True
-
-    @property
-    def _api(self):
-        return self._session._api
 
     def forget(self, vehicle_id: str) -> None:
         self._accel_mps2.pop(vehicle_id, None)
@@ -88,20 +84,24 @@ class OwnModel:
         """The speed SUMO's own car-following model of this vehicle (its vType's: Krauss, IDM, ACC, ...)
         would drive next, given this (possibly corrupted) input: min(v + accel dt, its speed cap,
         getFollowSpeed(v, gap - minGap, leader speed)). A gap of math.inf is the free road."""
-        v = self._session._api.vehicle
+        session = self._session
+        v = session._api.vehicle
         own = self._follow_params.get(vehicle_id)
         if own is None:
             accel = self._accel_mps2.get(vehicle_id)
             if accel is None:
                 accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
-            own = self._follow_params[vehicle_id] = (self._session._static(vehicle_id)[0], accel, self._decel(vehicle_id))
+            own = self._follow_params[vehicle_id] = (session._static(vehicle_id)[0], accel, self._decel(vehicle_id))
         min_gap, accel, decel = own
-        cap = self._session.speed_cap_mps(vehicle_id)
+        read = session._read_now  # session.speed_cap_mps, without its call when perceive just read the vehicle
+        cap = read[3] if read is not None and read[0] == vehicle_id else session.speed_cap_mps(vehicle_id)
         if cap is None:
             cap = v.getAllowedSpeed(vehicle_id)  # already times the speedFactor (session.speed_cap_mps)
         if math.isfinite(gap_m):
-            leader_decel = self._decel(leader_id) if leader_id else decel
-            follow = v.getFollowSpeed(vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
+            leader_decel = (self._decel_mps2.get(leader_id) or self._decel(leader_id)) if leader_id else decel
+            raw = session.raw  # libsumo's own call, without its wrapper (sumo/connection.py raw_libsumo)
+            follow = (raw.vehicle_getFollowSpeed if raw is not None else v.getFollowSpeed)(
+                vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
         elif self._generic_free_road(vehicle_id):
             follow = cap
         else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
@@ -142,10 +142,10 @@ class OwnModel:
         from getLastActionTime, in SUMO's whole milliseconds)."""
         action_s = self._action_step_s.get(vehicle_id)
         if action_s is None:
-            action_s = self._action_step_s[vehicle_id] = self._api.vehicle.getActionStepLength(vehicle_id)
+            action_s = self._action_step_s[vehicle_id] = self._session._api.vehicle.getActionStepLength(vehicle_id)
         if action_s <= dt_s + 1e-9:
             return None
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         if round((time_s - v.getLastActionTime(vehicle_id)) * 1000.0) % round(action_s * 1000.0) == 0:
             return None
         return max(0.0, speed_mps + v.getAcceleration(vehicle_id) * dt_s)
@@ -154,21 +154,21 @@ class OwnModel:
         """The vehicle's speedFactor (drawn once, at its insertion)."""
         got = self._speed_factor.get(vehicle_id)
         if got is None:
-            got = self._speed_factor[vehicle_id] = self._api.vehicle.getSpeedFactor(vehicle_id)
+            got = self._speed_factor[vehicle_id] = self._session._api.vehicle.getSpeedFactor(vehicle_id)
         return got
 
     def _dawdler(self, vehicle_id: str, dt_s: float) -> tuple | None:
         model = self._model(vehicle_id)
         if model not in DAWDLING_MODELS:
             return None
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         sigma = v.getImperfection(vehicle_id)
         info = self._vtype(v.getTypeID(vehicle_id))
         sigma_step = (info.attributes.get("sigmaStep") if info is not None else None) or None
         if sigma <= 0.0 or (sigma_step is not None and abs(float(sigma_step) - dt_s) > 1e-9):
             return None  # no dawdling, or a sigmaStep other than the step (not modelled)
         if self._seed is None:
-            self._seed = self._api.simulation.getOption("seed")
+            self._seed = self._session._api.simulation.getOption("seed")
         accel = self._accel_mps2.get(vehicle_id)
         if accel is None:
             accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
@@ -177,7 +177,7 @@ class OwnModel:
     def _model(self, vehicle_id: str) -> str | None:
         """The carFollowModel of the vehicle's vType as its files name it (SUMO's default Krauss when
         they name none); None when the files are not known (TraCI does not report it)."""
-        type_id = self._api.vehicle.getTypeID(vehicle_id)
+        type_id = self._session._api.vehicle.getTypeID(vehicle_id)
         if self._session.vtype_of is None and self._read_loaded_vtypes() is None:
             return None
         info = self._vtype(type_id)
@@ -202,7 +202,7 @@ class OwnModel:
 
         try:
             files = [Path(f) for option in ("route-files", "additional-files")
-                     for f in self._api.simulation.getOption(option).split(",") if f.strip()]
+                     for f in self._session._api.simulation.getOption(option).split(",") if f.strip()]
             self._loaded_vtypes = _read_demand(tuple(files))[0]
         except Exception:  # noqa: BLE001 - an older SUMO, a file gone or unreadable: the model stays unknown
             self._loaded_vtypes = None
@@ -212,7 +212,7 @@ class OwnModel:
         """A lane's length (static: read once; the person and leader rules read it here too)."""
         got = self._lane_length_m.get(lane)
         if got is None:
-            got = self._lane_length_m[lane] = self._api.lane.getLength(lane)
+            got = self._lane_length_m[lane] = self._session._api.lane.getLength(lane)
         return got
 
     def lane_after(self, internal_lane: str) -> str:
@@ -220,7 +220,7 @@ class OwnModel:
         normal lane: its one link's); '' at a dead end inside a junction. Static: read once."""
         got = self._lane_after.get(internal_lane)
         if got is None:
-            links = self._api.lane.getLinks(internal_lane)
+            links = self._session._api.lane.getLinks(internal_lane)
             got = self._lane_after[internal_lane] = (links[0][4] or links[0][0]) if links else ""
         return got
 
@@ -239,30 +239,50 @@ class OwnModel:
         than JUNCTION_FOE_DISTANCE_M. The speed commanded is the same as without the gate
         (tests/test_junction_gate_sumo.py). The vehicle's next stop (sumo/stop_rules.py) is
         asked every time: it may lie on the current lane; beyond it, the same gate applies."""
-        v = self._api.vehicle
-        lane, pos_m = self._session.lane_and_position(vehicle_id)
-        to_end_m = None if lane.startswith(":") else self.lane_length(lane) - pos_m
+        session = self._session
+        v = session._api.vehicle
+        read = session._read_now  # session.lane_and_position, without its call when perceive just read the vehicle
+        if read is not None and read[0] == vehicle_id and read[1] is not None and read[2] is not None:
+            lane, pos_m = read[1], read[2]
+        else:
+            lane, pos_m = session.lane_and_position(vehicle_id)
+        if lane.startswith(":"):
+            to_end_m = None
+        else:
+            length = self._lane_length_m.get(lane)
+            to_end_m = (length if length is not None else self.lane_length(lane)) - pos_m
         gated = commanded_mps is not None and self.gate and to_end_m is not None
         limit = None
         beyond_allowed = gated and self._stop_allows(vehicle_id, speed_mps, to_end_m, commanded_mps)
         if not beyond_allowed:
             limit = self._stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m)
-        slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m, pos_m)
+        decel = self._decel_mps2.get(vehicle_id) or self._decel(vehicle_id)  # the cached one, else asked (and cached)
+        if to_end_m is not None and to_end_m > speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s:
+            slower, links = None, None  # _slower_lanes_limit's first test: the next lane is beyond braking distance
+        else:
+            slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m, pos_m)
         if slower is not None:
             limit = slower if limit is None else min(limit, slower)
-        for rule in (self.stops.next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed),
+        raw = session.raw  # libsumo's own calls, without their wrappers (sumo/connection.py raw_libsumo)
+        stops = raw.vehicle_getStops(vehicle_id, 1) if raw is not None else v.getStops(vehicle_id, 1)
+        for rule in (self.stops.next_stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m, beyond_allowed, stops)
+                     if stops else None,  # no stop ahead: next_stop_limit's first test
                      self.arrival.limit(vehicle_id, speed_mps, dt_s, lane, pos_m)):
             if rule is not None:
                 limit = rule if limit is None else min(limit, rule)
-        walker = self.persons.person_on_path(vehicle_id, speed_mps, self._decel(vehicle_id), dt_s, lane, pos_m, links)
+        persons = self.persons  # no person in the simulation: none on the way (person_on_path's first test)
+        walker = bool(persons._active) and persons.person_on_path(vehicle_id, speed_mps, decel, dt_s, lane, pos_m, links)
         if gated and to_end_m > JUNCTION_FOE_DISTANCE_M:  # no junction within the foe distance
             self._yielding.discard(vehicle_id)  # as _minor_link_ahead on a non-internal lane
-            return limit, walker or self._session.path_leaders.junction_foe(vehicle_id)
-        foe_distance_m = self._foe_distance_m(vehicle_id, lane, to_end_m)
-        foe = (foe_distance_m > 0 and bool(v.getJunctionFoes(vehicle_id, foe_distance_m))) or self._minor_link_ahead(
-            vehicle_id, lane, to_end_m, links)
+            return limit, walker or session.path_leaders.junction_foe(vehicle_id)
+        if self._unregulated is not None and not self._unregulated:  # no unregulated junction: _foe_distance_m's
+            foe_distance_m = JUNCTION_FOE_DISTANCE_M
+        else:
+            foe_distance_m = self._foe_distance_m(vehicle_id, lane, to_end_m)
+        foe = (foe_distance_m > 0 and bool((raw.vehicle_getJunctionFoes if raw is not None else v.getJunctionFoes)(
+            vehicle_id, foe_distance_m))) or self._minor_link_ahead(vehicle_id, lane, to_end_m, links)
         # SUMO's leader a junction foe (sumo/path_leaders.py): SUMO's safe speed yields to it as plain SUMO does
-        return limit, foe or walker or self._session.path_leaders.junction_foe(vehicle_id)
+        return limit, foe or walker or session.path_leaders.junction_foe(vehicle_id)
 
     def track_approach(self, vehicle_id: str) -> None:
         """Keep the one piece of junction state of a vehicle that SUMO drove in this step (a truthful
@@ -281,7 +301,7 @@ class OwnModel:
             self._unregulated = self._read_unregulated()
         if not self._unregulated:
             return JUNCTION_FOE_DISTANCE_M
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
         if lane.startswith(":"):  # internal lane ':J_i_k' of junction J, between route[k] and route[k + 1]
             if lane[1:].rsplit("_", 2)[0] in self._unregulated:
@@ -303,14 +323,14 @@ class OwnModel:
     def _junction_at_end(self, edge_id: str) -> str:
         got = self._to_junction.get(edge_id)
         if got is None:
-            got = self._to_junction[edge_id] = self._api.edge.getToJunction(edge_id)
+            got = self._to_junction[edge_id] = self._session._api.edge.getToJunction(edge_id)
         return got
 
     def _read_unregulated(self) -> frozenset[str]:
         from sumo_attacks.sumo.junction_types import unregulated_junctions
 
         try:
-            net_file = self._api.simulation.getOption("net-file")
+            net_file = self._session._api.simulation.getOption("net-file")
         except Exception:  # noqa: BLE001 - an older SUMO or a connection without it: no junction is known
             return frozenset()
         return unregulated_junctions(net_file) if net_file else frozenset()
@@ -319,21 +339,25 @@ class OwnModel:
         """Whether SUMO's stop speed short of the lane end (less the stop-line margin) still allows
         the command: then no light's stop line or lane end, all at or beyond it, can bind."""
         probe_m = to_end_m - TLS_STOP_MARGIN_M - GATE_PROBE_MARGIN_M
-        return self._api.vehicle.getStopSpeed(vehicle_id, speed_mps, probe_m) >= commanded_mps
+        raw = self._session.raw  # libsumo's own call, without its wrapper (sumo/connection.py raw_libsumo)
+        if raw is not None:
+            return raw.vehicle_getStopSpeed(vehicle_id, speed_mps, probe_m) >= commanded_mps
+        return self._session._api.vehicle.getStopSpeed(vehicle_id, speed_mps, probe_m) >= commanded_mps
 
     def _stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float) -> float | None:
         """The stop speed for a red (or yellow) light ahead and for the end of a lane that does not continue."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
+        raw = self._session.raw  # libsumo's own calls, without their wrappers (sumo/connection.py raw_libsumo)
         limit = None
-        tls = v.getNextTLS(vehicle_id)
+        tls = raw.vehicle_getNextTLS(vehicle_id) if raw is not None else v.getNextTLS(vehicle_id)
         if tls:
             tls_id, link, dist_m, state = tls[0]
-            state = self._tls_state_next_step(tls_id, link, state, dt_s)
+            state = self._lights.state_next_step(tls_id, link, state, dt_s)  # (sumo/tls_rules.py)
             if state in "rRuyY":
                 stop = v.getStopSpeed(vehicle_id, speed_mps, dist_m - TLS_STOP_MARGIN_M)
                 if state in "rRu" or stop >= speed_mps - self._decel(vehicle_id) * dt_s:
                     limit = stop
-        for entry in v.getBestLanes(vehicle_id):
+        for entry in (raw.vehicle_getBestLanes(vehicle_id) if raw is not None else v.getBestLanes(vehicle_id)):
             if entry[0] == lane:
                 if not entry[4]:  # the lane ends ahead (a ramp, a lane drop): stop at its end unless changed
                     stop = v.getStopSpeed(vehicle_id, speed_mps, entry[1] - pos_m)
@@ -341,33 +365,12 @@ class OwnModel:
                 break
         return limit
 
-    def _tls_state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
-        """The light's state in the step the command is driven in: SUMO switches lights before it moves
-        the vehicles, so a vehicle held at red would start one step late at green (measured)."""
-        tl = self._api.trafficlight
-        if tl.getNextSwitch(tls_id) > self._session.time_s + dt_s + 1e-6:
-            return state
-        program = tl.getProgram(tls_id)
-        key = (tls_id, program)
-        phases = self._tls_phases.get(key)
-        if phases is None:
-            logic = next((p for p in tl.getAllProgramLogics(tls_id) if p.programID == program), None)
-            # only a fixed-time program's next phase is known: a rail crossing's changes when a train comes
-            # (its open phase ends "now" in every step), an actuated one's green may be extended
-            known = logic is not None and logic.type in PREDICTABLE_TLS_TYPES
-            phases = self._tls_phases[key] = tuple(logic.phases) if known else ()
-        if not phases:
-            return state
-        phase = phases[tl.getPhase(tls_id) % len(phases)]
-        following = phases[(phase.next[0] if phase.next else tl.getPhase(tls_id) + 1) % len(phases)]
-        return following.state[link] if link < len(following.state) else state
-
     def _slower_lanes_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str,
                             to_end_m: float | None, pos_m: float) -> tuple[float | None, tuple | None]:
         """SUMO's braking for a slower lane ahead (a turn inside a junction, a ramp): the approach speed
         of core/approach.py to every slower lane within braking distance, as MSVehicle::planMove does;
         and the next links when it read them (None otherwise)."""
-        v, lanes = self._api.vehicle, self._api.lane
+        v, lanes = self._session._api.vehicle, self._session._api.lane
         decel = self._decel(vehicle_id)
         if to_end_m is not None:
             seen = to_end_m
@@ -417,12 +420,12 @@ class OwnModel:
         the steps SUMO drove itself). Where the lane does not lead there (getNextLinks then starts on
         the lane the vehicle is to change to) or leads there by links that differ in priority or
         state, getNextLinks is asked after all."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
         if not 0 <= k < len(route) - 1:
             return None
         following = route[k + 1]
-        found = [link for link in self._api.lane.getLinks(lane) if link[0].rsplit("_", 1)[0] == following]
+        found = [link for link in self._session._api.lane.getLinks(lane) if link[0].rsplit("_", 1)[0] == following]
         if not found or any((link[1], link[5]) != (found[0][1], found[0][5]) for link in found[1:]):
             links = v.getNextLinks(vehicle_id)
             return links[0] if links else None

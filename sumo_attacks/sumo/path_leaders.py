@@ -60,7 +60,7 @@ class PathLeaders:
 
     def junction_foe(self, vehicle_id: str) -> bool:
         """Whether SUMO's leader of this vehicle was a junction foe in this step (left to SUMO's safe speed)."""
-        return self._step == self._session.time_s and vehicle_id in self._foes
+        return vehicle_id in self._foes and self._step == self._session.time_s
 
     def on_path(self, vehicle_id: str, lane: str | None, found: tuple, leader_lane: str | None,
                 lookahead_m: float) -> tuple:
@@ -82,7 +82,7 @@ class PathLeaders:
         if leader_lane == lane:
             return found
         if (any(link[4] == leader_lane for link in self._links(lane))
-                and self._api.vehicle.getLanePosition(found[0]) < self._session._static(found[0])[1]):
+                and self._session._api.vehicle.getLanePosition(found[0]) < self._session._static(found[0])[1]):
             return found  # it entered the junction from this lane and its back is still on it: SUMO's own model follows it
         way = self._way(vehicle_id, lane)
         if leader_lane in way:
@@ -147,7 +147,7 @@ class PathLeaders:
             tls = v.getNextTLS(vehicle_id)
             if tls and tls[0][2] <= to_end_m + LIGHT_AT_END_M:
                 tls_id, link, dist_m, state = tls[0]
-                state = own._tls_state_next_step(tls_id, link, state, dt_s)
+                state = own._lights.state_next_step(tls_id, link, state, dt_s)
                 if state in "rRu":
                     return True
                 if state in "yY":
@@ -177,7 +177,7 @@ class PathLeaders:
         its lane's link to the next edge and the lane it leads to. Read from the lanes' links, not
         getNextLinks: that evaluates whether each link is open, which draws from the vehicles' random
         streams when a vType sets jmIgnoreFoeProb (measured: it changed plain SUMO's trajectories)."""
-        v = self._api.vehicle
+        v = self._session._api.vehicle
         route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
         way, here = [], lane
         if here.startswith(":"):
@@ -208,7 +208,7 @@ class PathLeaders:
     def _links(self, lane: str) -> tuple:
         got = self._lane_links.get(lane)
         if got is None:
-            got = self._lane_links[lane] = tuple(self._api.lane.getLinks(lane))
+            got = self._lane_links[lane] = tuple(self._session._api.lane.getLinks(lane))
         return got
 
     def _nearest_on(self, vehicle_id: str, lane: str, way: list[str], lookahead_m: float, skip: str = "") -> tuple:

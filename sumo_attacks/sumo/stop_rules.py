@@ -26,20 +26,17 @@ class StopRules:
         self._lane_length = lane_length
         self.lots = ParkingLots(session)  # where in a parking area SUMO stops a vehicle
 
-    @property
-    def _api(self):
-        return self._session._api
-
     def next_stop_limit(self, vehicle_id: str, speed_mps: float, dt_s: float, lane: str, pos_m: float,
-                         beyond_allowed: bool) -> float | None:
+                         beyond_allowed: bool, stops=None) -> float | None:
         """SUMO's braking for the vehicle's next stop (a <stop>, a bus stop, a parking area): the stop
         speed to where it will stop, no harder than the vehicle's comfortable deceleration, as
         MSVehicle::planMoveInternal plans it (docs/porting.md); for a waypoint (a stop passed at a
         speed), `waypoint_limit`. None without a stop ahead, at the stop (SUMO holds the vehicle
         there), and, with `beyond_allowed` (stopping short of the lane end allows the command),
-        for a stop beyond the current lane."""
-        v = self._api.vehicle
-        stops = v.getStops(vehicle_id, 1)
+        for a stop beyond the current lane. `stops`: getStops(vehicle_id, 1), when already read."""
+        v = self._session._api.vehicle
+        if stops is None:
+            stops = v.getStops(vehicle_id, 1)
         if not stops:
             return None
         stop = stops[0]
@@ -81,7 +78,7 @@ class StopRules:
         if not lane.startswith(":") and lane.rpartition("_")[0] == stop_edge:
             distance_m = stop.startPos - pos_m
         else:
-            distance_m = self._api.vehicle.getDrivingDistance(vehicle_id, stop_edge, stop.startPos, int(stop_index))
+            distance_m = self._session._api.vehicle.getDrivingDistance(vehicle_id, stop_edge, stop.startPos, int(stop_index))
             if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
                 return None
         limit = max(free_speed_mps(speed_mps, decel, distance_m, stop.speed, dt_s), speed_mps - decel * dt_s, 0.0)
@@ -98,11 +95,11 @@ class StopRules:
         stop speed to that end (`to_end_m` ahead), no harder than decel; else None."""
         if stop.until < 0:
             return None
-        now_ms = round(self._api.simulation.getTime() * 1000)
+        now_ms = round(self._session._api.simulation.getTime() * 1000)
         until_ms = round(stop.until * 1000)
         if until_ms <= now_ms or until_ms <= now_ms + int(time_to_end_s * 1000 + 0.5):
             return None
-        return max(self._api.vehicle.getStopSpeed(vehicle_id, speed_mps, max(0.0, to_end_m)), speed_mps - decel * dt_s, 0.0)
+        return max(self._session._api.vehicle.getStopSpeed(vehicle_id, speed_mps, max(0.0, to_end_m)), speed_mps - decel * dt_s, 0.0)
 
     def stop_end_m(self, vehicle_id: str, stop, at: tuple[float, float, float] | None = None) -> float:
         """Where on its lane the vehicle will stop: the stop's end, or at a bus stop or charging station
@@ -119,8 +116,8 @@ class StopRules:
             return stop.endPos if lot_end_m is None else lot_end_m - STOP_END_EPS_M
         if not place or not flags & (BUS_STOP | CHARGING_STATION):
             return stop.endPos
-        domain = self._api.busstop if flags & BUS_STOP else self._api.chargingstation
-        v = self._api.vehicle
+        domain = self._session._api.busstop if flags & BUS_STOP else self._session._api.chargingstation
+        v = self._session._api.vehicle
         backs = [v.getLanePosition(other) - v.getLength(other) for other in domain.getVehicleIDs(place) if other != vehicle_id]
         if not backs:
             return stop.endPos
