@@ -65,3 +65,28 @@ def test_an_attacked_vehicle_parks_in_a_lot(road, tmp_path):
     assert len(parked) >= 10
     off_lot = {v: pos for v, pos in parked.items() if min(abs(pos - end) for end in LOT_ENDS_M) > 0.01}
     assert not off_lot
+
+
+def test_an_included_on_road_area_spelled_t_on_a_one_lane_edge(tmp_path):
+    """An on-road area nobody can pass (one lane) fills from its downstream end; its onRoad given as
+    "t" (one of SUMO's booleans) in a file the additional file includes. Before, an included area
+    was not read (commanded cars parked 0.16 and 0.22 m off its lots), and "t" was taken for
+    off-road (no commanded car parked in the area at all)."""
+    d = tmp_path
+    netconvert_net(d, "p", '<node id="A" x="0" y="0"/><node id="B" x="300" y="0"/><node id="C" x="700" y="0"/>',
+                   '<edge id="AB" from="A" to="B" numLanes="1" speed="16.67"/>'
+                   '<edge id="BC" from="B" to="C" numLanes="1" speed="16.67"/>')
+    (d / "lots").mkdir()
+    (d / "lots" / "pa.xml").write_text('<additional><parkingArea id="pa" lane="BC_0" startPos="100" endPos="160" '
+                                       'roadsideCapacity="3" onRoad="t"/></additional>')
+    (d / "p.add.xml").write_text('<additional><include href="lots/pa.xml"/></additional>')
+    (d / "p.rou.xml").write_text(
+        '<routes><vType id="acc" sigma="0" carFollowModel="ACC"/><route id="r" edges="AB BC"/>'
+        '<flow id="f" type="acc" route="r" begin="0" end="120" period="9" departSpeed="max">'
+        '<stop parkingArea="pa" duration="20"/></flow></routes>')
+    cfg = write_sumocfg(d, "p.net.xml", "p.rou.xml", 200, additional="p.add.xml")
+    plain = _parked(cfg, tmp_path / "plain", "none")
+    first = ["f.0", "f.1", "f.2", "f.3", "f.4", "f.5"]
+    assert [plain[v] for v in first[:3]] == [160.0, 160.0, 160.0]
+    commanded = _parked(cfg, tmp_path / "commanded", "truth", "--command-truth")
+    assert [commanded.get(v) for v in first] == [plain[v] for v in first]

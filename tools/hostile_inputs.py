@@ -36,6 +36,8 @@ Path("bomblog/traceGroundTruthJSON-0.json").write_text('{"type": 4, "messageID":
 with gzip.open("bomblog/traceJSON-1-1-A0-0-0.json.gz", "wb") as gz:  # about 200 kB that decompress to 200 MB
     for _ in range(400):
         gz.write(b" " * (1 << 19) + b"\n")
+Path("inc.rou.xml").write_text('<routes><include href="leak.rou.xml"/></routes>\n')
+Path("self.rou.xml").write_text('<routes><include href="self.rou.xml"/></routes>\n')
 Path("badedge.rou.xml").write_text('<routes><vehicle id="v" depart="0"><route edges="NOPE"/></vehicle></routes>\n')
 Path("cut.net.xml").write_text(Path("net.net.xml").read_text()[:2000])
 os.symlink("loop.net.xml", "loop.net.xml")
@@ -58,6 +60,8 @@ cases = [
     ("entity bomb given after `--` (`-- --additional-files x.xml`)", ["run", "--sumocfg", cfg("c6.sumocfg"), *RUN[1:], "--", "--additional-files", "x.xml"]),
     ("foreign schema reference (`xsi:noNamespaceSchemaLocation=\"http://evil.example/...\"`)", ["run", "--sumocfg", cfg("c7.sumocfg", routes="schema.rou.xml"), *RUN[1:]]),
     ("DOCTYPE in the .sumocfg itself", ["run", "--sumocfg", "doctype.sumocfg", *RUN[1:]]),
+    ("external entity in a file a route file includes (`<include href=...>`, which SUMO reads in its place)", ["run", "--sumocfg", cfg("c15.sumocfg", routes="inc.rou.xml"), *RUN[1:]]),
+    ("a route file that includes itself (SUMO: a segmentation fault)", ["run", "--sumocfg", cfg("c16.sumocfg", routes="self.rou.xml"), *RUN[1:]]),
     ("a net file that is not XML (`not a network`)", ["run", "--sumocfg", cfg("c8.sumocfg", net="broken.net.xml"), *RUN[1:]]),
     ("a net file cut short (its first 2000 bytes)", ["run", "--sumocfg", cfg("c10.sumocfg", net="cut.net.xml"), *RUN[1:]]),
     ("a route on an edge the net lacks", ["run", "--sumocfg", cfg("c11.sumocfg", routes="badedge.rou.xml"), *RUN[1:]]),

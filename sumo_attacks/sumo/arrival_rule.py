@@ -4,37 +4,30 @@ with an `arrivalSpeed` drives no faster than SUMO's free speed to that speed at 
 less one step at arrivalSpeed, at least NUMERICAL_EPS).
 
 TraCI reports neither attribute: they are read from the vehicles, trips and flows of the files SUMO
-loaded (a flow's vehicles are ID.0, ID.1, ...). An arrivalPos of "random" (SUMO draws it) leaves the
-rule off for that vehicle. Before, a commanded ACC car (its commanded steps keep SUMO's safe speed
+loaded (sumo/loaded_inputs.py; a flow's vehicles are ID.0, ID.1, ...). An arrivalPos of "random"
+(SUMO draws it) leaves the rule off for that vehicle, as does a vehicle added through TraCI
+(vehicle.add: not in the files). Before, a commanded ACC car (its commanded steps keep SUMO's safe speed
 off) drove through its arrival at full speed: `truth --command-truth` on a road of cars arriving at
 0 and 5 m/s gave V_avg +13.9 % against plain SUMO (docs/porting.md).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from sumo_attacks.core.approach import free_speed_mps
+from sumo_attacks.sumo.loaded_inputs import Arrival, LoadedInputs
 
 NUMERICAL_EPS = 0.001  # SUMO's floor of the arrival speed's approach [m/s]
-
-
-def _number(text: str | None) -> float | None:
-    try:
-        return float(text) if text is not None else None
-    except ValueError:
-        return None
 
 
 class ArrivalRule:
     """The arrival speeds of one session's vehicles (read once from the loaded files)."""
 
-    def __init__(self, session, decel, lane_length):
+    def __init__(self, session, decel, lane_length, inputs: LoadedInputs | None = None):
         self._session = session
         self._decel = decel
         self._lane_length = lane_length
-        self._entries: tuple[dict, dict] | None = None  # (vehicle id -> spec, flow id -> spec)
-        self._spec: dict[str, tuple[float, float | None] | None] = {}  # vehicle id -> (arrivalSpeed, arrivalPos)
+        self._inputs = inputs if inputs is not None else LoadedInputs(session)
+        self._spec: dict[str, Arrival | None] = {}  # vehicle id -> its arrival
 
     @property
     def _api(self):
@@ -43,35 +36,10 @@ class ArrivalRule:
     def forget(self, vehicle_id: str) -> None:
         self._spec.pop(vehicle_id, None)
 
-    def _read(self) -> tuple[dict, dict]:
-        if self._entries is not None:
-            return self._entries
-        from sumo_attacks.sumo.xmlsafe import iter_elements
-
-        vehicles: dict = {}
-        flows: dict = {}
-        try:
-            files = [Path(f) for option in ("route-files", "additional-files")
-                     for f in self._api.simulation.getOption(option).split(",") if f.strip()]
-            for path in files:
-                for element in iter_elements(path, ("vehicle", "trip", "flow")):
-                    speed = _number(element.get("arrivalSpeed"))
-                    if speed is None or speed < 0:
-                        continue
-                    pos_text = element.get("arrivalPos")
-                    pos = _number(pos_text)
-                    if pos_text not in (None, "max") and pos is None:
-                        continue  # drawn by SUMO ("random"): not known here
-                    (flows if element.tag == "flow" else vehicles)[element.get("id", "")] = (speed, pos)
-        except Exception:  # noqa: BLE001 - an older SUMO, a file gone or unreadable: the rule stays off
-            vehicles, flows = {}, {}
-        self._entries = (vehicles, flows)
-        return self._entries
-
-    def _spec_of(self, vehicle_id: str) -> tuple[float, float | None] | None:
+    def _spec_of(self, vehicle_id: str) -> Arrival | None:
         if vehicle_id in self._spec:
             return self._spec[vehicle_id]
-        vehicles, flows = self._read()
+        vehicles, flows = self._inputs.arrivals()
         spec = vehicles.get(vehicle_id)
         if spec is None and flows:
             flow, _, index = vehicle_id.rpartition(".")
@@ -84,12 +52,17 @@ class ArrivalRule:
         spec = self._spec_of(vehicle_id)
         if spec is None:
             return None
-        arrival_mps, arrival_pos_m = spec
+        arrival_mps, arrival_pos_m = spec.speed_mps, spec.pos_m
         v = self._api.vehicle
-        last_edge = v.getRoute(vehicle_id)[-1]
+        route = v.getRoute(vehicle_id)
+        # MSBaseVehicle::calculateArrivalParams: on the arrivalEdge (a route index) or the last edge, its first lane's length
+        last_edge = route[spec.edge_index] if spec.edge_index is not None and spec.edge_index < len(route) else route[-1]
         length_m = self._lane_length(f"{last_edge}_0")
-        at_m = length_m if arrival_pos_m is None else (arrival_pos_m + length_m if arrival_pos_m < 0 else arrival_pos_m)
-        at_m = min(max(at_m, 0.0), length_m)
+        if spec.center:
+            at_m = length_m / 2
+        else:
+            at_m = length_m if arrival_pos_m is None else (arrival_pos_m + length_m if arrival_pos_m < 0 else arrival_pos_m)
+            at_m = min(max(at_m, 0.0), length_m)
         if not lane.startswith(":") and lane.rpartition("_")[0] == last_edge:
             distance_m = at_m - pos_m
         else:

@@ -5,9 +5,11 @@ SUMO parses its inputs with its own parser (Xerces), and an entity bomb in a net
 route, additional, weight and state files, and further configuration files), and those given as
 SUMO options after `--`, is opened here first and refused with a ConfigError (exit 2) naming it if
 its prolog declares a DOCTYPE (where entities, entity bombs and external DTDs live) or its root
-element points at a schema other than SUMO's own (an external reference).
+element points at a schema other than SUMO's own (an external reference); so is every file these
+`<include>` (SUMO reads an included file in its place), and an include that would include a file
+within itself (SUMO recurses until it crashes).
 
-Only the prolog and the root's start tag are read: without a DOCTYPE no entity can be declared,
+Only the prolog and the root's start tag are read (and, of a file whose bytes name an include, its includes): without a DOCTYPE no entity can be declared,
 so nothing later in the file can expand or fetch anything, and the check costs milliseconds on
 any net size. A file that is not XML at all is left to SUMO, whose refusal is one line naming the file
 (sumo/start_messages.py, exit 2). Gzipped files (which SUMO reads, recognised by content, not by name) are read
@@ -29,7 +31,8 @@ from lxml import etree
 
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.sumo.options import options_from_args
-from sumo_attacks.sumo.xmlsafe import parse
+from sumo_attacks.sumo.loaded_inputs import mentions
+from sumo_attacks.sumo.xmlsafe import included_path, iter_elements, parse
 
 #: SUMO options whose value is an XML file (or a list of them) that SUMO reads, and their aliases
 INPUT_OPTIONS: dict[str, tuple[str, ...]] = {
@@ -73,13 +76,42 @@ def _check(path: Path, named_by: str, seen: set[Path], overridden: dict) -> None
         problem = "not a regular file" if path.exists() else "file not found"
         raise ConfigError(str(path), "", f"{problem} (named by {named_by})")
     root = check_xml_prolog(path)
-    if root is None or not _is_configuration(path, root):
+    if root is None:
+        return
+    if not _is_configuration(path, root):
+        _check_includes(path, named_by, (key,))
         return
     for name, value in _config_options(path):
         if name in overridden:
             continue  # replaced by the option after `--`: SUMO never reads this one
         for f in _split_files(value, path.parent):
             _check(f, f"{name} of {path}", seen, overridden)
+
+
+def _check_includes(path: Path, named_by: str, chain: tuple[Path, ...]) -> None:
+    """The files `path` includes (`<include href>`, which SUMO reads in its place, relative to the
+    including file): each prolog-checked, and an include of a file that is already being included
+    refused (SUMO would include it again without end and crash: a segmentation fault). A missing
+    included file is SUMO's to report (it goes on without it). Only a file whose bytes name an
+    include is parsed."""
+    if not mentions(path, (b"include",)):
+        return
+    try:
+        hrefs = [element.get("href") for element in iter_elements(path, ("include",))]
+    except ConfigError as exc:
+        if exc.field == "DOCTYPE":
+            raise
+        return  # not XML: SUMO's refusal (sumo/start_messages.py)
+    for href in hrefs:
+        target = included_path(path, href)
+        if target is None or not target.is_file():
+            continue
+        key = target.resolve()
+        if key in chain:
+            raise ConfigError(str(path), "include", f"{href!r} includes {target} within itself: SUMO would read it "
+                                                    f"without end and crash (named by {named_by})")
+        if check_xml_prolog(target) is not None:
+            _check_includes(target, f"an include of {path}", chain + (key,))
 
 
 def check_xml_prolog(path: Path) -> str | None:

@@ -15,6 +15,7 @@ import random
 from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
 from sumo_attacks.sumo.arrival_rule import ArrivalRule
+from sumo_attacks.sumo.loaded_inputs import LoadedInputs
 from sumo_attacks.sumo.person_rules import PersonRules
 from sumo_attacks.sumo.stop_rules import StopRules
 
@@ -54,8 +55,9 @@ class OwnModel:
         self._to_junction: dict[str, str] = {}  # edge id -> the junction it ends at (static)
         self._lane_after: dict[str, str] = {}  # internal lane id -> the lane after it (static)
         self._after_internal_m: dict[str, float] = {}  # internal lane id -> its end to the next normal lane's end (static)
-        self.stops = StopRules(session, self._decel, self.lane_length)  # the next stop's rule (sumo/stop_rules.py)
-        self.arrival = ArrivalRule(session, self._decel, self.lane_length)  # an arrivalSpeed (sumo/arrival_rule.py)
+        inputs = LoadedInputs(session)  # arrivals and parking areas of the loaded files, read in one pass when first asked
+        self.stops = StopRules(session, self._decel, self.lane_length, inputs)  # the next stop's rule (sumo/stop_rules.py)
+        self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs)  # an arrivalSpeed (sumo/arrival_rule.py)
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
         #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
         self.gate = True

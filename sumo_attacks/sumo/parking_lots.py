@@ -7,7 +7,8 @@ begin + (i + 1) (end - begin) / capacity; its `<space>` lots end at the area's e
 area's end). SUMO gives an arriving vehicle the first free lot, or, when the vehicle can
 no longer brake before that one (its position plus its brake gap, on the area's edge), the first
 free lot beyond; a full area queues it a minGap behind. TraCI reports neither the lots nor which
-one a parked vehicle holds: the lots are read from the parking areas of the files SUMO loaded, and
+one a parked vehicle holds: the lots are read from the parking areas of the files SUMO loaded
+(sumo/loaded_inputs.py), and
 a parked vehicle holds the lot it stands at (TraCI gives its lot's end as its lane position, also
 off the road). Before, a commanded vehicle braked for the area's end: at an on-road parking area
 (the vehicle stays on its lane) it parked there, up to 40 m beyond plain SUMO's lot (docs/porting.md).
@@ -16,7 +17,8 @@ off the road). Before, a commanded vehicle braked for the area's end: at an on-r
 from __future__ import annotations
 
 import math
-from pathlib import Path
+
+from sumo_attacks.sumo.loaded_inputs import LoadedInputs
 
 POSITION_EPS_M = 0.1  # [m] SUMO's POSITION_EPS
 NUMERICAL_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS
@@ -25,8 +27,9 @@ NUMERICAL_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS
 class ParkingLots:
     """The lots of the loaded parking areas (read once) and SUMO's choice among them."""
 
-    def __init__(self, session):
+    def __init__(self, session, inputs: LoadedInputs | None = None):
         self._session = session
+        self._inputs = inputs if inputs is not None else LoadedInputs(session)
         self._areas: dict[str, tuple[int, int, bool]] | None = None  # area id -> (roadside lots, <space> lots, onRoad)
         self._no_passing: dict[tuple[str, str], bool] = {}  # (area id, vClass) -> whether it cannot be passed on its edge
         self._lot_ends: dict[str, list[float] | None] = {}  # area id -> its lots' end positions
@@ -40,22 +43,13 @@ class ParkingLots:
     def _read_areas(self) -> dict[str, tuple[int, int, bool]]:
         if self._areas is not None:
             return self._areas
-        from sumo_attacks.sumo.xmlsafe import iter_elements
-
         areas: dict[str, tuple[int, int, bool]] = {}
         try:
-            sim = self._api.simulation
             # with manoeuvres, a <space> lot ends where the space projects onto the lane: not modelled
-            maneuver = str(sim.getOption("parking.maneuver")).lower() in ("true", "1")
-            files = [Path(f) for option in ("additional-files", "route-files")
-                     for f in sim.getOption(option).split(",") if f.strip()]
-            for path in files:
-                for element in iter_elements(path, ("parkingArea",)):
-                    spaces = sum(1 for child in element if child.tag == "space")
-                    on_road = element.get("onRoad", "false").lower() in ("true", "1", "yes", "on", "x")
-                    if not (maneuver and spaces):
-                        areas[element.get("id", "")] = (int(float(element.get("roadsideCapacity", "0"))), spaces, on_road)
-        except Exception:  # noqa: BLE001 - an older SUMO, a file gone or unreadable: the area's end, as before
+            maneuver = str(self._api.simulation.getOption("parking.maneuver")).lower() in ("true", "1")
+            areas = {ident: tuple(area) for ident, area in self._inputs.parking_areas().items()
+                     if not (maneuver and area.spaces)}
+        except Exception:  # noqa: BLE001 - an older SUMO without getOption: the area's end, as before
             areas = {}
         self._areas = areas
         return areas

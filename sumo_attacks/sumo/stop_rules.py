@@ -20,11 +20,11 @@ class StopRules:
     """The next-stop questions of one session's own model (`decel`: vehicle id -> its decel;
     `lane_length`: lane id -> its length)."""
 
-    def __init__(self, session, decel: Callable[[str], float], lane_length: Callable[[str], float]):
+    def __init__(self, session, decel: Callable[[str], float], lane_length: Callable[[str], float], inputs=None):
         self._session = session
         self._decel = decel
         self._lane_length = lane_length
-        self.lots = ParkingLots(session)  # where in a parking area SUMO stops a vehicle
+        self.lots = ParkingLots(session, inputs)  # where in a parking area SUMO stops a vehicle
 
     @property
     def _api(self):

@@ -304,7 +304,7 @@ def _read_demand(files: tuple[Path, ...], fcd_params: list | None = None) -> tup
     tags = ("vType", "vTypeDistribution", "vehicle", "trip", "flow", "carFollowing-IDM")
     for f in files:
         pending_delta: str | None = None
-        for element in iter_elements(f, tags):
+        for element in iter_elements(f, tags, includes=True):  # with the files it includes, as SUMO reads them
             tag = element.tag
             if fcd_params is not None and tag != "vTypeDistribution":
                 for param in element.iterchildren("param"):

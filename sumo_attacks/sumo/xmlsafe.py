@@ -36,36 +36,115 @@ def _unreadable(path: Path, source, exc: Exception) -> ConfigError:
     return ConfigError(str(path), "", f"{what} ({exc})")
 
 
-def iter_elements(path: Path, tags: tuple[str, ...]) -> Iterator[etree._Element]:
-    """Stream the elements named `tags` (their attributes complete), clearing memory as it goes."""
+def _open_bytes(path: Path):
+    """The file's bytes, decompressed when it is gzipped (recognised by content)."""
+    with open(path, "rb") as f:
+        packed = f.read(2) == GZIP_MAGIC
+    return gzip.open(path, "rb") if packed else open(path, "rb")
+
+
+_CHUNK = 64 * 1024
+INCLUDE = "include"  # SUMO's <include href="..."/>: the named file's elements, read in its place
+
+
+def iter_elements(path: Path, tags: tuple[str, ...], includes: bool = False) -> Iterator[etree._Element]:
+    """Stream the elements named `tags` (their attributes complete), clearing memory as it goes:
+    whatever the root holds is dropped chunk by chunk, so memory stays flat also when nothing matches.
+
+    With `includes`, an `<include href=.../>` is followed as SUMO follows it (GenericSAXHandler: the
+    file relative to the including file's folder, read in its place); an included file that is
+    missing or unreadable is skipped, as SUMO goes on without it, and so is one that would include
+    itself again (SUMO recurses until it crashes; sumo/input_files.py refuses that before SUMO starts).
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "", "file not found")
-    source = _source(path)
+    yield from _iter(path, tuple(tags), includes, (path.resolve(),))
+
+
+def _iter(path: Path, tags: tuple[str, ...], includes: bool, chain: tuple[Path, ...]) -> Iterator[etree._Element]:
+    wanted = tags + ((INCLUDE,) if includes else ())
     try:
-        context = etree.iterparse(source, events=("start", "end"), tag=tags, **_parser_kwargs())
-        checked = False
-        for event, element in context:
-            if not checked:
-                _refuse_doctype(element.getroottree(), path)
-                checked = True
-            if event == "end":
+        stream = _open_bytes(path)
+    except OSError as exc:
+        raise ConfigError(str(path), "", f"cannot be read ({exc})") from None
+    gz = isinstance(stream, gzip.GzipFile)
+    try:
+        probe = etree.XMLPullParser(events=("start",), base_url=str(path), **_parser_kwargs())  # finds the root's tag
+        parser = None
+        pending: list[bytes] = []
+        root = None
+        while True:
+            chunk = stream.read(_CHUNK)
+            if parser is None:
+                if chunk:
+                    pending.append(chunk)
+                    probe.feed(chunk)
+                    first = next(iter(probe.read_events()), None)
+                    if first is None:
+                        continue
+                    root_tag = first[1].tag
+                else:
+                    probe.close()  # an empty or rootless document: its syntax error
+                    return
+                probe = None
+                parser = etree.XMLPullParser(events=("start", "end"), tag=wanted + (root_tag,), base_url=str(path),
+                                             **_parser_kwargs())
+                for data in pending:
+                    parser.feed(data)
+                pending = []
+            elif chunk:
+                parser.feed(chunk)
+            else:
+                parser.close()
+            for event, element in parser.read_events():
+                if root is None:
+                    _refuse_doctype(element.getroottree(), path)
+                    root = element
+                    continue
+                if event == "start":
+                    if includes and element.tag == INCLUDE:
+                        yield from _included(path, element.get("href"), tags, chain)
+                    continue
+                if element.tag not in tags:
+                    continue  # the root's tag, or an include
                 yield element
                 element.clear(keep_tail=False)
                 parent = element.getparent()
                 if parent is not None:
                     while element.getprevious() is not None:
                         del parent[0]
-        if not checked:
-            # no element of interest: still check the prolog of the (possibly empty) document
-            parse(path)
+            if not chunk:
+                return
+            if root is not None and len(root) > 1:
+                del root[:-1]  # what was read before the last (maybe open) child: done with
     except etree.XMLSyntaxError as exc:
         raise ConfigError(str(path), "", f"not well-formed XML ({exc})") from None
     except (OSError, EOFError, zlib.error) as exc:  # a broken .gz; or a plain file lxml cannot decode
-        raise _unreadable(path, source, exc) from None
+        raise _unreadable(path, None if gz else str(path), exc) from None
     finally:
-        if not isinstance(source, str):
-            source.close()
+        stream.close()
+
+
+def included_path(including: Path, href: str | None) -> Path | None:
+    """The file an `<include href>` of `including` names, as SUMO resolves it; None without an href."""
+    if not href:
+        return None
+    target = Path(href)
+    return target if target.is_absolute() else Path(including).parent / target
+
+
+def _included(path: Path, href: str | None, tags: tuple[str, ...], chain: tuple[Path, ...]) -> Iterator[etree._Element]:
+    target = included_path(path, href)
+    if target is None or not target.is_file():
+        return
+    key = target.resolve()
+    if key in chain:
+        return
+    try:
+        yield from _iter(target, tags, True, chain + (key,))
+    except ConfigError:
+        return  # SUMO reports the included file's error and goes on without the rest of it
 
 
 def parse(path: Path) -> etree._ElementTree:

@@ -1,0 +1,162 @@
+"""What the input files SUMO loaded say and TraCI does not report: the `arrivalSpeed`/`arrivalPos`
+of vehicles, trips and flows (sumo/arrival_rule.py) and the lots of parking areas
+(sumo/parking_lots.py).
+
+Read once, when first asked, in one streamed pass over the route and additional files SUMO loaded
+(`--route-files`, `--additional-files`, as SUMO reports them, with the files they `<include>`); a
+file whose bytes name neither an arrivalSpeed, a parking area nor an include is not parsed at all.
+Values are read as SUMO reads them; a value SUMO would refuse (it then does not run) or one the
+plug-in cannot know (an arrivalPos SUMO draws: "random") leaves that one entry out, and a file that
+cannot be read leaves that file out (its rule falls back to SUMO's area end / no arrival speed).
+"""
+
+from __future__ import annotations
+
+import gzip
+import math
+import zlib
+from pathlib import Path
+from typing import NamedTuple
+
+#: SUMO's spellings of a boolean (StringUtils::toBool)
+TRUE_WORDS = frozenset({"1", "yes", "true", "on", "x", "t"})
+_SCAN_WORDS = (b"arrivalSpeed", b"parkingArea", b"include")
+_SCAN_CHUNK = 1 << 20
+
+
+class Arrival(NamedTuple):
+    """A vehicle's (or a flow's) arrival as given: at `speed_mps`, at `pos_m` of the arrival edge
+    (None: its end; negative: from the end), or at its centre; on the route's edge `edge_index`
+    (None: the last)."""
+    speed_mps: float
+    pos_m: float | None
+    center: bool = False
+    edge_index: int | None = None
+
+
+class Area(NamedTuple):
+    """A parking area's roadside lots, its `<space>` lots and whether it is on the road."""
+    roadside: int
+    spaces: int
+    on_road: bool
+
+
+def number(text: str | None) -> float | None:
+    """A finite number as SUMO writes one, else None."""
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
+
+
+def arrival_of(element) -> Arrival | None:
+    """The arrival a vehicle, trip or flow element gives; None without an arrivalSpeed SUMO plans for."""
+    speed = number(element.get("arrivalSpeed"))  # "current": SUMO does not brake for it
+    if speed is None or speed < 0:
+        return None
+    pos_text = element.get("arrivalPos")
+    center = pos_text is not None and pos_text.strip() == "center"
+    pos = number(pos_text)
+    if pos_text is not None and pos is None and not center and pos_text.strip() != "max":
+        return None  # "random" (SUMO draws it), or what SUMO refuses
+    edge_text = element.get("arrivalEdge")
+    edge = number(edge_text)
+    if edge_text is not None and (edge is None or edge != int(edge)):
+        return None
+    return Arrival(speed, pos, center, int(edge) if edge is not None and edge >= 0 else None)
+
+
+def area_of(element) -> Area | None:
+    """The lots of a parkingArea element; None when SUMO would refuse its capacity."""
+    capacity = number(element.get("roadsideCapacity", "0"))
+    if capacity is None or capacity < 0 or capacity != int(capacity):
+        return None
+    spaces = sum(1 for child in element if child.tag == "space")
+    on_road = element.get("onRoad", "false").strip().lower() in TRUE_WORDS
+    return Area(int(capacity), spaces, on_road)
+
+
+def mentions(path: Path, words: tuple[bytes, ...] = _SCAN_WORDS) -> bool:
+    """Whether the file's (decompressed) bytes hold any of `words`; True when that cannot be told
+    from bytes (a file not in an ASCII-compatible encoding)."""
+    with open(path, "rb") as raw:
+        head = raw.read(4)
+    if head[:2] in (b"\xff\xfe", b"\xfe\xff") or head[:4] in (b"\x00\x00\xfe\xff", b"\xff\xfe\x00\x00") or b"\x00" in head:
+        return True  # UTF-16/32: the words are not these bytes
+    keep = max(len(w) for w in words) - 1
+    opener = gzip.open if head[:2] == b"\x1f\x8b" else open
+    tail = b""
+    with opener(path, "rb") as stream:
+        while True:
+            chunk = stream.read(_SCAN_CHUNK)
+            if not chunk:
+                return False
+            window = tail + chunk
+            if any(w in window for w in words):
+                return True
+            tail = window[-keep:]
+
+
+class LoadedInputs:
+    """The arrivals and parking areas of one session's loaded files (read once, on first use)."""
+
+    def __init__(self, session):
+        self._session = session
+        self._read_done = False
+        self._vehicles: dict[str, Arrival] = {}
+        self._flows: dict[str, Arrival] = {}
+        self._areas: dict[str, Area] = {}
+
+    def arrivals(self) -> tuple[dict[str, Arrival], dict[str, Arrival]]:
+        """(vehicle or trip id -> its arrival, flow id -> its vehicles' arrival)."""
+        self._read()
+        return self._vehicles, self._flows
+
+    def parking_areas(self) -> dict[str, Area]:
+        self._read()
+        return self._areas
+
+    def _files(self) -> list[tuple[Path, bool]]:
+        """(file, whether it is an additional file) in SUMO's loading order: additional files first."""
+        sim = self._session._api.simulation
+        out = []
+        for option, additional in (("additional-files", True), ("route-files", False)):
+            out += [(Path(f.strip()), additional) for f in str(sim.getOption(option)).split(",") if f.strip()]
+        return out
+
+    def _read(self) -> None:
+        if self._read_done:
+            return
+        self._read_done = True
+        try:
+            files = self._files()
+        except Exception:  # noqa: BLE001 - an older SUMO without getOption: nothing known, the rules stay off
+            return
+        from sumo_attacks.core.errors import ConfigError
+        from sumo_attacks.sumo.xmlsafe import iter_elements
+
+        for path, additional in files:
+            tags = ("vehicle", "trip", "flow") + (("parkingArea",) if additional else ())
+            try:
+                if not mentions(path):
+                    continue
+                for element in iter_elements(path, tags, includes=True):
+                    self._take(element)
+            except (ConfigError, OSError, EOFError, zlib.error):  # a file gone or unreadable: SUMO's own error, or left out
+                continue
+
+    def _take(self, element) -> None:
+        ident = element.get("id")
+        if not ident:
+            return
+        if element.tag == "parkingArea":
+            area = area_of(element)
+            if area is not None:
+                self._areas[ident] = area
+            return
+        arrival = arrival_of(element)
+        if arrival is not None:
+            (self._flows if element.tag == "flow" else self._vehicles)[ident] = arrival
