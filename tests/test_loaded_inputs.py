@@ -113,3 +113,28 @@ def test_a_missing_include_is_left_to_sumo_and_included_types_are_known(tmp_path
     check_sumo_inputs(cfg)  # SUMO reports the missing file and goes on
     read = read_sumocfg(cfg)
     assert "acc" in read.vtypes and read.known_ids.contains("f.2")  # before: `--targets type:acc` was refused
+
+
+def test_the_byte_scan_sees_through_gzip_and_not_through_utf16(tmp_path):
+    """A gzipped file is scanned decompressed (before, its header's zero bytes made every .gz count as
+    "cannot tell", so it was always parsed); a UTF-16 file is always parsed."""
+    # gzip.compress writes no file name: a zero flags byte in the header, as many writers do
+    (tmp_path / "plain.rou.xml.gz").write_bytes(gzip.compress(b'<routes>' + b'<trip id="t" depart="0"/>' * 1000 + b'</routes>'))
+    (tmp_path / "lots.add.xml.gz").write_bytes(
+        gzip.compress(b'<additional>' + b"<!-- -->" * 200_000 + b'<parkingArea id="p" lane="e_0"/></additional>'))
+    (tmp_path / "u16.rou.xml").write_text('<routes><trip id="t" depart="0"/></routes>', encoding="utf-16")
+    assert not mentions(tmp_path / "plain.rou.xml.gz")
+    assert mentions(tmp_path / "lots.add.xml.gz")  # past the first chunk
+    assert mentions(tmp_path / "u16.rou.xml")
+
+
+def test_a_gzipped_route_file_cut_past_its_prolog_is_left_to_the_readers_that_name_it(tmp_path):
+    """The include scan reads the whole file: a .gz cut short must not escape as an EOFError (a traceback)."""
+    packed = gzip.compress(b'<routes><trip id="t" depart="0"/>' + b"<!-- -->" * 50_000 + b"</routes>")
+    (tmp_path / "demand.rou.xml").write_bytes(packed[:-40])
+    (tmp_path / "net.net.xml").write_text("<net/>")
+    cfg = tmp_path / "my.sumocfg"
+    cfg.write_text('<configuration><input><net-file value="net.net.xml"/><route-files value="demand.rou.xml"/></input></configuration>')
+    check_sumo_inputs(cfg)  # the prolog is fine; sumo/sumocfg.py names the broken file (exit 2)
+    with pytest.raises(ConfigError, match="not a readable gzip file"):
+        read_sumocfg(cfg)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import gzip
 import re
+import zlib
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -94,7 +95,10 @@ def _check_includes(path: Path, named_by: str, chain: tuple[Path, ...]) -> None:
     refused (SUMO would include it again without end and crash: a segmentation fault). A missing
     included file is SUMO's to report (it goes on without it). Only a file whose bytes name an
     include is parsed."""
-    if not mentions(path, (b"include",)):
+    try:
+        if not mentions(path, (b"include",)):
+            return
+    except (OSError, EOFError, zlib.error):  # a .gz broken past its prolog: SUMO's (and sumocfg's) error
         return
     try:
         hrefs = [element.get("href") for element in iter_elements(path, ("include",))]

@@ -81,17 +81,18 @@ def area_of(element) -> Area | None:
 
 def mentions(path: Path, words: tuple[bytes, ...] = _SCAN_WORDS) -> bool:
     """Whether the file's (decompressed) bytes hold any of `words`; True when that cannot be told
-    from bytes (a file not in an ASCII-compatible encoding)."""
+    from bytes (a file not in an ASCII-compatible encoding: UTF-16 or UTF-32)."""
     with open(path, "rb") as raw:
-        head = raw.read(4)
-    if head[:2] in (b"\xff\xfe", b"\xfe\xff") or head[:4] in (b"\x00\x00\xfe\xff", b"\xff\xfe\x00\x00") or b"\x00" in head:
-        return True  # UTF-16/32: the words are not these bytes
+        packed = raw.read(2) == b"\x1f\x8b"
     keep = max(len(w) for w in words) - 1
-    opener = gzip.open if head[:2] == b"\x1f\x8b" else open
     tail = b""
-    with opener(path, "rb") as stream:
+    with (gzip.open if packed else open)(path, "rb") as stream:
+        first = True
         while True:
             chunk = stream.read(_SCAN_CHUNK)
+            if first and (chunk[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in chunk[:4]):
+                return True  # the words are not these bytes
+            first = False
             if not chunk:
                 return False
             window = tail + chunk
