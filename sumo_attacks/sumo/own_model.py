@@ -59,8 +59,7 @@ class OwnModel:
         self.stops = StopRules(session, self._decel, self.lane_length, inputs)  # the next stop's rule (sumo/stop_rules.py)
         self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs)  # an arrivalSpeed (sumo/arrival_rule.py)
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
-        #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
-        self.gate = True
+        self.gate = True  # the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
 
     def forget(self, vehicle_id: str) -> None:
         self._accel_mps2.pop(vehicle_id, None)
@@ -248,11 +247,8 @@ class OwnModel:
             lane, pos_m = read[1], read[2]
         else:
             lane, pos_m = session.lane_and_position(vehicle_id)
-        if lane.startswith(":"):
-            to_end_m = None
-        else:
-            length = self._lane_length_m.get(lane)
-            to_end_m = (length if length is not None else self.lane_length(lane)) - pos_m
+        length = None if lane.startswith(":") else (self._lane_length_m.get(lane) or self.lane_length(lane))
+        to_end_m = None if length is None else length - pos_m
         gated = commanded_mps is not None and self.gate and to_end_m is not None
         limit = None
         beyond_allowed = gated and self._stop_allows(vehicle_id, speed_mps, to_end_m, commanded_mps)
