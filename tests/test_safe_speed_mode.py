@@ -52,6 +52,9 @@ class _OwnModelSession(OneCarSession):
         self.planned.append(planned)
         return max(0.0, planned - self.dawdle_mps)
 
+    def lane_change_cap(self, vid, speed, planned, command, dt):
+        return None  # no lane changer here
+
     def take_over(self, vid, speed_mode):
         self.modes.append(speed_mode)
 

@@ -67,6 +67,9 @@ class _Session(OneCarSession):
     def dawdle(self, vid, speed, planned, dt):
         return planned
 
+    def lane_change_cap(self, vid, speed, planned, command, dt):
+        return None  # no lane changer here
+
     def take_over(self, vid, mode):
         self.calls.append((self.time_s, "mode", mode))
 

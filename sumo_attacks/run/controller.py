@@ -242,6 +242,12 @@ class AttackController:
             if dawdled != speed:
                 speed = dawdled
                 accel = (speed - now.speed_mps) / dt
+            if safe > -math.inf:  # the lane changer's speed request, which the command replaces (sumo/lane_change.py)
+                planned = min(safe, limit) if self.junction_rules and limit is not None else safe
+                cap = session.lane_change_cap(vid, now.speed_mps, planned, speed, dt)
+                if cap is not None and cap < speed:
+                    speed = cap
+                    accel = (speed - now.speed_mps) / dt
         if self.junction_rules:
             mode = self.speed_mode | 1 if foe else self.speed_mode  # safe speed on while a junction foe is listed
             if own and speed <= safe + SAFE_SPEED_TOLERANCE_MPS:

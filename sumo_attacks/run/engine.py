@@ -173,8 +173,9 @@ class AttackEngine(StepListener):
         self.listener_id = session.add_listener(self)
         if session.sublane_resolution_m() > 0 and self.plan.attack != "none":
             log.warning("the simulation runs SUMO's sublane model (lateral-resolution %g m): in the steps the attack "
-                        "commands, SUMO's lane-change model loses the speed changes it asks for (SL2015 asks for many: "
-                        "a truthful run commanded in every step drove 26 %% slower than plain SUMO on a motorway with ramps; "
+                        "commands, the speed changes SUMO's lane-change model asks for (SL2015 asks for many) are read back "
+                        "one step late, and only its slowdowns of Krauss vehicles: a truthful run commanded in every step "
+                        "drove 2.7 %% slower than plain SUMO on a motorway with ramps (7.7 %% before they were read back; "
                         "docs/porting.md)",
                         session.sublane_resolution_m())
         return self

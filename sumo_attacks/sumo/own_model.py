@@ -15,6 +15,7 @@ import random
 from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
 from sumo_attacks.sumo.arrival_rule import ArrivalRule
+from sumo_attacks.sumo.lane_change import LaneChangeRequests
 from sumo_attacks.sumo.person_rules import PersonRules
 from sumo_attacks.sumo.stop_rules import StopRules
 
@@ -57,6 +58,7 @@ class OwnModel:
         self.stops = StopRules(session, self._decel, self.lane_length)  # the next stop's rule (sumo/stop_rules.py)
         self.arrival = ArrivalRule(session, self._decel, self.lane_length)  # an arrivalSpeed (sumo/arrival_rule.py)
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
+        self.lane_change = LaneChangeRequests(session, self._decel, self.dawdle, self._model)  # its speed requests (sumo/lane_change.py)
         #: the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
         self.gate = True
 
@@ -76,6 +78,7 @@ class OwnModel:
         self._speed_factor.pop(vehicle_id, None)
         self.stops.lots.forget(vehicle_id)
         self.arrival.forget(vehicle_id)
+        self.lane_change.forget(vehicle_id)
 
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
@@ -122,18 +125,18 @@ class OwnModel:
             got = self._stateless[vehicle_id] = self._model(vehicle_id) in STATELESS_MODELS
         return got
 
-    def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float) -> float:
+    def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float, u: float | None = None) -> float:
         """The command of a vehicle whose own model dawdles (Krauss, sigma > 0: core/dawdle.py),
         dawdled as SUMO would dawdle it, from a random stream of its own seeded by SUMO's --seed and
-        its id; planned_mps unchanged for every other vehicle. SUMO does not dawdle a vehicle it is
-        given a speed to (docs/porting.md)."""
+        its id (or for the draw u, 1.0: the lowest speed dawdling gives; the stream is then not drawn);
+        planned_mps unchanged for every other vehicle. SUMO does not dawdle a vehicle it is given a speed to."""
         got = self._dawdle.get(vehicle_id, False)
         if got is False:
             got = self._dawdle[vehicle_id] = self._dawdler(vehicle_id, dt_s)
         if got is None:
             return planned_mps
         model, sigma, accel, decel, stream = got
-        return dawdled_speed_mps(model, speed_mps, planned_mps, sigma, accel, decel, dt_s, stream.random())
+        return dawdled_speed_mps(model, speed_mps, planned_mps, sigma, accel, decel, dt_s, stream.random() if u is None else u)
 
     def held_speed(self, vehicle_id: str, time_s: float, speed_mps: float, dt_s: float) -> float | None:
         """None when the step from time_s is one of the vehicle's action points (every step, unless

@@ -1,0 +1,67 @@
+"""The speed SUMO's lane-change model asks of a commanded vehicle, read back one step late.
+
+SUMO applies the lane changer's speed requests inside the vehicle's own speed update
+(`MSCFModel::finalizeSpeed` calls the model's `patchSpeed`: braking to let a merging vehicle in,
+slowing down to a gap it wants to change into, stopping short of where a blocked change must
+happen), and `MSVehicle::processTraCISpeedControl` then replaces that speed by the TraCI command,
+keeping it as the influencer's original speed (`vehicle.getSpeedWithoutTraCI`). So a commanded step
+loses the request, and the request of the step just driven is known only after it. The requests
+are set by the lane changer of the step before and mostly last several steps: where the speed SUMO's
+own model would have driven in the step just commanded was lower than both what the vehicle drove
+and the lowest speed its own model plans for its true input (its dawdling's floor), that speed caps
+the next command, braking no harder than the vehicle's decel. Only for Krauss's models (SUMO's
+default; KraussPS, KraussOrig1): SUMO plans a commanded vehicle from its command
+(`MSVehicle::planMoveInternal`), which Krauss takes as a cap on its speed, while IDM and the other
+models take it as their desired speed and would plan a lower speed under any command (measured: IDM
+cars read back so braked to 4.2 m/s below plain SUMO on a single-lane road). Only slowdowns are read back: SUMO's
+speed-ups of a blocked change only halve the dawdling, which the command cannot tell from SUMO's own
+dawdling. Measured (docs/porting.md, `truth --command-truth` against plain SUMO, three seeds): on a
+sublane motorway with ramps (0.2 s steps) -7.7 % without this, -2.7 % with it; on a two-lane road that
+drops to one lane -11.6 %, now 0.0 %.
+"""
+
+from __future__ import annotations
+
+from sumo_attacks.core.dawdle import DAWDLING_MODELS
+
+SPEED_TOLERANCE_MPS = 1e-3  # [m/s] SUMO's own speed this much below the vehicle's is a lane-change request (it zeroes a creep)
+CLOCK_TOLERANCE_S = 1e-6  # [s] SUMO's clock ticks in whole milliseconds
+
+
+class LaneChangeRequests:
+    """The lane changer's speed request of a commanded vehicle (composition: sumo/own_model.py owns one)."""
+
+    def __init__(self, session, decel, dawdle, model):
+        self._session = session
+        self._decel = decel  # (vehicle id) -> its vType's decel
+        self._dawdle = dawdle  # OwnModel.dawdle
+        self._model = model  # (vehicle id) -> its vType's carFollowModel, None when unknown
+        self._krauss: dict[str, bool] = {}  # vehicle id -> its model is one of Krauss's (read once)
+        self._last: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (time, speed, speed planned and commanded)
+
+    def forget(self, vehicle_id: str) -> None:
+        self._last.pop(vehicle_id, None)
+        self._krauss.pop(vehicle_id, None)
+
+    def cap(self, vehicle_id: str, speed_mps: float, planned_mps: float, command_mps: float, dt_s: float) -> float | None:
+        """The cap on this step's command (None: no request) of a Krauss vehicle at speed_mps, about to be
+        commanded command_mps (dawdled, as sent), whose own model plans planned_mps for its true input (not
+        dawdled). Asks SUMO only when the step before was one of these too (one getSpeedWithoutTraCI)."""
+        krauss = self._krauss.get(vehicle_id)
+        if krauss is None:
+            krauss = self._krauss[vehicle_id] = self._model(vehicle_id) in DAWDLING_MODELS
+        if not krauss:
+            return None
+        now_s = self._session.time_s
+        last = self._last.get(vehicle_id)
+        cap = None
+        if last is not None and abs(now_s - dt_s - last[0]) <= CLOCK_TOLERANCE_S:
+            # SUMO planned the step just driven from the command and the vehicle's own limits (the speed it drove;
+            # MSVehicle::planMoveInternal), dawdled that and then applied the lane changer's requests
+            lowest = self._dawdle(vehicle_id, last[1], min(last[2], speed_mps), dt_s, 1.0)
+            original = self._session._api.vehicle.getSpeedWithoutTraCI(vehicle_id)
+            if original < lowest - SPEED_TOLERANCE_MPS:
+                cap = max(original, speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
+        driven = min(planned_mps, command_mps) if cap is None else min(planned_mps, command_mps, cap)
+        self._last[vehicle_id] = (now_s, speed_mps, driven)
+        return cap

@@ -1,0 +1,90 @@
+"""A commanded step keeps the lane changer's slowdowns, read back one step late (sumo/lane_change.py).
+
+SUMO applies the lane-change model's speed requests inside its own speed update and the TraCI command
+replaces the result. On a two-lane road that drops to one lane, `truth --command-truth` (every step
+commanded with the truth) drove the targets at 25.41 m/s where plain SUMO drives 27.72 (-8.3 %): the
+commanded cars did not brake to let the cars that must merge in, which then stopped at the lane's end.
+Now 27.723 against 27.724 m/s.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from generated_nets import netconvert_net, write_sumocfg
+from sumo_attacks.run.runner import run_settings
+from sumo_attacks.sumo.lane_change import LaneChangeRequests
+
+pytestmark = pytest.mark.sumo
+
+
+def _v_avg(out: Path) -> float:
+    rows = {(r["group"], r["phase"]): r for r in csv.DictReader(open(out / "metrics.csv", encoding="utf-8"))}
+    return float(rows[("targeted", "during")]["v_avg_mps"])
+
+
+def test_commanded_cars_let_merging_cars_in_as_plain_sumo(tmp_path):
+    netconvert_net(tmp_path, "d", '<node id="A" x="0" y="0"/><node id="B" x="1000" y="0"/><node id="C" x="2000" y="0"/>',
+                   '<edge id="AB" from="A" to="B" numLanes="2" speed="27.78"/><edge id="BC" from="B" to="C" numLanes="1" speed="27.78"/>')
+    (tmp_path / "d.rou.xml").write_text('<routes><vType id="DEFAULT_VEHTYPE" sigma="0" speedDev="0"/><route id="r" edges="AB BC"/>'
+                                        '<flow id="f" route="r" begin="0" end="250" vehsPerHour="2300" departLane="random" '
+                                        'departSpeed="max"/></routes>')
+    cfg = write_sumocfg(tmp_path, "d.net.xml", "d.rou.xml", 300, step_length_s=1.0)
+    common = {"sumocfg": str(cfg), "targets": "fraction:0.3", "window": "0:300", "seed": 7}
+    plain = run_settings({**common, "attack": "none"}, tmp_path / "plain")
+    truth = run_settings({**common, "attack": "truth", "command_truth": True}, tmp_path / "truth")
+    assert len(truth.attacked) > 40
+    a, b = _v_avg(plain.out_dir), _v_avg(truth.out_dir)
+    assert b == pytest.approx(a, rel=0.01), (a, b)
+
+
+class _Vehicle:
+    def __init__(self, original_mps: float):
+        self.original_mps, self.asked = original_mps, 0
+
+    def getSpeedWithoutTraCI(self, vid):
+        self.asked += 1
+        return self.original_mps
+
+
+class _Session:
+    def __init__(self, original_mps: float):
+        self.time_s = 10.0
+        self.vehicle = _Vehicle(original_mps)
+        self._api = self
+
+
+def _requests(session, model="Krauss", floor_mps=0.0):
+    # a dawdling whose lowest speed is floor_mps below the planned one
+    return LaneChangeRequests(session, lambda vid: 4.5, lambda vid, v, planned, dt, u=None: planned - floor_mps * (u or 0),
+                              lambda vid: model)
+
+
+def test_the_request_of_the_step_before_caps_the_command():
+    session = _Session(original_mps=12.0)
+    requests = _requests(session)
+    assert requests.cap("c", 14.0, 15.0, 15.0, 1.0) is None and session.vehicle.asked == 0  # nothing driven yet
+    session.time_s += 1.0
+    assert requests.cap("c", 15.0, 16.0, 16.0, 1.0) == 12.0  # SUMO's own model drove 12 where the vehicle drove 15
+    session.vehicle.original_mps = 5.0
+    session.time_s += 1.0
+    assert requests.cap("c", 12.0, 16.0, 16.0, 1.0) == pytest.approx(7.5)  # braking no harder than decel
+
+
+def test_no_request_within_the_dawdling_after_a_gap_or_for_another_model():
+    session = _Session(original_mps=14.5)
+    requests = _requests(session, floor_mps=1.3)
+    requests.cap("c", 14.0, 15.0, 15.0, 1.0)
+    session.time_s += 1.0
+    assert requests.cap("c", 15.0, 16.0, 16.0, 1.0) is None  # 14.5: SUMO's own dawdling of 15 reaches 13.7
+    session.time_s += 2.0
+    asked = session.vehicle.asked
+    assert requests.cap("c", 15.0, 16.0, 16.0, 1.0) is None and session.vehicle.asked == asked  # not the step after
+    idm = _requests(_Session(original_mps=1.0), model="IDM")
+    for _ in range(3):
+        idm._session.time_s += 1.0
+        assert idm.cap("c", 15.0, 16.0, 16.0, 1.0) is None
+    assert idm._session.vehicle.asked == 0
