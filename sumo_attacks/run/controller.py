@@ -246,6 +246,12 @@ class AttackController:
             if dawdled != speed:
                 speed = dawdled
                 accel = (speed - v_now) / dt
+            if safe > -math.inf:  # the lane changer's speed request, which the command replaces (sumo/lane_change.py)
+                planned = min(safe, limit) if self.junction_rules and limit is not None else safe
+                cap = session.lane_change_cap(vid, v_now, planned, speed, dt)
+                if cap is not None and cap < speed:
+                    speed = cap
+                    accel = (speed - v_now) / dt
         if self.junction_rules:
             mode = self.speed_mode | 1 if foe else self.speed_mode  # safe speed on while a junction foe is listed
             if own and speed <= safe + SAFE_SPEED_TOLERANCE_MPS:

@@ -15,6 +15,7 @@ import random
 from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
 from sumo_attacks.sumo.arrival_rule import ArrivalRule
+from sumo_attacks.sumo.lane_change import LaneChangeRequests
 from sumo_attacks.sumo.loaded_inputs import LoadedInputs
 from sumo_attacks.sumo.person_rules import PersonRules
 from sumo_attacks.sumo.stop_rules import StopRules
@@ -42,12 +43,11 @@ class OwnModel:
         self._follow_params: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (minGap, accel, decel)
         self._free_road_generic: dict[str, bool] = {}
         self._stateless: dict[str, bool] = {}
-        self._loaded_vtypes: dict | None = None  # attach: vType id -> VTypeInfo of the loaded files
+        self._loaded_vtypes: dict | None | bool = False  # attach: vType id -> VTypeInfo of the loaded files (False: not read yet)
         self._dawdle: dict[str, tuple | None] = {}  # vehicle id -> (model, sigma, accel, decel, its random stream), None: none
         self._seed: str | None = None  # SUMO's --seed, which seeds the dawdling streams
         self._action_step_s: dict[str, float] = {}  # vehicle id -> its actionStepLength
         self._speed_factor: dict[str, float] = {}  # vehicle id -> its speedFactor
-        self._models_read = False
         self._lights = LightPhases(session)  # a light's state in the next step (sumo/tls_rules.py)
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
         self._lane_length_m: dict[str, float] = {}  # lane id -> its length (static)
@@ -59,6 +59,7 @@ class OwnModel:
         self.stops = StopRules(session, self._decel, self.lane_length, inputs)  # the next stop's rule (sumo/stop_rules.py)
         self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs)  # an arrivalSpeed (sumo/arrival_rule.py)
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
+        self.lane_change = LaneChangeRequests(session, self._decel, self.dawdle, self._model)  # its speed requests (sumo/lane_change.py)
         self.gate = True  # the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
 
     def forget(self, vehicle_id: str) -> None:
@@ -73,6 +74,7 @@ class OwnModel:
         self._speed_factor.pop(vehicle_id, None)
         self.stops.lots.forget(vehicle_id)
         self.arrival.forget(vehicle_id)
+        self.lane_change.forget(vehicle_id)
 
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
@@ -123,18 +125,18 @@ class OwnModel:
             got = self._stateless[vehicle_id] = self._model(vehicle_id) in STATELESS_MODELS
         return got
 
-    def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float) -> float:
+    def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float, u: float | None = None) -> float:
         """The command of a vehicle whose own model dawdles (Krauss, sigma > 0: core/dawdle.py),
         dawdled as SUMO would dawdle it, from a random stream of its own seeded by SUMO's --seed and
-        its id; planned_mps unchanged for every other vehicle. SUMO does not dawdle a vehicle it is
-        given a speed to (docs/porting.md)."""
+        its id (or for the draw u, 1.0: the lowest speed dawdling gives; the stream is then not drawn);
+        planned_mps unchanged for every other vehicle. SUMO does not dawdle a vehicle it is given a speed to."""
         got = self._dawdle.get(vehicle_id, False)
         if got is False:
             got = self._dawdle[vehicle_id] = self._dawdler(vehicle_id, dt_s)
         if got is None:
             return planned_mps
         model, sigma, accel, decel, stream = got
-        return dawdled_speed_mps(model, speed_mps, planned_mps, sigma, accel, decel, dt_s, stream.random())
+        return dawdled_speed_mps(model, speed_mps, planned_mps, sigma, accel, decel, dt_s, stream.random() if u is None else u)
 
     def held_speed(self, vehicle_id: str, time_s: float, speed_mps: float, dt_s: float) -> float | None:
         """None when the step from time_s is one of the vehicle's action points (every step, unless
@@ -194,9 +196,9 @@ class OwnModel:
     def _read_loaded_vtypes(self) -> dict | None:
         """attach: vType id -> VTypeInfo, from the route and additional files SUMO loaded (read once);
         None when unreadable."""
-        if self._models_read:
+        if self._loaded_vtypes is not False:
             return self._loaded_vtypes
-        self._models_read = True
+        self._loaded_vtypes = None
         from pathlib import Path
 
         from sumo_attacks.sumo.sumocfg import _read_demand
