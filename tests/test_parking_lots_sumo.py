@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from generated_nets import netconvert_net, write_sumocfg
+from generated_nets import netconvert_net, sumo_release, write_sumocfg
 from sumo_attacks.cli import main
 
 pytestmark = pytest.mark.sumo
@@ -87,6 +87,7 @@ def test_an_included_on_road_area_spelled_t_on_a_one_lane_edge(tmp_path):
     cfg = write_sumocfg(d, "p.net.xml", "p.rou.xml", 200, additional="p.add.xml")
     plain = _parked(cfg, tmp_path / "plain", "none")
     first = ["f.0", "f.1", "f.2", "f.3", "f.4", "f.5"]
-    assert [plain[v] for v in first[:3]] == [160.0, 160.0, 160.0]
+    # SUMO 1.28 fills such an area from its downstream end, 1.26 from its first lot (parking_lots._advances)
+    assert [plain[v] for v in first[:3]] == ([160.0] * 3 if sumo_release() >= (1, 28, 0) else [120.0] * 3)
     commanded = _parked(cfg, tmp_path / "commanded", "truth", "--command-truth")
     assert [commanded.get(v) for v in first] == [plain[v] for v in first]

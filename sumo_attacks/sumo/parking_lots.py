@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 from sumo_attacks.sumo.loaded_inputs import LoadedInputs
+from sumo_attacks.sumo.versions import release_of
 
 POSITION_EPS_M = 0.1  # [m] SUMO's POSITION_EPS
 NUMERICAL_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS
@@ -35,6 +36,7 @@ class ParkingLots:
         self._lot_ends: dict[str, list[float] | None] = {}  # area id -> its lots' end positions
         self._ballistic: bool | None = None
         self._decel_mps2: dict[str, float] = {}  # vehicle id -> its decel
+        self._must_advance: bool | None = None  # whether this SUMO fills an area nobody can pass from its end
 
     @property
     def _api(self):
@@ -83,7 +85,7 @@ class ParkingLots:
     def _no_passing_area(self, area: str, vehicle_id: str) -> bool:
         """MSParkingArea::mustAdvance: an on-road area whose lane has no neighbour lane the vehicle's
         class may use (so nobody could pass a vehicle parked short of a free lot)."""
-        if not self._read_areas().get(area, (0, 0, False))[2]:
+        if not self._read_areas().get(area, (0, 0, False))[2] or not self._advances():
             return False
         vclass = self._api.vehicle.getVehicleClass(vehicle_id)
         key = (area, vclass)
@@ -100,6 +102,15 @@ class ParkingLots:
                     got = got and bool(allowed) and vclass not in allowed
             self._no_passing[key] = got
         return got
+
+    def _advances(self) -> bool:
+        """SUMO 1.28 fills an on-road area nobody can pass from its downstream end (mustAdvance); 1.26 gives
+        such an area's vehicles its first free lot as any other's (measured: a one-lane area of 3 lots,
+        plain SUMO parked its first three cars at 160, 160, 160 m on 1.28 and 120, 120, 120 m on 1.26)."""
+        if self._must_advance is None:
+            version = self._session.version_or_blank
+            self._must_advance = not version or release_of(version.rpartition(" ")[2]) >= (1, 28, 0)
+        return self._must_advance
 
     def brake_gap_m(self, vehicle_id: str, speed_mps: float, dt_s: float) -> float:
         """MSVehicle::getBrakeGap: MSCFModel::brakeGap at the vehicle's decel, without headway (Euler, or ballistic)."""

@@ -40,6 +40,9 @@ def _release(version: str) -> tuple[int, ...]:
     return numbers + (0,) * (3 - len(numbers))
 
 
+release_of = _release  # public: a SUMO version string's release, as a tuple to compare
+
+
 def check_sumo_versions(version: Callable[[str], str] = metadata.version) -> dict[str, str | None]:
     """The versions of the four SUMO packages and pyarrow; ConfigError unless the four are one release.
 
