@@ -109,7 +109,9 @@ class ParkingLots:
         plain SUMO parked its first three cars at 160, 160, 160 m on 1.28 and 120, 120, 120 m on 1.26)."""
         if self._must_advance is None:
             version = self._session.version_or_blank
-            self._must_advance = not version or release_of(version.rpartition(" ")[2]) >= (1, 28, 0)
+            # "SUMO 1.28.0", or a build's "SUMO v1_28_0+0123-abc"; one that cannot be read is taken for the newest
+            release = release_of(version.rpartition(" ")[2].lstrip("v").replace("_", "."))
+            self._must_advance = release == (0, 0, 0) or release >= (1, 28, 0)
         return self._must_advance
 
     def brake_gap_m(self, vehicle_id: str, speed_mps: float, dt_s: float) -> float:
