@@ -198,6 +198,24 @@ def test_the_fcd_device_params_of_vtypes_and_vehicles(tmp_path):
                                       (routes, "has.fcd.device", "0", ["vehicle v1"])]
 
 
+def test_a_vtype_param_before_a_nested_car_following_model_is_kept(tmp_path):
+    """A vType's <param>s before a nested <carFollowing-IDM> are still its own when its end is read (the
+    streamed reader used to drop the child's earlier siblings, and with them the params), and the nested
+    model's delta is still read."""
+    from sumo_attacks.sumo.sumocfg import fcd_device_params, read_sumocfg
+
+    write_straight_road(tmp_path, length_m=500.0)
+    (tmp_path / "r.rou.xml").write_text(
+        '<routes><vType id="car"><param key="has.fcd.device" value="false"/><carFollowing-IDM delta="3"/>'
+        '<param key="device.fcd.probability" value="0.5"/></vType><route id="r" edges="AB"/>'
+        '<vehicle id="v1" type="car" route="r" depart="0"/></routes>')
+    cfg = read_sumocfg(write_sumocfg(tmp_path, "r.net.xml", "r.rou.xml", 20))
+    routes = str(tmp_path / "r.rou.xml")
+    assert fcd_device_params(cfg) == [(routes, "has.fcd.device", "false", ["vType car"]),
+                                      (routes, "device.fcd.probability", "0.5", ["vType car"])]
+    assert cfg.vtypes["car"].car_follow_model == "IDM" and cfg.vtypes["car"].delta == 3.0
+
+
 @pytest.mark.sumo
 def test_a_vtype_kept_out_of_the_fcd_is_said(road, tmp_path):
     """A vType whose vehicles carry no FCD device: SUMO writes none of them, and the warning names the

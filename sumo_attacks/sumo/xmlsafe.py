@@ -109,8 +109,10 @@ def _iter(path: Path, tags: tuple[str, ...], includes: bool, chain: tuple[Path, 
                 if element.tag not in tags:
                     continue  # the root's tag, or an include
                 yield element
-                element.clear(keep_tail=False)
                 parent = element.getparent()
+                if parent is not None and parent is not root and any(a.tag in tags for a in element.iterancestors()):
+                    continue  # nested in an element still to come (a vType's carFollowing-*): it and its siblings are the outer one's
+                element.clear(keep_tail=False)
                 if parent is not None:
                     while element.getprevious() is not None:
                         del parent[0]
