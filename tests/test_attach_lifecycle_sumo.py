@@ -212,7 +212,8 @@ try:
     past = None
 except sumo_attacks.core.errors.ConfigError as exc:
     past = str(exc)
-for a in (ids, types, late):
+gone = sumo_attacks.attach(traci, attack="ba", targets="ids:f.0", windows=[(100, 300)], seed=1)  # f.0 left at about 67 s
+for a in (ids, types, late, gone):
     a.detach()
 result(past=past, ids=ids.attacked, late_targeted=len(late.targeted))
 traci.close()
@@ -225,7 +226,9 @@ def test_attachments_that_can_do_nothing_say_so(highway, tmp_path):
     assert got["past"] == ("attach: windows: 20:50: every window ended before attach was called at 100 s, "
                            "so the attack could never act")
     assert got["ids"] == ["f.3"]
-    assert err.count("vehicle(s) nope1 never appeared between 0 s and 100 s") == 1, err[-2000:]
+    assert err.count("vehicle(s) nope1 never appeared between 0 s and 100 s\n") == 1, err[-2000:]
+    # attached later, it cannot tell a target that had already left from one that never came: it says both
+    assert err.count("vehicle(s) f.0 never appeared between 100 s and 100 s (or left before attach was called at 100 s)") == 1
     assert err.count("attach(targets='type:NOPE'): no vehicle matched the targets between 0 s and 100 s") == 1
     assert got["late_targeted"] > 0
     assert err.count("none attacked: none drove while a window (200:300) was open") == 1

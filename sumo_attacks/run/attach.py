@@ -97,6 +97,7 @@ class Attachment:
         self.engine = engine
         self.out = out
         self.begin_s = session.time_s
+        self._session_begin_s = _begin_option_s(session)
         # read while the simulation is there: detach() after close() asks SUMO nothing
         self.sumo_version = session.version_or_blank
         self.step_length_s = session.step_length_s
@@ -142,8 +143,12 @@ class Attachment:
         if spec.ids is not None:
             missing = sorted(spec.ids - selector.listed_seen)
             if missing:
-                log.warning("sumo_attacks.attach(targets=%r): vehicle(s) %s never appeared %s", plan.targets,
-                            ", ".join(missing), span)
+                # attach sees the vehicles present when it is called and those departing after: one that
+                # had already left cannot be told from one that never came
+                before = (f" (or left before attach was called at {self.begin_s:g} s)"
+                          if self.begin_s > self._session_begin_s else "")
+                log.warning("sumo_attacks.attach(targets=%r): vehicle(s) %s never appeared %s%s", plan.targets,
+                            ", ".join(missing), span, before)
         if not selector.matched:
             log.warning("sumo_attacks.attach(targets=%r): no vehicle matched the targets %s; nothing was attacked",
                         plan.targets, span)
@@ -185,6 +190,14 @@ class Attachment:
         summary["unseen_steps"] = self.engine.unseen_steps  # SUMO steps inside simulationStep(t) jumps the attack could not act in
         summary["stopped"] = self.engine.stopped  # why the attack stopped before detach() (the simulation closed or replaced), or null
         write_text_atomic(out / "run.json", json_text(summary))
+
+
+def _begin_option_s(session: SumoSession) -> float:
+    """The simulation's begin time (SUMO's `begin` option); the attach time when it cannot be read."""
+    try:
+        return float(session.option("begin"))
+    except Exception:  # noqa: BLE001 - an older SUMO, a closed connection: taken as attached at the start
+        return session.time_s
 
 
 def attach(
