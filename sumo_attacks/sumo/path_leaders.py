@@ -75,8 +75,10 @@ class PathLeaders:
         if lane is None:
             lane = self._api.vehicle.getLaneID(vehicle_id)
         if not leader_lane.startswith(":"):
-            if leader_lane == lane or not self._merged_from_foe_lane(vehicle_id, lane, found[0], leader_lane):
+            if leader_lane == lane:
                 return found
+            if not self._merged_from_foe_lane(vehicle_id, lane, found[0], leader_lane):
+                return self._unless_waiting_inside(vehicle_id, lane, found, leader_lane)
             self._mark_foe(vehicle_id)
             return self._nearest_on(vehicle_id, lane, self._way(vehicle_id, lane), lookahead_m, skip=found[0])
         if leader_lane == lane:
@@ -86,9 +88,57 @@ class PathLeaders:
             return found  # it entered the junction from this lane and its back is still on it: SUMO's own model follows it
         way = self._way(vehicle_id, lane)
         if leader_lane in way:
-            return found
+            return self._unless_waiting_inside(vehicle_id, lane, found, leader_lane, way)
         self._mark_foe(vehicle_id)
         return self._nearest_on(vehicle_id, lane, way, lookahead_m)
+
+    def _unless_waiting_inside(self, vehicle_id: str, lane: str, found: tuple, leader_lane: str,
+                               way: list[str] | None = None) -> tuple:
+        """`found`, or ("", -1.0) when the vehicle's way to its leader's lane passes an internal junction
+        (of the junction it is in, or of the one at the end of its lane, within the junction foe distance)
+        that the vehicle can still stop at. Whether SUMO's model waits there, and so does not follow the
+        leader beyond it, is decided by the link's opened() for the vehicle's own arrival time and speed,
+        which TraCI does not answer (its links' `isOpen` is asked for the current time: measured, it said
+        open where plain SUMO waited). The leader is left to SUMO: the vehicle runs with safe speed on
+        (marked as yielding to a junction foe), so SUMO's own safe speed holds it at the internal
+        junction or follows the leader, as plain SUMO. Before, on a 3x3 one-lane grid whose lights a WAUT
+        had switched off (the U-turn and the opposite left turn then run together), a car commanded with
+        the truth braked at 5.2 m/s2 for a car that had just departed beyond the U-turn's internal
+        junction, where plain SUMO braked at 4.5 to wait at it; and after the lights were switched back
+        on, a car braked harder than plain SUMO's for such a car beyond a permissive green U-turn."""
+        own = self._session.own_model
+        v = self._api.vehicle
+        if lane.startswith(":"):
+            if not own.lane_after(lane).startswith(":"):
+                return found  # no internal junction left in this junction
+            seen = own.lane_length(lane) - v.getLanePosition(vehicle_id)
+        else:
+            if not any(link[4] and own.lane_after(link[4]).startswith(":") for link in self._links(lane)):
+                return found  # no internal junction at the end of its lane (static)
+            seen = own.lane_length(lane) - v.getLanePosition(vehicle_id)
+            if seen > JUNCTION_FOE_DISTANCE_M:
+                return found
+        if way is None:
+            way = self._way(vehicle_id, lane)
+        before = lane
+        for here in way:
+            if before.startswith(":") and here.startswith(":"):  # the internal junction at the end of `before`
+                if self._can_stop(vehicle_id, seen):
+                    self._mark_foe(vehicle_id)
+                    return "", -1.0
+                return found  # it cannot stop there: SUMO drives on through it
+            if here == leader_lane or not here.startswith(":"):
+                return found  # its leader is before the internal junction, or its way takes none
+            seen += own.lane_length(here)
+            before = here
+        return found
+
+    def _can_stop(self, vehicle_id: str, distance_m: float) -> bool:
+        """Whether the vehicle can still stop within this distance (at its emergency deceleration: SUMO
+        drives on through a closed link it cannot stop at)."""
+        v = self._api.vehicle
+        speed = v.getSpeed(vehicle_id)
+        return distance_m > speed * speed / (2.0 * v.getEmergencyDecel(vehicle_id))
 
     def _mark_foe(self, vehicle_id: str) -> None:
         now = self._session.time_s
@@ -226,8 +276,9 @@ class PathLeaders:
         for here in way:
             if seen - min_gap > lookahead_m:
                 break
-            if before.startswith(":") and not self._open(before, here):
-                break  # it waits at this internal junction: SUMO's model does not look past it
+            if before.startswith(":") and (not self._open(before, here)
+                                           or here.startswith(":") and self._can_stop(vehicle_id, seen)):
+                break  # it waits (or may wait) at this internal junction: SUMO's model does not look past it
             before = here
             best, best_gap = "", math.inf
             for other in self._api.lane.getLastStepVehicleIDs(here):
