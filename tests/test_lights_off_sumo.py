@@ -4,7 +4,9 @@ With the lights off (program "off": links 'O', and 'o' for the movements that mu
 opposite left turn run together, and each waits at the internal junction of its turn for the other. SUMO's
 model does not look past such an internal junction (sumo/path_leaders.py); the commanded truth followed a
 car just beyond it (one that had departed on the U-turn's target lane, or whose back was still in the
-junction on another turn) and braked harder than plain SUMO, which braked to wait at it.
+junction on another turn) and braked harder than plain SUMO, which braked to wait at it. And a light's next
+phase was read one step early (sumo/tls_rules.py): SUMO switches a phase whose getNextSwitch is t in the step
+from t, not in the step before it, so a commanded car braked for a yellow one step before plain SUMO's did.
 """
 
 from __future__ import annotations
@@ -57,10 +59,11 @@ def _run(cfg: Path, out: Path, *attack: str) -> tuple[dict, set[str]]:
     return fcd, set(json.loads((out / "run.json").read_text())["targeted"])
 
 
-@pytest.mark.parametrize(("trips_seed", "off_s", "back_s"), [(3, 100, 180), (42, 117, None)])
+@pytest.mark.parametrize(("trips_seed", "off_s", "back_s"), [(3, 100, 180), (42, 117, None), (42, 100, 180)])
 def test_commanded_truth_drives_lights_switched_off_as_plain_sumo(trips_seed, off_s, back_s, tmp_path):
     # before: (3, 100, 180) a target braked at 5.2 m/s2 at 113.5 s (plain SUMO at 4.5); (42, 117) a target waiting
-    # at a U-turn stayed put at 258 s (plain SUMO started)
+    # at a U-turn stayed put at 258 s (plain SUMO started); (42, 100, 180) a target braked for a yellow at 221.5 s one
+    # step before plain SUMO, and at 237.5 s for a car beyond a permissive green U-turn
     cfg = _grid_with_waut(tmp_path, trips_seed, off_s, back_s)
     plain, targeted = _run(cfg, tmp_path / "plain", "--attack", "none")
     commanded, _ = _run(cfg, tmp_path / "commanded", "--attack", "truth", "--command-truth")
@@ -72,3 +75,27 @@ def test_commanded_truth_drives_lights_switched_off_as_plain_sumo(trips_seed, of
     hard = [sum(1 for (_, vid), (_, accel) in fcd.items() if vid in targeted and accel < -4.5 - 0.01) for fcd in (plain, commanded)]
     assert hard[0] == hard[1]
 
+
+def test_a_lights_next_phase_is_read_for_the_step_it_switches_in(tmp_path):
+    """LightPhases.state_next_step gives, before each step, the state SUMO shows after it."""
+    from sumo_attacks.sumo.session import SumoSession
+
+    cfg = _grid_with_waut(tmp_path, 42, 1000, None)
+    session = SumoSession("libsumo")
+    session.start(["-c", str(cfg), "--no-step-log", "true", "--end", "200"])
+    lights = session.own_model._lights
+    tl = session._api.trafficlight
+    switches = 0
+    try:
+        while session.read_clock_s() < 200:
+            session.begin_step(session.read_clock_s())
+            dt = session.step_length_s
+            before = tl.getRedYellowGreenState("B1")
+            predicted = "".join(lights.state_next_step("B1", i, s, dt) for i, s in enumerate(before))
+            session.step()
+            after = tl.getRedYellowGreenState("B1")
+            switches += after != before
+            assert predicted == after, f"at {session.read_clock_s()} s"
+    finally:
+        session.close()
+    assert switches >= 8

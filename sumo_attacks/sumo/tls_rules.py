@@ -15,9 +15,13 @@ class LightPhases:
 
     def state_next_step(self, tls_id: str, link: int, state: str, dt_s: float) -> str:
         """The light's state in the step the command is driven in: SUMO switches lights before it moves
-        the vehicles, so a vehicle held at red would start one step late at green (measured)."""
+        the vehicles, so a vehicle held at red would start one step late at green (measured). A phase whose
+        getNextSwitch is t switches in the step from t (read at t: the state after that step is the next
+        phase's), not in the step before it; read so one step early, a commanded car braked for a yellow one
+        step before plain SUMO's (tests/test_lights_off_sumo.py). A program switched by a WAUT is not
+        known ahead through TraCI: in the step of the switch the current state is used."""
         tl = self._session._api.trafficlight
-        if tl.getNextSwitch(tls_id) > self._session.time_s + dt_s + 1e-6:
+        if tl.getNextSwitch(tls_id) > self._session.time_s + 1e-6:
             return state
         program = tl.getProgram(tls_id)
         key = (tls_id, program)
