@@ -50,6 +50,9 @@ from sumo_attacks.core.schedule import Schedule
 
 
 SAFE_SPEED_TOLERANCE_MPS = 1e-9  # [m/s] a command this close to the true leader's safe speed is no faster
+# SUMO sets a vehicle's next speed below 0.1 NUMERICAL_EPS (1e-3) x the step length to 0 (MSVehicle::executeMove,
+# NUMERICAL_EPS_SPEED), before a TraCI speed replaces it: a commanded vehicle creeps on instead
+HALT_SPEED_PER_STEP_S = 1e-4  # [m/s per s of step]
 
 
 def _is_truth(received: Perceived, now: Perception) -> bool:
@@ -252,6 +255,12 @@ class AttackController:
                 if cap is not None and cap < speed:
                     speed = cap
                     accel = (speed - v_now) / dt
+        if safe is not None and 0.0 < speed < HALT_SPEED_PER_STEP_S * dt:
+            # the own model's stop, as SUMO ends it: a speed this small is 0 (it halves each step behind
+            # a standing leader; plain SUMO's stops where the commanded one crept on, 3e-5 m/s on a 0.5 s
+            # step, and SUMO's junction and waiting-time rules read the difference)
+            speed = 0.0
+            accel = -v_now / dt
         if self.junction_rules:
             mode = self.speed_mode | 1 if foe else self.speed_mode  # safe speed on while a junction foe is listed
             if own and speed <= safe + SAFE_SPEED_TOLERANCE_MPS:
@@ -264,6 +273,19 @@ class AttackController:
                 self._mode[vid] = mode
         if not math.isfinite(speed):
             raise ArithmeticError(f"attack {self.attack.name} gave vehicle {vid} a non-finite speed at t={now.time_s}")
+        if (speed == 0.0 and safe is not None and safe < HALT_SPEED_PER_STEP_S * dt and acting and self.junction_rules
+                and self._mode.get(vid, self.speed_mode) & 1 and len(chain) > 1
+                and session.lane_and_position(chain[1].vehicle_id)[0] != session.lane_and_position(vid)[0]):
+            # a stop behind a leader on a lane ahead (in the junction, or after it) that SUMO's own safe
+            # speed holds as well (its follow speed for the leader is as small, and SUMO makes it 0):
+            # commanded as the vehicle's speed cap, which safe speed brings down to SUMO's own. SUMO plans the
+            # step's link requests from the commanded speed before the leaders beyond the link: a command
+            # of 0 requests no link (MSVehicle::planMoveInternal) where plain SUMO's car keeps requesting,
+            # and the vehicles that yield to it drove on (at a junction that does not keep clear: at one
+            # that does, plain SUMO withdraws the request into a jammed exit too)
+            cap = session.speed_cap_mps(vid)
+            if cap is not None and cap > 0.0:
+                speed = cap
         session.command_speed(vid, speed)
         self.commands += 1
         self._notify(vid, now, received, accel)
