@@ -57,19 +57,39 @@ def test_commanded_truth_stops_where_plain_sumo_stops(tmp_path):
     assert _differing(plain[1], commanded[1], 1e-6) == 0  # was 9,048 samples (creeping cars and the ones behind them)
 
 
-def test_a_car_commanded_to_stop_keeps_its_request_at_a_junction_that_does_not_keep_clear(tmp_path):
+def _grid_200(d: Path, *options: str) -> Path:
+    """A netgenerate 3x3 one-lane grid of 200 m (priority junctions, these extra options), randomTrips
+    demand every 1 s for 300 s (seed 42), sigma 0, run to 400 s at 0.5 s steps; its .sumocfg."""
     subprocess.run([binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "200", "--default.lanenumber", "1",
-                    "--default.junctions.keep-clear", "false", "-o", "g.net.xml"], cwd=tmp_path, check=True, capture_output=True)
+                    *options, "-o", "g.net.xml"], cwd=d, check=True, capture_output=True)
     import sumo
 
     random_trips = Path(sumo.__file__).parent / "tools" / "randomTrips.py"
     subprocess.run([sys.executable, str(random_trips), "-n", "g.net.xml", "-b", "0", "-e", "300", "-p", "1", "--seed", "42",
-                    "-o", "trips.xml", "--validate"], cwd=tmp_path, check=True, capture_output=True)
-    (tmp_path / "types.add.xml").write_text('<additional><vType id="DEFAULT_VEHTYPE" sigma="0" speedDev="0"/></additional>')
-    cfg = _precise(write_sumocfg(tmp_path, "g.net.xml", "trips.xml", 400, additional="types.add.xml"))
+                    "-o", "trips.xml", "--validate"], cwd=d, check=True, capture_output=True)
+    (d / "types.add.xml").write_text('<additional><vType id="DEFAULT_VEHTYPE" sigma="0" speedDev="0"/></additional>')
+    return _precise(write_sumocfg(d, "g.net.xml", "trips.xml", 400, additional="types.add.xml"))
+
+
+def test_a_car_commanded_to_stop_keeps_its_request_at_a_junction_that_does_not_keep_clear(tmp_path):
+    cfg = _grid_200(tmp_path, "--default.junctions.keep-clear", "false")
     plain = _run(cfg, tmp_path / "plain", "--attack", "none", seed="3", window="0:400")
     commanded = _run(cfg, tmp_path / "commanded", "--attack", "truth", "--command-truth", seed="3", window="0:400")
     # was +7.0 %: a car standing behind one inside the junction requested no link, and a car waiting
     # inside the junction for it drove on; the gridlock plain SUMO keeps there dissolved
     assert commanded[0] == pytest.approx(plain[0], rel=1e-5)
     assert _differing(plain[1], commanded[1], 1e-3) == 0
+
+
+def test_a_leader_beyond_a_minor_link_not_yet_requested_is_not_followed(tmp_path):
+    """SUMO's model requests a minor link only once it is within the link's foe visibility (4.5 m) or
+    can no longer brake before it; until then it drives to stop at the link, and a car beyond the link
+    is not its leader (sumo/path_leaders.py), even where TraCI reports the link open. Commanded with the
+    truth, a car 23 m before a left turn braked for the car past the turn's internal junction (-2.13
+    m/s2; plain SUMO -1.07), and one about to make a U-turn braked at 5.08 m/s2, beyond its decel, for
+    a car put back (a teleport) onto the lane after it; plain SUMO braked at 4.5 for the link."""
+    cfg = _grid_200(tmp_path)
+    plain = _run(cfg, tmp_path / "plain", "--attack", "none", seed="7", window="0:400")
+    commanded = _run(cfg, tmp_path / "commanded", "--attack", "truth", "--command-truth", seed="7", window="0:400")
+    assert commanded[0] == pytest.approx(plain[0], rel=1e-5)
+    assert _differing(plain[1], commanded[1], 1e-3) == 0  # was 10 samples (and the 5.08 m/s2 braking)

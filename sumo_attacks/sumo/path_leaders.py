@@ -29,9 +29,15 @@ U-turn through a short junction) at -5.28 m/s2 where plain SUMO braked at its de
 stop line. Such a leader is dropped (`_stops_before`); so is one past a yielding link (a minor link,
 a permissive green) that is closed and that the vehicle, within the junction foe distance, can
 still stop at (a car about to make a U-turn at a priority junction braked at 5.25 m/s2 for the car
-that had made it before; plain SUMO braked at 4.34 for the link). There the vehicle runs with safe
-speed on (the yielding-link rule of sumo/own_model.py), so SUMO's own safe speed still holds any
-leader it does follow.
+that had made it before; plain SUMO braked at 4.34 for the link). So is one past a yielding link that is
+open but that SUMO's model does not request yet: it requests a minor link only once it is within
+the link's foe visibility (SUMO's default 4.5 m) or can no longer brake before it at its decel, and
+until then drives to stop at the link (MSVehicle::planMoveInternal, `slowedDownForMinor`). A car
+about to make a U-turn on a 3x3 priority grid braked at 5.08 m/s2 for a car put back onto the lane
+after the turn (a teleport) where plain SUMO braked at 4.5 for the link; a car 23 m before a left
+turn braked for the car past the turn's internal junction (tests/test_halted_commands_sumo.py).
+There the vehicle runs with safe speed on (the yielding-link rule of sumo/own_model.py), so SUMO's
+own safe speed still holds any leader it does follow.
 """
 
 from __future__ import annotations
@@ -42,6 +48,7 @@ from sumo_attacks.sumo.own_model import JUNCTION_FOE_DISTANCE_M, TLS_STOP_MARGIN
 
 WAY_JUNCTIONS = 3  # how many junctions ahead the way is followed
 LIGHT_AT_END_M = 0.1  # [m] a light whose stop line is this close to the lane's end is the one at its end
+FOE_VISIBILITY_M = 4.5  # [m] SUMO's default foe visibility of a minor link (a connection's `visibility`)
 
 class PathLeaders:
     """The on-path leader questions of one session (composition: the session owns one)."""
@@ -130,7 +137,9 @@ class PathLeaders:
         step the command is driven in: a red light, a yellow one where it stops (as the red-light rule
         of sumo/own_model.py's junction_limit decides it), or a yielding link, within the junction foe
         distance, that is not open and that it can still stop at (SUMO drives on through a closed
-        link it cannot stop at, with its emergency deceleration)."""
+        link it cannot stop at, with its emergency deceleration), or that is open but not requested
+        yet (farther than the foe visibility and beyond the vehicle's brake gap at its decel; a leader
+        on the link's own junction lane still counts: SUMO's wait speed at the link holds it)."""
         session = self._session
         own = session.own_model
         v = self._api.vehicle
@@ -157,9 +166,12 @@ class PathLeaders:
             if to_end_m > JUNCTION_FOE_DISTANCE_M:
                 return False
         link = self._link_to_route(vehicle_id, lane)
-        if link is None or link[2] or (link[1] and link[5] != "g"):
-            return False  # open now, or a link with priority
+        if link is None or (link[1] and link[5] != "g"):
+            return False  # a link with priority
         speed = v.getSpeed(vehicle_id)
+        if link[2]:  # open: not requested yet while the vehicle can brake before it, short of where it sees its foes
+            return (leader_lane != link[4] and to_end_m > FOE_VISIBILITY_M
+                    and own.stops.lots.brake_gap_m(vehicle_id, speed, dt_s) < to_end_m)
         return to_end_m > speed * speed / (2.0 * v.getEmergencyDecel(vehicle_id))
 
     def _link_to_route(self, vehicle_id: str, lane: str):
