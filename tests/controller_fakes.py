@@ -15,6 +15,9 @@ class OneCarSession:
     def off_road(self, vid):
         return self.time_s in self.parked_s
 
+    def on_opposite(self, vid):
+        return False
+
     def departed_ids(self):
         first, self._first = self._first, False
         return ("0",) if first else ()

@@ -153,6 +153,9 @@ class AttackController:
             if self.junction_rules and session.off_road(vid):  # parked: SUMO holds it until it drives on
                 self._hand_back(vid, session)
                 continue
+            if session.on_opposite(vid):  # overtaking: TraCI's leader is not its model's (sumo/opposite_lanes.py)
+                self._hand_back(vid, session)
+                continue
             history = histories.get(vid)
             if history is None:
                 history = histories[vid] = History(attack.history_s)

@@ -37,6 +37,7 @@ from sumo_attacks.core.targets import TargetSelector
 from sumo_attacks.run.config import AttackPlan
 from sumo_attacks.run.controller import AttackController
 from sumo_attacks.sumo.junction_types import zipper_junctions
+from sumo_attacks.sumo.opposite_lanes import opposite_lanes
 from sumo_attacks.sumo.session import SumoSession
 
 log = logging.getLogger(__name__)
@@ -185,6 +186,10 @@ class AttackEngine(StepListener):
             log.warning("the network has %d zipper junction(s) (%s): in the steps the attack commands, SUMO's zipper "
                         "merging speed is lost (TraCI's setSpeed replaces it, in every speed mode), so a commanded "
                         "vehicle may brake late at the merge (docs/porting.md)", len(zippers), ", ".join(sorted(zippers)[:3]))
+        if net_file and self.plan.attack != "none" and opposite_lanes(net_file):
+            log.warning("the network has opposite-direction lanes for overtaking: while an attacked vehicle overtakes on "
+                        "one, SUMO drives it and the attack does not act (TraCI's leader there is that lane's own-direction "
+                        "one, not what SUMO's model follows; sumo/opposite_lanes.py)")
         return self
 
     def cleanUp(self) -> None:

@@ -17,6 +17,7 @@ from sumo_attacks.core.errors import ConfigError, SimulationError
 from sumo_attacks.sumo.connection import connect_traci, error_types, float_or, first_line, raw_libsumo
 from sumo_attacks.sumo.hand_over import HandOver
 from sumo_attacks.sumo.leader_chain import perceive as _read_chain
+from sumo_attacks.sumo.opposite_lanes import OppositeDriving
 from sumo_attacks.sumo.options import is_true
 from sumo_attacks.sumo.own_model import OwnModel
 from sumo_attacks.sumo.overlap_leaders import OverlapLeaders
@@ -56,6 +57,7 @@ class SumoSession:
         self.junction_limit = own.junction_limit  # (vid, v, dt, commanded_mps=None) -> (limit or None, foe)
         self.track_approach = own.track_approach  # (vid): the junction state of a step SUMO drove
         self.lane_change_cap = own.lane_change.cap  # (vid, v, planned v, command, dt) -> the lane changer's cap, or None
+        self.on_opposite = OppositeDriving(self).on_opposite  # (vid) -> overtaking on the opposite lane (sumo/opposite_lanes.py)
         self._now_s: float | None = None
         # (vehicle id, lane, lane position, allowed speed) of the watched vehicle perceive() read last in this
         # step, from its subscription results (None where they lack one): the controller's next questions
