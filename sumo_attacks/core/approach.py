@@ -22,3 +22,21 @@ def free_speed_mps(speed_mps: float, decel_mps2: float, dist_m: float, target_mp
     y_full = math.floor(y)
     exact_gap = (y_full * y_full + y_full) * 0.5 * b + y_full * v + (v if y > y_full else 0.0)
     return max(0.0, dist_m - exact_gap) / (y_full + 1) / dt_s + y_full * decel_mps2 * dt_s + target_mps
+
+
+NUMERICAL_EPS_M = 0.001  # SUMO's NUMERICAL_EPS, taken off the distance by its ballistic freeSpeed
+
+
+def free_speed_ballistic_mps(speed_mps: float, decel_mps2: float, dist_m: float, target_mps: float, dt_s: float,
+                             action_s: float) -> float:
+    """MSCFModel::freeSpeed for the ballistic update: the speed vN to reach at the end of the vehicle's
+    action step (action_s) such that braking at decel_mps2 afterwards gives target_mps at dist_m, and
+    the speed of the next step on the way there (the acceleration spread over the action step)."""
+    v0, d = speed_mps, dist_m - NUMERICAL_EPS_M
+    if 0.5 * (v0 + target_mps) * action_s >= d:
+        v_n = target_mps
+    else:
+        q = (action_s * v0 - 2.0 * d) * decel_mps2 - target_mps * target_mps
+        p = 0.5 * decel_mps2 * action_s
+        v_n = -p + math.sqrt(p * p - q)
+    return v0 + dt_s * (v_n - v0) / action_s

@@ -241,7 +241,8 @@ class AttackController:
             # with safe speed on (a foe or a yielding link ahead) SUMO's own junction approach caps the
             # command of its own car-following model; a lower command would change how SUMO plans the
             # vehicle's approach to the link (docs/porting.md: the spider)
-            if limit is not None and limit < speed and not (foe and own):
+            # between action points (acting False) SUMO plans nothing new: its limits of the last one hold
+            if limit is not None and limit < speed and not (foe and own) and acting:
                 speed = limit
                 accel = (speed - v_now) / dt
         if safe is not None and acting:  # the own model's dawdling (Krauss sigma), which SUMO skips for a commanded vehicle

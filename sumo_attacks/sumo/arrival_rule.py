@@ -13,7 +13,6 @@ off) drove through its arrival at full speed: `truth --command-truth` on a road 
 
 from __future__ import annotations
 
-from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.sumo.loaded_inputs import Arrival, LoadedInputs
 
 NUMERICAL_EPS = 0.001  # SUMO's floor of the arrival speed's approach [m/s]
@@ -70,4 +69,5 @@ class ArrivalRule:
             if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
                 return None
         distance_m -= arrival_mps * dt_s
-        return max(NUMERICAL_EPS, free_speed_mps(speed_mps, self._decel(vehicle_id), distance_m, arrival_mps, dt_s))
+        free = self._session.own_model.update.free_speed
+        return max(NUMERICAL_EPS, free(vehicle_id, speed_mps, self._decel(vehicle_id), distance_m, arrival_mps, dt_s))

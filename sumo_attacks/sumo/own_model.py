@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 import random
 
-from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
 from sumo_attacks.sumo.arrival_rule import ArrivalRule
 from sumo_attacks.sumo.lane_change import LaneChangeRequests
@@ -20,6 +19,7 @@ from sumo_attacks.sumo.loaded_inputs import LoadedInputs
 from sumo_attacks.sumo.person_rules import PersonRules
 from sumo_attacks.sumo.stop_rules import StopRules
 from sumo_attacks.sumo.tls_rules import LightPhases
+from sumo_attacks.sumo.update_method import UpdateMethod
 
 FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
 TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
@@ -46,7 +46,6 @@ class OwnModel:
         self._loaded_vtypes: dict | None | bool = False  # attach: vType id -> VTypeInfo of the loaded files (False: not read yet)
         self._dawdle: dict[str, tuple | None] = {}  # vehicle id -> (model, sigma, accel, decel, its random stream), None: none
         self._seed: str | None = None  # SUMO's --seed, which seeds the dawdling streams
-        self._action_step_s: dict[str, float] = {}  # vehicle id -> its actionStepLength
         self._speed_factor: dict[str, float] = {}  # vehicle id -> its speedFactor
         self._lights = LightPhases(session)  # a light's state in the next step (sumo/tls_rules.py)
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
@@ -61,20 +60,17 @@ class OwnModel:
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
         self.lane_change = LaneChangeRequests(session, self._decel, self.dawdle, self._model)  # its speed requests (sumo/lane_change.py)
         self.gate = True  # the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
+        self.update = UpdateMethod(session)  # Euler or ballistic, and SUMO's approach speed under it (sumo/update_method.py)
 
     def forget(self, vehicle_id: str) -> None:
-        self._accel_mps2.pop(vehicle_id, None)
-        self._decel_mps2.pop(vehicle_id, None)
-        self._follow_params.pop(vehicle_id, None)
+        for kept in (self._accel_mps2, self._decel_mps2, self._follow_params, self._free_road_generic, self._stateless,
+                     self._dawdle, self._speed_factor):
+            kept.pop(vehicle_id, None)
         self._yielding.discard(vehicle_id)
-        self._free_road_generic.pop(vehicle_id, None)
-        self._stateless.pop(vehicle_id, None)
-        self._dawdle.pop(vehicle_id, None)
-        self._action_step_s.pop(vehicle_id, None)
-        self._speed_factor.pop(vehicle_id, None)
         self.stops.lots.forget(vehicle_id)
         self.arrival.forget(vehicle_id)
         self.lane_change.forget(vehicle_id)
+        self.update.forget(vehicle_id)
 
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
@@ -100,6 +96,7 @@ class OwnModel:
         cap = read[3] if read is not None and read[0] == vehicle_id else session.speed_cap_mps(vehicle_id)
         if cap is None:
             cap = v.getAllowedSpeed(vehicle_id)  # already times the speedFactor (session.speed_cap_mps)
+        cap = self.update.toward_cap(vehicle_id, speed_mps, cap, dt_s)  # spread over its action step (finalizeSpeed)
         if math.isfinite(gap_m):
             leader_decel = (self._decel_mps2.get(leader_id) or self._decel(leader_id)) if leader_id else decel
             raw = session.raw  # libsumo's own call, without its wrapper (sumo/connection.py raw_libsumo)
@@ -139,13 +136,10 @@ class OwnModel:
         return dawdled_speed_mps(model, speed_mps, planned_mps, sigma, accel, decel, dt_s, stream.random() if u is None else u)
 
     def held_speed(self, vehicle_id: str, time_s: float, speed_mps: float, dt_s: float) -> float | None:
-        """None when the step from time_s is one of the vehicle's action points (every step, unless
-        its vType's actionStepLength is longer than the step); between them, the speed it drives
-        keeping its acceleration, as SUMO's model plans anew only every actionStepLength (counted
-        from getLastActionTime, in SUMO's whole milliseconds)."""
-        action_s = self._action_step_s.get(vehicle_id)
-        if action_s is None:
-            action_s = self._action_step_s[vehicle_id] = self._session._api.vehicle.getActionStepLength(vehicle_id)
+        """None when the step from time_s is one of the vehicle's action points (every step, unless its
+        vType's actionStepLength is longer than the step); between them, the speed it drives keeping its
+        acceleration, as SUMO plans anew only every actionStepLength (from getLastActionTime, in ms)."""
+        action_s = self.update.action_step_s(vehicle_id)
         if action_s <= dt_s + 1e-9:
             return None
         v = self._session._api.vehicle
@@ -392,7 +386,7 @@ class OwnModel:
                     continue
                 target = min(lanes.getMaxSpeed(next_lane) * factor, max_speed)
                 if target < speed_mps:
-                    approach = max(free_speed_mps(speed_mps, decel, seen, target, dt_s), floor)
+                    approach = max(self.update.free_speed(vehicle_id, speed_mps, decel, seen, target, dt_s), floor)
                     limit = approach if limit is None else min(limit, approach)
                 seen += self.lane_length(next_lane)
         return limit, links

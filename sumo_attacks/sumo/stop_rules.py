@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from typing import Callable
 
-from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.sumo.parking_lots import ParkingLots
 
 STOP_END_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS, added to a stop's end position (MSVehicle::planMoveInternal)
@@ -81,7 +80,8 @@ class StopRules:
             distance_m = self._session._api.vehicle.getDrivingDistance(vehicle_id, stop_edge, stop.startPos, int(stop_index))
             if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
                 return None
-        limit = max(free_speed_mps(speed_mps, decel, distance_m, stop.speed, dt_s), speed_mps - decel * dt_s, 0.0)
+        approach = self._session.own_model.update.free_speed(vehicle_id, speed_mps, decel, distance_m, stop.speed, dt_s)
+        limit = max(approach, speed_mps - decel * dt_s, 0.0)
         range_m = stop.endPos - stop.startPos
         early = self._early_waypoint_limit(vehicle_id, speed_mps, dt_s, decel, stop,
                                            distance_m / ((speed_mps + stop.speed) / 2) + range_m / stop.speed,
