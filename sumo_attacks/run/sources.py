@@ -26,6 +26,7 @@ from sumo_attacks.sumo.network import ring_net_for
 from sumo_attacks.sumo.options import MESOSIM_PROBLEM, switched_on
 
 log = logging.getLogger(__name__)
+UNMATCHED_MODELS = frozenset({"EIDM"})  # SUMO models the command path does not reproduce (measured)
 
 def source_for(config: RunConfig, devices=None):
     if getattr(config.scenario, "follow_model", None) == "cacc":  # a [platoon] scenario (run/platoon.py)
@@ -278,6 +279,13 @@ class SumocfgSource:
                 args += ["--device.fcd.explicit", ",".join(fcd_ids or []) or "__none__"]
                 if config.fcd_radius_m > 0:
                     args += ["--device.fcd.radius", f"{config.fcd_radius_m:g}"]
+        unmatched = sorted(t for t, info in cfg.vtypes.items() if info.car_follow_model in UNMATCHED_MODELS)
+        commands = config.plan.attack not in ("none", "truth") or config.plan.command_truth  # truth alone: SUMO drives
+        if unmatched and commands and config.plan.follow_model == "own":
+            log.warning("%s: vType(s) %s use EIDM, whose own state (reaction time, acceleration memory) getFollowSpeed "
+                        "does not follow: in the steps the attack commands, such a vehicle is not driven as SUMO's EIDM "
+                        "would drive it (the commanded truth: +1.9 %% V_avg on a light grid; docs/porting.md)",
+                        config.sumocfg, ", ".join(unmatched[:3]) + (" ..." if len(unmatched) > 3 else ""))
         if config.plan.seed is not None:
             args += ["--seed", str(config.plan.seed)]
         args += extra
