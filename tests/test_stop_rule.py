@@ -54,7 +54,9 @@ def _model(vehicle, at_bus_stop=(), at_charging_station=(), now_s=0.0):
     place = SimpleNamespace(getVehicleIDs=lambda sid: list(at_bus_stop))
     charger = SimpleNamespace(getVehicleIDs=lambda sid: list(at_charging_station))
     api = SimpleNamespace(vehicle=vehicle, busstop=place, chargingstation=charger,
-                          simulation=SimpleNamespace(getTime=lambda: now_s), lane=SimpleNamespace(getLength=lambda lane: 1000.0))
+                          simulation=SimpleNamespace(getTime=lambda: now_s, getOption=lambda name: "false" if "ballistic" in name else "0"),
+                          vehicletype=SimpleNamespace(getIDCount=lambda: 0, getIDList=lambda: ()),  # the Euler update
+                          lane=SimpleNamespace(getLength=lambda lane: 1000.0))
     session = SimpleNamespace(_api=api, raw=None, _static=lambda vid: (MIN_GAP_M, 5.0))  # raw: no libsumo module
     return OwnModel(session)
 

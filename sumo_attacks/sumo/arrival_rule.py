@@ -13,6 +13,7 @@ off) drove through its arrival at full speed: `truth --command-truth` on a road 
 
 from __future__ import annotations
 
+from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.sumo.loaded_inputs import Arrival, LoadedInputs
 
 NUMERICAL_EPS = 0.001  # SUMO's floor of the arrival speed's approach [m/s]
@@ -21,8 +22,10 @@ NUMERICAL_EPS = 0.001  # SUMO's floor of the arrival speed's approach [m/s]
 class ArrivalRule:
     """The arrival speeds of one session's vehicles (read once from the loaded files)."""
 
-    def __init__(self, session, decel, lane_length, inputs: LoadedInputs | None = None):
+    def __init__(self, session, decel, lane_length, inputs: LoadedInputs | None = None, free_speed=None):
         self._session = session
+        # (vid, v, decel, dist, target, dt) -> SUMO's approach speed (sumo/update_method.py; default: the Euler update's)
+        self._free_speed = free_speed or (lambda vid, *args: free_speed_mps(*args))
         self._decel = decel
         self._lane_length = lane_length
         self._inputs = inputs if inputs is not None else LoadedInputs(session)
@@ -69,5 +72,4 @@ class ArrivalRule:
             if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
                 return None
         distance_m -= arrival_mps * dt_s
-        free = self._session.own_model.update.free_speed
-        return max(NUMERICAL_EPS, free(vehicle_id, speed_mps, self._decel(vehicle_id), distance_m, arrival_mps, dt_s))
+        return max(NUMERICAL_EPS, self._free_speed(vehicle_id, speed_mps, self._decel(vehicle_id), distance_m, arrival_mps, dt_s))

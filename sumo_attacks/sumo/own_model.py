@@ -54,13 +54,13 @@ class OwnModel:
         self._to_junction: dict[str, str] = {}  # edge id -> the junction it ends at (static)
         self._lane_after: dict[str, str] = {}  # internal lane id -> the lane after it (static)
         self._after_internal_m: dict[str, float] = {}  # internal lane id -> its end to the next normal lane's end (static)
+        self.update = UpdateMethod(session)  # Euler or ballistic, and SUMO's approach speed under it (sumo/update_method.py)
         inputs = LoadedInputs(session)  # arrivals and parking areas of the loaded files, read in one pass when first asked
-        self.stops = StopRules(session, self._decel, self.lane_length, inputs)  # the next stop's rule (sumo/stop_rules.py)
-        self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs)  # an arrivalSpeed (sumo/arrival_rule.py)
+        self.stops = StopRules(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # its next stop's rule
+        self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # arrivalSpeed
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
         self.lane_change = LaneChangeRequests(session, self._decel, self.dawdle, self._model)  # its speed requests (sumo/lane_change.py)
         self.gate = True  # the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
-        self.update = UpdateMethod(session)  # Euler or ballistic, and SUMO's approach speed under it (sumo/update_method.py)
 
     def forget(self, vehicle_id: str) -> None:
         for kept in (self._accel_mps2, self._decel_mps2, self._follow_params, self._free_road_generic, self._stateless,

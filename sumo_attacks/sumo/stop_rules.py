@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from typing import Callable
 
+from sumo_attacks.core.approach import free_speed_mps
 from sumo_attacks.sumo.parking_lots import ParkingLots
 
 STOP_END_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS, added to a stop's end position (MSVehicle::planMoveInternal)
@@ -19,8 +20,11 @@ class StopRules:
     """The next-stop questions of one session's own model (`decel`: vehicle id -> its decel;
     `lane_length`: lane id -> its length)."""
 
-    def __init__(self, session, decel: Callable[[str], float], lane_length: Callable[[str], float], inputs=None):
+    def __init__(self, session, decel: Callable[[str], float], lane_length: Callable[[str], float], inputs=None,
+                 free_speed: Callable[..., float] | None = None):
         self._session = session
+        # (vid, v, decel, dist, target, dt) -> SUMO's approach speed (sumo/update_method.py; default: the Euler update's)
+        self._free_speed = free_speed or (lambda vid, *args: free_speed_mps(*args))
         self._decel = decel
         self._lane_length = lane_length
         self.lots = ParkingLots(session, inputs)  # where in a parking area SUMO stops a vehicle
@@ -80,7 +84,7 @@ class StopRules:
             distance_m = self._session._api.vehicle.getDrivingDistance(vehicle_id, stop_edge, stop.startPos, int(stop_index))
             if distance_m < 0:  # not on the route ahead (SUMO's invalid distance)
                 return None
-        approach = self._session.own_model.update.free_speed(vehicle_id, speed_mps, decel, distance_m, stop.speed, dt_s)
+        approach = self._free_speed(vehicle_id, speed_mps, decel, distance_m, stop.speed, dt_s)
         limit = max(approach, speed_mps - decel * dt_s, 0.0)
         range_m = stop.endPos - stop.startPos
         early = self._early_waypoint_limit(vehicle_id, speed_mps, dt_s, decel, stop,

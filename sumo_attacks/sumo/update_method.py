@@ -66,7 +66,6 @@ class UpdateMethod:
     def _switched_on(self, api) -> bool:
         if is_true(str(api.simulation.getOption("step-method.ballistic"))):
             return True
-        step_s = self._session.step_length_s
         try:
             default_action_s = float(api.simulation.getOption("default.action-step-length"))
         except (TypeError, ValueError):
@@ -74,7 +73,9 @@ class UpdateMethod:
         if default_action_s > 0.0:
             return True
         types = api.vehicletype
-        return any(abs(types.getActionStepLength(t) - step_s) > TIME_TOLERANCE_S for t in types.getIDList())
+        ids = types.getIDList()
+        step_s = self._session.step_length_s if ids else 0.0
+        return any(abs(types.getActionStepLength(t) - step_s) > TIME_TOLERANCE_S for t in ids)
 
     def free_speed(self, vehicle_id: str, speed_mps: float, decel_mps2: float, dist_m: float, target_mps: float,
                    dt_s: float) -> float:
