@@ -156,6 +156,9 @@ class AttackController:
             if self.junction_rules and session.off_road(vid):  # parked: SUMO holds it until it drives on
                 self._hand_back(vid, session)
                 continue
+            if session.on_opposite(vid):  # overtaking: TraCI's leader is not its model's (sumo/opposite_lanes.py)
+                self._hand_back(vid, session)
+                continue
             history = histories.get(vid)
             if history is None:
                 history = histories[vid] = History(attack.history_s)
@@ -241,7 +244,8 @@ class AttackController:
             # with safe speed on (a foe or a yielding link ahead) SUMO's own junction approach caps the
             # command of its own car-following model; a lower command would change how SUMO plans the
             # vehicle's approach to the link (docs/porting.md: the spider)
-            if limit is not None and limit < speed and not (foe and own):
+            # between action points (acting False) SUMO plans nothing new: its limits of the last one hold
+            if limit is not None and limit < speed and not (foe and own) and acting:
                 speed = limit
                 accel = (speed - v_now) / dt
         if safe is not None and acting:  # the own model's dawdling (Krauss sigma), which SUMO skips for a commanded vehicle
