@@ -137,3 +137,38 @@ def test_between_action_points_the_car_keeps_its_acceleration_undawdled_under_sa
     assert session.commanded == [pytest.approx(10.0 - 1.0 * DT_S)]
     assert session.planned == []  # no dawdling between action points
     assert session.modes[-1] == BASE_MODE | 1
+
+
+class _Update:
+    def __init__(self, ballistic: bool):
+        self._ballistic = ballistic
+
+    def ballistic(self) -> bool:
+        return self._ballistic
+
+
+class _CreepingSession(_OwnModelSession):
+    """The own model's follow speed a creep (1e-5 m/s: its leader stands just ahead), under SUMO's Euler
+    or ballistic update."""
+
+    def __init__(self, perception: Perception, ballistic: bool):
+        super().__init__(perception)
+        self.own_model = type("OwnModel", (), {"update": _Update(ballistic)})()
+
+    def follow_speed(self, vid, speed, gap, leader_speed, leader_id, dt):
+        self.asked.append((speed, gap, leader_speed))
+        return 1e-5
+
+
+@pytest.mark.parametrize("ballistic", [False, True])
+def test_a_creeping_command_is_a_halt_under_the_euler_update_only(ballistic):
+    """SUMO's Euler update makes a next speed below 1e-4 m/s per second of step 0 (a car behind a standing
+    leader halves its speed each step until then); its ballistic update stops a car without creeping, and
+    the command stays the own model's speed there."""
+    chain = (VehicleState("0", 2e-5, 0.5, 5.0), VehicleState("1", 0.0, 1e9, 5.0))
+    session = _CreepingSession(Perception(10.0, chain), ballistic)
+    controller = AttackController(attack=build_attack("truth", {}), targets=("0",), schedule=Schedule.single(0.0, 1e9),
+                                  idm_for=lambda vid: pytest.fail("the IDM law is not used here"), speed_mode=BASE_MODE,
+                                  follow_model="own", hand_back_truth=False, junction_rules=False)
+    controller.after_step(session)
+    assert session.commanded == [pytest.approx(1e-5) if ballistic else 0.0]

@@ -259,10 +259,13 @@ class AttackController:
                 if cap is not None and cap < speed:
                     speed = cap
                     accel = (speed - v_now) / dt
-        if safe is not None and 0.0 < speed < HALT_SPEED_PER_STEP_S * dt:
-            # the own model's stop, as SUMO ends it: a speed this small is 0 (it halves each step behind
-            # a standing leader; plain SUMO's stops where the commanded one crept on, 3e-5 m/s on a 0.5 s
-            # step, and SUMO's junction and waiting-time rules read the difference)
+        if safe is not None and 0.0 < speed < HALT_SPEED_PER_STEP_S * dt and not session.own_model.update.ballistic():
+            # the own model's stop, as SUMO's Euler update ends it: a speed this small is 0 (it halves each
+            # step behind a standing leader; plain SUMO's stops where the commanded one crept on, 3e-5 m/s on
+            # a 0.5 s step, and SUMO's junction and waiting-time rules read the difference). Under the
+            # ballistic update (also the one SUMO switches to for an action step longer than the step) a
+            # car stops without creeping, and zeroing a small command is not SUMO's: on a 3x3 two-lane light
+            # grid of Krauss cars with 1 s action steps it took the commanded truth from -0.08 % to -1.05 %
             speed = 0.0
             accel = -v_now / dt
         if self.junction_rules:
