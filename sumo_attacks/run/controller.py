@@ -259,6 +259,17 @@ class AttackController:
                 if cap is not None and cap < speed:
                     speed = cap
                     accel = (speed - v_now) / dt
+        emergency = None
+        if self.junction_rules and acting:
+            # a foe on a crossing junction lane that SUMO's safe speed stops the vehicle for harder than it
+            # can: plain SUMO brakes at the emergency deceleration, commanded with safe speed off, as
+            # safe speed on would take the harder stop (sumo/crossing_foes.py)
+            emergency = session.path_leaders.emergency_speed(vid, v_now, dt)
+            if emergency is not None and emergency < speed:
+                speed = emergency
+                accel = (speed - v_now) / dt
+            else:
+                emergency = None
         if safe is not None and 0.0 < speed < HALT_SPEED_PER_STEP_S * dt:
             # the own model's stop, as SUMO ends it: a speed this small is 0 (it halves each step behind
             # a standing leader; plain SUMO's stops where the commanded one crept on, 3e-5 m/s on a 0.5 s
@@ -272,6 +283,8 @@ class AttackController:
                 # leader: it then binds nothing, but SUMO registers a vehicle that ignores safe speed at the
                 # links ahead as one that will not slow down, and vehicles at minor links wait for it
                 mode |= 1
+            if emergency is not None:
+                mode &= ~1
             if self._mode.get(vid, self.speed_mode) != mode:
                 session.take_over(vid, mode)
                 self._mode[vid] = mode

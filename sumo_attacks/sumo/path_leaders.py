@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 
+from sumo_attacks.sumo.crossing_foes import POSITION_EPS_M, CrossingFoes
 from sumo_attacks.sumo.own_model import JUNCTION_FOE_DISTANCE_M, TLS_STOP_MARGIN_M
 
 WAY_JUNCTIONS = 3  # how many junctions ahead the way is followed
@@ -60,6 +61,7 @@ class PathLeaders:
         self._step = None  # the time of the foes below
         self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
         self._tls_lanes: frozenset | None = None  # the lanes that end at a traffic light (static)
+        self._crossing = CrossingFoes(session)
 
     @property
     def _api(self):
@@ -98,6 +100,30 @@ class PathLeaders:
             return self._unless_waiting_inside(vehicle_id, lane, found, leader_lane, way)
         self._mark_foe(vehicle_id)
         return self._nearest_on(vehicle_id, lane, way, lookahead_m)
+
+    def emergency_speed(self, vehicle_id: str, speed_mps: float, dt_s: float) -> float | None:
+        """Plain SUMO's speed in this step when a vehicle on a junction lane crossing the vehicle's way
+        into the junction at the end of its lane makes SUMO's safe speed lower than its emergency
+        deceleration reaches (sumo/crossing_foes.py: commanded with safe speed off), else None."""
+        session = self._session
+        lane, pos_m = session.lane_and_position(vehicle_id)
+        if not lane:
+            return None
+        if lane.startswith(":"):  # inside the junction: the lane's own foes, ahead of the vehicle's front
+            if session.own_model.lane_after(lane).startswith(":"):
+                return None  # an internal junction ahead (its link leaders are another rule's)
+            return self._crossing.emergency_speed(vehicle_id, -pos_m, lane, speed_mps, dt_s)
+        to_end_m = session.own_model.lane_length(lane) - pos_m
+        if to_end_m - POSITION_EPS_M > speed_mps * speed_mps / (2.0 * session.own_model._decel(vehicle_id)) + 2.0 * speed_mps * dt_s:
+            return None  # it can stop before the junction at its decel (and so at its emergency deceleration)
+        v = self._api.vehicle
+        route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
+        if not 0 <= k < len(route) - 1:
+            return None
+        link = next((x for x in self._links(lane) if x[0].rpartition("_")[0] == route[k + 1]), None)
+        if link is None or not link[4] or session.own_model.lane_after(link[4]).startswith(":"):
+            return None  # no junction lane, or one with an internal junction (its link leaders are another rule's)
+        return self._crossing.emergency_speed(vehicle_id, to_end_m, link[4], speed_mps, dt_s)
 
     def _unless_waiting_inside(self, vehicle_id: str, lane: str, found: tuple, leader_lane: str,
                                way: list[str] | None = None) -> tuple:
