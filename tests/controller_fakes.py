@@ -4,8 +4,18 @@ in the first step and never leaves (run/controller.py asks for departures and ar
 from __future__ import annotations
 
 
+class _NoCrossingFoes:
+    """sumo/path_leaders.py's question the controller asks each acting step: no crossing foe here."""
+
+    def emergency_speed(self, vid, speed_mps, dt_s):
+        return None
+
+
 class OneCarSession:
-    """departed_ids gives ("0",) once; nothing ever arrives; forgetting a vehicle changes nothing."""
+    """departed_ids gives ("0",) once; nothing ever arrives; forgetting a vehicle changes nothing;
+    no foe crosses its way."""
+
+    path_leaders = _NoCrossingFoes()
 
     def __init__(self, time_s: float, step_length_s: float):
         self.time_s, self.step_length_s = time_s, step_length_s
