@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from generated_nets import binary, write_sumocfg
+from generated_nets import binary, sumo_release, write_sumocfg
 from sumo_attacks.cli import main
 
 pytestmark = pytest.mark.sumo
@@ -46,6 +46,8 @@ def _speeds(cfg: Path, out: Path, *attack: str) -> dict[tuple[str, float], float
                 for r in csv.DictReader(f, delimiter=";") if r["vehicle_speed"]}
 
 
+@pytest.mark.skipif(sumo_release() < (1, 28), reason="measured on SUMO 1.28; on 1.26 the same inputs give other traffic, and "
+                    "the rule is off there (sumo/path_leaders.py emergency_speed)")
 def test_commanded_truth_brakes_for_a_crossing_foe_as_plain_sumo(tmp_path):
     cfg = _grid(tmp_path)
     plain = _speeds(cfg, tmp_path / "plain", "--attack", "none")

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 
 from sumo_attacks.sumo.loaded_inputs import LoadedInputs
-from sumo_attacks.sumo.versions import release_of
+from sumo_attacks.sumo.versions import running_release
 
 POSITION_EPS_M = 0.1  # [m] SUMO's POSITION_EPS
 NUMERICAL_EPS_M = 0.001  # [m] SUMO's NUMERICAL_EPS
@@ -109,8 +109,7 @@ class ParkingLots:
         plain SUMO parked its first three cars at 160, 160, 160 m on 1.28 and 120, 120, 120 m on 1.26)."""
         if self._must_advance is None:
             version = self._session.version_or_blank
-            # "SUMO 1.28.0", or a build's "SUMO v1_28_0+0123-abc"; one that cannot be read is taken for the newest
-            release = release_of(version.rpartition(" ")[2].lstrip("v").replace("_", "."))
+            release = running_release(version)  # one that cannot be read is taken for the newest
             self._must_advance = release == (0, 0, 0) or release >= (1, 28, 0)
         return self._must_advance
 

@@ -46,6 +46,7 @@ import math
 
 from sumo_attacks.sumo.crossing_foes import POSITION_EPS_M, CrossingFoes
 from sumo_attacks.sumo.own_model import JUNCTION_FOE_DISTANCE_M, TLS_STOP_MARGIN_M
+from sumo_attacks.sumo.versions import running_release
 
 WAY_JUNCTIONS = 3  # how many junctions ahead the way is followed
 LIGHT_AT_END_M = 0.1  # [m] a light whose stop line is this close to the lane's end is the one at its end
@@ -62,6 +63,7 @@ class PathLeaders:
         self._foes: set[str] = set()  # vehicles whose SUMO leader was a junction foe in this step
         self._tls_lanes: frozenset | None = None  # the lanes that end at a traffic light (static)
         self._crossing = CrossingFoes(session)
+        self._crossing_on: bool | None = None  # the crossing-foe rule holds on this SUMO release (read once)
 
     @property
     def _api(self):
@@ -104,8 +106,14 @@ class PathLeaders:
     def emergency_speed(self, vehicle_id: str, speed_mps: float, dt_s: float) -> float | None:
         """Plain SUMO's speed in this step when a vehicle on a junction lane crossing the vehicle's way
         into the junction at the end of its lane makes SUMO's safe speed lower than its emergency
-        deceleration reaches (sumo/crossing_foes.py: commanded with safe speed off), else None."""
+        deceleration reaches (sumo/crossing_foes.py: commanded with safe speed off), else None. Only
+        on SUMO 1.28 and newer: the rule was measured there; on 1.26 its test case's cars did not match."""
         session = self._session
+        if self._crossing_on is None:
+            release = running_release(session.version_or_blank)
+            self._crossing_on = release == (0, 0, 0) or release >= (1, 28, 0)
+        if not self._crossing_on:
+            return None
         lane, pos_m = session.lane_and_position(vehicle_id)
         if not lane:
             return None

@@ -43,6 +43,12 @@ def _release(version: str) -> tuple[int, ...]:
 release_of = _release  # public: a SUMO version string's release, as a tuple to compare
 
 
+def running_release(version: str) -> tuple[int, ...]:
+    """The release of a running SUMO's version string ("SUMO 1.28.0", or a build's "SUMO v1_28_0+0123-abc");
+    (0, 0, 0) when it cannot be read (callers take that for the newest)."""
+    return _release(version.rpartition(" ")[2].lstrip("v").replace("_", "."))
+
+
 def check_sumo_versions(version: Callable[[str], str] = metadata.version) -> dict[str, str | None]:
     """The versions of the four SUMO packages and pyarrow; ConfigError unless the four are one release.
 
