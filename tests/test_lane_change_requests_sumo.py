@@ -26,10 +26,11 @@ def _v_avg(out: Path) -> float:
     return float(rows[("targeted", "during")]["v_avg_mps"])
 
 
-def test_commanded_cars_let_merging_cars_in_as_plain_sumo(tmp_path):
+@pytest.mark.parametrize("vtype", ['sigma="0"', 'carFollowModel="IDM"'])
+def test_commanded_cars_let_merging_cars_in_as_plain_sumo(vtype, tmp_path):
     netconvert_net(tmp_path, "d", '<node id="A" x="0" y="0"/><node id="B" x="1000" y="0"/><node id="C" x="2000" y="0"/>',
                    '<edge id="AB" from="A" to="B" numLanes="2" speed="27.78"/><edge id="BC" from="B" to="C" numLanes="1" speed="27.78"/>')
-    (tmp_path / "d.rou.xml").write_text('<routes><vType id="DEFAULT_VEHTYPE" sigma="0" speedDev="0"/><route id="r" edges="AB BC"/>'
+    (tmp_path / "d.rou.xml").write_text(f'<routes><vType id="DEFAULT_VEHTYPE" {vtype} speedDev="0"/><route id="r" edges="AB BC"/>'
                                         '<flow id="f" route="r" begin="0" end="250" vehsPerHour="2300" departLane="random" '
                                         'departSpeed="max"/></routes>')
     cfg = write_sumocfg(tmp_path, "d.net.xml", "d.rou.xml", 300, step_length_s=1.0)
@@ -83,8 +84,16 @@ def test_no_request_within_the_dawdling_after_a_gap_or_for_another_model():
     session.time_s += 2.0
     asked = session.vehicle.asked
     assert requests.cap("c", 15.0, 16.0, 16.0, 1.0) is None and session.vehicle.asked == asked  # not the step after
-    idm = _requests(_Session(original_mps=1.0), model="IDM")
+    w99 = _requests(_Session(original_mps=1.0), model="W99")  # a model that keeps state: not read back
     for _ in range(3):
-        idm._session.time_s += 1.0
-        assert idm.cap("c", 15.0, 16.0, 16.0, 1.0) is None
-    assert idm._session.vehicle.asked == 0
+        w99._session.time_s += 1.0
+        assert w99.cap("c", 15.0, 16.0, 16.0, 1.0) is None
+    assert w99._session.vehicle.asked == 0
+
+
+def test_an_idm_vehicle_is_read_back_as_a_krauss_one():
+    session = _Session(original_mps=12.0)
+    idm = _requests(session, model="IDM")
+    assert idm.cap("c", 14.0, 15.0, 15.0, 1.0) is None
+    session.time_s += 1.0
+    assert idm.cap("c", 15.0, 16.0, 16.0, 1.0) == 12.0

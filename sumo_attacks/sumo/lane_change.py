@@ -10,20 +10,26 @@ are set by the lane changer of the step before and mostly last several steps: wh
 own model would have driven in the step just commanded was lower than both what the vehicle drove
 and the lowest speed its own model plans for its true input (its dawdling's floor), that speed caps
 the next command, braking no harder than the vehicle's decel. Only for Krauss's models (SUMO's
-default; KraussPS, KraussOrig1): SUMO plans a commanded vehicle from its command
-(`MSVehicle::planMoveInternal`), which Krauss takes as a cap on its speed, while IDM and the other
-models take it as their desired speed and would plan a lower speed under any command (measured: IDM
-cars read back so braked to 4.2 m/s below plain SUMO on a single-lane road). Only slowdowns are read back: SUMO's
-speed-ups of a blocked change only halve the dawdling, which the command cannot tell from SUMO's own
-dawdling. Measured (docs/porting.md, `truth --command-truth` against plain SUMO, three seeds): on a
+default; KraussPS, KraussOrig1) and IDM, whose speed under a command SUMO plans from the command
+(`MSVehicle::planMoveInternal`) as the command capped by its own limits: an IDM car replayed its
+plain-SUMO trajectory by setSpeed had getSpeedWithoutTraCI equal to the command in every step, and
+the read-back left IDM's single-lane runs under six attacks byte for byte as they were (an earlier
+note here said IDM took the command as its desired speed; not so measured on SUMO 1.28). Not for
+the models that keep state between steps (IDMM, ACC, CACC, W99, Wiedemann, EIDM, ...), whose own
+speed for the true input the plug-in does not know (sumo/own_model.py STATELESS_MODELS). Only
+slowdowns are read back: SUMO's speed-ups of a blocked change only halve the dawdling, which the
+command cannot tell from SUMO's own dawdling. Measured (docs/porting.md, `truth --command-truth` against plain SUMO, three seeds): on a
 sublane motorway with ramps (0.2 s steps) -7.7 % without this, -2.7 % with it; on a two-lane road that
-drops to one lane -11.6 %, now 0.0 %.
+drops to one lane -11.6 %, now 0.0 %; with IDM cars on that road -9.83, -7.04, -10.15 % (seeds 7, 1, 2),
+now +0.18, +0.23, +0.16 %.
 """
 
 from __future__ import annotations
 
 from sumo_attacks.core.dawdle import DAWDLING_MODELS
 
+#: the models whose original speed under a command is the command as SUMO capped it, with the lane changer's requests
+READ_BACK_MODELS = DAWDLING_MODELS | {"IDM"}
 SPEED_TOLERANCE_MPS = 1e-3  # [m/s] SUMO's own speed this much below the vehicle's is a lane-change request (it zeroes a creep)
 CLOCK_TOLERANCE_S = 1e-6  # [s] SUMO's clock ticks in whole milliseconds
 
@@ -36,7 +42,7 @@ class LaneChangeRequests:
         self._decel = decel  # (vehicle id) -> its vType's decel
         self._dawdle = dawdle  # OwnModel.dawdle
         self._model = model  # (vehicle id) -> its vType's carFollowModel, None when unknown
-        self._krauss: dict[str, bool] = {}  # vehicle id -> its model is one of Krauss's (read once)
+        self._krauss: dict[str, bool] = {}  # vehicle id -> its model is read back (READ_BACK_MODELS; read once)
         self._last: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (time, speed, speed planned and commanded)
 
     def forget(self, vehicle_id: str) -> None:
@@ -44,12 +50,12 @@ class LaneChangeRequests:
         self._krauss.pop(vehicle_id, None)
 
     def cap(self, vehicle_id: str, speed_mps: float, planned_mps: float, command_mps: float, dt_s: float) -> float | None:
-        """The cap on this step's command (None: no request) of a Krauss vehicle at speed_mps, about to be
+        """The cap on this step's command (None: no request) of a Krauss or IDM vehicle at speed_mps, about to be
         commanded command_mps (dawdled, as sent), whose own model plans planned_mps for its true input (not
         dawdled). Asks SUMO only when the step before was one of these too (one getSpeedWithoutTraCI)."""
         krauss = self._krauss.get(vehicle_id)
         if krauss is None:
-            krauss = self._krauss[vehicle_id] = self._model(vehicle_id) in DAWDLING_MODELS
+            krauss = self._krauss[vehicle_id] = self._model(vehicle_id) in READ_BACK_MODELS
         if not krauss:
             return None
         now_s = self._session.time_s
