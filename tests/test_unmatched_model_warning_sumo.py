@@ -1,6 +1,8 @@
-"""A run whose input files define an EIDM vType warns that its commanded steps are not SUMO's EIDM
-(getFollowSpeed does not follow EIDM's own state: on a 3x3 two-lane light grid of EIDM cars the
-commanded truth drove 1.9 % faster than plain SUMO; docs/porting.md)."""
+"""A run whose input files define a vType of a model whose commanded steps are not SUMO's warns of it,
+once per model (run/sources.py UNMATCHED_MODELS): EIDM (getFollowSpeed does not follow EIDM's own
+state: on a 3x3 two-lane light grid of EIDM cars the commanded truth drove 1.9 % faster than plain
+SUMO), W99 (the lane changer's speed requests, not read back for it: -26 % on a lane drop),
+PWagner2009 (-38 % on one lane); not Krauss, IDM or ACC, which were matched (docs/porting.md)."""
 
 from __future__ import annotations
 
@@ -14,15 +16,17 @@ pytestmark = pytest.mark.sumo
 
 @pytest.mark.parametrize("model, attack, extra, warns", [("EIDM", "ba", (), True), ("EIDM", "truth", ("--command-truth",), True),
                                                          ("EIDM", "truth", (), False), ("EIDM", "none", (), False),
-                                                         ("Krauss", "ba", (), False)])
-def test_an_eidm_vtype_warns_once(tmp_path, capsys, model, attack, extra, warns):
+                                                         ("W99", "ba", (), True), ("PWagner2009", "fa", (), True),
+                                                         ("Krauss", "ba", (), False), ("IDM", "ba", (), False),
+                                                         ("ACC", "ba", (), False)])
+def test_an_unmatched_model_warns_once(tmp_path, capsys, model, attack, extra, warns):
     write_straight_road(tmp_path, length_m=600)
     (tmp_path / "r.rou.xml").write_text(f'<routes><vType id="e" carFollowModel="{model}" sigma="0" speedDev="0"/>'
                                         '<route id="r" edges="AB"/><flow id="f" type="e" route="r" begin="0" end="10" period="2"/></routes>')
     cfg = write_sumocfg(tmp_path, "r.net.xml", "r.rou.xml", 20)
     assert main(["run", "--sumocfg", str(cfg), "--attack", attack, *extra, "--targets", "fraction:0.5", "--window", "2:18",
                  "--seed", "1", "--no-fcd", "--out", str(tmp_path / "out")]) == 0
-    warned = [line for line in capsys.readouterr().err.splitlines() if "use EIDM" in line]
+    warned = [line for line in capsys.readouterr().err.splitlines() if " use " in line]
     assert len(warned) == (1 if warns else 0), warned
     if warns:
-        assert "vType(s) e use EIDM" in warned[0]
+        assert f"vType(s) e use {model}, " in warned[0] and f"as SUMO's {model} would" in warned[0]

@@ -26,7 +26,26 @@ from sumo_attacks.sumo.network import ring_net_for
 from sumo_attacks.sumo.options import MESOSIM_PROBLEM, switched_on
 
 log = logging.getLogger(__name__)
-UNMATCHED_MODELS = frozenset({"EIDM"})  # SUMO models the command path does not reproduce (measured)
+#: SUMO car-following models whose commanded steps are not SUMO's own, and what was measured (`truth --command-truth`
+#: against plain SUMO, targeted V_avg, 30 % targeted; docs/porting.md "Trajectory match with the own model")
+UNMATCHED_MODELS = {
+    "EIDM": "whose own state (reaction time, acceleration memory) getFollowSpeed does not follow (the commanded truth: "
+            "+1.9 %% V_avg on a light grid)",
+    "PWagner2009": "which keeps state that getFollowSpeed does not follow (the commanded truth: -38 %% V_avg on a one-lane "
+                   "road)",
+    "SmartSK": "whose randomness the plug-in does not apply to a command (the commanded truth: +9 to +21 %% V_avg on a "
+               "one-lane road and a lane drop)",
+    "Daniel1": "which was matched on a one-lane road but not where lanes merge (the commanded truth: -14 to -22 %% V_avg "
+               "on a two-lane road dropping to one)",
+    "W99": "whose commanded steps lose SUMO's lane-change speed requests, which are read back for Krauss and IDM only "
+           "(the commanded truth: -26 %% V_avg on a two-lane road dropping to one)",
+    "Wiedemann": "whose commanded steps lose SUMO's lane-change speed requests, which are read back for Krauss and IDM "
+                 "only (the commanded truth: -29 to -36 %% V_avg on a two-lane road dropping to one)",
+    "CACC": "whose commanded steps lose SUMO's lane-change speed requests, which are read back for Krauss and IDM only "
+            "(the commanded truth: -11 to +7 %% V_avg on a two-lane road dropping to one)",
+    "IDMM": "whose commanded steps lose SUMO's lane-change speed requests, which are read back for Krauss and IDM only "
+            "(the commanded truth: -2.5 to -8.3 %% V_avg on a two-lane road dropping to one)",
+}
 
 def source_for(config: RunConfig, devices=None):
     if getattr(config.scenario, "follow_model", None) == "cacc":  # a [platoon] scenario (run/platoon.py)
@@ -279,13 +298,14 @@ class SumocfgSource:
                 args += ["--device.fcd.explicit", ",".join(fcd_ids or []) or "__none__"]
                 if config.fcd_radius_m > 0:
                     args += ["--device.fcd.radius", f"{config.fcd_radius_m:g}"]
-        unmatched = sorted(t for t, info in cfg.vtypes.items() if info.car_follow_model in UNMATCHED_MODELS)
         commands = config.plan.attack not in ("none", "truth") or config.plan.command_truth  # truth alone: SUMO drives
-        if unmatched and commands and config.plan.follow_model == "own":
-            log.warning("%s: vType(s) %s use EIDM, whose own state (reaction time, acceleration memory) getFollowSpeed "
-                        "does not follow: in the steps the attack commands, such a vehicle is not driven as SUMO's EIDM "
-                        "would drive it (the commanded truth: +1.9 %% V_avg on a light grid; docs/porting.md)",
-                        config.sumocfg, ", ".join(unmatched[:3]) + (" ..." if len(unmatched) > 3 else ""))
+        if commands and config.plan.follow_model == "own":
+            for model, measured in UNMATCHED_MODELS.items():
+                unmatched = sorted(t for t, info in cfg.vtypes.items() if info.car_follow_model == model)
+                if unmatched:
+                    log.warning("%s: vType(s) %s use %s, " + measured + ": in the steps the attack commands, such a "
+                                "vehicle is not driven as SUMO's %s would drive it (docs/porting.md)", config.sumocfg,
+                                ", ".join(unmatched[:3]) + (" ..." if len(unmatched) > 3 else ""), model, model)
         if config.plan.seed is not None:
             args += ["--seed", str(config.plan.seed)]
         args += extra
