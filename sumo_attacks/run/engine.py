@@ -176,9 +176,9 @@ class AttackEngine(StepListener):
         if session.sublane_resolution_m() > 0 and self.plan.attack != "none":
             log.warning("the simulation runs SUMO's sublane model (lateral-resolution %g m): in the steps the attack "
                         "commands, the speed changes SUMO's lane-change model asks for (SL2015 asks for many) are read back "
-                        "one step late, and only its slowdowns of Krauss vehicles: a truthful run commanded in every step "
-                        "drove 2.7 %% slower than plain SUMO on a motorway with ramps (7.7 %% before they were read back; "
-                        "docs/porting.md)",
+                        "one step late, and only its slowdowns of Krauss and IDM vehicles: a truthful run commanded in every "
+                        "step drove 2.7 %% slower than plain SUMO on a motorway with ramps (7.7 %% before they were read "
+                        "back), and 1.1 %% slower with IDM cars (25.9 %%; docs/porting.md)",
                         session.sublane_resolution_m())
         net_file = session.option("net-file")
         zippers = zipper_junctions(net_file) if net_file and self.plan.attack != "none" else ()
