@@ -42,9 +42,10 @@ def _script(code: str, *args: str) -> dict:
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
     proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300,
                           stdin=subprocess.DEVNULL, env=env)
-    lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
+    # SUMO's progress lines share the script's stdout and do not end in a newline: the result may follow one
+    lines = [line[line.index("RESULT ") + len("RESULT "):] for line in proc.stdout.splitlines() if "RESULT " in line]
     assert proc.returncode == 0 and lines, proc.stderr[-2000:]
-    return json.loads(lines[-1][len("RESULT "):])
+    return json.loads(lines[-1])
 
 
 @pytest.mark.parametrize("module", ["traci", "libsumo"])
@@ -107,7 +108,7 @@ OUT = textwrap.dedent(
     import sumo_attacks
     cfg, out = sys.argv[1:]
     traci.start(["sumo", "-c", cfg, "--collision.action", "warn", "--collision.mingap-factor", "0", "--seed", "7"])
-    attack = sumo_attacks.attach(traci, attack="ba", params={"hidden": 2}, targets="fraction:0.5,type:acc",
+    attack = sumo_attacks.attach(traci, attack="ba", params={"hidden": 1}, targets="fraction:0.5,type:acc",
                                  windows=[(40, 100)], seed=7, out=out)
     while traci.simulation.getMinExpectedNumber() > 0:
         traci.simulationStep()
@@ -129,9 +130,10 @@ def test_out_folder_gets_collisions_metrics_and_run_json(highway, tmp_path):
     during = dict(zip(rows[0].split(","), rows[2].split(",")))
     assert float(during["start_s"]) == 40.0 and float(during["end_s"]) == 100.0
     assert 0 < float(during["v_avg_mps"]) < 34 and int(during["vehicles"]) >= len(record["attacked"])
-    # the steps commanded and handed to SUMO, counted as run --sumocfg counts them with the same plan
+    # the steps commanded and handed to SUMO, counted as run --sumocfg counts them with the same plan (one vehicle
+    # hidden: 64 steps where the corruption leaves the model's speed as the truth's; two hidden left none)
     cli = tmp_path / "cli"
-    assert main(["run", "--sumocfg", str(highway), "--attack", "ba", "--set", "hidden=2", "--targets", "fraction:0.5,type:acc",
+    assert main(["run", "--sumocfg", str(highway), "--attack", "ba", "--set", "hidden=1", "--targets", "fraction:0.5,type:acc",
                  "--window", "40:100", "--seed", "7", "--no-fcd", "--out", str(cli)]) == 0
     counted = json.loads((cli / "run.json").read_text())
     assert record["commands"] > 0 and record["unaffected_steps"] > 0
