@@ -10,10 +10,9 @@ the cars' trajectories parted (several vehicles arrived at other times).
 
 from __future__ import annotations
 
-import csv
-
 import pytest
 
+from fcd_samples import speed_and
 from generated_nets import netconvert_net, write_sumocfg
 from sumo_attacks.run.runner import run_settings
 
@@ -37,17 +36,11 @@ def road(tmp_path_factory):
     return write_sumocfg(d, "ru.net.xml", "ru.rou.xml", 350)
 
 
-def _speeds(fcd):
-    with open(fcd, newline="") as f:
-        return {(row["vehicle_id"], row["timestep_time"]): (float(row["vehicle_speed"]), row["vehicle_lane"])
-                for row in csv.DictReader(f, delimiter=";") if row["vehicle_speed"]}
-
-
 def test_an_overtaking_target_is_driven_by_sumo(road, tmp_path):
     common = {"sumocfg": str(road), "targets": "type:car", "window": "0:345"}
     plain = run_settings({**common, "attack": "none"}, tmp_path / "plain")
     truth = run_settings({**common, "attack": "truth", "command_truth": True}, tmp_path / "truth")
-    a, b = _speeds(plain.out_dir / "fcd.csv"), _speeds(truth.out_dir / "fcd.csv")
+    a, b = speed_and(plain.out_dir / "fcd.csv", "vehicle_lane", str), speed_and(truth.out_dir / "fcd.csv", "vehicle_lane", str)
     assert len(truth.attacked) > 40
     overtaking = [k for k, (_, lane) in a.items() if k[0].startswith("ec") and lane.startswith("BA")]
     assert len(overtaking) > 100  # eastbound cars did drive on the opposite lane, overtaking

@@ -11,10 +11,9 @@ decel against plain SUMO's 12 and a targeted V_avg 4.0 % below plain SUMO's.
 
 from __future__ import annotations
 
-import csv
-
 import pytest
 
+from fcd_samples import speed_and
 from generated_nets import netconvert_net, write_sumocfg
 from sumo_attacks.run.runner import run_settings
 
@@ -32,17 +31,11 @@ def corner(tmp_path_factory):
     return write_sumocfg(d, "c.net.xml", "c.rou.xml", 100, step_length_s=0.25)
 
 
-def _speeds(fcd):
-    with open(fcd, newline="") as f:
-        return {(row["vehicle_id"], row["timestep_time"]): (float(row["vehicle_speed"]), float(row["vehicle_acceleration"]))
-                for row in csv.DictReader(f, delimiter=";") if row["vehicle_speed"]}
-
-
 def test_commanded_cars_spread_their_plans_over_the_action_step(corner, tmp_path):
     common = {"sumocfg": str(corner), "targets": "type:car", "window": "0:95"}
     plain = run_settings({**common, "attack": "none"}, tmp_path / "plain")
     truth = run_settings({**common, "attack": "truth", "command_truth": True}, tmp_path / "truth")
-    a, b = _speeds(plain.out_dir / "fcd.csv"), _speeds(truth.out_dir / "fcd.csv")
+    a, b = speed_and(plain.out_dir / "fcd.csv", "vehicle_acceleration", float), speed_and(truth.out_dir / "fcd.csv", "vehicle_acceleration", float)
     assert len(truth.attacked) == 5 and truth.summary["commands"] > 1000
     assert min(s for s, _ in a.values()) < 10.0  # the turn's speed is below the road's
     assert set(a) == set(b)

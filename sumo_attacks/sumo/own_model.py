@@ -78,6 +78,8 @@ class OwnModel:
             got = self._decel_mps2[vehicle_id] = self._session._api.vehicle.getDecel(vehicle_id)
         return got
 
+    decel = _decel  # the vehicle's vType decel (asked once, then cached), for the session's other rules
+
     def follow_speed(self, vehicle_id: str, speed_mps: float, gap_m: float, leader_speed_mps: float, leader_id: str,
                      dt_s: float) -> float:
         """The speed SUMO's own car-following model of this vehicle (its vType's: Krauss, IDM, ACC, ...)

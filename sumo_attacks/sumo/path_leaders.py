@@ -122,7 +122,7 @@ class PathLeaders:
                 return None  # an internal junction ahead (its link leaders are another rule's)
             return self._crossing.emergency_speed(vehicle_id, -pos_m, lane, speed_mps, dt_s)
         to_end_m = session.own_model.lane_length(lane) - pos_m
-        if to_end_m - POSITION_EPS_M > speed_mps * speed_mps / (2.0 * session.own_model._decel(vehicle_id)) + 2.0 * speed_mps * dt_s:
+        if to_end_m - POSITION_EPS_M > speed_mps * speed_mps / (2.0 * session.own_model.decel(vehicle_id)) + 2.0 * speed_mps * dt_s:
             return None  # it can stop before the junction at its decel (and so at its emergency deceleration)
         v = self._api.vehicle
         route, k = v.getRoute(vehicle_id), v.getRouteIndex(vehicle_id)
@@ -246,7 +246,7 @@ class PathLeaders:
                 if state in "yY":
                     speed = v.getSpeed(vehicle_id)
                     stop = v.getStopSpeed(vehicle_id, speed, dist_m - TLS_STOP_MARGIN_M)
-                    return stop >= speed - own._decel(vehicle_id) * dt_s
+                    return stop >= speed - own.decel(vehicle_id) * dt_s
             if to_end_m > JUNCTION_FOE_DISTANCE_M:
                 return False
         link = self._link_to_route(vehicle_id, lane)
