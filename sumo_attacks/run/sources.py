@@ -26,25 +26,19 @@ from sumo_attacks.sumo.network import ring_net_for
 from sumo_attacks.sumo.options import MESOSIM_PROBLEM, switched_on
 
 log = logging.getLogger(__name__)
-#: SUMO car-following models whose commanded steps are not SUMO's own, and what was measured (`truth --command-truth`
-#: against plain SUMO, targeted V_avg, 30 % targeted; docs/porting.md "Trajectory match with the own model")
+_LANE_CHANGES_LOST = "whose commanded steps lose SUMO's lane-change speed requests, read back for Krauss and IDM only"
+_LANE_DROP = "on a two-lane road dropping to one"
+#: SUMO car-following models whose commanded steps are not SUMO's own: model -> (why, what the commanded truth gave
+#: against plain SUMO: targeted V_avg, 30 % targeted; docs/porting.md "Trajectory match with the own model")
 UNMATCHED_MODELS = {
-    "EIDM": "whose own state (reaction time, acceleration memory) getFollowSpeed does not follow (the commanded truth: "
-            "+1.9 %% V_avg on a light grid)",
-    "PWagner2009": "which keeps state that getFollowSpeed does not follow (the commanded truth: -38 %% V_avg on a one-lane "
-                   "road)",
-    "SmartSK": "whose randomness the plug-in does not apply to a command (the commanded truth: +9 to +21 %% V_avg on a "
-               "one-lane road and a lane drop)",
-    "Daniel1": "which was matched on a one-lane road but not where lanes merge (the commanded truth: -14 to -22 %% V_avg "
-               "on a two-lane road dropping to one)",
-    "W99": "whose commanded steps lose SUMO's lane-change speed requests, which are read back for Krauss and IDM only "
-           "(the commanded truth: -26 %% V_avg on a two-lane road dropping to one)",
-    "Wiedemann": "whose commanded steps lose SUMO's lane-change speed requests, which are read back for Krauss and IDM "
-                 "only (the commanded truth: -29 to -36 %% V_avg on a two-lane road dropping to one)",
-    "CACC": "whose commanded steps lose SUMO's lane-change speed requests, which are read back for Krauss and IDM only "
-            "(the commanded truth: -11 to +7 %% V_avg on a two-lane road dropping to one)",
-    "IDMM": "whose commanded steps lose SUMO's lane-change speed requests, which are read back for Krauss and IDM only "
-            "(the commanded truth: -2.5 to -8.3 %% V_avg on a two-lane road dropping to one)",
+    "EIDM": ("whose own state (reaction time, acceleration memory) getFollowSpeed does not follow", "+1.9 % on a light grid"),
+    "PWagner2009": ("which keeps state that getFollowSpeed does not follow", "-38 % on a one-lane road"),
+    "SmartSK": ("whose randomness the plug-in does not apply to a command", "+9 to +21 % on a one-lane road and a lane drop"),
+    "Daniel1": ("which was matched on a one-lane road but not where lanes merge", f"-14 to -22 % {_LANE_DROP}"),
+    "W99": (_LANE_CHANGES_LOST, f"-26 % {_LANE_DROP}"),
+    "Wiedemann": (_LANE_CHANGES_LOST, f"-29 to -36 % {_LANE_DROP}"),
+    "CACC": (_LANE_CHANGES_LOST, f"-11 to +7 % {_LANE_DROP}"),
+    "IDMM": (_LANE_CHANGES_LOST, f"-2.5 to -8.3 % {_LANE_DROP}"),
 }
 
 def source_for(config: RunConfig, devices=None):
@@ -300,12 +294,13 @@ class SumocfgSource:
                     args += ["--device.fcd.radius", f"{config.fcd_radius_m:g}"]
         commands = config.plan.attack not in ("none", "truth") or config.plan.command_truth  # truth alone: SUMO drives
         if commands and config.plan.follow_model == "own":
-            for model, measured in UNMATCHED_MODELS.items():
+            for model, (why, measured) in UNMATCHED_MODELS.items():
                 unmatched = sorted(t for t, info in cfg.vtypes.items() if info.car_follow_model == model)
                 if unmatched:
-                    log.warning("%s: vType(s) %s use %s, " + measured + ": in the steps the attack commands, such a "
-                                "vehicle is not driven as SUMO's %s would drive it (docs/porting.md)", config.sumocfg,
-                                ", ".join(unmatched[:3]) + (" ..." if len(unmatched) > 3 else ""), model, model)
+                    log.warning("%s: vType(s) %s use %s, %s (the commanded truth's V_avg: %s): in the steps the attack "
+                                "commands, such a vehicle is not driven as SUMO's %s would drive it (docs/porting.md)",
+                                config.sumocfg, ", ".join(unmatched[:3]) + (" ..." if len(unmatched) > 3 else ""), model,
+                                why, measured, model)
         if config.plan.seed is not None:
             args += ["--seed", str(config.plan.seed)]
         args += extra

@@ -18,10 +18,10 @@ note here said IDM took the command as its desired speed; not so measured on SUM
 the models that keep state between steps (IDMM, ACC, CACC, W99, Wiedemann, EIDM, ...), whose own
 speed for the true input the plug-in does not know (sumo/own_model.py STATELESS_MODELS). Only
 slowdowns are read back: SUMO's speed-ups of a blocked change only halve the dawdling, which the
-command cannot tell from SUMO's own dawdling. Measured (docs/porting.md, `truth --command-truth` against plain SUMO, three seeds): on a
-sublane motorway with ramps (0.2 s steps) -7.7 % without this, -2.7 % with it; on a two-lane road that
-drops to one lane -11.6 %, now 0.0 %; with IDM cars on that road -9.83, -7.04, -10.15 % (seeds 7, 1, 2),
-now +0.18, +0.23, +0.16 %.
+command cannot tell from SUMO's own dawdling. Measured (docs/porting.md, `truth --command-truth`
+against plain SUMO, three seeds): on a sublane motorway with ramps (0.2 s steps) -7.7 % without
+this, -2.7 % with it; on a two-lane road that drops to one lane -11.6 %, now 0.0 %; with IDM cars
+on that road -9.83, -7.04, -10.15 % (seeds 7, 1, 2), now +0.18, +0.22, +0.16 %.
 """
 
 from __future__ import annotations
@@ -42,21 +42,21 @@ class LaneChangeRequests:
         self._decel = decel  # (vehicle id) -> its vType's decel
         self._dawdle = dawdle  # OwnModel.dawdle
         self._model = model  # (vehicle id) -> its vType's carFollowModel, None when unknown
-        self._krauss: dict[str, bool] = {}  # vehicle id -> its model is read back (READ_BACK_MODELS; read once)
+        self._read_back: dict[str, bool] = {}  # vehicle id -> its model is read back (READ_BACK_MODELS; read once)
         self._last: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (time, speed, speed planned and commanded)
 
     def forget(self, vehicle_id: str) -> None:
         self._last.pop(vehicle_id, None)
-        self._krauss.pop(vehicle_id, None)
+        self._read_back.pop(vehicle_id, None)
 
     def cap(self, vehicle_id: str, speed_mps: float, planned_mps: float, command_mps: float, dt_s: float) -> float | None:
         """The cap on this step's command (None: no request) of a Krauss or IDM vehicle at speed_mps, about to be
         commanded command_mps (dawdled, as sent), whose own model plans planned_mps for its true input (not
         dawdled). Asks SUMO only when the step before was one of these too (one getSpeedWithoutTraCI)."""
-        krauss = self._krauss.get(vehicle_id)
-        if krauss is None:
-            krauss = self._krauss[vehicle_id] = self._model(vehicle_id) in READ_BACK_MODELS
-        if not krauss:
+        read_back = self._read_back.get(vehicle_id)
+        if read_back is None:
+            read_back = self._read_back[vehicle_id] = self._model(vehicle_id) in READ_BACK_MODELS
+        if not read_back:
             return None
         now_s = self._session.time_s
         last = self._last.get(vehicle_id)
