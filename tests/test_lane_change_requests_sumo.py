@@ -10,11 +10,13 @@ Now 27.723 against 27.724 m/s.
 from __future__ import annotations
 
 import csv
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-from generated_nets import netconvert_net, write_sumocfg
+from generated_nets import binary, netconvert_net, sumo_release, write_sumocfg
 from sumo_attacks.run.runner import run_settings
 from sumo_attacks.sumo.lane_change import LaneChangeRequests
 
@@ -40,6 +42,50 @@ def test_commanded_cars_let_merging_cars_in_as_plain_sumo(vtype, tmp_path):
     assert len(truth.attacked) > 40
     a, b = _v_avg(plain.out_dir), _v_avg(truth.out_dir)
     assert b == pytest.approx(a, rel=0.01), (a, b)
+
+
+def test_between_action_points_the_action_points_request_is_kept(tmp_path):
+    """Cars whose actionStepLength (1 s) is longer than the step (0.25 s): SUMO keeps the acceleration of an
+    action point, its lane changer's request included, until the next one, and the original speed shows the
+    request only in the step after the action point. Read there, it sets the held acceleration. The targets'
+    V_avg against plain SUMO on this grid, seeds 7, 1, 2: -0.26, -2.34, +0.67 % before (mean |.| 1.09 %), now
+    +0.34, -0.18, +0.70 % (0.41 %); on SUMO 1.26 -1.77, -3.93, -6.13 % before (3.94 %), now -2.21, +0.77,
+    +0.88 % (1.29 %), which the test allows there."""
+    subprocess.run([binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "200", "--default.lanenumber", "2",
+                    "--tls.guess", "true", "-o", "g.net.xml"], cwd=tmp_path, check=True, capture_output=True)
+    import sumo
+
+    random_trips = Path(sumo.__file__).parent / "tools" / "randomTrips.py"
+    subprocess.run([sys.executable, str(random_trips), "-n", "g.net.xml", "-b", "0", "-e", "500", "-p", "1", "--seed", "42",
+                    "-o", "trips.xml", "--validate"], cwd=tmp_path, check=True, capture_output=True)
+    (tmp_path / "types.add.xml").write_text('<additional><vType id="DEFAULT_VEHTYPE" sigma="0" actionStepLength="1"/></additional>')
+    cfg = write_sumocfg(tmp_path, "g.net.xml", "trips.xml", 600, additional="types.add.xml", step_length_s=0.25)
+    parted = []
+    for seed in (7, 1, 2):
+        common = {"sumocfg": str(cfg), "targets": "fraction:0.3", "window": "0:600", "seed": seed}
+        plain = run_settings({**common, "attack": "none"}, tmp_path / f"plain{seed}")
+        truth = run_settings({**common, "attack": "truth", "command_truth": True}, tmp_path / f"truth{seed}")
+        assert len(truth.attacked) > 100
+        parted.append(abs(_v_avg(truth.out_dir) / _v_avg(plain.out_dir) - 1.0))
+    limit = 0.0075 if sumo_release() >= (1, 28) else 0.015
+    assert sum(parted) / len(parted) <= limit, parted
+
+
+def test_the_step_after_an_action_point_reads_its_request():
+    session = _Session(original_mps=10.0)
+    requests = _requests(session)
+    assert requests.held_cap("c", 14.0, 0.25) is None  # nothing commanded yet
+    requests.cap("c", 14.0, 15.0, 15.0, 0.25)  # the action point: from 14 m/s, commanded 15
+    session.time_s += 0.25
+    # SUMO's own speed of that step was 10: its acceleration from 14 kept from 15, no harder than decel
+    assert requests.held_cap("c", 15.0, 0.25) == pytest.approx(15.0 - 4.5 * 0.25)
+    session.vehicle.original_mps = 14.5
+    assert requests.held_cap("c", 15.0, 0.25) == pytest.approx(15.5)  # 14 -> 14.5 kept from 15
+    session.vehicle.original_mps = 15.0
+    assert requests.held_cap("c", 15.0, 0.25) is None  # no request: SUMO drove what it was told
+    session.time_s += 0.25
+    session.vehicle.original_mps = 1.0
+    assert requests.held_cap("c", 15.0, 0.25) is None  # two steps after: the held step's own speed, no plan
 
 
 class _Vehicle:

@@ -71,3 +71,20 @@ class LaneChangeRequests:
         driven = min(planned_mps, command_mps) if cap is None else min(planned_mps, command_mps, cap)
         self._last[vehicle_id] = (now_s, speed_mps, driven)
         return cap
+
+    def held_cap(self, vehicle_id: str, speed_mps: float, dt_s: float) -> float | None:
+        """Between a vehicle's action points (its vType's actionStepLength longer than the step) SUMO keeps
+        the acceleration it planned at the last one, the lane changer's request included, and plans nothing
+        new, so the original speed is the planned one only in the step after an action point. Then: the
+        speed at that point's acceleration with its request (speed_mps plus what SUMO's own speed gained
+        from where the action point started), braking no harder than decel; None without a request."""
+        if not self._read_back.get(vehicle_id):
+            return None
+        last = self._last.get(vehicle_id)
+        if last is None or abs(self._session.time_s - dt_s - last[0]) > CLOCK_TOLERANCE_S:
+            return None
+        lowest = self._dawdle(vehicle_id, last[1], min(last[2], speed_mps), dt_s, 1.0)
+        original = self._session._api.vehicle.getSpeedWithoutTraCI(vehicle_id)
+        if original >= lowest - SPEED_TOLERANCE_MPS:
+            return None
+        return max(speed_mps + original - last[1], speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
