@@ -62,11 +62,8 @@ class LaneChangeRequests:
         last = self._last.get(vehicle_id)
         cap = None
         if last is not None and abs(now_s - dt_s - last[0]) <= CLOCK_TOLERANCE_S:
-            # SUMO planned the step just driven from the command and the vehicle's own limits (the speed it drove;
-            # MSVehicle::planMoveInternal), dawdled that and then applied the lane changer's requests
-            lowest = self._dawdle(vehicle_id, last[1], min(last[2], speed_mps), dt_s, 1.0)
-            original = self._session._api.vehicle.getSpeedWithoutTraCI(vehicle_id)
-            if original < lowest - SPEED_TOLERANCE_MPS:
+            original = self._requested(vehicle_id, last, speed_mps, dt_s)
+            if original is not None:
                 cap = max(original, speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
         driven = min(planned_mps, command_mps) if cap is None else min(planned_mps, command_mps, cap)
         self._last[vehicle_id] = (now_s, speed_mps, driven)
@@ -83,8 +80,16 @@ class LaneChangeRequests:
         last = self._last.get(vehicle_id)
         if last is None or abs(self._session.time_s - dt_s - last[0]) > CLOCK_TOLERANCE_S:
             return None
-        lowest = self._dawdle(vehicle_id, last[1], min(last[2], speed_mps), dt_s, 1.0)
-        original = self._session._api.vehicle.getSpeedWithoutTraCI(vehicle_id)
-        if original >= lowest - SPEED_TOLERANCE_MPS:
+        original = self._requested(vehicle_id, last, speed_mps, dt_s)
+        if original is None:
             return None
         return max(speed_mps + original - last[1], speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
+
+    def _requested(self, vehicle_id: str, last: tuple[float, float, float], speed_mps: float, dt_s: float) -> float | None:
+        """SUMO's own speed of the step just driven (the influencer's original speed) when it is a request: below
+        the lowest speed the vehicle's own model gives for what it was commanded (its dawdling's floor), else None.
+        SUMO planned that step from the command and the vehicle's own limits (the speed it drove;
+        MSVehicle::planMoveInternal), dawdled it and then applied the lane changer's requests."""
+        lowest = self._dawdle(vehicle_id, last[1], min(last[2], speed_mps), dt_s, 1.0)
+        original = self._session._api.vehicle.getSpeedWithoutTraCI(vehicle_id)
+        return original if original < lowest - SPEED_TOLERANCE_MPS else None
