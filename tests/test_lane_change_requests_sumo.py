@@ -49,7 +49,7 @@ def test_between_action_points_the_action_points_request_is_kept(tmp_path):
     action point, its lane changer's request included, until the next one, and the original speed shows the
     request only in the step after the action point. Read there, it sets the held acceleration. The targets'
     V_avg against plain SUMO on this grid, seeds 7, 1, 2: -0.26, -2.34, +0.67 % before (mean |.| 1.09 %), now
-    +0.34, -0.18, +0.70 % (0.41 %); on SUMO 1.26 -1.77, -3.93, -6.13 % before (3.94 %), now -2.21, +0.77,
+    +0.34, -0.18, +0.70 % (0.41 %); on SUMO 1.26 -3.93, -1.77, -6.13 % before (3.94 %), now +0.77, -2.21,
     +0.88 % (1.29 %), which the test allows there."""
     subprocess.run([binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "200", "--default.lanenumber", "2",
                     "--tls.guess", "true", "-o", "g.net.xml"], cwd=tmp_path, check=True, capture_output=True)
