@@ -55,9 +55,6 @@ class _OwnModelSession(OneCarSession):
     def lane_change_cap(self, vid, speed, planned, command, dt):
         return None  # no lane changer here
 
-    def lane_change_held_cap(self, vid, speed, dt):
-        return None  # no lane changer here
-
     def take_over(self, vid, speed_mode):
         self.modes.append(speed_mode)
 

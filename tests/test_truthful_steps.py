@@ -70,9 +70,6 @@ class _Session(OneCarSession):
     def lane_change_cap(self, vid, speed, planned, command, dt):
         return None  # no lane changer here
 
-    def lane_change_held_cap(self, vid, speed, dt):
-        return None  # no lane changer here
-
     def take_over(self, vid, mode):
         self.calls.append((self.time_s, "mode", mode))
 

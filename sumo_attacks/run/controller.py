@@ -195,9 +195,6 @@ class AttackController:
             # between its action points (vType actionStepLength) SUMO's own model keeps its acceleration
             # and plans nothing new, so no dawdling; safe speed stays on (docs/porting.md)
             speed = held
-            request = session.lane_change_held_cap(vid, v_now, dt)  # the action point's lane-change request
-            if request is not None and request < speed:
-                speed = request
             accel = (speed - v_now) / dt
             safe, acting = speed, False
         elif self.follow_model == "own" and fallback is None:

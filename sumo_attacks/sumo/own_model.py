@@ -140,14 +140,17 @@ class OwnModel:
     def held_speed(self, vehicle_id: str, time_s: float, speed_mps: float, dt_s: float) -> float | None:
         """None when the step from time_s is one of the vehicle's action points (every step, unless its
         vType's actionStepLength is longer than the step); between them, the speed it drives keeping its
-        acceleration, as SUMO plans anew only every actionStepLength (from getLastActionTime, in ms)."""
+        acceleration, as SUMO plans anew only every actionStepLength (from getLastActionTime, in ms), with
+        the lane changer's request of the last action point (sumo/lane_change.py held_cap)."""
         action_s = self.update.action_step_s(vehicle_id)
         if action_s <= dt_s + 1e-9:
             return None
         v = self._session._api.vehicle
         if round((time_s - v.getLastActionTime(vehicle_id)) * 1000.0) % round(action_s * 1000.0) == 0:
             return None
-        return max(0.0, speed_mps + v.getAcceleration(vehicle_id) * dt_s)
+        held = max(0.0, speed_mps + v.getAcceleration(vehicle_id) * dt_s)
+        request = self.lane_change.held_cap(vehicle_id, speed_mps, dt_s)
+        return held if request is None else min(held, request)
 
     def speed_factor(self, vehicle_id: str) -> float:
         """The vehicle's speedFactor (drawn once, at its insertion)."""

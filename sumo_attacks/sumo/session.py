@@ -57,7 +57,6 @@ class SumoSession:
         self.junction_limit = own.junction_limit  # (vid, v, dt, commanded_mps=None) -> (limit or None, foe)
         self.track_approach = own.track_approach  # (vid): the junction state of a step SUMO drove
         self.lane_change_cap = own.lane_change.cap  # (vid, v, planned v, command, dt) -> the lane changer's cap, or None
-        self.lane_change_held_cap = own.lane_change.held_cap  # (vid, v, dt) -> the same between action points, or None
         self.on_opposite = OppositeDriving(self).on_opposite  # (vid) -> overtaking on the opposite lane (sumo/opposite_lanes.py)
         self._now_s: float | None = None
         # (vehicle id, lane, lane position, allowed speed) of the watched vehicle perceive() read last in this
