@@ -33,11 +33,11 @@ def write_sumocfg(d: Path, net: str, routes: str, end_s: float, additional: str 
 
 
 def one_lane_grid(d: Path, junction_type: str, vtype_attributes: str = 'sigma="0" speedDev="0"', *options: str,
-                  period_s: float = 1.0, trips_end_s: float = 150.0, end_s: float = 200.0) -> Path:
-    """A 3x3 one-lane grid of `junction_type` junctions with left turns (netgenerate, with these extra
-    options), randomTrips demand every period_s for trips_end_s (seed 42) and the default vType with these
-    attributes, end_s at 0.5 s steps; returns its .sumocfg."""
-    subprocess.run([binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "150", "--default.lanenumber", "1",
+                  period_s: float = 1.0, trips_end_s: float = 150.0, end_s: float = 200.0, size: int = 3) -> Path:
+    """A size x size (3x3) one-lane grid of `junction_type` junctions with left turns (netgenerate, with
+    these extra options), randomTrips demand every period_s for trips_end_s (seed 42) and the default vType
+    with these attributes, end_s at 0.5 s steps; returns its .sumocfg."""
+    subprocess.run([binary("netgenerate"), "--grid", "--grid.number", str(size), "--grid.length", "150", "--default.lanenumber", "1",
                     "--no-left-connections", "false", "--default-junction-type", junction_type, *options, "-o", "g.net.xml"],
                    cwd=d, check=True, capture_output=True)
     import sumo
