@@ -18,7 +18,7 @@ import pytest
 
 from generated_nets import binary, netconvert_net, sumo_release, write_sumocfg
 from sumo_attacks.run.runner import run_settings
-from sumo_attacks.sumo.lane_change import LaneChangeRequests
+from sumo_attacks.sumo.lane_change import REQUEST_PROBE_MPS, LaneChangeRequests
 
 pytestmark = pytest.mark.sumo
 
@@ -42,6 +42,43 @@ def test_commanded_cars_let_merging_cars_in_as_plain_sumo(vtype, tmp_path):
     assert len(truth.attacked) > 40
     a, b = _v_avg(plain.out_dir), _v_avg(truth.out_dir)
     assert b == pytest.approx(a, rel=0.01), (a, b)
+
+
+def test_commanded_idm_cars_keep_the_lane_changers_requests_on_a_motorway_with_ramps(tmp_path):
+    """A 4 km three-lane motorway with two on-ramps and an off-ramp (netconvert --ramps.guess), IDM cars and
+    trucks, 600 s: SUMO's lane changer asks the cars for speeds step after step (cooperative slowdowns for the
+    cars merging in, no overtaking on the right). Read back as the same speed and capped right at it, a
+    request that lasted went unseen every other step (SUMO plans from the command, so its own speed equals a
+    command at or below the request) and the next one came a step late from a speed it did not start from:
+    the targets' V_avg against plain SUMO, seeds 1, 2: -5.26, -5.82 % (SUMO 1.26: -3.35, -6.61 %); read as
+    between a speed and an acceleration and commanded a hair above it: +2.01, -0.73 % (+0.22, +0.86 %).
+    Seed to seed, single runs part by about 2 % on this network (tools/truth_control.py, seeds 1 to 6)."""
+    netconvert_net(tmp_path, "n",
+                   '<node id="m0" x="0" y="0"/><node id="m1" x="1000" y="0"/><node id="m2" x="2000" y="0"/>'
+                   '<node id="m3" x="3000" y="0"/><node id="m4" x="4000" y="0"/><node id="on1" x="600" y="-150"/>'
+                   '<node id="on3" x="2600" y="-150"/><node id="off2" x="2400" y="-150"/>',
+                   ''.join(f'<edge id="main{k}" from="m{k}" to="m{k + 1}" numLanes="3" speed="33.33" priority="10"/>' for k in range(4))
+                   + '<edge id="ramp_on1" from="on1" to="m1" numLanes="1" speed="22" priority="5"/>'
+                     '<edge id="ramp_on3" from="on3" to="m3" numLanes="1" speed="22" priority="5"/>'
+                     '<edge id="ramp_off2" from="m2" to="off2" numLanes="1" speed="22" priority="5"/>',
+                   "--ramps.guess")
+    flows = (("main", "main0", "main3", 3600), ("moff", "main0", "ramp_off2", 400), ("on1", "ramp_on1", "main3", 1000),
+             ("on3", "ramp_on3", "main3", 1000))
+    (tmp_path / "n.rou.xml").write_text(
+        '<routes><vTypeDistribution id="mix"><vType id="car" vClass="passenger" carFollowModel="IDM" probability="0.85"/>'
+        '<vType id="truck" vClass="truck" carFollowModel="IDM" maxSpeed="25" probability="0.15"/></vTypeDistribution>'
+        + "".join(f'<flow id="{i}" type="mix" begin="0" end="600" vehsPerHour="{n}" from="{a}" to="{b}"'
+                  f'{" departLane=" + chr(34) + "free" + chr(34) if a == "main0" else ""} departSpeed="desired"/>'
+                  for i, a, b, n in flows) + "</routes>")
+    cfg = write_sumocfg(tmp_path, "n.net.xml", "n.rou.xml", 600)
+    parted = []
+    for seed in (1, 2):
+        common = {"sumocfg": str(cfg), "targets": "fraction:0.3", "window": "0:600", "seed": seed}
+        plain = run_settings({**common, "attack": "none"}, tmp_path / f"plain{seed}")
+        truth = run_settings({**common, "attack": "truth", "command_truth": True}, tmp_path / f"truth{seed}")
+        assert len(truth.attacked) > 200 and not truth.collisions and not plain.collisions
+        parted.append(abs(_v_avg(truth.out_dir) / _v_avg(plain.out_dir) - 1.0))
+    assert sum(parted) / len(parted) <= 0.03, parted
 
 
 def test_between_action_points_the_action_points_request_is_kept(tmp_path):
@@ -137,9 +174,38 @@ def test_no_request_within_the_dawdling_after_a_gap_or_for_another_model():
     assert w99._session.vehicle.asked == 0
 
 
-def test_an_idm_vehicle_is_read_back_as_a_krauss_one():
+def test_an_idm_vehicle_reads_the_request_between_a_speed_and_an_acceleration():
+    """SUMO's request of the step from 14 m/s was 12 m/s; from 15 m/s now: halfway between 12 (the same speed)
+    and 13 (the same acceleration), a hair above it so that a request that lasts shows again."""
     session = _Session(original_mps=12.0)
     idm = _requests(session, model="IDM")
     assert idm.cap("c", 14.0, 15.0, 15.0, 1.0) is None
     session.time_s += 1.0
-    assert idm.cap("c", 15.0, 16.0, 16.0, 1.0) == 12.0
+    assert idm.cap("c", 15.0, 16.0, 16.0, 1.0) == pytest.approx(12.5 + REQUEST_PROBE_MPS)
+    session.vehicle.original_mps = 5.0
+    session.time_s += 1.0
+    assert idm.cap("c", 12.0, 16.0, 16.0, 1.0) == pytest.approx(7.5 + REQUEST_PROBE_MPS)  # braking no harder than decel
+
+
+def test_a_lasting_idm_request_stays_visible_and_a_met_one_ends():
+    """The command a hair above the request: SUMO's own speed at the request again (below the command) caps the
+    next step too; SUMO's own speed equal to the command (it drove what it was told) ends the cap. A Krauss
+    vehicle commanded its request sees no lasting one (no margin: SUMO's own speed equals the command)."""
+    session = _Session(original_mps=12.0)
+    idm = _requests(session, model="IDM")
+    idm.cap("c", 14.0, 15.0, 15.0, 1.0)
+    session.time_s += 1.0
+    first = idm.cap("c", 14.0, 15.0, 15.0, 1.0)
+    assert first == pytest.approx(12.0 + REQUEST_PROBE_MPS)
+    session.time_s += 1.0
+    assert idm.cap("c", first, 15.0, 15.0, 1.0) == pytest.approx(12.0 + 0.5 * (first - 14.0) + REQUEST_PROBE_MPS)
+    session.time_s += 1.0
+    session.vehicle.original_mps = idm._last["c"][2]  # SUMO drove the capped command: no request below it
+    assert idm.cap("c", session.vehicle.original_mps, 15.0, 15.0, 1.0) is None
+    krauss_session = _Session(original_mps=12.0)
+    krauss = _requests(krauss_session)
+    krauss.cap("c", 14.0, 15.0, 15.0, 1.0)
+    krauss_session.time_s += 1.0
+    assert krauss.cap("c", 14.0, 15.0, 15.0, 1.0) == 12.0
+    krauss_session.time_s += 1.0
+    assert krauss.cap("c", 12.0, 15.0, 15.0, 1.0) is None  # the same request of 12, met by the command: not seen

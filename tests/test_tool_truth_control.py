@@ -4,27 +4,16 @@ tools/replay_divergence.py (plain SUMO replayed by setSpeed)."""
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import pytest
 
 from generated_nets import one_lane_grid, write_straight_road, write_sumocfg
+from tool_modules import load_tool
 
-TOOLS = Path(__file__).resolve().parents[1] / "tools"
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, TOOLS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-truth_control = _load("truth_control")
-replay_divergence = _load("replay_divergence")
+truth_control = load_tool("truth_control")
+replay_divergence = load_tool("replay_divergence")
 
 
 def test_seed_lists():
@@ -62,10 +51,12 @@ def test_targeted_v_avg_reads_the_during_row(tmp_path):
 
 
 def test_a_missing_configuration_is_one_line(tmp_path, capsys):
+    """A missing --sumocfg: one line naming the option, exit 2 (so is a failed run: its last line)."""
     with pytest.raises(SystemExit) as exc:
         truth_control.get_options(["--sumocfg", str(tmp_path / "none.sumocfg")])
     assert exc.value.code == 2
-    assert "--sumocfg: no such file" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--sumocfg: no such file" in err and len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.sumo
@@ -121,3 +112,14 @@ def test_a_replay_at_priority_junctions_parts_and_says_where(tmp_path, capsys):
     line = next(line for line in out.splitlines() if line.startswith("the commanded vehicles' samples"))
     parted, total = (int(x) for x in line.split(": ")[1].split(" of "))
     assert 0 < parted < total
+
+
+@pytest.mark.sumo
+def test_a_failing_run_is_one_line_and_exit_2(tmp_path, capsys):
+    """A targets spec sumo-attacks refuses: both controls fail, one line says so (the first), exit 2."""
+    cfg = one_lane_grid(tmp_path, "priority", trips_end_s=10.0, end_s=20.0)
+    with pytest.raises(SystemExit) as exc:
+        truth_control.main(truth_control.get_options(["--sumocfg", str(cfg), "--seeds", "1", "--targets", "bogus:1"]))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("truth_control: a run failed (2): ") and "--targets" in err[0]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import io
 import subprocess
 import sys
@@ -11,17 +10,9 @@ from pathlib import Path
 
 import pytest
 
-TOOLS = Path(__file__).resolve().parents[1] / "tools"
+from tool_modules import TOOLS, load_tool
 
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, TOOLS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-fcd_metrics = _load("fcd_metrics")
+fcd_metrics = load_tool("fcd_metrics")
 
 
 @pytest.fixture
@@ -136,7 +127,7 @@ def test_csv_fcd_gives_the_same_metrics_as_xml(small_fcd, tmp_path, capsys):
 
 
 def test_run_experiments_refuses_an_unknown_id_in_one_line(capsys):
-    run_experiments = _load("run_experiments")
+    run_experiments = load_tool("run_experiments")
     assert run_experiments.main(["ba_IV_ev", "ba_V_ev"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "ba_V_ev" in err and "ba_IV_ev" not in err and "baseline" in err
@@ -148,7 +139,7 @@ def test_run_experiments_runs_the_reproductions_task(capsys, tmp_path, monkeypat
     import tempfile
 
     monkeypatch.setattr(tempfile, "tempdir", None)
-    run_experiments = _load("run_experiments")
+    run_experiments = load_tool("run_experiments")
     assert run_experiments.main(["baseline_I_ev"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("baseline_I_ev: ") and out.rstrip().endswith("s CPU, ok")

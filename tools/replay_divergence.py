@@ -27,26 +27,20 @@ import argparse
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from truth_control import parse_sumocfg_options, sumocfg_parser  # noqa: E402  (the same options)
+
 TOLERANCE = 1e-6
 
 
 def get_options(args=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--sumocfg", type=Path, required=True)
+    p = sumocfg_parser(__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=1, help="SUMO's --seed (default 1)")
-    p.add_argument("--every", type=int, default=3, help="command every N-th vehicle to depart (default 3)")
+    p.add_argument("--every", type=int, default=3, help="command one vehicle in N to depart (default 3)")
     p.add_argument("--speed-mode", type=int, default=24,
                    help="the commanded vehicles' speed mode (default 24, the plug-in's with safe speed off; SUMO's own is 31)")
     p.add_argument("--end", type=float, help="stop at this time in s (default: the configuration's end, else when all arrived)")
-    p.add_argument("sumo_options", nargs=argparse.REMAINDER, help="after --: options passed on to SUMO")
-    o = p.parse_args(args)
-    if not o.sumocfg.is_file():
-        p.error(f"--sumocfg: no such file: {o.sumocfg}")
-    if o.every < 1:
-        p.error("--every: needs at least 1")
-    if o.sumo_options and o.sumo_options[0] == "--":
-        o.sumo_options = o.sumo_options[1:]
-    return o
+    return parse_sumocfg_options(p, args, "every")
 
 
 def simulate(o: argparse.Namespace, plain: dict | None) -> tuple[dict, tuple | None, set]:

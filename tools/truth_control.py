@@ -32,6 +32,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -52,24 +53,41 @@ def seed_list(text: str) -> list[int]:
     return seeds
 
 
-def get_options(args=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message}\n")  # one line, no usage
+        raise SystemExit(2)
+
+
+def sumocfg_parser(description: str) -> argparse.ArgumentParser:
+    """A parser with --sumocfg; `parse_sumocfg_options` adds the SUMO options after -- and checks."""
+    p = _Parser(description=description)
     p.add_argument("--sumocfg", type=Path, required=True)
+    return p
+
+
+def parse_sumocfg_options(p: argparse.ArgumentParser, args, at_least_one: str) -> argparse.Namespace:
+    """p's options, the SUMO options after -- as o.sumo_options; a missing --sumocfg or an option
+    `at_least_one` below 1 is one line and exit 2."""
+    p.add_argument("sumo_options", nargs=argparse.REMAINDER, help="after --: options passed on to SUMO")
+    o = p.parse_args(args)
+    if not o.sumocfg.is_file():
+        p.error(f"--sumocfg: no such file: {o.sumocfg}")
+    if getattr(o, at_least_one.replace("-", "_")) < 1:
+        p.error(f"--{at_least_one}: needs at least 1")
+    o.sumo_options = o.sumo_options[1:] if o.sumo_options[:1] == ["--"] else o.sumo_options
+    return o
+
+
+def get_options(args=None) -> argparse.Namespace:
+    p = sumocfg_parser(__doc__.splitlines()[0])
     p.add_argument("--seeds", type=seed_list, default=seed_list("1-10"), help="seeds, e.g. 1-20 or 1,2,7 (default 1-10)")
     p.add_argument("--window", default="0:900", help="the attack window START:END in s (default 0:900)")
     p.add_argument("--targets", default="fraction:0.3", help="the targets spec (default fraction:0.3)")
     p.add_argument("--noise", action="store_true", help="also plain SUMO at another SUMO seed on the same targets")
     p.add_argument("--workers", type=int, default=2, help="runs at once (default 2)")
     p.add_argument("--folder", type=Path, help="keep the runs here (default: a temporary folder, removed)")
-    p.add_argument("sumo_options", nargs=argparse.REMAINDER, help="after --: options passed on to SUMO")
-    o = p.parse_args(args)
-    if not o.sumocfg.is_file():
-        p.error(f"--sumocfg: no such file: {o.sumocfg}")
-    if o.workers < 1:
-        p.error("--workers: needs at least 1")
-    if o.sumo_options and o.sumo_options[0] == "--":
-        o.sumo_options = o.sumo_options[1:]
-    return o
+    return parse_sumocfg_options(p, args, "workers")
 
 
 def run_command(o: argparse.Namespace, out: Path, attack: str, seed: int, targets: str, *extra: str) -> list[str]:
@@ -78,11 +96,18 @@ def run_command(o: argparse.Namespace, out: Path, attack: str, seed: int, target
     return command + (["--", *o.sumo_options] if o.sumo_options else [])
 
 
+_FAILED = threading.Lock()  # held once a run failed: the first failure is the one reported
+
+
 def run(command: list[str]) -> None:
+    if _FAILED.locked():
+        raise SystemExit(2)
     done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0:
-        last = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
-        raise SystemExit(f"truth_control: a run failed ({done.returncode}): {last}\n  {' '.join(command)}")
+        if _FAILED.acquire(blocking=False):
+            last = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
+            sys.stderr.write(f"truth_control: a run failed ({done.returncode}): {last} (command: {' '.join(command)})\n")
+        raise SystemExit(2)
 
 
 def targeted_v_avg(out: Path) -> float:

@@ -18,7 +18,12 @@ note here said IDM took the command as its desired speed; not so measured on SUM
 the models that keep state between steps (IDMM, ACC, CACC, W99, Wiedemann, EIDM, ...), whose own
 speed for the true input the plug-in does not know (sumo/own_model.py STATELESS_MODELS). Only
 slowdowns are read back: SUMO's speed-ups of a blocked change only halve the dawdling, which the
-command cannot tell from SUMO's own dawdling. Measured (docs/porting.md, `truth --command-truth`
+command cannot tell from SUMO's own dawdling. An IDM vehicle's request is read as lying half-way
+between the same speed and the same acceleration from the speed the command has just set (the lane
+changer makes it from that state), and the capped command goes a hair (REQUEST_PROBE_MPS) above it:
+SUMO plans the step from the command, so a request at or below the command would not show in its
+own speed, and one that lasts went unseen every other step (docs/porting.md, "Lane changing": a
+motorway with ramps -2.13 % before, over ten seeds). Measured (docs/porting.md, `truth --command-truth`
 against plain SUMO, three seeds): on a sublane motorway with ramps (0.2 s steps) -7.7 % without
 this, -2.7 % with it; on a two-lane road that drops to one lane -11.6 %, now 0.0 %; with IDM cars
 on that road -9.83, -7.04, -10.15 % (seeds 7, 1, 2), now +0.18, +0.22, +0.16 %.
@@ -32,6 +37,9 @@ from sumo_attacks.core.dawdle import DAWDLING_MODELS
 READ_BACK_MODELS = DAWDLING_MODELS | {"IDM"}
 SPEED_TOLERANCE_MPS = 1e-3  # [m/s] SUMO's own speed this much below the vehicle's is a lane-change request (it zeroes a creep)
 CLOCK_TOLERANCE_S = 1e-6  # [s] SUMO's clock ticks in whole milliseconds
+# [m/s] an IDM vehicle's capped command this far above the request it follows: SUMO plans the step from the command,
+# so a request at or below the command stays visible in the next step's original speed (the cap then holds on)
+REQUEST_PROBE_MPS = 2.0 * SPEED_TOLERANCE_MPS
 
 
 class LaneChangeRequests:
@@ -42,7 +50,7 @@ class LaneChangeRequests:
         self._decel = decel  # (vehicle id) -> its vType's decel
         self._dawdle = dawdle  # OwnModel.dawdle
         self._model = model  # (vehicle id) -> its vType's carFollowModel, None when unknown
-        self._read_back: dict[str, bool] = {}  # vehicle id -> its model is read back (READ_BACK_MODELS; read once)
+        self._read_back: dict[str, str] = {}  # vehicle id -> its model if it is read back (READ_BACK_MODELS), else ""; read once
         self._last: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (time, speed, speed planned and commanded)
 
     def forget(self, vehicle_id: str) -> None:
@@ -55,7 +63,8 @@ class LaneChangeRequests:
         dawdled). Asks SUMO only when the step before was one of these too (one getSpeedWithoutTraCI)."""
         read_back = self._read_back.get(vehicle_id)
         if read_back is None:
-            read_back = self._read_back[vehicle_id] = self._model(vehicle_id) in READ_BACK_MODELS
+            model = self._model(vehicle_id)
+            read_back = self._read_back[vehicle_id] = model if model in READ_BACK_MODELS else ""
         if not read_back:
             return None
         now_s = self._session.time_s
@@ -64,7 +73,14 @@ class LaneChangeRequests:
         if last is not None and abs(now_s - dt_s - last[0]) <= CLOCK_TOLERANCE_S:
             original = self._requested(vehicle_id, last, speed_mps, dt_s)
             if original is not None:
+                idm = read_back == "IDM"
+                if idm:
+                    # the request SUMO's lane changer makes from this step's state, read from the one it made from
+                    # the step before's: between the same speed and the same acceleration from the speed now
+                    original += 0.5 * (speed_mps - last[1])
                 cap = max(original, speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
+                if idm:
+                    cap += REQUEST_PROBE_MPS
         driven = min(planned_mps, command_mps) if cap is None else min(planned_mps, command_mps, cap)
         self._last[vehicle_id] = (now_s, speed_mps, driven)
         return cap
