@@ -23,7 +23,7 @@ between the same speed and the same acceleration from the speed the command has 
 changer makes it from that state), and the capped command goes a hair (REQUEST_PROBE_MPS) above it:
 SUMO plans the step from the command, so a request at or below the command would not show in its
 own speed, and one that lasts went unseen every other step (docs/porting.md, "Lane changing": a
-motorway with ramps -2.13 % before, over ten seeds). Measured (docs/porting.md, `truth --command-truth`
+motorway with ramps -2.13 % before, -0.47 % after, over ten seeds). Measured (docs/porting.md, `truth --command-truth`
 against plain SUMO, three seeds): on a sublane motorway with ramps (0.2 s steps) -7.7 % without
 this, -2.7 % with it; on a two-lane road that drops to one lane -11.6 %, now 0.0 %; with IDM cars
 on that road -9.83, -7.04, -10.15 % (seeds 7, 1, 2), now +0.18, +0.22, +0.16 %.
