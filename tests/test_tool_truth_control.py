@@ -43,11 +43,16 @@ def test_targeted_v_avg_reads_the_during_row(tmp_path):
         "targeted,pre,0,0,,,,,0,false\n"
         "targeted,during,0,10,7.250000,1,2,3,4,true\n"
         "all,during,0,10,9.0,1,2,3,4,true\n")
-    assert truth_control.targeted_v_avg(tmp_path) == 7.25
+    assert truth_control.targeted_v_avg(tmp_path) == (7.25, True)
     (tmp_path / "metrics.csv").write_text(
         "group,phase,start_s,end_s,v_avg_mps,vsd_mean_mps,ssd_mean_m,thw_mean_s,vehicles,valid\n"
         "targeted,during,0,10,7.25,1,2,3,4,false\n")
-    assert math.isnan(truth_control.targeted_v_avg(tmp_path))
+    assert truth_control.targeted_v_avg(tmp_path) == (7.25, False)  # after a collision: the run's V_avg, marked
+    (tmp_path / "metrics.csv").write_text(
+        "group,phase,start_s,end_s,v_avg_mps,vsd_mean_mps,ssd_mean_m,thw_mean_s,vehicles,valid\n"
+        "targeted,during,0,0,,,,,0,false\n")
+    v_avg, valid = truth_control.targeted_v_avg(tmp_path)
+    assert math.isnan(v_avg) and not valid
 
 
 def test_a_missing_configuration_is_one_line(tmp_path, capsys):
@@ -78,9 +83,9 @@ def test_the_controls_and_the_noise_run_are_the_runs_they_say(tmp_path, capsys):
         assert plain["commands"] == 0 and truth["commands"] > 0
         assert plain["targeted"] and noise["targeted"] == plain["targeted"] == truth["targeted"]
         assert plain["seed"] == truth["seed"] == s and noise["seed"] == s + 1000
-        v_plain = truth_control.targeted_v_avg(folder / f"plain-{s}")
-        dev = 100.0 * (truth_control.targeted_v_avg(folder / f"truth-{s}") / v_plain - 1.0)
-        noise_dev = 100.0 * (truth_control.targeted_v_avg(folder / f"noise-{s}") / v_plain - 1.0)
+        v_plain = truth_control.targeted_v_avg(folder / f"plain-{s}")[0]
+        dev = 100.0 * (truth_control.targeted_v_avg(folder / f"truth-{s}")[0] / v_plain - 1.0)
+        noise_dev = 100.0 * (truth_control.targeted_v_avg(folder / f"noise-{s}")[0] / v_plain - 1.0)
         row = next(line for line in out.splitlines() if line.startswith(f"| {s} |"))
         assert f"{dev:+.2f} %" in row and row.endswith(f"{noise_dev:+.2f} % |")
     assert "truth vs plain: mean" in out and "plain at seed + 1000 vs plain: mean" in out

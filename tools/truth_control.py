@@ -110,13 +110,14 @@ def run(command: list[str]) -> None:
         raise SystemExit(2)
 
 
-def targeted_v_avg(out: Path) -> float:
-    """metrics.csv's targeted vehicles' V_avg during the window (NaN when the row is not valid)."""
+def targeted_v_avg(out: Path) -> tuple[float, bool]:
+    """metrics.csv's targeted vehicles' V_avg during the window (NaN without a sample) and whether the row is
+    valid (false: the window goes on past the run's first collision; the V_avg is still the one of the run)."""
     with open(out / "metrics.csv", newline="") as f:
         for row in csv.DictReader(f):
             if row["group"] == "targeted" and row["phase"] == "during":
-                return float(row["v_avg_mps"]) if row["valid"] == "true" and row["v_avg_mps"] else math.nan
-    return math.nan
+                return (float(row["v_avg_mps"]) if row["v_avg_mps"] else math.nan), row["valid"] == "true"
+    return math.nan, False
 
 
 def collisions(out: Path) -> int:
@@ -162,16 +163,21 @@ def main(o: argparse.Namespace) -> int:
               + (" plain at seed + 1000 vs plain |" if o.noise else ""))
         print("| --- | --- | --- | --- | --- |" + (" --- |" if o.noise else ""))
         truth_devs, noise_devs = [], []
+        after_collision = 0
         for s in o.seeds:
-            plain, truth = targeted_v_avg(folder / f"plain-{s}"), targeted_v_avg(folder / f"truth-{s}")
+            (plain, plain_valid), (truth, truth_valid) = targeted_v_avg(folder / f"plain-{s}"), targeted_v_avg(folder / f"truth-{s}")
+            after_collision += not (plain_valid and truth_valid)
             truth_devs.append(100.0 * (truth / plain - 1.0))
-            row = (f"| {s} | {plain:.4f} | {truth:.4f} | {truth_devs[-1]:+.2f} % | "
-                   f"{collisions(folder / f'plain-{s}')}, {collisions(folder / f'truth-{s}')} |")
+            row = (f"| {s} | {plain:.4f}{'' if plain_valid else '*'} | {truth:.4f}{'' if truth_valid else '*'} | "
+                   f"{truth_devs[-1]:+.2f} % | {collisions(folder / f'plain-{s}')}, {collisions(folder / f'truth-{s}')} |")
             if o.noise:
                 noise_out = folder / f"noise-{s}"
-                noise_devs.append(100.0 * (targeted_v_avg(noise_out) / plain - 1.0) if noise_out.is_dir() else math.nan)
+                noise_devs.append(100.0 * (targeted_v_avg(noise_out)[0] / plain - 1.0) if noise_out.is_dir() else math.nan)
                 row += f" {noise_devs[-1]:+.2f} % |"
             print(row)
+        if after_collision:
+            print(f"* the window goes on past the run's first collision (metrics.csv's row not valid): {after_collision} "
+                  f"of {len(o.seeds)} seeds; their V_avg is still the run's, and counted below")
         print(summary("truth vs plain", truth_devs))
         if o.noise:
             print(summary("plain at seed + 1000 vs plain", noise_devs))
