@@ -24,8 +24,6 @@ these numbers (docs/porting.md quotes them, with the networks).
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
 import shutil
 import statistics
@@ -35,6 +33,8 @@ import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+from sumo_attacks.reports.run_folder import RunFolder, number
 
 
 def seed_list(text: str) -> list[int]:
@@ -113,15 +113,18 @@ def run(command: list[str]) -> None:
 def targeted_v_avg(out: Path) -> tuple[float, bool]:
     """metrics.csv's targeted vehicles' V_avg during the window (NaN without a sample) and whether the row is
     valid (false: the window goes on past the run's first collision; the V_avg is still the one of the run)."""
-    with open(out / "metrics.csv", newline="") as f:
-        for row in csv.DictReader(f):
-            if row["group"] == "targeted" and row["phase"] == "during":
-                return (float(row["v_avg_mps"]) if row["v_avg_mps"] else math.nan), row["valid"] == "true"
+    for row in RunFolder(out).metrics:
+        if row["group"] == "targeted" and row["phase"] == "during":
+            return number(row["v_avg_mps"]), row["valid"] == "true"
     return math.nan, False
 
 
 def collisions(out: Path) -> int:
-    return int(json.loads((out / "run.json").read_text())["collisions"])
+    return int(RunFolder(out).summary["collisions"])
+
+
+def targeted_ids(out: Path) -> list[str]:
+    return list(RunFolder(out).summary["targeted"])
 
 
 def sign_test_p(below: int, n: int) -> float:
@@ -152,7 +155,7 @@ def main(o: argparse.Namespace) -> int:
             if o.noise:
                 commands = []
                 for s in o.seeds:
-                    ids = json.loads((folder / f"plain-{s}" / "run.json").read_text())["targeted"]
+                    ids = targeted_ids(folder / f"plain-{s}")
                     if ids:
                         # with ids: the seed draws no target: it is SUMO's alone
                         commands.append(run_command(o, folder / f"noise-{s}", "none", s + 1000, "ids:" + ",".join(ids)))
