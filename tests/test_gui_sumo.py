@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -29,3 +30,19 @@ def test_gui_run_gives_the_headless_results(tmp_path):
     subprocess.run([*cmd, "--out", str(headless)], check=True, capture_output=True, timeout=120)
     assert (gui / "metrics.csv").read_bytes() == (headless / "metrics.csv").read_bytes()
     assert (gui / "run.json").is_file()
+
+
+@pytest.mark.sumo
+def test_gui_without_a_screen_is_one_line_naming_the_option(tmp_path):
+    # sumo-gui exits at once where no X display opens; before, the error blamed the configuration
+    # ("SUMO refused it: TraCI server already finished")
+    out = tmp_path / "gui"
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["DISPLAY"] = ":65001"  # no X server listens there
+    proc = subprocess.run([*_cli(), "run", "paper-I", "--attack", "ba", *SHORT, "--gui", "--out", str(out)],
+                          capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL, env=env)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sumo-attacks: error: --gui: sumo-gui could not open a display")
+    assert "unable to open display :65001" in lines[0]
+    assert not out.exists()

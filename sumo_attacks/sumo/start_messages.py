@@ -27,6 +27,8 @@ from sumo_attacks.core.errors import ConfigError, SimulationError
 #: what SUMO prints as it gives up on a bad input; a sumo process of the traci backend that refused
 #: an option prints only this (its `Error:` line is lost with the connection, measured in SUMO 1.28)
 QUIT_ON_ERROR = "Quitting (on error)."
+#: what sumo-gui (its FOX toolkit) prints as it exits where no X display can be opened (DISPLAY unset or wrong)
+NO_DISPLAY = "unable to open display"
 MAX_HELD_BYTES = 1 << 20  # [bytes] of SUMO's start messages read back (its warnings are short)
 _IN_FILE = re.compile(r"^\s*In file '(.*)'\.?\s*$")
 _AT = re.compile(r"^\s*At line/column (\d+)/(\d+)\.?\s*$")
@@ -71,6 +73,10 @@ def start_failure(message: str, said: str, sumo_args: list[str]) -> Exception:
     process that died, a port) is a SimulationError."""
     refused = refusal(said)  # `message`: the first line of the exception the start raised
     config = config_of(sumo_args)
+    no_display = next((line.strip() for line in said.splitlines() if NO_DISPLAY in line), None)
+    if refused is None and no_display is not None:  # sumo-gui without a screen: not the configuration's fault
+        return ConfigError("--gui", "", f"sumo-gui could not open a display ({no_display}): run without --gui, "
+                           "or on a virtual screen (xvfb-run -a sumo-attacks run ... --gui)")
     if refused is None and QUIT_ON_ERROR in said:  # SUMO quit on its input, but its message went elsewhere (traci)
         return ConfigError(config or "SUMO", "", f"SUMO refused it without saying why ({QUIT_ON_ERROR!r}); "
                            "--backend libsumo shows SUMO's own message")
