@@ -43,6 +43,8 @@ def test_gui_without_a_screen_is_one_line_naming_the_option(tmp_path):
                           capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL, env=env)
     assert proc.returncode == 2, proc.stderr[-2000:]
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("sumo-attacks: error: --gui: sumo-gui could not open a display")
-    assert "unable to open display :65001" in lines[0]
+    assert len(lines) == 1 and lines[0].startswith("sumo-attacks: error: --gui: sumo-gui could not "), lines
+    # where the machine has the X11 and OpenGL libraries sumo-gui links it says it found no display; where
+    # it lacks them (a bare CI machine) the loader's words are named instead
+    assert "unable to open display :65001" in lines[0] or "error while loading shared libraries" in lines[0]
     assert not out.exists()

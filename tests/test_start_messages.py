@@ -76,3 +76,8 @@ def test_a_failed_start_is_bad_input_when_sumo_says_why():
     gui = start_failure("TraCI server already finished", "FXApp::openDisplay: unable to open display :0.0\n", args)
     assert isinstance(gui, ConfigError) and gui.source == "--gui" and "unable to open display :0.0" in gui.problem
     assert "xvfb-run" in gui.problem
+    # sumo-gui on a system without the X11 or OpenGL libraries it links: --gui named too; sumo itself: SUMO failing
+    lost = "/venv/sumo/bin/sumo-gui: error while loading shared libraries: libX11.so.6: cannot open shared object file\n"
+    gui = start_failure("Connection closed by SUMO.", lost, args, gui=True)
+    assert isinstance(gui, ConfigError) and gui.source == "--gui" and "libX11.so.6" in gui.problem
+    assert isinstance(start_failure("Connection closed by SUMO.", lost.replace("sumo-gui", "sumo"), args), SimulationError)

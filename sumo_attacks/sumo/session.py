@@ -99,7 +99,7 @@ class SumoSession:
                     pass
             self._api = None
             said = held.text if held is not None else "".join(relay.text() for relay in relays)
-            raise start_failure(first_line(exc), said, sumo_args) from exc
+            raise start_failure(first_line(exc), said, sumo_args, gui=self.gui) from exc
         if held is not None:
             held.replay()  # started: SUMO's warnings, as it wrote them
         self.raw = raw_libsumo(self._api)

@@ -27,8 +27,10 @@ from sumo_attacks.core.errors import ConfigError, SimulationError
 #: what SUMO prints as it gives up on a bad input; a sumo process of the traci backend that refused
 #: an option prints only this (its `Error:` line is lost with the connection, measured in SUMO 1.28)
 QUIT_ON_ERROR = "Quitting (on error)."
-#: what sumo-gui (its FOX toolkit) prints as it exits where no X display can be opened (DISPLAY unset or wrong)
+#: what sumo-gui (its FOX toolkit) prints as it exits where no X display can be opened (DISPLAY unset or wrong),
+#: and what the loader prints where the system lacks a library it links (X11, OpenGL: not in the wheel)
 NO_DISPLAY = "unable to open display"
+NO_LIBRARY = "error while loading shared libraries"
 MAX_HELD_BYTES = 1 << 20  # [bytes] of SUMO's start messages read back (its warnings are short)
 _IN_FILE = re.compile(r"^\s*In file '(.*)'\.?\s*$")
 _AT = re.compile(r"^\s*At line/column (\d+)/(\d+)\.?\s*$")
@@ -66,7 +68,7 @@ def refusal(text: str) -> Refusal | None:
     return None
 
 
-def start_failure(message: str, said: str, sumo_args: list[str]) -> Exception:
+def start_failure(message: str, said: str, sumo_args: list[str], gui: bool = False) -> Exception:
     """The error of a failed start: SUMO refusing its input (its first `Error:`, which names the file
     and where in it, or libsumo's own message) is bad input, a ConfigError naming the file (the
     configuration when SUMO names none); a start that failed without a word from SUMO (a sumo
@@ -77,6 +79,10 @@ def start_failure(message: str, said: str, sumo_args: list[str]) -> Exception:
     if refused is None and no_display is not None:  # sumo-gui without a screen: not the configuration's fault
         return ConfigError("--gui", "", f"sumo-gui could not open a display ({no_display}): run without --gui, "
                            "or on a virtual screen (xvfb-run -a sumo-attacks run ... --gui)")
+    no_library = next((line.strip() for line in said.splitlines() if NO_LIBRARY in line), None)
+    if gui and refused is None and no_library is not None:
+        return ConfigError("--gui", "", f"sumo-gui could not start ({no_library}): it needs the system's X11 and "
+                           "OpenGL libraries (Debian: apt install xvfb libgl1); or run without --gui")
     if refused is None and QUIT_ON_ERROR in said:  # SUMO quit on its input, but its message went elsewhere (traci)
         return ConfigError(config or "SUMO", "", f"SUMO refused it without saying why ({QUIT_ON_ERROR!r}); "
                            "--backend libsumo shows SUMO's own message")
