@@ -73,7 +73,7 @@ def test_a_failed_start_is_bad_input_when_sumo_says_why():
     quit = start_failure("Connection closed by SUMO.", "Quitting (on error).\n", args)
     assert isinstance(quit, ConfigError) and quit.source == "my.sumocfg" and "--backend libsumo" in quit.problem
     # sumo-gui without a screen: the option is named, not the configuration
-    gui = start_failure("TraCI server already finished", "FXApp::openDisplay: unable to open display :0.0\n", args)
+    gui = start_failure("TraCI server already finished", "FXApp::openDisplay: unable to open display :0.0\n", args, gui=True)
     assert isinstance(gui, ConfigError) and gui.source == "--gui" and "unable to open display :0.0" in gui.problem
     assert "xvfb-run" in gui.problem
     # sumo-gui on a system without the X11 or OpenGL libraries it links: --gui named too; sumo itself: SUMO failing

@@ -72,17 +72,20 @@ def start_failure(message: str, said: str, sumo_args: list[str], gui: bool = Fal
     """The error of a failed start: SUMO refusing its input (its first `Error:`, which names the file
     and where in it, or libsumo's own message) is bad input, a ConfigError naming the file (the
     configuration when SUMO names none); a start that failed without a word from SUMO (a sumo
-    process that died, a port) is a SimulationError."""
+    process that died, a port) is a SimulationError. A sumo-gui (gui) that found no display, or not
+    the system libraries it links, is a ConfigError naming --gui."""
     refused = refusal(said)  # `message`: the first line of the exception the start raised
     config = config_of(sumo_args)
-    no_display = next((line.strip() for line in said.splitlines() if NO_DISPLAY in line), None)
-    if refused is None and no_display is not None:  # sumo-gui without a screen: not the configuration's fault
-        return ConfigError("--gui", "", f"sumo-gui could not open a display ({no_display}): run without --gui, "
-                           "or on a virtual screen (xvfb-run -a sumo-attacks run ... --gui)")
-    no_library = next((line.strip() for line in said.splitlines() if NO_LIBRARY in line), None)
-    if gui and refused is None and no_library is not None:
-        return ConfigError("--gui", "", f"sumo-gui could not start ({no_library}): it needs the system's X11 and "
-                           "OpenGL libraries (Debian: apt install xvfb libgl1); or run without --gui")
+    if gui and refused is None:  # sumo-gui without a screen or its libraries: not the configuration's fault
+        lines = [line.strip() for line in said.splitlines()]
+        no_display = next((line for line in lines if NO_DISPLAY in line), None)
+        if no_display is not None:
+            return ConfigError("--gui", "", f"sumo-gui could not open a display ({no_display}): run without --gui, "
+                               "or on a virtual screen (xvfb-run -a sumo-attacks run ... --gui)")
+        no_library = next((line for line in lines if NO_LIBRARY in line), None)
+        if no_library is not None:
+            return ConfigError("--gui", "", f"sumo-gui could not start ({no_library}): it needs the system's X11 and "
+                               "OpenGL libraries (Debian: apt install xvfb libgl1); or run without --gui")
     if refused is None and QUIT_ON_ERROR in said:  # SUMO quit on its input, but its message went elsewhere (traci)
         return ConfigError(config or "SUMO", "", f"SUMO refused it without saying why ({QUIT_ON_ERROR!r}); "
                            "--backend libsumo shows SUMO's own message")
