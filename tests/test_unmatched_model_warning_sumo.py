@@ -30,3 +30,19 @@ def test_an_unmatched_model_warns_once(tmp_path, capsys, model, attack, extra, w
     assert len(warned) == (1 if warns else 0), warned
     if warns:
         assert f"vType(s) e use {model}, " in warned[0] and f"as SUMO's {model} would" in warned[0]
+
+
+def test_an_input_sumo_refuses_is_one_line_without_the_warning(tmp_path, capsys):
+    # the warning is about a run that SUMO then refused to start (a truncated net): before, it came
+    # first and the error second; now the warnings of the inputs are logged once SUMO has started
+    write_straight_road(tmp_path, length_m=600)
+    net = (tmp_path / "r.net.xml").read_text()
+    (tmp_path / "cut.net.xml").write_text(net[: len(net) // 2])
+    (tmp_path / "r.rou.xml").write_text('<routes><vType id="e" carFollowModel="EIDM"/>'
+                                        '<route id="r" edges="AB"/><flow id="f" type="e" route="r" begin="0" end="10" period="2"/></routes>')
+    cfg = write_sumocfg(tmp_path, "cut.net.xml", "r.rou.xml", 20)
+    assert main(["run", "--sumocfg", str(cfg), "--attack", "ba", "--targets", "fraction:0.5", "--window", "2:18",
+                 "--no-fcd", "--out", str(tmp_path / "out")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sumo-attacks: error: ") and "cut.net.xml" in lines[0], lines
+    assert not (tmp_path / "out").exists()

@@ -8,6 +8,7 @@ does in a user's own TraCI script through `sumo_attacks.attach`.
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import tempfile
@@ -71,6 +72,8 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
         engine = AttackEngine(session, config.plan, observers=[*prepared.observers, *observers],
                               control_baseline=config.control_baseline, **prepared.engine_options)
         session.start(prepared.sumo_args)
+        for message in prepared.warnings:  # after the start: an input SUMO refuses gets its one line alone
+            logging.getLogger(type(source).__module__).warning("%s", message)
         try:
             sumo_version = session.version
             engine.attach()

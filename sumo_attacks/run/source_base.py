@@ -21,6 +21,7 @@ class Prepared:
     collisions_file: Path
     observers: list = field(default_factory=list)
     engine_options: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)  # about the inputs, logged once SUMO has started on them
 
 
 @dataclass

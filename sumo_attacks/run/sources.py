@@ -7,7 +7,6 @@ measured afterwards. The runner (sumo_attacks/run/runner.py) is the same for bot
 
 from __future__ import annotations
 
-import logging
 import os
 from pathlib import Path
 from typing import Sequence
@@ -25,7 +24,6 @@ from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES, FIGURE_FCD_ATTRIBUTES
 from sumo_attacks.sumo.network import ring_net_for
 from sumo_attacks.sumo.options import MESOSIM_PROBLEM, switched_on
 
-log = logging.getLogger(__name__)
 _LANE_CHANGES_LOST = "whose commanded steps lose SUMO's lane-change speed requests, read back for Krauss and IDM only"
 _LANE_DROP = "on a two-lane road dropping to one"
 #: SUMO car-following models whose commanded steps are not SUMO's own: model -> (why, what the commanded truth gave
@@ -233,6 +231,11 @@ class SumocfgSource:
     def prepare(self, work: Path) -> Prepared:
         """SUMO's options and the observers of the run (runner.run has called check() already)."""
         cfg, config = self.cfg, self.config
+        warnings: list[str] = []  # logged once SUMO has started: a start that fails says only why (one line)
+
+        def warn(message: str, *args) -> None:
+            warnings.append(message % args)
+
         extra = list(config.sumo_args)
         user_collisions = _extra_option(extra, "collision-output")
         collision_file = (Path.cwd() / user_collisions) if user_collisions else cfg.output_path("collision-output")
@@ -253,7 +256,7 @@ class SumocfgSource:
                 lambda vid, type_id: (spec.ids is None or vid in spec.ids) and spec.drawn(vid) and _may_have_type(spec, type_id, cfg)
             )
             if fcd_ids is None:
-                log.warning("--fcd-scope attacked: the vehicles of %s cannot be listed in advance; writing FCD for all", config.sumocfg)
+                warn("--fcd-scope attacked: the vehicles of %s cannot be listed in advance; writing FCD for all", config.sumocfg)
                 self.fcd_scope = "all"
 
         self.fcd_name = fcd_name(config)
@@ -270,20 +273,20 @@ class SumocfgSource:
         elif theirs is not None:
             # --fcd-scope attacked would thin the user's FCD to the attacked vehicles; SUMO 1.28's Parquet
             # FCD refuses the leader attributes: the plug-in's FCD replaces theirs
-            log.warning("%s asks SUMO for an FCD output (%s), which this run replaces by its own (%s of the run "
-                        "folder: %s); --no-fcd keeps yours (and writes no metrics)", config.sumocfg, theirs[0],
-                        self.fcd_name, "--fcd-scope attacked" if self.fcd_scope == "attacked"
-                        else "SUMO's Parquet FCD refuses the leader attributes the metrics read")
+            warn("%s asks SUMO for an FCD output (%s), which this run replaces by its own (%s of the run "
+                 "folder: %s); --no-fcd keeps yours (and writes no metrics)", config.sumocfg, theirs[0],
+                 self.fcd_name, "--fcd-scope attacked" if self.fcd_scope == "attacked"
+                 else "SUMO's Parquet FCD refuses the leader attributes the metrics read")
         if self.fcd_scope != "none":
             from sumo_attacks.sumo.sumocfg import fcd_device_params, fcd_thinning
 
             for name, value in fcd_thinning(cfg, extra, own_explicit=self.fcd_scope == "attacked"):
-                log.warning("%s: %s %s thins the FCD SUMO writes (to fewer vehicles, steps or places), and this run's "
-                            "metrics and severity are computed from that FCD", config.sumocfg, name, value)
+                warn("%s: %s %s thins the FCD SUMO writes (to fewer vehicles, steps or places), and this run's "
+                     "metrics and severity are computed from that FCD", config.sumocfg, name, value)
             for file, key, value, elements in fcd_device_params(cfg):
                 shown = ", ".join(elements[:3]) + (f" and {len(elements) - 3} more" if len(elements) > 3 else "")
-                log.warning("%s: param %s=%s on %s keeps vehicles out of the FCD SUMO writes, and this run's metrics "
-                            "and severity are computed from that FCD", file, key, value, shown)
+                warn("%s: param %s=%s on %s keeps vehicles out of the FCD SUMO writes, and this run's metrics "
+                     "and severity are computed from that FCD", file, key, value, shown)
         if self.fcd_scope != "none" and self.users_fcd is None:
             args += fcd_options(work / self.fcd_name, config.plan.lookahead_m)
             if self.fcd_scope == "attacked":
@@ -297,10 +300,10 @@ class SumocfgSource:
             for model, (why, measured) in UNMATCHED_MODELS.items():
                 unmatched = sorted(t for t, info in cfg.vtypes.items() if info.car_follow_model == model)
                 if unmatched:
-                    log.warning("%s: vType(s) %s use %s, %s (the commanded truth's V_avg: %s): in the steps the attack "
-                                "commands, such a vehicle is not driven as SUMO's %s would drive it (docs/porting.md)",
-                                config.sumocfg, ", ".join(unmatched[:3]) + (" ..." if len(unmatched) > 3 else ""), model,
-                                why, measured, model)
+                    warn("%s: vType(s) %s use %s, %s (the commanded truth's V_avg: %s): in the steps the attack "
+                         "commands, such a vehicle is not driven as SUMO's %s would drive it (docs/porting.md)",
+                         config.sumocfg, ", ".join(unmatched[:3]) + (" ..." if len(unmatched) > 3 else ""), model,
+                         why, measured, model)
         if config.plan.seed is not None:
             args += ["--seed", str(config.plan.seed)]
         args += extra
@@ -317,7 +320,7 @@ class SumocfgSource:
                                     collisions_file=collision_file)
         return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file, observers=outcome,
                         engine_options={"delta_of": cfg.delta_of,
-                                        "vtype_of": cfg.vtypes.get})
+                                        "vtype_of": cfg.vtypes.get}, warnings=warnings)
 
     def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:
         targeted_ids = engine.targeted
