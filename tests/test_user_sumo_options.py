@@ -38,11 +38,13 @@ def test_where_an_option_is_switched_on():
 
 
 def test_the_users_fcd_options_are_taken_out_once_merged():
-    from sumo_attacks.run.sources import _without_options
+    from sumo_attacks.sumo.options import without_options
 
     args = ["--end", "60", "--fcd-output", "a.xml", "--fcd-output.attributes=x,y", "--fcd-output.geo", "true", "--seed", "1"]
-    assert _without_options(args, ("fcd-output", "fcd-output.attributes")) == ["--end", "60", "--fcd-output.geo", "true",
-                                                                               "--seed", "1"]
+    assert without_options(args, ("fcd-output", "fcd-output.attributes")) == ["--end", "60", "--fcd-output.geo", "true",
+                                                                              "--seed", "1"]
+    # a one-letter synonym also in its one-dash form (SUMO's `-l FILE` for --log)
+    assert without_options(["-l", "x.log", "--end", "9", "--log-file=y"], ("log", "log-file", "l")) == ["--end", "9"]
 
 
 def test_the_options_that_thin_the_fcd():

@@ -177,7 +177,8 @@ def execute_run(task: RunTask) -> dict:
     try:
         resolved = resolve_settings(task.settings, task.source)
         # SUMO writes the FCD as [output] fcd says (.gz itself): no second compression pass here
-        run_settings({"fcd": task.fcd, **resolved}, tmp, task.source)
+        # every run its own copies of the configuration's outputs, and SUMO's messages in its sumo.log
+        run_settings({"fcd": task.fcd, **resolved}, tmp, task.source, sumo_outputs="run")
         summary = read_run_json(tmp)
         if summary is None:
             raise RuntimeError("the run wrote no run.json")

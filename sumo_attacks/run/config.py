@@ -33,6 +33,9 @@ FCD_SCOPES = ("all", "attacked", "none")
 #: how SUMO writes the run's FCD (fcd.csv is read vectorised, fcd.xml streamed) and what the run folder keeps of it
 FCD_FORMATS = ("csv", "xml")
 FCD_MODES = ("keep", "gzip", "drop")
+#: where a --sumocfg run's own SUMO outputs (tripinfo, detectors' options, logs, ...) go: where the
+#: configuration says ("config"), or into the run's folder, sumo-outputs/ ("run": each run of a sweep)
+SUMO_OUTPUTS = ("config", "run")
 #: which attributes a ring run's FCD file carries: "all" (FCD_ATTRIBUTES, with the devices' energy) or
 #: "figures" (what the 2x2 figures and the space-time diagrams read: sumo_attacks/sumo/fcd.py,
 #: FIGURE_FCD_ATTRIBUTES); the run's own metrics never come from the file (the live FCD)
@@ -114,6 +117,7 @@ class RunConfig:
     fcd_format: str = "csv"
     fcd: str = "keep"  # keep | gzip (SUMO writes fcd.csv.gz / fcd.xml.gz) | drop (measured, then deleted)
     fcd_attributes: str = "all"  # FCD_ATTRIBUTE_SETS (ring runs)
+    sumo_outputs: str = "config"  # SUMO_OUTPUTS (--sumocfg runs)
     devices: bool = False
     detection: bool = False
     mitigation: bool = False
@@ -150,6 +154,8 @@ class RunConfig:
             out["messages"], out["message_rate_hz"] = self.messages, self.message_rate_hz
         if self.fcd_attributes != "all":  # recorded only when set: older run.json files stay as they were
             out["fcd_attributes"] = self.fcd_attributes
+        if self.sumo_outputs != "config":
+            out["sumo_outputs"] = self.sumo_outputs
         return out
 
     @classmethod
@@ -159,7 +165,7 @@ class RunConfig:
         p = record["plan"]
         flags = {}
         for key, kind in (("backend", str), ("gui", bool), ("fcd_scope", str), ("fcd_radius_m", (int, float)),
-                          ("fcd_format", str), ("fcd", str), ("fcd_attributes", str),
+                          ("fcd_format", str), ("fcd", str), ("fcd_attributes", str), ("sumo_outputs", str),
                           ("devices", bool), ("detection", bool), ("mitigation", bool), ("lean_mitigation", bool),
                           ("control_baseline", bool), ("messages", str), ("message_rate_hz", (int, float))):
             if key in record:
@@ -220,6 +226,8 @@ class RunConfig:
             raise ConfigError("--fcd-format", self.fcd_format, f"expected one of {', '.join(FCD_FORMATS)}")
         if self.fcd not in FCD_MODES:
             raise ConfigError("--fcd", self.fcd, f"expected one of {', '.join(FCD_MODES)}")
+        if self.sumo_outputs not in SUMO_OUTPUTS:
+            raise ConfigError("sumo_outputs", self.sumo_outputs, f"expected one of {', '.join(SUMO_OUTPUTS)}")
         if self.fcd_attributes not in FCD_ATTRIBUTE_SETS:
             raise ConfigError("fcd_attributes", self.fcd_attributes, f"expected one of {', '.join(FCD_ATTRIBUTE_SETS)}")
         if self.fcd_attributes != "all" and (not self.is_ring or getattr(self.scenario, "follow_model", None) == "cacc"):

@@ -39,7 +39,8 @@ SUMOCFG_METRICS_COLUMNS = ("group", "phase", "start_s", "end_s", "v_avg_mps", "v
 #: mitigation.py); anything else in a run folder is the user's and survives a new run
 RUN_OUTPUTS = frozenset({"run.json", "fcd.xml", "fcd.xml.gz", "collisions.csv", "metrics.csv", "sumo.log", "energy.csv",
                          "ssm.xml", "emissions.xml", "detection.csv", "detection_summary.csv", "mitigation.csv",
-                         "severity.csv", "platoon.csv", "fallback.csv", "messages", "fcd.csv", "fcd.csv.gz"})
+                         "severity.csv", "platoon.csv", "fallback.csv", "messages", "fcd.csv", "fcd.csv.gz",
+                         "sumo-outputs"})
 
 _AT_FDCWD = -100
 _RENAME_EXCHANGE = 2
@@ -95,6 +96,8 @@ def publish_run(out_dir: Path, work: Path, summary: dict, collisions, measured, 
         move_atomic(work / measured.fcd_file, stage / measured.fcd_file)
     if (work / "sumo.log").is_file():
         move_atomic(work / "sumo.log", stage / "sumo.log")
+    if (work / "sumo-outputs").is_dir():  # a sweep run's copies of its configuration's outputs (run/sumo_outputs.py)
+        os.replace(work / "sumo-outputs", stage / "sumo-outputs")
     write_text_atomic(stage / "collisions.csv", collisions_csv(collisions))
     if measured.metrics_rows is not None:
         write_text_atomic(stage / "metrics.csv", csv_text(SUMOCFG_METRICS_COLUMNS, measured.metrics_rows))

@@ -84,6 +84,7 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
         finally:
             engine.remove()
             session.close()
+        prepared.after_close()  # SUMO's files under their names (a user's --output-prefix), in the run's folder
         check_written(work, out_dir)  # SUMO says nothing when a full disk or `ulimit -f` cut its outputs short
         collisions_file = prepared.collisions_file
         collisions = read_collisions(collisions_file) if collisions_file.is_file() else []
@@ -106,6 +107,8 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
         }
         publish_run(out_dir, work, summary, collisions, measured, [*prepared.observers, *observers], first)
     except BaseException as exc:
+        if config.sumo_outputs == "run" and (work / "sumo.log").is_file():  # a sweep's run: its folder keeps why
+            os.replace(work / "sumo.log", out_dir / "sumo.log")
         shutil.rmtree(work, ignore_errors=True)
         if made and not any(out_dir.iterdir()):  # a failed run leaves no empty folder it made behind
             out_dir.rmdir()
@@ -123,13 +126,18 @@ def _params(attack) -> dict:
     return dataclasses.asdict(attack)
 
 
-def run_settings(settings: Mapping[str, Any], out_dir: Path, source: str = "settings", field_of=None) -> RunResult:
+def run_settings(settings: Mapping[str, Any], out_dir: Path, source: str = "settings", field_of=None,
+                 sumo_outputs: str = "config") -> RunResult:
     """One run from flat settings (`sumo_attacks.run.config.RUN_KEYS` and the rest) into out_dir.
 
     The api, sweeps, reproduce and beyond come here; the CLI's `run` and `api.run(isolated=True)`
     build the same RunConfig with from_settings (`rerun` reads it from run.json) and call `run` in
-    a child process (run/isolation.py)."""
-    return run(from_settings(settings, source, field_of), Path(out_dir))
+    a child process (run/isolation.py). `sumo_outputs="run"` (a sweep's runs) writes the outputs a
+    --sumocfg run's configuration asks for into out_dir/sumo-outputs/, SUMO's messages into its sumo.log."""
+    config = from_settings(settings, source, field_of)
+    if not config.is_ring:
+        config = config.replace(sumo_outputs=sumo_outputs)
+    return run(config, Path(out_dir))
 
 
 def run_scenario(scenario, out_dir: Path, *, backend: str = "libsumo", gui: bool = False, control_baseline: bool = False,

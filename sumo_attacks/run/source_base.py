@@ -22,6 +22,7 @@ class Prepared:
     observers: list = field(default_factory=list)
     engine_options: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)  # about the inputs, logged once SUMO has started on them
+    after_close: Callable[[], None] = lambda: None  # puts SUMO's files in place (run/sumo_outputs.py)
 
 
 @dataclass

@@ -17,12 +17,13 @@ from sumo_attacks.run.config import RunConfig
 from sumo_attacks.run.fcd_metrics import FIGURE_FCD_FILE, fcd_file_name, metrics_groups
 from sumo_attacks.run.instruments import outcome_observers
 from sumo_attacks.run.metrics import PhaseMetrics
+from sumo_attacks.run.sumo_outputs import RunOutputs
 from sumo_attacks.run.source_base import COLLISION_OPTIONS, Measured, Prepared, fcd_options  # noqa: F401  (the sources' parts)
 from sumo_attacks.run.phases import phases_for
 from sumo_attacks.sumo.demand import fleet_types, write_ring_routes
 from sumo_attacks.sumo.fcd import FCD_ATTRIBUTES, FIGURE_FCD_ATTRIBUTES
 from sumo_attacks.sumo.network import ring_net_for
-from sumo_attacks.sumo.options import MESOSIM_PROBLEM, switched_on
+from sumo_attacks.sumo.options import MESOSIM_PROBLEM, switched_on, without_options
 
 _LANE_CHANGES_LOST = "whose commanded steps lose SUMO's lane-change speed requests, read back for Krauss and IDM only"
 _LANE_DROP = "on a two-lane road dropping to one"
@@ -236,13 +237,18 @@ class SumocfgSource:
         def warn(message: str, *args) -> None:
             warnings.append(message % args)
 
-        extra = list(config.sumo_args)
+        # a sweep's runs each write the configuration's outputs into their folders (run/sumo_outputs.py)
+        self.outputs = outputs = RunOutputs(cfg, list(config.sumo_args), work, into_run=config.sumo_outputs == "run")
+        extra = outputs.extra
         user_collisions = _extra_option(extra, "collision-output")
         collision_file = (Path.cwd() / user_collisions) if user_collisions else cfg.output_path("collision-output")
-        args = ["-c", str(cfg.path)]
+        args = ["-c", str(cfg.path), *outputs.args]
+        outputs.own(work / "sumo.log")
         if collision_file is None:
-            collision_file = work / "collisions.xml"
+            collision_file = outputs.own(work / "collisions.xml")
             args += ["--collision-output", str(collision_file)]
+        else:
+            collision_file = outputs.theirs(collision_file)
         if "no-step-log" not in cfg.options:
             args += ["--no-step-log", "true"]
         # collisions at physical contact, and the colliding vehicles stay (the user's choice wins)
@@ -268,8 +274,8 @@ class SumocfgSource:
             path, attributes = theirs
             wanted = attributes + tuple(a for a in FCD_ATTRIBUTES if a not in attributes)
             args += fcd_options(path, config.plan.lookahead_m, attributes=wanted)
-            extra = _without_options(extra, ("fcd-output", "fcd-output.attributes"))  # given once, above
-            self.fcd_path = self.users_fcd = path
+            extra = without_options(extra, ("fcd-output", "fcd-output.attributes"))  # given once, above
+            self.fcd_path = self.users_fcd = outputs.theirs(path)
         elif theirs is not None:
             # --fcd-scope attacked would thin the user's FCD to the attacked vehicles; SUMO 1.28's Parquet
             # FCD refuses the leader attributes: the plug-in's FCD replaces theirs
@@ -288,7 +294,7 @@ class SumocfgSource:
                 warn("%s: param %s=%s on %s keeps vehicles out of the FCD SUMO writes, and this run's metrics "
                      "and severity are computed from that FCD", file, key, value, shown)
         if self.fcd_scope != "none" and self.users_fcd is None:
-            args += fcd_options(work / self.fcd_name, config.plan.lookahead_m)
+            args += fcd_options(outputs.own(work / self.fcd_name), config.plan.lookahead_m)
             if self.fcd_scope == "attacked":
                 # SUMO-native filtering: only the named vehicles carry the fcd device (each row also
                 # carries its leader's id, gap and speed); a radius adds every vehicle around them
@@ -320,7 +326,8 @@ class SumocfgSource:
                                     collisions_file=collision_file)
         return Prepared(sumo_args=args, finished=finished, collisions_file=collision_file, observers=outcome,
                         engine_options={"delta_of": cfg.delta_of,
-                                        "vtype_of": cfg.vtypes.get}, warnings=warnings)
+                                        "vtype_of": cfg.vtypes.get}, warnings=warnings,
+                        after_close=outputs.after_close)
 
     def measure(self, work: Path, engine, step_length_s: float, last_time_s: float, first: float | None) -> Measured:
         targeted_ids = engine.targeted
@@ -360,6 +367,7 @@ class SumocfgSource:
             "users_fcd": str(self.users_fcd) if self.users_fcd is not None else None,
             "fcd_radius_m": config.fcd_radius_m if self.fcd_scope == "attacked" else None,
             "lookahead_m": config.plan.lookahead_m,
+            **self.outputs.record(),  # the configuration's outputs in the run's folder (a sweep's runs)
         }
 
 
@@ -378,19 +386,6 @@ def _users_fcd(cfg, extra: Sequence[str]) -> tuple[Path, tuple[str, ...]] | None
     text = _extra_option(extra, "fcd-output.attributes") or cfg.options.get("fcd-output.attributes") or ""
     named = tuple(a for a in text.replace(" ", ",").split(",") if a)
     return Path(path), named or SUMO_DEFAULT_FCD_ATTRIBUTES
-
-
-def _without_options(args: Sequence[str], names: Sequence[str]) -> list[str]:
-    """args without `--NAME VALUE` and `--NAME=VALUE` of these names."""
-    out, skip = [], False
-    for a in args:
-        if skip:
-            skip = False
-        elif a in {f"--{n}" for n in names}:
-            skip = True
-        elif not any(a.startswith(f"--{n}=") for n in names):
-            out.append(a)
-    return out
 
 
 def _extra_option(args: Sequence[str], name: str) -> str | None:

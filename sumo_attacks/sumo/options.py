@@ -21,6 +21,20 @@ def options_from_args(args: list[str]) -> dict[str, str]:
     return out
 
 
+def without_options(args, names) -> list[str]:
+    """args without `--NAME VALUE` and `--NAME=VALUE` of these names (`-N VALUE` of a one-letter name)."""
+    flags = {f"--{n}" for n in names} | {f"-{n}" for n in names if len(n) == 1}
+    out, skip = [], False
+    for a in args:
+        if skip:
+            skip = False
+        elif a in flags:
+            skip = True
+        elif not any(a.startswith(f"--{n}=") for n in names):
+            out.append(a)
+    return out
+
+
 def is_number(text: str) -> bool:
     try:
         float(text)
