@@ -127,3 +127,22 @@ def test_a_sweep_run_that_fails_after_sumo_started_keeps_sumos_log(network, tmp_
     for folder in (tmp_path / "sw" / "runs").iterdir():
         assert "matched no vehicle" in (folder / "error.txt").read_text()
         assert "Loading net-file from" in (folder / "sumo.log").read_text()
+
+
+def test_environment_variables_in_the_configuration_and_a_detectors_file(network, tmp_path, monkeypatch):
+    # SUMO replaces ${NAME} in its option values and in an additional file's output path (there after
+    # joining it to the file's folder: a path that starts with ${NAME} works only for a file named from
+    # the working folder, in plain SUMO too)
+    monkeypatch.setenv("SA_NET_DIR", str(network))
+    monkeypatch.setenv("SA_NAME", "env-loops")
+    (network / "env.sumocfg").write_text((network / "own.sumocfg").read_text().replace(
+        'value="grid.net.xml"', 'value="${SA_NET_DIR}/grid.net.xml"'), encoding="utf-8")
+    (network / "det.add.xml").write_text((network / "det.add.xml").read_text().replace(
+        'file="out/loops.xml"', 'file="out/${SA_NAME}.xml"'), encoding="utf-8")
+    (tmp_path / "s.toml").write_text('[base]\nsumocfg = "net/env.sumocfg"\ntargets = "fraction:0.5"\nwindow = "20:50"\n'
+                                     'sumo_args = ["--end", "60"]\n[grid]\nattack = ["pa", "truth"]\n', encoding="utf-8")
+    outcome = run_sweep(load_sweep(tmp_path / "s.toml"), tmp_path / "sw", workers=1, progress=False)
+    assert (outcome.ok, outcome.failed) == (2, 0)
+    for folder in (tmp_path / "sw" / "runs").iterdir():
+        assert (folder / "sumo-outputs" / "env-loops.xml").read_text().count("<interval ") == 2 * 2
+    assert not (network / "out" / "env-loops.xml").exists() and not list(network.glob("out/*env-loops.xml"))

@@ -119,3 +119,21 @@ def test_a_flow_too_large_to_list_is_not_listed(tmp_path):
     huge = ROUTES.replace('number="5"', 'number="100000000000000"')
     cfg = read_sumocfg(_write(tmp_path, CFG, routes=huge))
     assert cfg.candidate_ids(lambda vid, t: True) is None
+
+
+def test_environment_variables_in_the_files_are_read_as_sumo_reads_them(tmp_path, monkeypatch):
+    from sumo_attacks.sumo.input_files import check_sumo_inputs
+
+    cfg_path = _write(tmp_path, CFG.replace('value="net.net.xml"', 'value="${NET_DIR}/net.net.xml"')
+                      .replace('value="demand.rou.xml"', 'value="${NONE_SUCH_X}demand.rou.xml"'))
+    monkeypatch.setenv("NET_DIR", str(tmp_path / "inputs"))
+    monkeypatch.delenv("NONE_SUCH_X", raising=False)
+    check_sumo_inputs(cfg_path)
+    cfg = read_sumocfg(cfg_path)
+    assert cfg.net_file == tmp_path / "inputs" / "net.net.xml"  # ${NET_DIR} replaced
+    assert cfg.route_files == (tmp_path / "inputs" / "demand.rou.xml",)  # an unset variable: empty, as in SUMO
+    assert "idm" in cfg.vtypes
+    monkeypatch.delenv("NET_DIR")
+    with pytest.raises(ConfigError) as err:
+        check_sumo_inputs(cfg_path)
+    assert err.value.source == "/net.net.xml" and "NET_DIR not set in the environment" in err.value.problem

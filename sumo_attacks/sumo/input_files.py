@@ -31,7 +31,7 @@ from typing import Iterator, Sequence
 from lxml import etree
 
 from sumo_attacks.core.errors import ConfigError
-from sumo_attacks.sumo.options import options_from_args
+from sumo_attacks.sumo.options import environment_note, options_from_args, substitute_environment
 from sumo_attacks.sumo.loaded_inputs import mentions
 from sumo_attacks.sumo.xmlsafe import included_path, iter_elements, parse
 
@@ -85,8 +85,8 @@ def _check(path: Path, named_by: str, seen: set[Path], overridden: dict) -> None
     for name, value in _config_options(path):
         if name in overridden:
             continue  # replaced by the option after `--`: SUMO never reads this one
-        for f in _split_files(value, path.parent):
-            _check(f, f"{name} of {path}", seen, overridden)
+        for f in _split_files(substitute_environment(value), path.parent):  # `${HOME}/net.xml`, as SUMO reads it
+            _check(f, f"{name} of {path}{environment_note(value)}", seen, overridden)
 
 
 def _check_includes(path: Path, named_by: str, chain: tuple[Path, ...]) -> None:

@@ -2,6 +2,23 @@
 
 from __future__ import annotations
 
+import os
+import re
+
+_ENVIRONMENT = re.compile(r"\$\{(.+?)\}")
+
+
+def substitute_environment(text: str) -> str:
+    """`${NAME}` replaced by the environment variable NAME, as SUMO reads its option values and
+    an additional file's output paths (an unset variable: empty, as in SUMO; measured, 1.28)."""
+    return _ENVIRONMENT.sub(lambda m: os.environ.get(m.group(1), ""), text) if "${" in text else text
+
+
+def environment_note(text: str) -> str:
+    """What an error about a value with `${NAME}` in it should add: the variables that are not set."""
+    unset = [m.group(1) for m in _ENVIRONMENT.finditer(text) if m.group(1) not in os.environ]
+    return f"; {text!r} with {', '.join(unset)} not set in the environment" if unset else ""
+
 
 def options_from_args(args: list[str]) -> dict[str, str]:
     """`--end 600`, `-e 600` and `--end=600` from the options after `--`."""
@@ -13,9 +30,9 @@ def options_from_args(args: list[str]) -> dict[str, str]:
             name = a.lstrip("-")
             if "=" in name:
                 key, _, value = name.partition("=")
-                out[key] = value
+                out[key] = substitute_environment(value)
             elif i + 1 < len(args) and not (args[i + 1].startswith("-") and len(args[i + 1]) > 1 and not is_number(args[i + 1])):
-                out[name] = args[i + 1]
+                out[name] = substitute_environment(args[i + 1])
                 i += 1
         i += 1
     return out

@@ -130,12 +130,13 @@ def additional_outputs(files: Sequence[Path]) -> list[tuple[Path, str, str, Path
     """(file, element, id, path) of every output the additional files (and the files they include)
     declare themselves, a detector's `file`, a calibrator's `output`, ...: the path relative to the
     file that names it, as SUMO reads it."""
+    from sumo_attacks.sumo.options import substitute_environment
     from sumo_attacks.sumo.xmlsafe import iter_elements
 
     out = []
     for path in files:
         for element in iter_elements(Path(path), tuple(ADDITIONAL_OUTPUTS), includes=True):
-            value = (element.get(ADDITIONAL_OUTPUTS[element.tag]) or "").strip()
+            value = substitute_environment((element.get(ADDITIONAL_OUTPUTS[element.tag]) or "").strip())
             if value and not _NOT_A_FILE.match(value):
                 named_in = Path(element.base) if element.base else Path(path)
                 out.append((named_in, element.tag, element.get("id", ""), (named_in.parent / value).resolve()))

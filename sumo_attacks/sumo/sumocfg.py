@@ -24,7 +24,7 @@ from pathlib import Path
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.targets import KnownIds
 from sumo_attacks.sumo.input_files import check_sumo_inputs
-from sumo_attacks.sumo.options import is_true, options_from_args as _options_from_args
+from sumo_attacks.sumo.options import is_true, options_from_args as _options_from_args, substitute_environment
 from sumo_attacks.sumo.xmlsafe import iter_elements, parse
 
 #: SUMO's default for IDM's acceleration exponent (MSCFModel_IDM)
@@ -230,7 +230,7 @@ def read_sumocfg(path: Path, extra_args: list[str] | tuple[str, ...] = ()) -> Su
             continue
         value = element.get("value")
         if value is not None:
-            options[element.tag] = value
+            options[element.tag] = substitute_environment(value)  # `${HOME}/net.xml`, as SUMO reads it
     if not options:
         raise ConfigError(str(path), root.tag, "no SUMO options in this file (expected e.g. <net-file value=\"...\"/>)")
     base = path.parent
