@@ -138,6 +138,10 @@ def write_failed_run(task: RunTask, error: str, details: str = "", resolved: Map
     return _finish_failed(task, tmp, error, details, resolved)
 
 
+#: a fresh run's row carries its input warnings under this key to the sweep, which logs each text once
+WARNINGS_KEY = "_warnings"
+
+
 def failed_row(task: RunTask, error: str) -> dict:
     """The results row of a run its worker could not report on (the process died or timed out):
     the failed run is recorded in its folder first (the executors' `fail_fn` of a sweep). The
@@ -187,13 +191,18 @@ def execute_run(task: RunTask) -> dict:
         (tmp / "run.json").write_text(json_text(summary), encoding="utf-8")
         final = run_dir(Path(task.out_dir), task.run_id)
         publish(tmp, final)
+        warnings = summary.get("warnings") or []
     except Exception as exc:  # noqa: BLE001 - isolation: one run's failure must not stop the sweep
         error = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"[:ERROR_CHARS]
         final = _finish_failed(task, tmp, error, traceback.format_exc(), resolved)
+        warnings = []
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
-    return row_from_run_dir(final)
+    row = row_from_run_dir(final)
+    if warnings:
+        row[WARNINGS_KEY] = warnings  # the sweep logs each once (campaigns/sweep.py), not into the table
+    return row
 
 
 # --------------------------------------------------------------------------- rows and the table

@@ -103,6 +103,7 @@ def run_sweep(
         meta = {"sweep": sweep.name, "source": sweep.source, "swept": list(sweep.swept), "runs": len(runs)}
         rows = {rid: results.row_from_run_dir(results.run_dir(out_dir, rid)) for rid in finished}
         counts = {"ok": 0, "failed": 0}
+        warned: set[str] = set()
         bar = _progress(len(runs), len(finished), progress)
         last_write = time.monotonic()
         with sigterm_as_interrupt():  # `kill PID` stops a sweep as Ctrl-C does
@@ -110,6 +111,10 @@ def run_sweep(
                 if tasks:
                     with engine:
                         for row in engine.map_unordered(tasks):
+                            for message in row.pop(results.WARNINGS_KEY, ()):
+                                if message not in warned:  # once per sweep, not once per run
+                                    warned.add(message)
+                                    bar.write(f"WARNING: {message}", file=sys.stderr)
                             rows[row["run_id"]] = row
                             counts["ok" if row["status"] == results.STATUS_OK else "failed"] += 1
                             bar.set_postfix(ok=counts["ok"], failed=counts["failed"], skipped=len(finished), refresh=False)

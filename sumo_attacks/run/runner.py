@@ -72,8 +72,9 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
         engine = AttackEngine(session, config.plan, observers=[*prepared.observers, *observers],
                               control_baseline=config.control_baseline, **prepared.engine_options)
         session.start(prepared.sumo_args)
-        for message in prepared.warnings:  # after the start: an input SUMO refuses gets its one line alone
-            logging.getLogger(type(source).__module__).warning("%s", message)
+        if config.sumo_outputs != "run":  # a sweep's run: in run.json, and the sweep says each once
+            for message in prepared.warnings:  # after the start: an input SUMO refuses gets its one line alone
+                logging.getLogger(type(source).__module__).warning("%s", message)
         try:
             sumo_version = session.version
             engine.attach()
@@ -104,6 +105,7 @@ def run(config: RunConfig, out_dir: Path, *, observers: Sequence = (), devices=N
             **engine.step_counts(),  # commands; steps SUMO drove itself (follow model "own")
             "wall_time_s": round(wall, 3),
             "run_config": config.to_record(),
+            **({"warnings": prepared.warnings} if prepared.warnings else {}),
         }
         publish_run(out_dir, work, summary, collisions, measured, [*prepared.observers, *observers], first)
     except BaseException as exc:

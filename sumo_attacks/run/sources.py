@@ -215,6 +215,9 @@ class SumocfgSource:
                 where = (f"-- --{name}", given) if given is not None else (source, name)
                 raise ConfigError(*where, "SUMO would wait for a TraCI client of yours; sumo-attacks runs SUMO itself "
                                   "(to drive SUMO from your own TraCI script, use sumo_attacks.attach there)")
+        if self.config.plan.seed is not None and switched_on(cfg.options, self.config.sumo_args, "random") == "args":
+            raise ConfigError("-- --random", "", f"seeds SUMO from the clock, in place of --seed {self.config.plan.seed}: "
+                              "give one of them")
         meso = switched_on(cfg.options, self.config.sumo_args, "mesosim")
         if meso is not None:
             raise ConfigError(*((source, "mesosim") if meso == "file" else ("-- --mesosim", "")), MESOSIM_PROBLEM)
@@ -312,6 +315,13 @@ class SumocfgSource:
                          why, measured, model)
         if config.plan.seed is not None:
             args += ["--seed", str(config.plan.seed)]
+            if switched_on(cfg.options, config.sumo_args, "random") == "file":  # SUMO's clock seed would replace it
+                args += ["--random", "false"]
+                warn("%s: random true seeds SUMO from the clock, which would replace the run's --seed: switched off "
+                     "for the run", config.sumocfg)
+        elif switched_on(cfg.options, config.sumo_args, "random"):
+            warn("%s: SUMO's random seeds it from the clock: this run cannot be rerun identically (give --seed N)",
+                 config.sumocfg if switched_on(cfg.options, config.sumo_args, "random") == "file" else "-- --random")
         args += extra
         self.sumo_args = args
         end, begin = cfg.end_s, cfg.begin_s
