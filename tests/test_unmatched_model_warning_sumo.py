@@ -46,3 +46,24 @@ def test_an_input_sumo_refuses_is_one_line_without_the_warning(tmp_path, capsys)
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("sumo-attacks: error: ") and "cut.net.xml" in lines[0], lines
     assert not (tmp_path / "out").exists()
+
+
+def test_an_input_sumo_refuses_stays_bad_input_where_exceptions_pickle_their_chain(tmp_path):
+    # Dask distributed installs tblib's pickling, which pickles an exception with its cause; libsumo's
+    # cause does not pickle, and the refusal came back from the run's process as a crash (exit 1)
+    import subprocess
+    import sys
+
+    write_straight_road(tmp_path, length_m=600)
+    net = (tmp_path / "r.net.xml").read_text()
+    (tmp_path / "cut.net.xml").write_text(net[: len(net) // 2])
+    (tmp_path / "r.rou.xml").write_text('<routes><route id="r" edges="AB"/><flow id="f" route="r" begin="0" end="10" period="2"/></routes>')
+    cfg = write_sumocfg(tmp_path, "cut.net.xml", "r.rou.xml", 20)
+    script = ("import sys, libsumo, tblib.pickling_support\ntblib.pickling_support.install()\n"
+              "from sumo_attacks.cli import main\nif __name__ == '__main__':\n    sys.exit(main(sys.argv[1:]))\n")
+    (tmp_path / "script.py").write_text(script)
+    done = subprocess.run([sys.executable, str(tmp_path / "script.py"), "run", "--sumocfg", str(cfg), "--attack", "ba",
+                           "--targets", "fraction:0.5", "--window", "2:18", "--no-fcd", "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert "cut.net.xml" in done.stderr.strip().splitlines()[-1]

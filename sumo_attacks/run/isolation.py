@@ -161,7 +161,10 @@ def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int
     except KeyboardInterrupt:
         os._exit(130)
     except (SumoAttacksError, OSError) as exc:  # bad input, SUMO failing; a full disk, a read-only folder
-        reply = ("error", exc)
+        # without what caused it: where tblib's pickling is installed (Dask distributed installs it), a
+        # pickled exception carries its chain and traceback, and libsumo's cause does not pickle
+        exc.__cause__ = exc.__context__ = None
+        reply = ("error", exc.with_traceback(None))
     except Exception:  # noqa: BLE001 - a bug, not a bad input: its traceback goes to the parent
         reply = ("bug", traceback.format_exc())
     with lock:
