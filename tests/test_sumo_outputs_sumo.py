@@ -133,6 +133,11 @@ def test_environment_variables_in_the_configuration_and_a_detectors_file(network
     # SUMO replaces ${NAME} in its option values and in an additional file's output path (there after
     # joining it to the file's folder: a path that starts with ${NAME} works only for a file named from
     # the working folder, in plain SUMO too)
+    from sumo_attacks.campaigns.executors import mp_context
+
+    server = mp_context().Process(target=print)  # a forkserver started before the variables are set
+    server.start()
+    server.join()
     monkeypatch.setenv("SA_NET_DIR", str(network))
     monkeypatch.setenv("SA_NAME", "env-loops")
     (network / "env.sumocfg").write_text((network / "own.sumocfg").read_text().replace(
@@ -146,3 +151,13 @@ def test_environment_variables_in_the_configuration_and_a_detectors_file(network
     for folder in (tmp_path / "sw" / "runs").iterdir():
         assert (folder / "sumo-outputs" / "env-loops.xml").read_text().count("<interval ") == 2 * 2
     assert not (network / "out" / "env-loops.xml").exists() and not list(network.glob("out/*env-loops.xml"))
+    # a run in a process of its own (the CLI's `run`) sees them too; with libsumo loaded here it is
+    # started by the forkserver (sumo_attacks/run/isolation.py)
+    import libsumo  # noqa: F401
+
+    from sumo_attacks.run.config import from_settings
+    from sumo_attacks.run.isolation import run_isolated
+
+    config = from_settings({"sumocfg": str(network / "env.sumocfg"), **SETTINGS, "window": "20:50", "sumo_args": ["--end", "60"]})
+    assert run_isolated(config, tmp_path / "alone").summary["sumocfg"] == str(network / "env.sumocfg")
+    assert (network / "out" / "env-loops.xml").read_text().count("<interval ") == 2 * 2

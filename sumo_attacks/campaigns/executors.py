@@ -89,9 +89,12 @@ def _exit_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
 
 
-def _worker_main(conn, run_fn: RunFn, parent_pid: int, levels: dict) -> None:
+def _worker_main(conn, run_fn: RunFn, parent_pid: int, levels: dict, environ: dict | None = None) -> None:
     """A worker process: receive a task, run it, send ("ok", result) or ("error", text), after the
     ("log", record) messages of the run; None stops."""
+    if environ is not None:  # the parent's, now: a forkserver child has the forkserver's, from its start
+        os.environ.clear()
+        os.environ.update(environ)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the terminal's Ctrl-C reaches the whole group: the parent's to handle
     _exit_with_parent(parent_pid)
     lock = threading.Lock()  # one message at a time on the pipe, from any thread
@@ -120,7 +123,7 @@ class _Worker:
 
     def __init__(self, ctx, run_fn: RunFn):
         self.conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=_worker_main, args=(child, run_fn, os.getpid(), logging_levels()),
+        self.process = ctx.Process(target=_worker_main, args=(child, run_fn, os.getpid(), logging_levels(), dict(os.environ)),
                                    name="sumo-attacks-worker")
         self.process.start()
         child.close()

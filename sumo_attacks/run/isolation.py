@@ -75,7 +75,7 @@ def run_isolated(config, out_dir: Path, *, observers: Sequence = (), devices=Non
     ctx = _context()
     receive, send = ctx.Pipe(duplex=False)
     child = ctx.Process(target=_child_main, args=(send, config, out_dir, tuple(observers), devices, os.getpid(),
-                                                  logging_levels(), workdir), name="sumo-attacks-run")
+                                                  logging_levels(), workdir, dict(os.environ)), name="sumo-attacks-run")
     for stream in (sys.stdout, sys.stderr):  # a forked child would write what is still buffered again
         stream.flush()
     try:
@@ -145,7 +145,11 @@ def _context():
     return ctx
 
 
-def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int, levels: dict, workdir=None) -> None:
+def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int, levels: dict, workdir=None,
+                environ: dict | None = None) -> None:
+    if environ is not None:  # the parent's, now: a forkserver child has the forkserver's, from its start
+        os.environ.clear()
+        os.environ.update(environ)
     interrupt_once()  # Ctrl-C from the terminal and the one the parent forwards: one interrupt, one cleanup
     unblock_stop_signals()  # blocked by the parent while it started this process (fork keeps the mask)
     _die_with_parent(parent_pid)
