@@ -28,6 +28,7 @@ from multiprocessing.connection import wait
 from typing import Any, Callable, Iterable, Iterator
 
 from sumo_attacks.core.errors import ConfigError
+from sumo_attacks.core.child_process import adopt_environment, exit_with_parent
 from sumo_attacks.core.process_logs import log_here, log_to_parent, logging_levels
 
 log = logging.getLogger(__name__)
@@ -35,8 +36,6 @@ log = logging.getLogger(__name__)
 EXECUTORS = ("local", "dask")
 #: [s] default per-run timeout: a paper run takes seconds, a large sumocfg run minutes
 DEFAULT_RUN_TIMEOUT_S = 600.0
-#: [s] how often a worker checks that the process that started it is still alive
-PARENT_POLL_S = 1.0
 #: [s] how long a worker may take to stop after it was told to
 STOP_GRACE_S = 5.0
 #: modules every worker needs, imported once in the forkserver (an ImportError there is ignored)
@@ -75,28 +74,12 @@ def error_text(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-def _exit_with_parent(parent_pid: int) -> None:
-    """End this worker when the process that started it is gone (killed with SIGKILL)."""
-
-    def watch() -> None:
-        while True:
-            time.sleep(PARENT_POLL_S)
-            try:
-                os.kill(parent_pid, 0)
-            except (ProcessLookupError, PermissionError):  # gone (or the pid now belongs to another user)
-                os._exit(3)
-
-    threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
-
-
 def _worker_main(conn, run_fn: RunFn, parent_pid: int, levels: dict, environ: dict | None = None) -> None:
     """A worker process: receive a task, run it, send ("ok", result) or ("error", text), after the
     ("log", record) messages of the run; None stops."""
-    if environ is not None:  # the parent's, now: a forkserver child has the forkserver's, from its start
-        os.environ.clear()
-        os.environ.update(environ)
+    adopt_environment(environ)  # the parent's now, not the forkserver's from its start
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the terminal's Ctrl-C reaches the whole group: the parent's to handle
-    _exit_with_parent(parent_pid)
+    exit_with_parent(parent_pid, 3)  # killed with SIGKILL: no worker outlives it
     lock = threading.Lock()  # one message at a time on the pipe, from any thread
     log_to_parent(conn, lock, levels)
     gc.freeze()  # the modules preloaded in the forkserver stay: no collection in this worker walks them again

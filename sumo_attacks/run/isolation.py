@@ -42,12 +42,11 @@ from typing import Any, Sequence
 
 from sumo_attacks.core.errors import SimulationError, SumoAttacksError
 from sumo_attacks.core.interrupts import blocked_stop_signals, interrupt_once, unblock_stop_signals
+from sumo_attacks.core.child_process import adopt_environment, exit_with_parent
 from sumo_attacks.core.process_logs import log_here, log_to_parent, logging_levels
 
 #: [s] how long an interrupted child may take to clean up before it is killed
 STOP_GRACE_S = 5.0
-#: [s] how often a forkserver child checks that the process that started its run is alive
-PARENT_POLL_S = 1.0
 _PR_SET_PDEATHSIG = 1
 
 
@@ -147,9 +146,7 @@ def _context():
 
 def _child_main(send, config, out_dir: Path, observers, devices, parent_pid: int, levels: dict, workdir=None,
                 environ: dict | None = None) -> None:
-    if environ is not None:  # the parent's, now: a forkserver child has the forkserver's, from its start
-        os.environ.clear()
-        os.environ.update(environ)
+    adopt_environment(environ)  # the parent's now, not the forkserver's from its start
     interrupt_once()  # Ctrl-C from the terminal and the one the parent forwards: one interrupt, one cleanup
     unblock_stop_signals()  # blocked by the parent while it started this process (fork keeps the mask)
     _die_with_parent(parent_pid)
@@ -192,16 +189,7 @@ def _die_with_parent(parent_pid: int) -> None:
             if os.getppid() != parent_pid:  # the parent died before the request took effect
                 os._exit(1)
             return
-
-    def watch() -> None:
-        while True:
-            time.sleep(PARENT_POLL_S)
-            try:
-                os.kill(parent_pid, 0)
-            except (ProcessLookupError, PermissionError):
-                os._exit(1)
-
-    threading.Thread(target=watch, name="sumo-attacks-parent-watch", daemon=True).start()
+    exit_with_parent(parent_pid, 1)
 
 
 def _death(exitcode: int | None, pid: int | None, out_dir: Path, start_method: str = "fork") -> SimulationError:
