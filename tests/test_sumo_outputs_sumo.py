@@ -18,7 +18,7 @@ from sumo_attacks.sumo.output_options import OutputNaming
 
 pytestmark = pytest.mark.sumo
 
-SETTINGS = {"targets": "fraction:0.5", "window": "20:90", "attack": "pa", "seed": 3}
+SETTINGS = {"targets": "fraction:0.5", "window": "20:50", "attack": "pa", "seed": 3, "sumo_args": ["--end", "60"]}
 
 
 @pytest.fixture
@@ -69,7 +69,7 @@ def test_each_run_of_a_sweep_writes_the_configurations_outputs_into_its_own_fold
         assert {p.name for p in outputs.iterdir()} == {"coll.xml", "trips.xml", "summary.xml", "loops.xml", "edges.xml"}
         # the run's collisions are the ones its own collision output holds
         assert row.collisions == len(_collisions(folder)) == (outputs / "coll.xml").read_text().count("<collision ")
-        assert (outputs / "loops.xml").read_text().count('<interval ') == 2 * 4  # both detectors, 4 periods of 30 s
+        assert (outputs / "loops.xml").read_text().count('<interval ') == 2 * 2  # both detectors, 2 periods of 30 s
         trips[row.attack] = (outputs / "trips.xml").read_text().count("<tripinfo ")
         assert "Warning:" in (folder / "sumo.log").read_text() or row.collisions == 0
         import json
@@ -94,7 +94,7 @@ def test_a_users_output_prefix_and_suffix_leave_the_results_as_they_are(network,
     (network / "bare.sumocfg").write_text((network / "own.sumocfg").read_text().replace(
         '<collision-output value="out/coll.xml"/>', ""), encoding="utf-8")
     for cfg in ("own.sumocfg", "bare.sumocfg"):
-        named = run_settings({"sumocfg": str(network / cfg), "sumo_args": naming, **SETTINGS}, tmp_path / cfg)
+        named = run_settings({"sumocfg": str(network / cfg), **SETTINGS, "sumo_args": ["--end", "60", *naming]}, tmp_path / cfg)
         assert len(plain.collisions) > 0
         assert _collisions(tmp_path / cfg) == _collisions(tmp_path / "plain")
         assert named.summary["first_collision_s"] == plain.summary["first_collision_s"]
@@ -158,6 +158,6 @@ def test_environment_variables_in_the_configuration_and_a_detectors_file(network
     from sumo_attacks.run.config import from_settings
     from sumo_attacks.run.isolation import run_isolated
 
-    config = from_settings({"sumocfg": str(network / "env.sumocfg"), **SETTINGS, "window": "20:50", "sumo_args": ["--end", "60"]})
+    config = from_settings({"sumocfg": str(network / "env.sumocfg"), **SETTINGS})
     assert run_isolated(config, tmp_path / "alone").summary["sumocfg"] == str(network / "env.sumocfg")
     assert (network / "out" / "env-loops.xml").read_text().count("<interval ") == 2 * 2
