@@ -57,3 +57,4 @@ def test_a_sweep_says_a_runs_warning_once_and_each_run_json_keeps_it(random_cfg,
     assert capfd.readouterr().err.count("random true seeds SUMO from the clock") == 1
     for folder in (tmp_path / "sw" / "runs").iterdir():
         assert "random true seeds SUMO" in json.loads((folder / "run.json").read_text())["warnings"][0]
+        assert (folder / "sumo.log").is_file() and not (folder / "sumo-outputs").exists()  # the config names no output

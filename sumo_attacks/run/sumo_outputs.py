@@ -34,13 +34,14 @@ class RunOutputs:
         args: list[str] = []
         extra = list(extra)
         if into_run:
-            self.folder.mkdir()
             self.moved = into_folder(cfg.options, cli, self.folder)
             extra = without_options(extra, [n for o in self.moved for n in (o, *OUTPUT_OPTIONS[o])])
             extra = [*(a for option, value in self.moved.items() for a in (f"--{option}", value)), *extra]
             if not any(o in self.moved for o in LOG_OPTIONS):
                 args += ["--log", str(work / "sumo.log"), "--error-log", str(work / "sumo.log"), "--no-warnings", "true"]
             self.declared = additional_outputs(cfg.additional_files)
+            if self.moved or self.declared:  # a run whose configuration names no output has no such folder
+                self.folder.mkdir()
         # a prefix no other run has, for the outputs the additional files name (they stay where those say)
         self._token = f"{work.name.lstrip('.')}-" if self.declared else ""  # no dot: the suffix goes where it would
         self.sumo_naming = OutputNaming(self.naming.prefix + self._token, self.naming.suffix)
@@ -84,7 +85,7 @@ class RunOutputs:
 
     def record(self) -> dict:
         """run.json's account of the configuration's outputs this run moved into its folder."""
-        if self.folder is None:
+        if self.folder is None or not self.folder.is_dir():
             return {}
         inside = str(self.folder) + os.sep
         out = {"sumo_outputs": {o: v.replace(inside, f"{SUMO_OUTPUTS_FOLDER}/") for o, v in self.moved.items()}}
