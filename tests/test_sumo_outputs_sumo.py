@@ -161,3 +161,17 @@ def test_environment_variables_in_the_configuration_and_a_detectors_file(network
     config = from_settings({"sumocfg": str(network / "env.sumocfg"), **SETTINGS})
     assert run_isolated(config, tmp_path / "alone").summary["sumocfg"] == str(network / "env.sumocfg")
     assert (network / "out" / "env-loops.xml").read_text().count("<interval ") == 2 * 2
+
+
+def test_run_sends_them_into_its_folder_when_asked(network, tmp_path, capsys):
+    from sumo_attacks.cli import main
+
+    before = _files(network)
+    assert main(["run", "--sumocfg", str(network / "own.sumocfg"), "--attack", "pa", "--targets", "fraction:0.5",
+                 "--window", "20:50", "--seed", "3", "--sumo-outputs", "run", "--out", str(tmp_path / "o"),
+                 "--", "--end", "60"]) == 0
+    assert _files(network) == before and "Warning:" not in capsys.readouterr().err
+    assert {p.name for p in (tmp_path / "o" / "sumo-outputs").iterdir()} == {"coll.xml", "trips.xml", "summary.xml",
+                                                                               "loops.xml", "edges.xml"}
+    assert main(["run", "paper-IV", "--sumo-outputs", "run", "--out", str(tmp_path / "ring")]) == 2
+    assert "only with a sumocfg" in capsys.readouterr().err

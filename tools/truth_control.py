@@ -92,7 +92,8 @@ def get_options(args=None) -> argparse.Namespace:
 
 def run_command(o: argparse.Namespace, out: Path, attack: str, seed: int, targets: str, *extra: str) -> list[str]:
     command = [sys.executable, "-m", "sumo_attacks", "run", "--sumocfg", str(o.sumocfg), "--attack", attack,
-               "--targets", targets, "--seed", str(seed), "--window", o.window, "--out", str(out), *extra]
+               "--targets", targets, "--seed", str(seed), "--window", o.window, "--out", str(out),
+               "--sumo-outputs", "run", *extra]  # runs at once: each its own copies of the configuration's outputs
     return command + (["--", *o.sumo_options] if o.sumo_options else [])
 
 

@@ -23,6 +23,7 @@ from typing import Any, Iterable, Mapping, Sequence
 from sumo_attacks.campaigns.penetration import resolve_settings
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.reports.run_folder import RunFolder, number
+from sumo_attacks.run.config import SUMOCFG_KEY
 from sumo_attacks.run.outputs import json_text
 from sumo_attacks.run.runner import run_settings
 
@@ -181,8 +182,9 @@ def execute_run(task: RunTask) -> dict:
     try:
         resolved = resolve_settings(task.settings, task.source)
         # SUMO writes the FCD as [output] fcd says (.gz itself): no second compression pass here
-        # every run its own copies of the configuration's outputs, and SUMO's messages in its sumo.log
-        run_settings({"fcd": task.fcd, **resolved}, tmp, task.source, sumo_outputs="run")
+        # a sumocfg run: its own copies of the configuration's outputs, SUMO's messages in its sumo.log
+        own = {"sumo_outputs": "run"} if SUMOCFG_KEY in resolved else {}
+        run_settings({"fcd": task.fcd, **own, **resolved}, tmp, task.source)
         summary = read_run_json(tmp)
         if summary is None:
             raise RuntimeError("the run wrote no run.json")

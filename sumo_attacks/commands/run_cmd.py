@@ -18,7 +18,7 @@ OPTION_OF = {
     "command_truth": "--command-truth",
     "devices": "--devices", "detection": "--detect", "mitigation": "--mitigate", "gui": "--gui", "seed": "--seed",
     "backend": "--backend", "sumo_args": "--", "messages": "--messages", "message_rate_hz": "--message-rate",
-    "fcd": "--fcd", "fcd_format": "--fcd-format",
+    "fcd": "--fcd", "fcd_format": "--fcd-format", "sumo_outputs": "--sumo-outputs",
 }
 
 
@@ -45,6 +45,10 @@ def register(sub) -> None:
     p.add_argument("--fcd-radius", type=float, metavar="M",
                    help="(--sumocfg, --fcd-scope attacked) also record every vehicle within M m of a targeted one")
     add_fcd_options(p)
+    p.add_argument("--sumo-outputs", choices=("config", "run"),
+                   help="(--sumocfg) the outputs your configuration asks for (tripinfo, detectors, ...): where it says "
+                        "(config, the default), or this run's own copies in DIR/sumo-outputs/ and SUMO's messages in "
+                        "DIR/sumo.log (run: for runs of one configuration at once; a sweep's default)")
     p.add_argument("--lookahead", type=float, metavar="M", help="leader search distance in m (default: the scenario's, or 1000)")
     p.add_argument("--follow-model", choices=("own", "idm"),
                    help="the car-following the attack corrupts: the vehicle's own SUMO model, or the paper's IDM "
@@ -92,7 +96,7 @@ def settings_from(args: argparse.Namespace) -> dict:
                        ("intermittent", args.intermittent), ("random_onset", args.random_onset), ("fcd_scope", args.fcd_scope),
                        ("fcd_radius_m", args.fcd_radius), ("lookahead_m", args.lookahead), ("follow_model", args.follow_model),
                        ("seed", args.seed), ("backend", args.backend), ("messages", args.messages),
-                       ("message_rate_hz", args.message_rate)):
+                       ("message_rate_hz", args.message_rate), ("sumo_outputs", args.sumo_outputs)):
         if value is not None:
             settings[key] = value
     for key, flag in (("no_fcd", args.no_fcd), ("devices", args.devices), ("detection", args.detect),

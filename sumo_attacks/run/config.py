@@ -33,8 +33,9 @@ FCD_SCOPES = ("all", "attacked", "none")
 #: how SUMO writes the run's FCD (fcd.csv is read vectorised, fcd.xml streamed) and what the run folder keeps of it
 FCD_FORMATS = ("csv", "xml")
 FCD_MODES = ("keep", "gzip", "drop")
-#: where a --sumocfg run's own SUMO outputs (tripinfo, detectors' options, logs, ...) go: where the
-#: configuration says ("config"), or into the run's folder, sumo-outputs/ ("run": each run of a sweep)
+#: where the outputs a --sumocfg run's configuration asks for (tripinfo, detectors, logs, ...) go: where it
+#: says ("config"), or into the run's folder, sumo-outputs/, and SUMO's messages into its sumo.log ("run": a
+#: sweep's default, and runs of one configuration at once; run/sumo_outputs.py)
 SUMO_OUTPUTS = ("config", "run")
 #: which attributes a ring run's FCD file carries: "all" (FCD_ATTRIBUTES, with the devices' energy) or
 #: "figures" (what the 2x2 figures and the space-time diagrams read: sumo_attacks/sumo/fcd.py,
@@ -52,7 +53,7 @@ SUMOCFG_KEY = "sumocfg"
 #: keys of a ring scenario run
 RING_KEYS = ("scenario", "powertrain")
 #: keys of a run on a user's .sumocfg
-SUMOCFG_KEYS = ("sumocfg", "sumo_args", "intermittent", "random_onset", "fcd_scope", "fcd_radius_m", "no_fcd")
+SUMOCFG_KEYS = ("sumocfg", "sumo_args", "intermittent", "random_onset", "fcd_scope", "fcd_radius_m", "no_fcd", "sumo_outputs")
 #: the V2X message logs (docs/messages.md): `messages` = a MESSAGE_FORMATS name or absent, and their rate
 MESSAGE_KEYS = ("messages", "message_rate_hz")
 #: "veremi": JSON-lines files as VeReMi ships them; "veremi-gz": the same files gzip-compressed (run/messages.py)
@@ -417,5 +418,8 @@ def _sumocfg_config(settings: dict, source: str, field_of, follow_model: str, co
         lookahead_m=_number(settings, "lookahead_m", DEFAULT_LOOKAHEAD_M, source, field_of), speed_mode=SUMOCFG_SPEED_MODE,
         follow_model=follow_model,
     )
+    sumo_outputs = settings.get("sumo_outputs", "config")
+    if sumo_outputs not in SUMO_OUTPUTS:
+        raise ConfigError(source, field_of("sumo_outputs"), f"expected one of {', '.join(SUMO_OUTPUTS)}, got {sumo_outputs!r}")
     return RunConfig(plan=plan, sumocfg=str(path), sumo_args=tuple(sumo_args), fcd_scope=fcd_scope,
-                     fcd_radius_m=_number(settings, "fcd_radius_m", 0.0, source, field_of), **common)
+                     fcd_radius_m=_number(settings, "fcd_radius_m", 0.0, source, field_of), sumo_outputs=sumo_outputs, **common)

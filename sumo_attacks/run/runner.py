@@ -128,18 +128,13 @@ def _params(attack) -> dict:
     return dataclasses.asdict(attack)
 
 
-def run_settings(settings: Mapping[str, Any], out_dir: Path, source: str = "settings", field_of=None,
-                 sumo_outputs: str = "config") -> RunResult:
+def run_settings(settings: Mapping[str, Any], out_dir: Path, source: str = "settings", field_of=None) -> RunResult:
     """One run from flat settings (`sumo_attacks.run.config.RUN_KEYS` and the rest) into out_dir.
 
     The api, sweeps, reproduce and beyond come here; the CLI's `run` and `api.run(isolated=True)`
     build the same RunConfig with from_settings (`rerun` reads it from run.json) and call `run` in
-    a child process (run/isolation.py). `sumo_outputs="run"` (a sweep's runs) writes the outputs a
-    --sumocfg run's configuration asks for into out_dir/sumo-outputs/, SUMO's messages into its sumo.log."""
-    config = from_settings(settings, source, field_of)
-    if not config.is_ring:
-        config = config.replace(sumo_outputs=sumo_outputs)
-    return run(config, Path(out_dir))
+    a child process (run/isolation.py)."""
+    return run(from_settings(settings, source, field_of), Path(out_dir))
 
 
 def run_scenario(scenario, out_dir: Path, *, backend: str = "libsumo", gui: bool = False, control_baseline: bool = False,
