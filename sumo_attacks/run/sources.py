@@ -313,15 +313,16 @@ class SumocfgSource:
                          "commands, such a vehicle is not driven as SUMO's %s would drive it (docs/porting.md)",
                          config.sumocfg, ", ".join(unmatched[:3]) + (" ..." if len(unmatched) > 3 else ""), model,
                          why, measured, model)
+        clock_seed = switched_on(cfg.options, config.sumo_args, "random")  # "file", "args" (check(): no seed) or None
         if config.plan.seed is not None:
             args += ["--seed", str(config.plan.seed)]
-            if switched_on(cfg.options, config.sumo_args, "random") == "file":  # SUMO's clock seed would replace it
+            if clock_seed == "file":  # SUMO's seed from the clock would replace the run's
                 args += ["--random", "false"]
                 warn("%s: random true seeds SUMO from the clock, which would replace the run's --seed: switched off "
                      "for the run", config.sumocfg)
-        elif switched_on(cfg.options, config.sumo_args, "random"):
+        elif clock_seed:
             warn("%s: SUMO's random seeds it from the clock: this run cannot be rerun identically (give --seed N)",
-                 config.sumocfg if switched_on(cfg.options, config.sumo_args, "random") == "file" else "-- --random")
+                 config.sumocfg if clock_seed == "file" else "-- --random")
         args += extra
         self.sumo_args = args
         end, begin = cfg.end_s, cfg.begin_s
