@@ -72,3 +72,19 @@ def test_the_outputs_additional_files_name_themselves(tmp_path):
         ("calibrator", "c", (tmp_path / "cal.xml").resolve()),
         ("edgeData", "ed", (tmp_path / "sub" / "ed.xml").resolve()),  # relative to the file that names it
     ]
+
+
+def test_the_plug_ins_own_files_are_renamed_back_wherever_sumo_put_the_suffix(tmp_path):
+    from types import SimpleNamespace
+
+    from sumo_attacks.run.sumo_outputs import RunOutputs
+
+    cfg = SimpleNamespace(options={"output-prefix": "p.q_"}, additional_files=())  # read as the file's
+    outputs = RunOutputs(cfg, ["--output-suffix", "_S"], tmp_path, into_run=False)
+    fcd, log = outputs.own(tmp_path / "fcd.csv"), outputs.own(tmp_path / "sumo.log")
+    (tmp_path / "p.q_fcd_S.csv").write_text("as the rule says")
+    (tmp_path / "p_S.q_sumo.log").write_text("elsewhere")  # a suffix inside the prefix: found all the same
+    (tmp_path / "other.txt").write_text("not SUMO's")
+    outputs.after_close()
+    assert fcd.read_text() == "as the rule says" and log.read_text() == "elsewhere"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fcd.csv", "other.txt", "sumo.log"]

@@ -64,6 +64,8 @@ class RunOutputs:
 
     def after_close(self) -> None:
         for written, name in self._own.items():
+            if written != name and not written.exists() and not name.exists():
+                written = self._written_otherwise(name) or written
             if written != name and written.exists():
                 os.replace(written, name)
         if not self._token:
@@ -82,6 +84,17 @@ class RunOutputs:
             taken.add(name)
             shutil.move(str(written), str(self.folder / name))
             self.declared_moved[str(written.with_name(theirs + written.name[len(prefix):]))] = name
+
+    def _written_otherwise(self, name: Path) -> Path | None:
+        """The file SUMO wrote for `name` where its suffix went elsewhere than OutputNaming says (a
+        prefix with dots of its own): the one whose name, less the prefix and one suffix, is name's."""
+        prefix, suffix = self.sumo_naming.prefix, self.sumo_naming.suffix
+        for path in name.parent.iterdir():
+            text = path.name
+            for at in range(len(text) - len(suffix) + 1) if suffix else ():
+                if text.startswith(suffix, at) and (text[:at] + text[at + len(suffix):]) == prefix + name.name:
+                    return path
+        return None
 
     def record(self) -> dict:
         """run.json's account of the configuration's outputs this run moved into its folder."""
