@@ -79,7 +79,7 @@ def test_the_plug_ins_own_files_are_renamed_back_wherever_sumo_put_the_suffix(tm
 
     from sumo_attacks.run.sumo_outputs import RunOutputs
 
-    cfg = SimpleNamespace(options={"output-prefix": "p.q_"}, additional_files=())  # read as the file's
+    cfg = SimpleNamespace(options={"output-prefix": "p.q_"}, additional_files=())  # the .sumocfg's own options
     outputs = RunOutputs(cfg, ["--output-suffix", "_S"], tmp_path, into_run=False)
     fcd, log = outputs.own(tmp_path / "fcd.csv"), outputs.own(tmp_path / "sumo.log")
     (tmp_path / "p.q_fcd_S.csv").write_text("as the rule says")
