@@ -169,9 +169,11 @@ def test_run_sends_them_into_its_folder_when_asked(network, tmp_path, capsys):
     before = _files(network)
     assert main(["run", "--sumocfg", str(network / "own.sumocfg"), "--attack", "pa", "--targets", "fraction:0.5",
                  "--window", "20:50", "--seed", "3", "--sumo-outputs", "run", "--out", str(tmp_path / "o"),
-                 "--", "--end", "60"]) == 0
+                 "--", "--end", "60", "--log", "mine.log"]) == 0
     assert _files(network) == before and "Warning:" not in capsys.readouterr().err
-    assert {p.name for p in (tmp_path / "o" / "sumo-outputs").iterdir()} == {"coll.xml", "trips.xml", "summary.xml",
-                                                                               "loops.xml", "edges.xml"}
+    outputs = tmp_path / "o" / "sumo-outputs"
+    assert {p.name for p in outputs.iterdir()} == {"coll.xml", "trips.xml", "summary.xml", "loops.xml", "edges.xml", "mine.log"}
+    # a log of the user's own holds SUMO's warnings, as it would in plain SUMO, and the terminal none
+    assert "Warning: Vehicle" in (outputs / "mine.log").read_text() and not (tmp_path / "o" / "sumo.log").exists()
     assert main(["run", "paper-IV", "--sumo-outputs", "run", "--out", str(tmp_path / "ring")]) == 2
     assert "only with a sumocfg" in capsys.readouterr().err

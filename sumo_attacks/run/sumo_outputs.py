@@ -37,8 +37,14 @@ class RunOutputs:
             self.moved = into_folder(cfg.options, cli, self.folder)
             extra = without_options(extra, [n for o in self.moved for n in (o, *OUTPUT_OPTIONS[o])])
             extra = [*(a for option, value in self.moved.items() for a in (f"--{option}", value)), *extra]
+            # SUMO's warnings off the terminal (--no-warnings) and into a log (--error-log re-attaches them there):
+            # the run's sumo.log, or the log the configuration names, now in the folder
             if not any(o in self.moved for o in LOG_OPTIONS):
-                args += ["--log", str(work / "sumo.log"), "--error-log", str(work / "sumo.log"), "--no-warnings", "true"]
+                args += ["--log", str(work / "sumo.log")]
+            if "error-log" not in self.moved:
+                log = self.moved.get("log", "")
+                args += ["--error-log", log if log.startswith(str(self.folder)) else str(work / "sumo.log")]
+            args += ["--no-warnings", "true"]
             self.declared = additional_outputs(cfg.additional_files)
             if self.moved or self.declared:  # a run whose configuration names no output has no such folder
                 self.folder.mkdir()
