@@ -163,17 +163,17 @@ def test_environment_variables_in_the_configuration_and_a_detectors_file(network
     assert (network / "out" / "env-loops.xml").read_text().count("<interval ") == 2 * 2
 
 
-def test_run_sends_them_into_its_folder_when_asked(network, tmp_path, capsys):
+def test_run_sends_them_into_its_folder_when_asked(network, tmp_path, capfd):
     from sumo_attacks.cli import main
 
     before = _files(network)
     assert main(["run", "--sumocfg", str(network / "own.sumocfg"), "--attack", "pa", "--targets", "fraction:0.5",
                  "--window", "20:50", "--seed", "3", "--sumo-outputs", "run", "--out", str(tmp_path / "o"),
                  "--", "--end", "60", "--log", "mine.log"]) == 0
-    assert _files(network) == before and "Warning:" not in capsys.readouterr().err
+    assert _files(network) == before and "Warning:" not in capfd.readouterr().err  # SUMO writes to descriptor 2
     outputs = tmp_path / "o" / "sumo-outputs"
     assert {p.name for p in outputs.iterdir()} == {"coll.xml", "trips.xml", "summary.xml", "loops.xml", "edges.xml", "mine.log"}
     # a log of the user's own holds SUMO's warnings, as it would in plain SUMO, and the terminal none
     assert "Warning: Vehicle" in (outputs / "mine.log").read_text() and not (tmp_path / "o" / "sumo.log").exists()
     assert main(["run", "paper-IV", "--sumo-outputs", "run", "--out", str(tmp_path / "ring")]) == 2
-    assert "only with a sumocfg" in capsys.readouterr().err
+    assert "only with a sumocfg" in capfd.readouterr().err
