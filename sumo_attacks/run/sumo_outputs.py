@@ -3,7 +3,7 @@
 - The plug-in's own files (its FCD, collisions.xml, sumo.log) are written into the run's work
   folder. A user's `--output-prefix`/`--output-suffix` renames them too; they are renamed back
   (`own`), and the user's own outputs are read where SUMO wrote them (`theirs`).
-- `into_run` (a sweep's runs, RunConfig.sumo_outputs "run"): every run writes its own copies of the
+- `into_run` (a sweep's runs, `run --sumo-outputs run`: RunConfig.sumo_outputs "run"): every run writes its own copies of the
   outputs the configuration asks for, into the run folder's `sumo-outputs/`, and SUMO's messages
   into its `sumo.log`; without it, the runs of one configuration would all write one file. The
   outputs its options name are given new paths; those its additional files name (a detector's
@@ -57,7 +57,7 @@ class RunOutputs:
             args += ["--output-suffix", self.sumo_naming.suffix] if self.sumo_naming.suffix else []
         self.args, self.extra = args, extra
         self._own: dict[Path, Path] = {}
-        self.declared_moved: dict[str, str] = {}  # the declared outputs' paths -> their names in the folder
+        self.declared_moved: dict[Path, str] = {}  # the declared outputs' paths -> their names in the folder
 
     def own(self, path: Path) -> Path:
         """A file of the plug-in's in the work folder: under this name once SUMO has closed."""
@@ -81,7 +81,8 @@ class RunOutputs:
             if path.name.startswith(prefix):
                 os.replace(path, path.with_name(theirs + path.name[len(prefix):]))
         taken = {p.name for p in self.folder.iterdir()}
-        for written in dict.fromkeys(self.sumo_naming.applied(p) for _, _, _, p in self.declared):  # one file, several detectors
+        for declared in dict.fromkeys(p for _, _, _, p in self.declared):  # one file, several detectors
+            written = self.sumo_naming.applied(declared)
             if not written.exists():
                 continue
             name = theirs + written.name[len(prefix):]
@@ -89,7 +90,7 @@ class RunOutputs:
                 name = f"additional.{name}"
             taken.add(name)
             shutil.move(str(written), str(self.folder / name))
-            self.declared_moved[str(written.with_name(theirs + written.name[len(prefix):]))] = name
+            self.declared_moved[declared] = name
 
     def _written_otherwise(self, name: Path) -> Path | None:
         """The file SUMO wrote for `name` where its suffix went elsewhere than OutputNaming says (a
@@ -109,7 +110,7 @@ class RunOutputs:
         inside = str(self.folder) + os.sep
         out = {"sumo_outputs": {o: v.replace(inside, f"{SUMO_OUTPUTS_FOLDER}/") for o, v in self.moved.items()}}
         for path, tag, ident, value in self.declared:
-            name = self.declared_moved.get(str(self.naming.applied(value)))
+            name = self.declared_moved.get(value)
             if name is not None:
                 out["sumo_outputs"][f"{path.name} {tag} {ident}"] = f"{SUMO_OUTPUTS_FOLDER}/{name}"
         return out

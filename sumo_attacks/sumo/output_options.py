@@ -2,12 +2,12 @@
 
 Two facts of SUMO 1.28 (`sumo --save-template`, and measured):
 - `--output-prefix P` and `--output-suffix S` rename every output file, the plug-in's own too:
-  P goes before the file's name (`out/trips.xml` -> `out/Ptrips.xml`), S before the name's first
-  dot (`trips.xml.gz` -> `tripsS.xml.gz`), and `TIME` in P becomes the time SUMO started.
+  P goes before the file's name (`out/trips.xml` -> `out/Ptrips.xml`), S before its extensions
+  (`trips.xml.gz` -> `tripsS.xml.gz`), and `TIME` in either becomes the time SUMO started.
   `OutputNaming` says what a path becomes.
 - The output options below are all of SUMO's options that name a file SUMO writes. A sweep's
   runs all read one configuration, so each would write the same files; `into_folder` gives each
-  run its own copies (sumo_attacks/run/sources.py).
+  run its own copies (sumo_attacks/run/sumo_outputs.py).
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
+
+from sumo_attacks.sumo.options import substitute_environment
 
 #: SUMO's options that name an output file, each with its synonyms (`sumo --save-template`, 1.28)
 OUTPUT_OPTIONS: dict[str, tuple[str, ...]] = {
@@ -130,8 +132,7 @@ def additional_outputs(files: Sequence[Path]) -> list[tuple[Path, str, str, Path
     """(file, element, id, path) of every output the additional files (and the files they include)
     declare themselves, a detector's `file`, a calibrator's `output`, ...: the path relative to the
     file that names it, as SUMO reads it."""
-    from sumo_attacks.sumo.options import substitute_environment
-    from sumo_attacks.sumo.xmlsafe import iter_elements
+    from sumo_attacks.sumo.xmlsafe import iter_elements  # lazy: loads lxml
 
     out = []
     for path in files:
