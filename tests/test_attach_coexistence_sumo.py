@@ -161,3 +161,46 @@ def test_a_vehicle_that_left_is_not_unsubscribed(highway, tmp_path, capfd):
                  "--seed", "1", "--backend", "traci", "--no-fcd", "--out", str(tmp_path / "out")]) == 0
     err = capfd.readouterr().err
     assert "subscription to remove was not found" not in err, err[-500:]
+
+
+
+USER_RESULTS = textwrap.dedent(
+    """
+    import json, sys
+    import {module} as traci
+    import traci.constants as tc
+    import sumo_attacks
+    cfg, attached = sys.argv[1:]
+    traci.start(["sumo", "-c", cfg, "--collision.action", "warn", "--seed", "1", "--no-step-log", "true"])
+    if attached == "yes":  # the truth: the same simulation as plain SUMO's, every target and its leader read
+        attack = sumo_attacks.attach(traci, attack="truth", targets="fraction:0.5", windows=[(10, 60)], seed=1)
+    seen = []
+    while traci.simulation.getTime() < 70:
+        traci.simulationStep()
+        t = traci.simulation.getTime()
+        for n, vid in enumerate(traci.simulation.getDepartedIDList()):
+            if n % 2 == 0:  # every other vehicle, its speed for 10 s from 5 s after it departs
+                traci.vehicle.subscribe(vid, [tc.VAR_SPEED], begin=t + 5, end=t + 15)
+        for vid, got in sorted(traci.vehicle.getAllSubscriptionResults().items()):
+            seen.append([round(t, 1), vid, sorted(got)])
+    result = {{"seen": seen}}
+    if attached == "yes":
+        attack.detach()
+        result["read"] = attack.engine.step_counts()["truthful_steps"]
+    print("RESULT " + json.dumps(result))
+    traci.close()
+    """
+)
+
+
+@pytest.mark.parametrize("module", ["libsumo", "traci"])
+def test_the_users_subscription_results_are_plain_sumos(highway, module):
+    """Over traci the plug-in subscribed its targets and their leaders: SUMO merged them into the
+    user's subscriptions, the later subscribe set the interval (the user's 10 s became the vehicle's
+    whole trip), and vehicles the user never subscribed showed up among the user's results, holding
+    only the plug-in's variables (a script reading its own variable from each failed with KeyError)."""
+    plain = _script(USER_RESULTS.format(module=module), str(highway), "no")
+    attached = _script(USER_RESULTS.format(module=module), str(highway), "yes")
+    assert attached["read"] > 500  # the targets were read in every step of the window
+    assert len(plain["seen"]) > 500
+    assert attached["seen"] == plain["seen"]

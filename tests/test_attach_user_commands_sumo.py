@@ -127,14 +127,13 @@ def test_attacks_beside_the_users_route_changes_and_removals_run_and_detach(grid
 
 
 def test_over_traci_a_removed_target_is_not_asked_about(grid):
-    """SUMO prints "Answered with error ... Vehicle '20' is not known" once per subscribed variable for any
-    subscribed vehicle removed (a user's own subscription too); the attack asked more on top."""
+    """The script subscribes nothing, nor does the attack: SUMO has nothing to answer with an error about a
+    removed vehicle. Before, the attack subscribed its targets (SUMO printed "Answered with error ... Vehicle
+    '20' is not known" once per subscribed variable of a removed one), asked about the removed leader (its
+    lane, from the step before) and subscribed it again ("Could not add subscription")."""
     said = _child(USER_SCRIPT, "traci", str(grid), "truth", str(grid.parent / "t.xml"))[1]
-    assert "Could not add subscription" not in said  # before: the attack subscribed the removed vehicle again
-    # SUMO's own, for each subscribed variable of a vehicle removed, beside the "Error!" traci prints for it;
-    # before, also the attack's own questions about the removed leader (its lane, from the step before)
-    assert said.count("Answered with error to command 0xa4") == said.count("Error! Vehicle")
-
+    assert "Could not add subscription" not in said
+    assert "Answered with error" not in said and "Error! Vehicle" not in said, said[-800:]
 
 HAND_BACK = textwrap.dedent(
     """

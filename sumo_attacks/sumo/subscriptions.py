@@ -10,22 +10,19 @@ A vehicle stays subscribed while it is watched (the session's controller vehicle
 step before (chain vehicles), or kept (the recording's, until it leaves); the others are dropped at
 the start of each step.
 
-On a simulation someone else started (attach), the user's script (and simpla, and a second
-attachment) may subscribe the same vehicles, before or after us, and SUMO merges them into one
-subscription per vehicle, one parameter per variable. So there nothing of it is changed or removed:
-  * no vehicle is ever unsubscribed (letting one go only forgets it here; SUMO drops the
-    subscription when the vehicle leaves), so no one else's variables vanish with ours;
-  * the leader is not subscribed (its look-ahead is the subscription's parameter, which a user's
-    VAR_LEADER would set for us, and ours for them): it is asked, `getLeader(vehicle, look-ahead)`,
-    once per vehicle and step;
-  * a vehicle whose results are gone while it still drives (someone else unsubscribed it) is
-    subscribed again, not taken for gone.
-The user then sees our variables among their vehicles' results; none of theirs changes.
-
-Over libsumo nothing is subscribed on a simulation someone else started: the values are asked, once
-per vehicle and step (in-process calls cost little). libsumo raises `Vehicle '...' is not known` from
-every later simulationStep once a subscribed vehicle is removed with vehicle.remove (plain libsumo does
-it too), so a subscription of ours would turn the user's own remove of a target into a broken run.
+On a simulation someone else started (attach) nothing is subscribed: the values are asked, once per
+vehicle and step, over libsumo and traci alike. A subscription of ours would change the user's own:
+  * SUMO merges the subscriptions of one vehicle into one, and the later subscribe sets its begin and
+    end: ours would widen a user's time-limited subscription to the vehicle's whole trip;
+  * every vehicle we subscribed would appear among the user's getAllSubscriptionResults (over traci
+    the results are the connection's, not the caller's), holding only our variables;
+  * a subscribed VAR_LEADER carries one look-ahead per vehicle, the user's or ours;
+  * libsumo raises `Vehicle '...' is not known` from every later simulationStep once a subscribed
+    vehicle is removed with vehicle.remove (plain libsumo does it too), so a subscription of ours
+    would turn the user's own remove of a target into a broken run.
+Asking costs a call per variable (in-process over libsumo; a round trip over traci, where a vehicle
+is first looked up in the step's vehicle list, so that SUMO prints no error line of its own for one
+the user's script removed).
 """
 
 from __future__ import annotations
@@ -64,37 +61,33 @@ class Subscriptions:
         self.used: set[str] = set()  # chain vehicles read since the last step
         self.step_results: dict | None = None  # every subscription's results of this step, one call
         self.fresh: set[str] = set()  # (re)subscribed since the step: not in step_results yet
-        self._own_leaders: dict[str, dict] = {}  # attach: this step's results with our own leader, by vehicle
         self.kept: list[str] = []  # subscribed until they leave, by id as a string
         self.kept_set: set[str] = set()
         self._kept_ids: tuple[str, ...] | None = None  # tuple(kept), rebuilt when it changes
-        self._polls: dict[str, dict] = {}  # attach over libsumo: this step's values asked, by vehicle
-        self._driving: frozenset[str] | None = None  # attach: this step's vehicle ids, read when one is missed
+        self._polls: dict[str, dict] = {}  # attach: this step's values asked, by vehicle
+        self._lookahead_m: dict[str, float] = {}  # attach: how far each vehicle's leader is searched
+        self._driving: frozenset[str] | None = None  # attach over traci: this step's vehicle ids, once asked
 
     @property
     def polled(self) -> bool:
-        """attach over libsumo: values asked, never subscribed (the module's docstring)."""
-        return self.session.adopted and self.session.backend == "libsumo"
+        """attach: values asked, never subscribed (the module's docstring)."""
+        return self.session.adopted
 
     def new_step(self) -> None:
         self.step_results = None
         self.fresh = set()
-        if self._own_leaders:
-            self._own_leaders = {}
         if self._polls:
             self._polls = {}
         self._driving = None
 
     def subscribe(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> None:
         session, tc = self.session, traci_constants()
-        if session.adopted:
-            variables = variables - {tc.VAR_LEADER}  # asked instead (the module's docstring)
         have = self.subscribed.get(vehicle_id, frozenset())
         if variables <= have:
             return
         wanted = have | variables
         if self.polled:
-            self._ask(vehicle_id, wanted)  # raises when the vehicle is gone, as subscribe does
+            self._ask(vehicle_id, wanted, lookahead_m)  # raises when the vehicle is gone, as subscribe does
             self.subscribed[vehicle_id] = wanted
             return
         params = {}
@@ -110,25 +103,30 @@ class Subscriptions:
         One getAllSubscriptionResults call per step serves every vehicle; a vehicle subscribed
         since the step returns its values at once, through its own call.
         """
-        if vehicle_id in self.fresh:
-            return self.session._api.vehicle.getSubscriptionResults(vehicle_id)
         if self.polled:
             try:
                 return self._ask(vehicle_id, self.subscribed.get(vehicle_id, frozenset()))
             except self.session._errors:  # it has left (arrived, removed by the user's script)
                 return {}
+        if vehicle_id in self.fresh:
+            return self.session._api.vehicle.getSubscriptionResults(vehicle_id)
         found = self.step_results
         if found is None:
             found = self.all_results()
-        got = found.get(vehicle_id)
-        if not got and self.session.adopted and vehicle_id in self.subscribed:
-            got = self._resubscribed(vehicle_id, self.subscribed[vehicle_id], 0.0)
-        return got or {}
+        return found.get(vehicle_id) or {}
 
-    def _ask(self, vehicle_id: str, variables: frozenset[int]) -> dict:
-        """attach over libsumo: the values of `variables` asked now (kept for the step)."""
+    def _ask(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float | None = None) -> dict:
+        """attach: the values of `variables` asked now (kept for the step), in the form a subscription
+        returns them (no leader: ('', -1.0)); raises the backend's error when the vehicle has left. The
+        leader is searched as far as the vehicle's look-ahead (the last one given for it)."""
+        if lookahead_m is None:
+            lookahead_m = self._lookahead_m.get(vehicle_id, 0.0)
+        elif traci_constants().VAR_LEADER in variables:
+            self._lookahead_m[vehicle_id] = lookahead_m
         got = self._polls.get(vehicle_id)
         if got is None:
+            if self.session.backend != "libsumo" and self._gone(vehicle_id):
+                raise self.session._errors[0](f"Vehicle '{vehicle_id}' is not known")
             got = self._polls[vehicle_id] = {}
         missing = [var for var in variables if var not in got]
         if missing:
@@ -136,40 +134,32 @@ class Subscriptions:
             getters = {tc.VAR_SPEED: v.getSpeed, tc.VAR_ALLOWED_SPEED: v.getAllowedSpeed, tc.VAR_LANE_ID: v.getLaneID,
                        tc.VAR_LANEPOSITION: v.getLanePosition}
             for var in sorted(missing):
-                got[var] = getters[var](vehicle_id)
+                if var == tc.VAR_LEADER:
+                    found = v.getLeader(vehicle_id, lookahead_m)
+                    got[var] = found if found else ("", -1.0)
+                else:
+                    got[var] = getters[var](vehicle_id)
         return got
+
+    def _gone(self, vehicle_id: str) -> bool:
+        """Whether a vehicle is missing from this step's vehicle list (asked once per step)."""
+        if self._driving is None:
+            self._driving = frozenset(self.session._api.vehicle.getIDList())
+        return vehicle_id not in self._driving
 
     def has_left(self, vehicle_id: str) -> bool:
         """attach: whether a vehicle read before has left the simulation although no arrived list said so
         (the user's script removed it: SUMO lists it as arrived at once, in the step the plug-in does not
-        read). Over traci, asking SUMO about it makes SUMO print an error line of its own."""
-        session = self.session
-        if not session.adopted:
+        read)."""
+        if not self.polled:
             return False
-        if self.polled:
-            try:
-                self._ask(vehicle_id, frozenset((traci_constants().VAR_SPEED,)))
-                return False
-            except session._errors:
-                return True
-        if vehicle_id not in self.subscribed or vehicle_id in self.fresh or self.all_results().get(vehicle_id):
-            return False
-        if self._driving is None:  # one list per step, asked only when a subscribed vehicle has no results
-            self._driving = frozenset(session._api.vehicle.getIDList())
-        return vehicle_id not in self._driving
-
-    def _resubscribed(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
-        """attach: a subscribed vehicle without results, subscribed again (someone else may have
-        unsubscribed it); None when it has left the simulation."""
-        if self.has_left(vehicle_id):
-            self.subscribed.pop(vehicle_id, None)
-            return None
-        self.subscribed.pop(vehicle_id, None)
+        if self.session.backend != "libsumo":
+            return self._gone(vehicle_id)
         try:
-            self.subscribe(vehicle_id, variables, lookahead_m)
+            self._ask(vehicle_id, frozenset((traci_constants().VAR_SPEED,)))
+            return False
         except self.session._errors:
-            return None
-        return self.session._api.vehicle.getSubscriptionResults(vehicle_id) or None
+            return True
 
     def all_results(self) -> dict:
         """Every subscription's results of this step: one getAllSubscriptionResults call per step."""
@@ -179,18 +169,26 @@ class Subscriptions:
 
     def results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
         """Subscribe (or grow) and read one vehicle that is read in this step; None when it has left."""
+        if self.polled:
+            try:
+                got = self._ask(vehicle_id, variables, lookahead_m)
+            except self.session._errors:  # it has left (arrived, removed by the user's script)
+                self.subscribed.pop(vehicle_id, None)
+                return None
+            self.subscribed[vehicle_id] = self.subscribed.get(vehicle_id, frozenset()) | variables
+            self.used.add(vehicle_id)
+            return got
         have = self.subscribed.get(vehicle_id)
-        if have is not None and variables <= have and vehicle_id not in self.fresh and not self.polled:
+        if have is not None and variables <= have and vehicle_id not in self.fresh:
             # the common case, read per vehicle and step: subscribed before this step, nothing to add
             self.used.add(vehicle_id)
             found = self.step_results
             if found is None:
                 found = self.all_results()
             got = found.get(vehicle_id)
-            if got or not self.session.adopted:
-                return got or None
-        if self.session.adopted:
-            return self._adopted_results(vehicle_id, variables, lookahead_m)
+            if got:
+                return got
+            return None
         try:
             self.subscribe(vehicle_id, variables, lookahead_m)
         except self.session._errors:  # the vehicle is no longer in the simulation (removed, vanished)
@@ -199,46 +197,16 @@ class Subscriptions:
         self.used.add(vehicle_id)
         return self.results_of(vehicle_id) or None
 
-    def _adopted_results(self, vehicle_id: str, variables: frozenset[int], lookahead_m: float) -> dict | None:
-        """results() on a simulation someone else started: the subscription without the leader, which
-        is asked (a copy of the results carries it, once per vehicle and step); a vehicle whose
-        results are gone is subscribed again."""
-        leader = traci_constants().VAR_LEADER
-        wants_leader = leader in variables
-        if wants_leader:
-            got = self._own_leaders.get(vehicle_id)
-            if got is not None:
-                self.used.add(vehicle_id)
-                return got
-        own = variables - {leader}
-        try:
-            self.subscribe(vehicle_id, own, lookahead_m)
-        except self.session._errors:
-            self.subscribed.pop(vehicle_id, None)
-            return None
-        got = self.results_of(vehicle_id)  # subscribed again when its results are gone
-        if not got:
-            return None
-        self.used.add(vehicle_id)
-        if not wants_leader:
-            return got
-        try:
-            found = self.session._api.vehicle.getLeader(vehicle_id, lookahead_m)
-        except self.session._errors:
-            return None
-        got = dict(got)
-        got[leader] = found if found else ("", -1.0)
-        self._own_leaders[vehicle_id] = got
-        return got
-
     def forget_left(self, vehicle_id: str) -> None:
         """A vehicle that left: SUMO has dropped its subscription (an unsubscribe would make SUMO answer
         with an error line of its own), so it is only forgotten here."""
         self.subscribed.pop(vehicle_id, None)
+        self._lookahead_m.pop(vehicle_id, None)
 
     def unsubscribe(self, vehicle_id: str) -> None:
-        if self.subscribed.pop(vehicle_id, None) is None or self.session.adopted:
-            return  # attach: never unsubscribed (the module's docstring)
+        self._lookahead_m.pop(vehicle_id, None)
+        if self.subscribed.pop(vehicle_id, None) is None or self.polled:
+            return  # attach: nothing subscribed (the module's docstring)
         try:
             self.session._api.vehicle.unsubscribe(vehicle_id)
         except self.session._errors:  # the vehicle has already left: SUMO dropped its subscription
