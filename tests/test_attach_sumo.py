@@ -110,7 +110,7 @@ OUT = textwrap.dedent(
     traci.start(["sumo", "-c", cfg, "--collision.action", "warn", "--collision.mingap-factor", "0", "--seed", "7"])
     attack = sumo_attacks.attach(traci, attack="ba", params={"hidden": 1}, targets="fraction:0.5,type:acc",
                                  windows=[(40, 100)], seed=7, out=out)
-    while traci.simulation.getMinExpectedNumber() > 0:
+    while traci.simulation.getMinExpectedNumber() > 0 and traci.simulation.getTime() < 150 - 1e-9:  # the configuration's end
         traci.simulationStep()
     attack.detach()
     print("RESULT " + json.dumps({"n": len(attack.collisions)}))
@@ -197,3 +197,48 @@ def test_an_installed_package_registers_attacks_through_the_entry_point_group(tm
     assert ran.returncode == 0, ran.stderr
     record = json.loads((out / "run.json").read_text())
     assert record["attack"]["name"] == "double_gap" and record["attacked"]
+
+
+ATTACHED_METRICS = textwrap.dedent(
+    """
+    import json, sys
+    import libsumo as traci
+    import sumo_attacks
+    cfg, out = sys.argv[1:]
+    traci.start(["sumo", "-c", cfg, "--collision.action", "warn", "--collision.mingap-factor", "0", "--seed", "7"])
+    attack = sumo_attacks.attach(traci, attack="ba", params={"hidden": 2}, targets="fraction:0.5,type:acc",
+                                 windows=[(40, 100)], seed=7, out=out)
+    while traci.simulation.getMinExpectedNumber() > 0 and traci.simulation.getTime() < 150 - 1e-9:  # the configuration's end
+        traci.simulationStep()
+    attack.detach()
+    print("RESULT " + json.dumps({"attacked": attack.attacked}))
+    traci.close()
+    """
+)
+
+
+def _targeted_rows(metrics: Path) -> dict[str, list[str]]:
+    lines = metrics.read_text().splitlines()
+    header = lines[0].split(",")
+    return {r[1]: dict(zip(header, r)) for r in (line.split(",") for line in lines[1:]) if r[0] == "targeted"}
+
+
+def test_attach_out_metrics_are_run_sumocfgs_within_the_fcds_rounding(highway, tmp_path):
+    """attach's metrics.csv is measured online, run --sumocfg's from SUMO's FCD (speeds to 0.01 m/s,
+    positions to 0.01 m): for the same simulation the same phases hold the same samples. Before, the
+    online samples were stamped with SUMO's clock after the step, one step later than the FCD stamps the
+    same state, and each phase boundary took one step of the other phase."""
+    attached = _script(ATTACHED_METRICS, str(highway), str(tmp_path / "attached"))
+    out = tmp_path / "cli"
+    assert main(["run", "--sumocfg", str(highway), "--attack", "ba", "--set", "hidden=2", "--targets", "fraction:0.5,type:acc",
+                 "--window", "40:100", "--seed", "7", "--out", str(out), "--", "--collision.mingap-factor", "0"]) == 0
+    assert attached["attacked"] == json.loads((out / "run.json").read_text())["attacked"]
+    online, from_fcd = _targeted_rows(tmp_path / "attached" / "metrics.csv"), _targeted_rows(out / "metrics.csv")
+    assert set(online) == set(from_fcd) == {"pre", "during", "post"}
+    for phase, row in from_fcd.items():
+        got = online[phase]
+        assert (got["start_s"], got["end_s"], got["vehicles"], got["valid"]) == (row["start_s"], row["end_s"], row["vehicles"], row["valid"])
+        for column in ("v_avg_mps", "vsd_mean_mps", "ssd_mean_m"):  # means of many samples: the rounding averages out
+            assert abs(float(got[column]) - float(row[column])) <= 0.002, (phase, column, got[column], row[column])
+        # THW counts a sample above 0.1 m/s only: one at 0.1004 m/s (0.10 in the FCD) weighs in online alone
+        assert float(got["thw_mean_s"]) == pytest.approx(float(row["thw_mean_s"]), rel=0.02), phase

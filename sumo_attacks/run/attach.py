@@ -63,7 +63,9 @@ class OnlineMetrics:
         self._known = 0  # how many of the selector's matches (in the order it made them) are in _present or gone
 
     def after_step(self, session: SumoSession) -> None:
-        t = session.time_s
+        # the state SUMO's step to time_s left, stamped as SUMO's outputs (FCD, collisions) stamp it and as
+        # run --sumocfg's metrics read it from the FCD: at the step's start
+        t = session.time_s - session.step_length_s
         lookahead = self.engine.plan.lookahead_m
         matched = self.engine.selector.matched
         if len(matched) > self._known:
