@@ -242,3 +242,42 @@ def test_attach_out_metrics_are_run_sumocfgs_within_the_fcds_rounding(highway, t
             assert abs(float(got[column]) - float(row[column])) <= 0.002, (phase, column, got[column], row[column])
         # THW counts a sample above 0.1 m/s only: one at 0.1004 m/s (0.10 in the FCD) weighs in online alone
         assert float(got["thw_mean_s"]) == pytest.approx(float(row["thw_mean_s"]), rel=0.02), phase
+
+
+NOTHING_LOADED = textwrap.dedent(
+    """
+    import json, sys
+    import libsumo, traci
+    import sumo_attacks
+    from sumo_attacks.core.errors import SimulationError
+    cfg, = sys.argv[1:]
+    said = {}
+
+    def attach(case, conn):
+        try:
+            sumo_attacks.attach(conn, attack="ba", targets="fraction:0.5", windows=[(10, 50)])
+            said[case] = "attached"
+        except SimulationError as exc:
+            said[case] = str(exc)
+
+    attach("libsumo before start", libsumo)
+    libsumo.start(["sumo", "-c", cfg])
+    libsumo.simulationStep()
+    libsumo.close()
+    attach("libsumo after close", libsumo)
+    traci.start(["sumo", "-c", cfg], label="mine")
+    conn = traci.getConnection("mine")
+    traci.close()
+    attach("closed connection", conn)
+    print("RESULT " + json.dumps(said))
+    """
+)
+
+
+def test_attach_to_no_simulation_is_one_simulation_error(highway):
+    """Before, libsumo before start or after close, and a closed traci.Connection, failed inside the
+    plug-in with the backend's FatalTraCIError (reading SUMO's clock)."""
+    said = _script(NOTHING_LOADED, str(highway))
+    assert set(said) == {"libsumo before start", "libsumo after close", "closed connection"}
+    for case, message in said.items():
+        assert message.startswith("nothing to attach to: ") and "start SUMO first" in message, (case, message)

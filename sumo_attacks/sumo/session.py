@@ -220,6 +220,9 @@ class SumoSession:
             raise ConfigError("attach", "conn", "expected the traci module, a traci.Connection or the libsumo module, "
                                                 f"got {connection!r:.60}")
         session._errors = error_types(connection if name else __import__("traci"))
+        if not session.is_open:  # libsumo before start or after close, a closed traci.Connection
+            what = "libsumo has no simulation loaded" if name == "libsumo" else "the traci connection is closed"
+            raise SimulationError(f"nothing to attach to: {what}; start SUMO first ({name or 'traci'}.start)")
         session.raw = raw_libsumo(session._api)
         session.adopted = True
         return session
