@@ -177,3 +177,24 @@ def test_run_sends_them_into_its_folder_when_asked(network, tmp_path, capfd):
     assert "Warning: Vehicle" in (outputs / "mine.log").read_text() and not (tmp_path / "o" / "sumo.log").exists()
     assert main(["run", "paper-IV", "--sumo-outputs", "run", "--out", str(tmp_path / "ring")]) == 2
     assert "only with a sumocfg" in capfd.readouterr().err
+
+
+def test_a_run_goes_on_to_the_configurations_end_after_the_last_vehicle_as_sumo_does(network, tmp_path):
+    """Plain sumo runs to `end` with or without vehicles: its detectors' last intervals and its summary
+    reach it. Before, the run stopped at the step no vehicle was left, so the user's detector and summary
+    outputs of a run without any attack differed from plain SUMO's (1 interval of 5, flow +9 %)."""
+    from sumo_attacks.cli import main
+    from conftest import _binary
+
+    plain = tmp_path / "plain"
+    shutil.copytree(network, plain)
+    subprocess.run([_binary("sumo"), "-c", str(plain / "own.sumocfg"), "--end", "600", "--seed", "3", "--no-step-log",
+                    "--collision.action", "warn", "--collision.mingap-factor", "0"], check=True, capture_output=True)
+    assert main(["run", "--sumocfg", str(network / "own.sumocfg"), "--attack", "none", "--targets", "fraction:0.5",
+                 "--window", "20:50", "--seed", "3", "--sumo-outputs", "run", "--out", str(tmp_path / "o"),
+                 "--", "--end", "600"]) == 0
+    outputs = tmp_path / "o" / "sumo-outputs"
+    summary = (plain / "summary.xml").read_text()
+    assert summary.count("<step ") == 6000 and 'running="0"' in summary  # to the end, past the last vehicle
+    assert (outputs / "summary.xml").read_text().count("<step ") == 6000
+    assert (outputs / "loops.xml").read_text().count("<interval ") == (plain / "out" / "loops.xml").read_text().count("<interval ") == 2 * 20

@@ -329,9 +329,9 @@ class SumocfgSource:
 
         def finished(session) -> bool:
             t = session.time_s
-            if end is not None and t >= end - 1e-9:
-                return True
-            return session.expected_vehicles() <= 0 and t > begin  # all have left and none is to come, as sumo ends
+            if end is not None:  # as sumo: to the end, with or without vehicles (its detectors' last intervals)
+                return t >= end - 1e-9
+            return session.expected_vehicles() <= 0 and t > begin  # no end: all have left and none is to come, as sumo ends
 
         outcome = outcome_observers(config, fcd_file=self.fcd_path if self.fcd_scope != "none" else None,
                                     collisions_file=collision_file)
