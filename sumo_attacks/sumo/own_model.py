@@ -53,7 +53,6 @@ class OwnModel:
         self._unregulated: frozenset[str] | None = None  # the network's unregulated junctions (read once)
         self._to_junction: dict[str, str] = {}  # edge id -> the junction it ends at (static)
         self._lane_after: dict[str, str] = {}  # internal lane id -> the lane after it (static)
-        self._after_internal_m: dict[str, float] = {}  # internal lane id -> its end to the next normal lane's end (static)
         self.update = UpdateMethod(session)  # Euler or ballistic, and SUMO's approach speed under it (sumo/update_method.py)
         inputs = LoadedInputs(session)  # arrivals and parking areas of the loaded files, read in one pass when first asked
         self.stops = StopRules(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # its next stop's rule
@@ -371,45 +370,42 @@ class OwnModel:
         and the next links when it read them (None otherwise)."""
         v, lanes = self._session._api.vehicle, self._session._api.lane
         decel = self._decel(vehicle_id)
+        horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
+        floor = max(0.0, speed_mps - decel * dt_s)
+        limit = factor = max_speed = None
+
+        def approach(next_lane: str, distance_m: float) -> None:
+            nonlocal limit, factor, max_speed
+            if factor is None:
+                factor, max_speed = self.speed_factor(vehicle_id), v.getMaxSpeed(vehicle_id)
+            target = min(lanes.getMaxSpeed(next_lane) * factor, max_speed)
+            if target < speed_mps:
+                got = max(self.update.free_speed(vehicle_id, speed_mps, decel, distance_m, target, dt_s), floor)
+                limit = got if limit is None else min(limit, got)
+
         if to_end_m is not None:
             seen = to_end_m
-        else:  # inside a junction: getNextLinks starts at the end of the next normal lane (measured)
-            seen = self.lane_length(lane) - pos_m + self._after_internal(lane)
-        horizon = speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s
+        else:
+            # inside a junction getNextLinks starts at the end of the next normal lane (measured): the
+            # junction's lanes still ahead and that lane (a slower edge after the junction) come first
+            seen, here = self.lane_length(lane) - pos_m, lane
+            while here.startswith(":") and seen <= horizon:
+                here = self.lane_after(here)
+                if not here:  # a dead end inside a junction: nothing beyond it
+                    break
+                approach(here, seen)
+                seen += self.lane_length(here)
         if seen > horizon:  # the next lane is beyond braking distance: the loop below would stop at once
-            return None, None
-        factor = self.speed_factor(vehicle_id)
-        max_speed = v.getMaxSpeed(vehicle_id)
-        floor = max(0.0, speed_mps - decel * dt_s)
-        limit = None
+            return limit, None
         links = v.getNextLinks(vehicle_id)
         for link in links:
             if seen > horizon:
                 break
             for next_lane in (link[4], link[0]):  # the internal lane through the junction, then the next lane
-                if not next_lane:
-                    continue
-                target = min(lanes.getMaxSpeed(next_lane) * factor, max_speed)
-                if target < speed_mps:
-                    approach = max(self.update.free_speed(vehicle_id, speed_mps, decel, seen, target, dt_s), floor)
-                    limit = approach if limit is None else min(limit, approach)
-                seen += self.lane_length(next_lane)
+                if next_lane:
+                    approach(next_lane, seen)
+                    seen += self.lane_length(next_lane)
         return limit, links
-
-    def _after_internal(self, lane: str) -> float:
-        """From the end of an internal lane to the end of the next normal lane: the internal lanes
-        still ahead in the junction (an internal junction's) and that lane, where the links that
-        getNextLinks reports from inside a junction begin."""
-        got = self._after_internal_m.get(lane)
-        if got is None:
-            got, here = 0.0, lane
-            while here.startswith(":"):
-                here = self.lane_after(here)
-                if not here:  # a dead end inside a junction: nothing beyond it
-                    break
-                got += self.lane_length(here)
-            self._after_internal_m[lane] = got
-        return got
 
     def _first_link(self, vehicle_id: str, lane: str):
         """The first link ahead of a vehicle on a normal lane, as getNextLinks()[0] gives it (None when
