@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -233,3 +234,36 @@ def test_output_fcd_modes(tmp_path, mode):
         assert "fcd.csv.gz" not in names
     frame, _ = read_results(tmp_path / "out")
     assert frame["during_v_avg_mps"].notna().all()  # metrics come from the FCD before it is dropped
+
+
+def test_a_sweep_whose_every_run_sumo_refuses_is_bad_input(grid, tmp_path, capsys):
+    """A malformed net file passes the sweep's own checks (they do not start SUMO) and SUMO refuses it in
+    every run: before, exit 1 with every run failed, where `run` says exit 2; now one line and exit 2."""
+    from sumo_attacks.cli import main
+
+    shutil.copy(grid.parent / "grid.rou.xml", tmp_path / "grid.rou.xml")
+    (tmp_path / "broken.net.xml").write_text("<net", encoding="utf-8")
+    (tmp_path / "broken.sumocfg").write_text(
+        '<configuration><input><net-file value="broken.net.xml"/><route-files value="grid.rou.xml"/></input>'
+        '<time><end value="60"/></time></configuration>', encoding="utf-8")
+    sweep = tmp_path / "broken.toml"
+    sweep.write_text('[base]\nsumocfg = "broken.sumocfg"\ntargets = "fraction:0.5"\nwindow = "5:40"\nattack = "ba"\n'
+                     '[grid]\nseed = [1, 2]\n', encoding="utf-8")
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "broken.net.xml" in err[0] and "SUMO refused it" in err[0], err
+    assert (tmp_path / "out" / "results.parquet").is_file()  # the runs' records stay
+
+
+def test_refused_input_only_when_every_run_failed_on_bad_input():
+    from sumo_attacks.campaigns.sweep import SweepOutcome
+
+    def outcome(ok, errors):
+        return SweepOutcome(Path("."), ok + len(errors), ok, len(errors), 0, Path("r"), 1.0, tuple(errors))
+
+    bad = "ConfigError: a.net.xml: SUMO refused it: x"
+    assert outcome(0, [bad, bad]).refused_input() == "a.net.xml: SUMO refused it: x: every run of the sweep failed on it"
+    assert outcome(1, [bad]).refused_input() is None  # a run that worked: the input is not bad as such
+    assert outcome(0, [bad, "SimulationError: SUMO crashed"]).refused_input() is None
+    assert outcome(0, []).refused_input() is None
+    assert "(and 1 other message(s))" in outcome(0, [bad, "ConfigError: b: c"]).refused_input()

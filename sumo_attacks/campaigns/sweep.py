@@ -34,6 +34,18 @@ class SweepOutcome:
     skipped: int
     results_path: Path
     wall_time_s: float
+    errors: tuple[str, ...] = ()  # the failed runs' errors ("ConfigError: ..."), of this invocation
+
+    def refused_input(self) -> str | None:
+        """The bad-input message when every run of this invocation failed on bad input (a ConfigError: SUMO
+        refused the configuration's net or options at start, the targets matched no vehicle, ...), which
+        `run` reports with exit 2 and a sweep's own checks cannot see before SUMO starts; else None."""
+        prefix = ConfigError.__name__ + ": "
+        if self.ok or not self.failed or len(self.errors) != self.failed or not all(e.startswith(prefix) for e in self.errors):
+            return None
+        distinct = list(dict.fromkeys(e[len(prefix):] for e in self.errors))
+        more = f" (and {len(distinct) - 1} other message(s))" if len(distinct) > 1 else ""
+        return f"{distinct[0]}{more}: every run of the sweep failed on it"
 
 
 class _DirLock:
@@ -103,6 +115,7 @@ def run_sweep(
         meta = {"sweep": sweep.name, "source": sweep.source, "swept": list(sweep.swept), "runs": len(runs)}
         rows = {rid: results.row_from_run_dir(results.run_dir(out_dir, rid)) for rid in finished}
         counts = {"ok": 0, "failed": 0}
+        errors: list[str] = []
         warned: set[str] = set()
         bar = _progress(len(runs), len(finished), progress)
         last_write = time.monotonic()
@@ -117,6 +130,8 @@ def run_sweep(
                                     bar.write(f"WARNING: {message}", file=sys.stderr)
                             rows[row["run_id"]] = row
                             counts["ok" if row["status"] == results.STATUS_OK else "failed"] += 1
+                            if row["status"] != results.STATUS_OK:
+                                errors.append(str(row.get("error") or ""))
                             bar.set_postfix(ok=counts["ok"], failed=counts["failed"], skipped=len(finished), refresh=False)
                             bar.update(1)
                             if time.monotonic() - last_write > RESULTS_REFRESH_S:
@@ -128,7 +143,8 @@ def run_sweep(
                 path = results.write_results(results.collect_rows(out_dir, [r.run_id for r in runs]), out_dir, meta)
     if progress:
         sys.stderr.flush()
-    return SweepOutcome(out_dir, len(runs), counts["ok"], counts["failed"], len(finished), path, time.perf_counter() - started)
+    return SweepOutcome(out_dir, len(runs), counts["ok"], counts["failed"], len(finished), path, time.perf_counter() - started,
+                        tuple(errors))
 
 
 def _progress(total: int, initial: int, enabled: bool):

@@ -66,4 +66,7 @@ def handle(args: argparse.Namespace) -> int:
         f"{sweep.name}: {outcome.total} runs ({outcome.ok} ok, {outcome.failed} failed, {outcome.skipped} already done) "
         f"in {outcome.wall_time_s:.1f} s; results in {outcome.results_path}"
     )
+    refused = outcome.refused_input()
+    if refused is not None:  # bad input that only SUMO could see: exit 2, as `run` says it
+        raise ConfigError("", "", refused, text=refused)
     return 1 if outcome.failed else 0
