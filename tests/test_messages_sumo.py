@@ -116,6 +116,11 @@ def test_sumocfg_run_and_attach_write_logs(highway, tmp_path):
                            "window": "40:60", "seed": 7, "messages": "veremi", "sumo_args": ["--end", "70"]}, tmp_path / "run")
     truth = _all_ba_inside_window(tmp_path / "run" / "messages")
     assert {r["receiver"] for r in truth} <= set(result.attacked)
+    # each receiver's IDM parameters, its vType's (conftest VTYPES acc), for the residual detector; before: null
+    receivers = json.loads((tmp_path / "run" / "messages" / "receivers.json").read_text())["receivers"]
+    assert receivers and {json.dumps(r["idm"], sort_keys=True) for r in receivers.values()} == {json.dumps(
+        {"accel_mps2": 1.5, "decel_mps2": 2.0, "delta": 4.0, "desired_speed_mps": 30.0, "min_gap_m": 2.0, "tau_s": 1.2},
+        sort_keys=True)}
     proc = subprocess.run([sys.executable, "-c", ATTACHED, str(highway), str(tmp_path / "attached")], capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]

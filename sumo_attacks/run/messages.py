@@ -80,6 +80,8 @@ class MessageLogObserver:
     def attach(self, controller) -> None:
         if controller is None:
             return
+        if self.idm_for is None:  # the IDM parameters the controller reads (a --sumocfg run's: from SUMO)
+            self.idm_for = controller.idm_for
         def on_command(vid: str, truth: Perception, received: Perceived, accel: float) -> None:
             if truth.time_s >= self._next_s - 1e-9:
                 self._pending[vid] = (truth, received)
