@@ -198,3 +198,18 @@ def test_a_run_goes_on_to_the_configurations_end_after_the_last_vehicle_as_sumo_
     assert summary.count("<step ") == 6000 and 'running="0"' in summary  # to the end, past the last vehicle
     assert (outputs / "summary.xml").read_text().count("<step ") == 6000
     assert (outputs / "loops.xml").read_text().count("<interval ") == (plain / "out" / "loops.xml").read_text().count("<interval ") == 2 * 20
+
+
+def test_run_json_names_the_users_fcd_where_it_is_once_published(network, tmp_path):
+    """Before: the path inside the run's work folder, gone once the run was published."""
+    import json
+
+    from sumo_attacks.cli import main
+
+    out = tmp_path / "o"
+    assert main(["run", "--sumocfg", str(network / "own.sumocfg"), "--attack", "pa", "--targets", "fraction:0.5",
+                 "--window", "20:50", "--seed", "3", "--sumo-outputs", "run", "--out", str(out),
+                 "--", "--end", "60", "--fcd-output", "mine.fcd.xml"]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["users_fcd"] == "sumo-outputs/mine.fcd.xml" == record["sumo_outputs"]["fcd-output"]
+    assert (out / record["users_fcd"]).is_file()

@@ -375,7 +375,7 @@ class SumocfgSource:
             "attacked": engine.attacked,
             "windows_s": [list(w) for w in config.plan.windows_s],
             "fcd_scope": self.fcd_scope,
-            "users_fcd": str(self.users_fcd) if self.users_fcd is not None else None,
+            "users_fcd": self.outputs.recorded_path(self.users_fcd) if self.users_fcd is not None else None,
             "fcd_radius_m": config.fcd_radius_m if self.fcd_scope == "attacked" else None,
             "lookahead_m": config.plan.lookahead_m,
             **self.outputs.record(),  # the configuration's outputs in the run's folder (a sweep's runs)

@@ -103,6 +103,13 @@ class RunOutputs:
                     return path
         return None
 
+    def recorded_path(self, path: Path) -> str:
+        """A path as run.json names it: one of the outputs moved into the run's folder relative to the run
+        folder (sumo-outputs/NAME, where it is once published), any other as it is."""
+        if self.folder is not None and os.path.abspath(Path(path).parent) == os.path.abspath(self.folder):
+            return f"{SUMO_OUTPUTS_FOLDER}/{Path(path).name}"
+        return str(path)
+
     def record(self) -> dict:
         """run.json's account of the configuration's outputs this run moved into its folder."""
         if self.folder is None or not self.folder.is_dir():
