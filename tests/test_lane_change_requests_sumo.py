@@ -28,7 +28,7 @@ def _v_avg(out: Path) -> float:
     return float(rows[("targeted", "during")]["v_avg_mps"])
 
 
-@pytest.mark.parametrize("vtype", ['sigma="0"', 'carFollowModel="IDM"', 'carFollowModel="ACC"'])
+@pytest.mark.parametrize("vtype", ['sigma="0"', 'carFollowModel="IDM"'])
 def test_commanded_cars_let_merging_cars_in_as_plain_sumo(vtype, tmp_path):
     netconvert_net(tmp_path, "d", '<node id="A" x="0" y="0"/><node id="B" x="1000" y="0"/><node id="C" x="2000" y="0"/>',
                    '<edge id="AB" from="A" to="B" numLanes="2" speed="27.78"/><edge id="BC" from="B" to="C" numLanes="1" speed="27.78"/>')
@@ -79,41 +79,6 @@ def test_commanded_idm_cars_keep_the_lane_changers_requests_on_a_motorway_with_r
         assert len(truth.attacked) > 200 and not truth.collisions and not plain.collisions
         parted.append(abs(_v_avg(truth.out_dir) / _v_avg(plain.out_dir) - 1.0))
     assert sum(parted) / len(parted) <= 0.03, parted
-
-
-def test_commanded_acc_cars_keep_the_lane_changers_requests_at_a_ramp_merge(tmp_path):
-    """SUMO's ACC keeps state, but its lane changer's requests read back as IDM's (sumo/lane_change.py). A
-    motorway with an on-ramp merge (2 + 1 lanes into 3), a lane drop to 2, an off-ramp and a slower last
-    edge; Krauss (sigma 0.5), IDM and truck flows on the motorway, ACC cars from the ramp, 0.1 s steps.
-    The targets' V_avg against plain SUMO, seeds 7 and 1: -6.99, -4.87 % before (the ACC cars from the
-    ramp did not slow down to merge into a gap), now +0.03, +0.23 % (seeds 1 to 7: mean -1.61 % before,
-    -0.10 % now)."""
-    netconvert_net(tmp_path, "h",
-                   '<node id="A" x="0" y="0"/><node id="B" x="1000" y="0"/><node id="C" x="1300" y="0"/>'
-                   '<node id="D" x="2000" y="0"/><node id="E" x="2800" y="0"/><node id="R" x="500" y="-150"/>'
-                   '<node id="X" x="2500" y="-150"/>',
-                   '<edge id="AB" from="A" to="B" numLanes="2" speed="33.33"/><edge id="RB" from="R" to="B" numLanes="1" speed="22"/>'
-                   '<edge id="BC" from="B" to="C" numLanes="3" speed="33.33"/><edge id="CD" from="C" to="D" numLanes="2" speed="33.33"/>'
-                   '<edge id="DE" from="D" to="E" numLanes="2" speed="27"/><edge id="DX" from="D" to="X" numLanes="1" speed="20"/>')
-    (tmp_path / "h.rou.xml").write_text(
-        '<routes><vType id="car" carFollowModel="Krauss" accel="2.6" decel="4.5" sigma="0.5" length="4.5" minGap="2.5"/>'
-        '<vType id="idm" carFollowModel="IDM" accel="1.8" decel="4" tau="1.1" length="4.8" speedFactor="normc(1,0.1,0.2,2)"/>'
-        '<vType id="truck" vClass="truck" carFollowModel="Krauss" accel="1.0" decel="4" length="12" maxSpeed="25" sigma="0.3"/>'
-        '<vType id="acc" carFollowModel="ACC" accel="1.5" decel="3" length="4" tau="1.4"/>'
-        '<route id="main" edges="AB BC CD DE"/><route id="exit" edges="AB BC CD DX"/><route id="ramp" edges="RB BC CD DE"/>'
-        '<flow id="c" type="car" route="main" begin="0" end="300" vehsPerHour="1400" departLane="random" departSpeed="max"/>'
-        '<flow id="i" type="idm" route="exit" begin="0" end="300" vehsPerHour="600" departLane="random" departSpeed="random"/>'
-        '<flow id="t" type="truck" route="main" begin="0" end="300" vehsPerHour="250" departLane="best"/>'
-        '<flow id="a" type="acc" route="ramp" begin="0" end="300" vehsPerHour="500" departSpeed="max"/></routes>')
-    cfg = write_sumocfg(tmp_path, "h.net.xml", "h.rou.xml", 420, step_length_s=0.1)
-    parted = []
-    for seed in (7, 1):
-        common = {"sumocfg": str(cfg), "targets": "fraction:0.3", "window": "0:420", "seed": seed}
-        plain = run_settings({**common, "attack": "none"}, tmp_path / f"plain{seed}")
-        truth = run_settings({**common, "attack": "truth", "command_truth": True}, tmp_path / f"truth{seed}")
-        assert len(truth.attacked) > 60 and not truth.collisions and not plain.collisions
-        parted.append(abs(_v_avg(truth.out_dir) / _v_avg(plain.out_dir) - 1.0))
-    assert sum(parted) / len(parted) <= 0.015, parted
 
 
 def test_between_action_points_the_action_points_request_is_kept(tmp_path):

@@ -42,6 +42,6 @@ def test_commanded_cars_brake_for_the_slower_edge_from_inside_the_junction(slowe
     b = speed_and(truth.out_dir / "fcd.csv", "vehicle_lane", str)
     assert len(truth.attacked) == 12 and truth.summary["commands"] > 5000
     on_bc = [k for k, (_, lane) in a.items() if lane.startswith("BC_")]
-    assert on_bc and max(a[k][0] for k in on_bc) <= 27.0 + 0.1  # plain SUMO enters the slower edge at its limit (1.26: 27.09)
+    assert on_bc and max(a[k][0] for k in on_bc) <= 27.0 + 1e-6  # plain SUMO enters the slower edge at its limit
     assert set(a) == set(b)
     assert max(abs(a[k][0] - b[k][0]) for k in a) <= 0.01  # the FCD's rounding; before: 3.16 m/s on BC

@@ -177,7 +177,6 @@ class AttackController:
         v_now = chain[0].speed_mps  # now.speed_mps, read once
         safe = None  # follow model "own": its speed for the true input (SUMO's own safe speed for the leader)
         acting = True  # follow model "own": the step is one of the vehicle's action points (it plans anew)
-        truth_speed = None  # follow model "own", a model that keeps state: its speed for the true input, when read back
         fallback = self.policy(vid, now, received) if self.policy is not None else None
         if fallback is not None:
             perceived = fallback.perceived
@@ -211,9 +210,6 @@ class AttackController:
             accel = (speed - own_v) / dt
             if not session.own_safe_speed_matches(vid):  # its model keeps state: SUMO's safe speed is not getFollowSpeed's
                 safe = -math.inf
-                if session.lane_change_read_back(vid):  # ACC: the lane changer's requests are read back all the same
-                    truth_speed = speed if _is_truth(perceived, now) else max(
-                        floor, session.follow_speed(vid, own_v, own_gap, leader_v, leader, dt))
             elif _is_truth(perceived, now):
                 safe = speed
             else:  # SUMO's own follow speed for the true leader
@@ -257,9 +253,8 @@ class AttackController:
             if dawdled != speed:
                 speed = dawdled
                 accel = (speed - v_now) / dt
-            truth_speed = safe if safe > -math.inf else truth_speed
-            if truth_speed is not None:  # the lane changer's speed request, which the command replaces (sumo/lane_change.py)
-                planned = min(truth_speed, limit) if self.junction_rules and limit is not None else truth_speed
+            if safe > -math.inf:  # the lane changer's speed request, which the command replaces (sumo/lane_change.py)
+                planned = min(safe, limit) if self.junction_rules and limit is not None else safe
                 cap = session.lane_change_cap(vid, v_now, planned, speed, dt)
                 if cap is not None and cap < speed:
                     speed = cap

@@ -14,17 +14,9 @@ default; KraussPS, KraussOrig1) and IDM, whose speed under a command SUMO plans 
 (`MSVehicle::planMoveInternal`) as the command capped by its own limits: an IDM car replayed its
 plain-SUMO trajectory by setSpeed had getSpeedWithoutTraCI equal to the command in every step, and
 the read-back left IDM's single-lane runs under six attacks byte for byte as they were (an earlier
-note here said IDM took the command as its desired speed; not so measured on SUMO 1.28). And for
-SUMO's ACC, which keeps state (its control mode) but whose requests read back as IDM's do: its own
-speed for the true input is its getFollowSpeed, asked once more in a corrupted step (the run/controller.py
-truth_speed); on a one-lane ACC road BA, FA, PA and DPDA wrote the same FCD byte for byte with and
-without it, and the commanded truth of 30 % of the vehicles on a motorway with a ramp merge, a lane
-drop and an off-ramp (Krauss, IDM, truck and ACC flows, 0.1 s steps, seeds 1-7) went from a mean of
--1.61 % (-6.99 % at seed 7) to -0.10 % (mean |dev| 1.71 % to 0.37 %); on a two-lane road of ACC cars
-dropping to one (2300 veh/h, 1 s steps, seeds 1-6) from -3.55 % (6 of 6 below) to -0.54 %, within that
-road's own spread (plain SUMO at seed + 1000: mean |dev| 6.73 %). Not for the other models that keep
-state between steps (IDMM, CACC, W99, Wiedemann, EIDM, ...), whose own speed for the true input
-the plug-in does not know (sumo/own_model.py STATELESS_MODELS; docs/porting.md). Only
+note here said IDM took the command as its desired speed; not so measured on SUMO 1.28). Not for
+the models that keep state between steps (IDMM, ACC, CACC, W99, Wiedemann, EIDM, ...), whose own
+speed for the true input the plug-in does not know (sumo/own_model.py STATELESS_MODELS). Only
 slowdowns are read back: SUMO's speed-ups of a blocked change only halve the dawdling, which the
 command cannot tell from SUMO's own dawdling. An IDM vehicle's request is read as lying half-way
 between the same speed and the same acceleration from the speed the command has just set (the lane
@@ -42,9 +34,7 @@ from __future__ import annotations
 from sumo_attacks.core.dawdle import DAWDLING_MODELS
 
 #: the models whose original speed under a command is the command as SUMO capped it, with the lane changer's requests
-READ_BACK_MODELS = DAWDLING_MODELS | {"IDM", "ACC"}
-#: those whose request is read half-way to the same acceleration, with the cap a probe above it (IDM's rule)
-PROBED_MODELS = frozenset({"IDM", "ACC"})
+READ_BACK_MODELS = DAWDLING_MODELS | {"IDM"}
 SPEED_TOLERANCE_MPS = 1e-3  # [m/s] SUMO's own speed this much below the vehicle's is a lane-change request (it zeroes a creep)
 CLOCK_TOLERANCE_S = 1e-6  # [s] SUMO's clock ticks in whole milliseconds
 # [m/s] an IDM vehicle's capped command this far above the request it follows: SUMO plans the step from the command,
@@ -67,34 +57,29 @@ class LaneChangeRequests:
         self._last.pop(vehicle_id, None)
         self._read_back.pop(vehicle_id, None)
 
-    def reads_back(self, vehicle_id: str) -> bool:
-        """Whether the vehicle's model is one whose requests are read back (READ_BACK_MODELS)."""
-        read_back = self._read_back.get(vehicle_id)
-        if read_back is None:
-            model = self._model(vehicle_id)
-            read_back = self._read_back[vehicle_id] = model if model in READ_BACK_MODELS else ""
-        return bool(read_back)
-
     def cap(self, vehicle_id: str, speed_mps: float, planned_mps: float, command_mps: float, dt_s: float) -> float | None:
         """The cap on this step's command (None: no request) of a Krauss or IDM vehicle at speed_mps, about to be
         commanded command_mps (dawdled, as sent), whose own model plans planned_mps for its true input (not
         dawdled). Asks SUMO only when the step before was one of these too (one getSpeedWithoutTraCI)."""
-        if not self.reads_back(vehicle_id):
+        read_back = self._read_back.get(vehicle_id)
+        if read_back is None:
+            model = self._model(vehicle_id)
+            read_back = self._read_back[vehicle_id] = model if model in READ_BACK_MODELS else ""
+        if not read_back:
             return None
-        read_back = self._read_back[vehicle_id]
         now_s = self._session.time_s
         last = self._last.get(vehicle_id)
         cap = None
         if last is not None and abs(now_s - dt_s - last[0]) <= CLOCK_TOLERANCE_S:
             original = self._requested(vehicle_id, last, speed_mps, dt_s)
             if original is not None:
-                probed = read_back in PROBED_MODELS
-                if probed:
+                idm = read_back == "IDM"
+                if idm:
                     # the request SUMO's lane changer makes from this step's state, read from the one it made from
                     # the step before's: between the same speed and the same acceleration from the speed now
                     original += 0.5 * (speed_mps - last[1])
                 cap = max(original, speed_mps - self._decel(vehicle_id) * dt_s, 0.0)
-                if probed:
+                if idm:
                     cap += REQUEST_PROBE_MPS
         driven = min(planned_mps, command_mps) if cap is None else min(planned_mps, command_mps, cap)
         self._last[vehicle_id] = (now_s, speed_mps, driven)

@@ -56,7 +56,6 @@ class SumoSession:
         self.own_safe_speed_matches = own.safe_speed_matches  # (vid) -> SUMO's safe speed is follow_speed's
         self.junction_limit = own.junction_limit  # (vid, v, dt, commanded_mps=None) -> (limit or None, foe)
         self.track_approach = own.track_approach  # (vid): the junction state of a step SUMO drove
-        self.lane_change_read_back = own.lane_change.reads_back
         self.lane_change_cap = own.lane_change.cap  # (vid, v, planned v, command, dt) -> the lane changer's cap, or None
         self.on_opposite = OppositeDriving(self).on_opposite  # (vid) -> overtaking on the opposite lane (sumo/opposite_lanes.py)
         self._now_s: float | None = None
