@@ -2,7 +2,7 @@
 once per model (run/sources.py UNMATCHED_MODELS): EIDM (getFollowSpeed does not follow EIDM's own
 state: on a 3x3 two-lane light grid of EIDM cars the commanded truth drove 1.9 % faster than plain
 SUMO), W99 (the lane changer's speed requests, not read back for it: -26 % on a lane drop),
-PWagner2009 (-38 % on one lane); not Krauss, IDM or ACC, which were matched (docs/porting.md)."""
+PWagner2009 (-38 % on one lane); not Krauss or IDM, which were matched; ACC warns for the lane-change requests it loses (docs/porting.md)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ pytestmark = pytest.mark.sumo
                                                          ("EIDM", "truth", (), False), ("EIDM", "none", (), False),
                                                          ("W99", "ba", (), True), ("PWagner2009", "fa", (), True),
                                                          ("Krauss", "ba", (), False), ("IDM", "ba", (), False),
-                                                         ("ACC", "ba", (), False)])
+                                                         ("ACC", "ba", (), True)])
 def test_an_unmatched_model_warns_once(tmp_path, capsys, model, attack, extra, warns):
     write_straight_road(tmp_path, length_m=600)
     (tmp_path / "r.rou.xml").write_text(f'<routes><vType id="e" carFollowModel="{model}" sigma="0" speedDev="0"/>'

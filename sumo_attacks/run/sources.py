@@ -38,6 +38,7 @@ UNMATCHED_MODELS = {
     "Wiedemann": (_LANE_CHANGES_LOST, f"-29 to -36 % {_LANE_DROP}"),
     "CACC": (_LANE_CHANGES_LOST, f"-11 to +7 % {_LANE_DROP}"),
     "IDMM": (_LANE_CHANGES_LOST, f"-2.5 to -8.3 % {_LANE_DROP}"),
+    "ACC": (_LANE_CHANGES_LOST, "-1.6 % over seven seeds, -7.0 % at one, on a motorway with a ramp merge"),
 }
 
 def source_for(config: RunConfig, devices=None):
