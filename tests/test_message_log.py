@@ -273,3 +273,14 @@ def test_the_consequences_weigh_the_messages_and_give_their_collision_times(tmp_
     (tmp_path / "c.csv").write_text(CONSEQUENCES)
     assert read_consequences(tmp_path / "c.csv") == ({1: 2.0, 2: 5.0}, {2: 3.5})
     assert read_consequences(tmp_path / "missing.csv") == ({}, {})
+
+
+def test_receivers_whose_ids_replace_alike_keep_trace_files_of_their_own():
+    """Before, `a-1`, `a_1` and `a:1` all wrote traceJSON-a_1-a_1-...: one file, the last receiver's."""
+    from sumo_attacks.run.messages import trace_file_name
+
+    names = {trace_file_name(vid, 2) for vid in ("a-1", "a_1", "a:1", "a 1", "A-1")}
+    assert len(names) == 5
+    assert trace_file_name("f.12", 0) == "traceJSON-f.12-f.12-A0-0-0.json"  # ids a file name can hold: as they are
+    assert trace_file_name("a:1", 2) == trace_file_name("a:1", 2)  # the same id, the same file, run after run
+    assert "/" not in trace_file_name("../x", 2) and not trace_file_name("..", 2).startswith("traceJSON-..-")

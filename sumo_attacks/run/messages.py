@@ -18,6 +18,7 @@ a fifth of the size); `sumo-attacks detect` reads either.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import re
@@ -44,7 +45,11 @@ _ZERO = [0.0, 0.0, 0.0]
 
 
 def trace_file_name(receiver: str, code: int, compressed: bool = False) -> str:
+    """The receiver's trace file. An id with characters a file name should not hold has them replaced,
+    and a short digest of the id added, so that ids replaced alike (`a-1`, `a:1`) keep files of their own."""
     safe = re.sub(r"[^A-Za-z0-9_.]", "_", receiver)
+    if safe != receiver or safe.startswith("."):
+        safe = f"{safe}_{hashlib.sha1(receiver.encode('utf-8')).hexdigest()[:8]}"
     return f"traceJSON-{safe}-{safe}-A{code}-0-0.json" + (GZIP_SUFFIX if compressed else "")
 
 
