@@ -284,3 +284,42 @@ def test_receivers_whose_ids_replace_alike_keep_trace_files_of_their_own():
     assert trace_file_name("f.12", 0) == "traceJSON-f.12-f.12-A0-0-0.json"  # ids a file name can hold: as they are
     assert trace_file_name("a:1", 2) == trace_file_name("a:1", 2)  # the same id, the same file, run after run
     assert "/" not in trace_file_name("../x", 2) and not trace_file_name("..", 2).startswith("traceJSON-..-")
+
+
+def _cut_trace(log: Path) -> None:
+    path = log / "traceJSON-7-13-A0-0-0.json"
+    path.write_text("".join(line + "\n" for line in path.read_text().splitlines()[:-10]))  # whole lines, the last 10 gone
+
+
+def _foreign_truth(log: Path) -> None:
+    path = log / "traceGroundTruthJSON-0.json"
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    records[4]["sender"], records[4]["sendTime"] = "99", 60.0  # message 5 of another run
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+
+
+def _foreign_consequences(log: Path) -> None:
+    (log / "consequences.csv").write_text("messageID,receiver,attackerType,severity,collision_s\n1,acc.22,23,negligible,\n")
+
+
+@pytest.mark.parametrize(("change", "words"), [
+    (_cut_trace, "5 type 4 record(s) without their type 3 record in any trace file, e.g. 36"),
+    (lambda log: (log / "traceJSON-7-13-A0-0-0.json").write_text(""), "40 type 4 record(s) without their type 3 record"),
+    (_foreign_truth, "traceJSON-7-13-A0-0-0.json: messageID: 5 is sender 8 at 0.4 s to '7' here, but sender '99' at 60.0 s"),
+    (_foreign_consequences, "consequences.csv: line 2: messageID: 1 is {'receiver': 'acc.22', 'attackerType': '23'} here"),
+])
+def test_our_log_with_a_trace_cut_short_or_files_of_another_run_is_one_line(tmp_path, capsys, change, words):
+    """Our logs hold one type 4 record per type 3 record, of the same message. Before, a trace file emptied or
+    cut at a line boundary lost its receiver's messages from the scores, and a ground truth or consequences.csv
+    of another run was matched by messageID alone (exit 0 with every message relabelled)."""
+    log = tmp_path / "log"
+    _write(log)
+    (log / "receivers.json").write_text(json.dumps({"format": "veremi", "receivers": {
+        "7": {"file": "traceJSON-7-13-A0-0-0.json", "idm": IDM}}}))
+    (log / "consequences.csv").write_text("messageID,receiver,attackerType,severity,collision_s\n1,7,0,negligible,\n")
+    assert main(["detect", str(log), "--out", str(tmp_path / "good")]) == 0
+    change(log)
+    capsys.readouterr()
+    assert main(["detect", str(log), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err, err

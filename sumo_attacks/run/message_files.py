@@ -54,9 +54,11 @@ def _idm(params, source: str, where: str) -> IdmParams:
     return IdmParams(**{name: float(params[name]) for name in _IDM_FIELDS})
 
 
-def read_consequences(path: Path) -> tuple[dict[int, float], dict[int, float]]:
+def read_consequences(path: Path, truth: dict[int, dict] | None = None) -> tuple[dict[int, float], dict[int, float]]:
     """consequences.csv: (messageID -> scoring weight, 1 + its severity rank; messageID -> collision
-    time in s of those that led to one); both empty when the file is not there."""
+    time in s of those that led to one); both empty when the file is not there. With `truth` (the log's
+    type 4 records by messageID) each row's message must be one of them, for the same receiver and
+    attackerType: else the file is another run's."""
     weights: dict[int, float] = {}
     crashes: dict[int, float] = {}
     path = Path(path)
@@ -77,6 +79,8 @@ def read_consequences(path: Path) -> tuple[dict[int, float], dict[int, float]]:
                 if row["severity"] not in severity.CLASSES:
                     raise ConfigError(str(path), f"line {line}: severity",
                                       f"expected one of {', '.join(severity.CLASSES)}, got {row['severity']!r}")
+                if truth is not None:
+                    _of_this_log(row, truth.get(mid), mid, path, line)
                 weights[mid] = 1.0 + severity.rank(row["severity"])
                 crash = row.get("collision_s")
                 if crash not in (None, "", "nan"):
@@ -88,3 +92,11 @@ def read_consequences(path: Path) -> tuple[dict[int, float], dict[int, float]]:
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise ConfigError(str(path), "", f"cannot be read ({exc})") from None
     return weights, crashes
+
+
+def _of_this_log(row: dict, gt: dict | None, mid: int, path: Path, line: int) -> None:
+    mine = {key: row.get(key) for key in ("receiver", "attackerType") if row.get(key) not in (None, "")}
+    theirs = {key: str(gt.get(key)) for key in mine if gt is not None and key in gt}
+    if gt is None or any(mine[key] != theirs[key] for key in theirs):
+        what = "no type 4 record in the ground truth" if gt is None else f"{theirs} in the ground truth"
+        raise ConfigError(str(path), f"line {line}: messageID", f"{mid} is {mine} here, {what}: the file is another run's")

@@ -221,6 +221,8 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
     ours = (folder / "receivers.json").is_file()
     receivers, idm = read_receivers(folder / "receivers.json") if ours else ({}, {})
     truth: dict[int, dict] = {}
+    truth_file: dict[int, Path] = {}
+    seen: set[int] = set()  # the messageIDs of the type 3 records read
     for tpath in truths:
         for r in _jsonl(tpath):
             if r.get("type") == 4:  # its fields checked here, where the file is known
@@ -228,8 +230,10 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
                 for key in ("gap", "ownSpd"):
                     if key in r:
                         _number(r, key, tpath)
-                truth[_message_id(r, tpath)] = r
-    weights, crashes = read_consequences(folder / "consequences.csv")
+                mid = _message_id(r, tpath)
+                truth[mid] = r
+                truth_file[mid] = tpath
+    weights, crashes = read_consequences(folder / "consequences.csv", truth if ours else None)
     out: list[LogMessage] = []
     for tpath in traces:
         receiver = receivers.get(tpath.name) or _receiver_of(tpath.name)
@@ -246,6 +250,9 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
             gt = truth.get(mid)
             if gt is None:
                 raise ConfigError(str(tpath), "messageID", f"{mid} has no type 4 record in the ground truth")
+            if ours:
+                _same_message(r, gt, receiver, mid, tpath, truth_file[mid])
+                seen.add(mid)
             t = _number(r, "rcvTime", tpath)
             sender = str(r.get("sender", ""))
             pos, gt_pos = _vec(r, "pos", tpath), _vec(gt, "pos", tpath)
@@ -263,7 +270,28 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
                               idm.get(receiver, DEFAULT_IDM))
             out.append(LogMessage(stream, mid, gt.get("attackerType", GENUINE), obs, gt.get("forced", False),
                                   weights.get(mid, 1.0), crashes.get(mid, math.nan)))
+    if ours and len(seen) < len(truth):  # ours: one type 3 record per type 4 record (docs/messages.md)
+        missing = min(set(truth) - seen)
+        raise ConfigError(str(truth_file[missing]), "messageID",
+                          f"{len(truth) - len(seen)} type 4 record(s) without their type 3 record in any trace file, e.g. "
+                          f"{missing} (receiver {truth[missing].get('receiver', '?')}): a trace file is missing, emptied or "
+                          "cut short")
     return out
+
+
+def _same_message(record: dict, gt: dict, receiver: str, mid: int, path: Path, truth_path: Path) -> None:
+    """Ours: a type 3 record and its type 4 record are of one message (receiver, sender, send time), else the
+    log's files come from different runs."""
+    def told(r: dict, who: str) -> str:
+        return f"sender {r.get('sender')!r} at {r.get('sendTime')!r} s" + (f" to {who!r}" if who else "")
+
+    same = gt.get("receiver", receiver) == receiver and gt.get("sender", record.get("sender")) == record.get("sender")
+    send, gt_send = record.get("sendTime"), gt.get("sendTime")
+    if same and isinstance(send, (int, float)) and isinstance(gt_send, (int, float)):
+        same = abs(send - gt_send) <= 1e-6
+    if not same:
+        raise ConfigError(str(path), "messageID", f"{mid} is {told(record, receiver)} here, but {told(gt, gt.get('receiver', ''))} "
+                                                  f"in {truth_path.name}: the log's files come from different runs")
 
 
 def _trace_records(path: Path, ours: bool, truth: dict[int, dict]) -> list[dict]:
