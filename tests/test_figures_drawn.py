@@ -95,6 +95,15 @@ def test_spacetime_tool_on_a_general_path(tmp_path, capsys):
     assert out.is_file() and "2 with a contact" in capsys.readouterr().out  # collisions.csv beside the FCD
     assert tool.main(tool.get_options([str(run / "fcd.xml"), "--edges", "nowhere", "--out", str(out)])) == 2
     assert capsys.readouterr().err == "spacetime: error: --edges: nowhere: is not an edge any vehicle of the FCD drives on\n"
+    # a collisions.csv named that is missing or broken: before, drawn without contacts, or a traceback
+    (tmp_path / "no_time.csv").write_text("collider,victim\n1,2\n")
+    (tmp_path / "bad_time.csv").write_text("time_s,collider,victim\nsoon,1,2\n")
+    for name, words in (("missing.csv", "collisions file not found"), ("no_time.csv", "time_s: missing column"),
+                        ("bad_time.csv", "line 2: time_s: expected a time in s, got 'soon'")):
+        assert tool.main(tool.get_options([str(run / "fcd.xml"), "--route", "3", "--collisions", str(tmp_path / name),
+                                           "--out", str(out)])) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and name in err and words in err, err
 
 
 def test_heatmap_colour_bar_says_what_a_cell_is():

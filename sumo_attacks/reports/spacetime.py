@@ -10,6 +10,8 @@ the points it drew, so a test can check the drawing itself.
 
 from __future__ import annotations
 
+import csv
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -183,10 +185,33 @@ def fcd_spacetime(fcd: Path, edges: Sequence[str] | None = None, route_vehicle: 
     contacts: dict[str, float] = {}
     if collisions is not None:
         if Path(collisions).suffix == ".csv":  # a run folder's collisions.csv
-            events = [(float(r["time_s"]), r["collider"], r["victim"]) for r in read_csv_rows(collisions)]
+            events = _collisions_csv(Path(collisions))
         else:  # SUMO's --collision-output
             events = [(c.time_s, c.collider, c.victim) for c in read_collisions(collisions)]
         for t, *vehicles in events:
             for v in vehicles:
                 contacts[v] = min(contacts.get(v, t), t)
     return path_positions(samples, edges, lengths, contacts, every)
+
+
+def _collisions_csv(path: Path) -> list[tuple[float, str, str]]:
+    """(time s, collider, victim) of a run folder's collisions.csv; bad input is a ConfigError naming the file."""
+    if not path.is_file():
+        raise ConfigError(str(path), "", "collisions file not found")
+    try:
+        rows = read_csv_rows(path)
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ConfigError(str(path), "", f"cannot be read ({exc})") from None
+    events = []
+    for line, row in enumerate(rows, start=2):
+        for column in ("time_s", "collider", "victim"):
+            if row.get(column) is None:
+                raise ConfigError(str(path), column, "missing column")
+        try:
+            time_s = float(row["time_s"])
+        except ValueError:
+            time_s = math.nan
+        if not math.isfinite(time_s):
+            raise ConfigError(str(path), f"line {line}: time_s", f"expected a time in s, got {row['time_s']!r}")
+        events.append((time_s, row["collider"], row["victim"]))
+    return events
