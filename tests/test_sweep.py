@@ -427,3 +427,23 @@ def test_dry_run_lists_the_runs_and_runs_nothing(tmp_path, capsys):
     assert lines[:3] == [r.run_id for r in load_sweep(path).expand()]
     assert "3 runs" in lines[-1]
     assert not (tmp_path / "out").exists()
+
+
+def test_plot_where_compares_numbers_as_numbers_and_booleans_as_true_or_false():
+    """Before, every value was compared as text: delay_s=6 matched no run of 6.0, collided=true none of True."""
+    import pandas as pd
+
+    from sumo_attacks.reports.plots import filter_rows
+
+    frame = pd.DataFrame({"delay_s": [6.0, 3.0, 6.0], "seed": [1, 2, 3], "collided": [True, False, False],
+                          "attack": ["dpda", "dpda", "pa"], "flag": pd.Series([True, None, False], dtype=object)})
+    assert list(filter_rows(frame, ["delay_s=6"]).seed) == [1, 3]
+    assert list(filter_rows(frame, ["delay_s=6.0", "attack=pa"]).seed) == [3]
+    assert list(filter_rows(frame, ["seed=2"]).seed) == [2]
+    assert list(filter_rows(frame, ["collided=true"]).seed) == [1]
+    assert list(filter_rows(frame, ["collided=False"]).seed) == [2, 3]
+    assert list(filter_rows(frame, ["flag=true"]).seed) == [1]  # a column of true/false and empty cells
+    for where, words in (("delay_s=soon", "delay_s is a number"), ("collided=maybe", "collided is true or false"),
+                         ("seed=9", "no runs match")):
+        with pytest.raises(ConfigError, match=words):
+            filter_rows(frame, [where])

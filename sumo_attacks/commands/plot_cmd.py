@@ -19,7 +19,7 @@ def register(sub) -> None:
     p.add_argument("--y", action="append", metavar="COLUMN", default=None, help="heatmap rows / curve and onset groups (repeatable; default: the other swept columns)")
     p.add_argument("--value", default="collided", metavar="COLUMN", help="what to show (default: collided, as a probability)")
     p.add_argument("--facet", metavar="COLUMN", help="curve: one panel per value of this column (e.g. attack)")
-    p.add_argument("--where", action="append", default=[], metavar="KEY=VALUE", help="keep only these runs (repeatable)")
+    p.add_argument("--where", action="append", default=[], metavar="KEY=VALUE", help="keep only the runs whose column KEY holds VALUE: a number, true/false or text (repeatable)")
     p.set_defaults(handler=handle)
 
 

@@ -107,13 +107,31 @@ def default_axes(frame, meta: dict) -> dict[str, Any]:
 
 
 def filter_rows(frame, where: Sequence[str], source: str = "--where"):
-    """Keep rows where each KEY=VALUE holds (VALUE compared as text)."""
+    """Keep rows where each KEY=VALUE holds: VALUE compared as a number to a numeric column (delay_s=6 keeps
+    6.0), as true/false to a boolean one (collided=true, True or 1), else as text."""
+    import pandas as pd
+
     for item in where:
         key, sep, value = item.partition("=")
         if not sep:
             raise ConfigError(source, item, "expected KEY=VALUE")
         _require(frame, [key], source)
-        frame = frame[frame[key].astype("string") == value]
+        column = frame[key]
+        present = column.dropna()
+        if pd.api.types.is_bool_dtype(column) or (len(present) and all(isinstance(v, bool) for v in present)):
+            wanted = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}.get(value.strip().lower())
+            if wanted is None:
+                raise ConfigError(source, item, f"{key} is true or false, got {value!r}")
+            keep = column == wanted
+        elif pd.api.types.is_numeric_dtype(column):
+            try:
+                number = float(value)
+            except ValueError:
+                raise ConfigError(source, item, f"{key} is a number, got {value!r}") from None
+            keep = (column - number).abs() <= 1e-9 * max(1.0, abs(number))
+        else:
+            keep = column.astype("string") == value
+        frame = frame[keep.fillna(False)]
         if frame.empty:
             raise ConfigError(source, item, "no runs match")
     return frame
