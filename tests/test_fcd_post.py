@@ -172,3 +172,15 @@ def test_csv_of_a_run_without_vehicles_is_an_fcd_without_samples(tmp_path, name)
     csv = _write(tmp_path / name, "timestep_time\n0.00\n1.00\n")
     assert phase_metrics(csv, PHASES) == phase_metrics(xml, PHASES)
     assert [m.valid for m in phase_metrics(csv, PHASES)] == [False, False]
+
+
+def test_vehicles_none_of_which_is_in_the_fcd_are_one_line_exit_2(tmp_path, capsys):
+    """Before: exit 0 with every phase empty and invalid."""
+    path = _write(tmp_path / "f.csv", _csv())
+    vid = next(iter(iter_samples(path))).vehicle_id
+    phases = ["--phases", "early=0:2,late=2:4"]
+    assert fcd_metrics.main(fcd_metrics.get_options([str(path), *phases, "--vehicles", f"{vid},nosuch"])) == 0
+    capsys.readouterr()
+    assert fcd_metrics.main(fcd_metrics.get_options([str(path), *phases, "--vehicles", "nosuch,nor_this"])) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--vehicles: nosuch,nor_this: no vehicle of these is in" in err, err

@@ -80,6 +80,8 @@ def main(options: argparse.Namespace) -> int:
             options.fcd, options.phase_list, vehicles=options.vehicle_list,
             first_collision_s=options.first_collision_s,
         )
+        if options.vehicle_list and not any(m.vehicles for m in metrics):
+            raise ConfigError("--vehicles", options.vehicles, f"no vehicle of these is in {options.fcd} within the phases")
     except ConfigError as exc:
         sys.stderr.write(f"{PROG}: error: {exc}\n")
         return 2
