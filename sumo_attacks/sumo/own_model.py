@@ -42,6 +42,7 @@ class OwnModel:
         self._decel_mps2: dict[str, float] = {}
         self._follow_params: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (minGap, accel, decel)
         self._free_road_generic: dict[str, bool] = {}
+        self._limit_decel: dict[str, bool] = {}  # vehicle id -> its model brakes for a lower limit at decel (Krauss's)
         self._stateless: dict[str, bool] = {}
         self._loaded_vtypes: dict | None | bool = False  # attach: vType id -> VTypeInfo of the loaded files (False: not read yet)
         self._dawdle: dict[str, tuple | None] = {}  # vehicle id -> (model, sigma, accel, decel, its random stream), None: none
@@ -62,8 +63,8 @@ class OwnModel:
         self.gate = True  # the far-from-the-lane-end gate of junction_limit (off: every rule is polled every step)
 
     def forget(self, vehicle_id: str) -> None:
-        for kept in (self._accel_mps2, self._decel_mps2, self._follow_params, self._free_road_generic, self._stateless,
-                     self._dawdle, self._speed_factor):
+        for kept in (self._accel_mps2, self._decel_mps2, self._follow_params, self._free_road_generic, self._limit_decel,
+                     self._stateless, self._dawdle, self._speed_factor):
             kept.pop(vehicle_id, None)
         self._yielding.discard(vehicle_id)
         self.stops.lots.forget(vehicle_id)
@@ -98,30 +99,31 @@ class OwnModel:
         if cap is None:
             cap = v.getAllowedSpeed(vehicle_id)  # already times the speedFactor (session.speed_cap_mps)
         cap = self.update.toward_cap(vehicle_id, speed_mps, cap, dt_s)  # spread over its action step (finalizeSpeed)
+        if cap < speed_mps and self._model_in(vehicle_id, self._limit_decel, DAWDLING_MODELS):
+            # Krauss: a limit below its speed (a variable speed sign, a lane's limit set by TraCI) it brakes for at
+            # decel, not harder (finalizeSpeed's vMin): taken at once, the command braked at the emergency decel
+            cap = max(cap, speed_mps - decel * dt_s)
         if math.isfinite(gap_m):
             leader_decel = (self._decel_mps2.get(leader_id) or self._decel(leader_id)) if leader_id else decel
             raw = session.raw  # libsumo's own call, without its wrapper (sumo/connection.py raw_libsumo)
             follow = (raw.vehicle_getFollowSpeed if raw is not None else v.getFollowSpeed)(
                 vehicle_id, speed_mps, gap_m - min_gap, leader_speed_mps, leader_decel, leader_id)
-        elif self._generic_free_road(vehicle_id):
+        elif self._model_in(vehicle_id, self._free_road_generic, GENERIC_FREE_ROAD_MODELS):
             follow = cap
         else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
             follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
         return min(speed_mps + accel * dt_s, cap, follow)
 
-    def _generic_free_road(self, vehicle_id: str) -> bool:
-        got = self._free_road_generic.get(vehicle_id)
-        if got is None:
-            got = self._free_road_generic[vehicle_id] = self._model(vehicle_id) in GENERIC_FREE_ROAD_MODELS
+    def _model_in(self, vehicle_id: str, known: dict[str, bool], models: frozenset) -> bool:
+        """Whether the vehicle's vType's model is one of `models` (asked once per vehicle, kept in `known`)."""
+        if (got := known.get(vehicle_id)) is None:
+            got = known[vehicle_id] = self._model(vehicle_id) in models
         return got
 
     def safe_speed_matches(self, vehicle_id: str) -> bool:
         """Whether SUMO's own safe speed for this vehicle's leader is what follow_speed gives: its
         vType's model is known (from the input files) and keeps no state (STATELESS_MODELS)."""
-        got = self._stateless.get(vehicle_id)
-        if got is None:
-            got = self._stateless[vehicle_id] = self._model(vehicle_id) in STATELESS_MODELS
-        return got
+        return self._model_in(vehicle_id, self._stateless, STATELESS_MODELS)
 
     def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float, u: float | None = None) -> float:
         """The command of a vehicle whose own model dawdles (Krauss, sigma > 0: core/dawdle.py),
