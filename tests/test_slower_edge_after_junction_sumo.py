@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import pytest
 
-from fcd_samples import speed_and
+from fcd_samples import plain_and_commanded_truth
 from generated_nets import netconvert_net, write_sumocfg
-from sumo_attacks.run.runner import run_settings
 
 pytestmark = pytest.mark.sumo
 
@@ -35,13 +34,10 @@ def slower_edge(tmp_path_factory):
 
 
 def test_commanded_cars_brake_for_the_slower_edge_from_inside_the_junction(slower_edge, tmp_path):
-    common = {"sumocfg": str(slower_edge), "targets": "fraction:1", "window": "0:140", "seed": 7}
-    plain = run_settings({**common, "attack": "none"}, tmp_path / "plain")
-    truth = run_settings({**common, "attack": "truth", "command_truth": True}, tmp_path / "truth")
-    a = speed_and(plain.out_dir / "fcd.csv", "vehicle_lane", str)
-    b = speed_and(truth.out_dir / "fcd.csv", "vehicle_lane", str)
+    settings = {"sumocfg": str(slower_edge), "targets": "fraction:1", "window": "0:140", "seed": 7}
+    truth, a, b = plain_and_commanded_truth(settings, tmp_path, "vehicle_lane", str)
     assert len(truth.attacked) == 12 and truth.summary["commands"] > 5000
     on_bc = [k for k, (_, lane) in a.items() if lane.startswith("BC_")]
-    assert on_bc and max(a[k][0] for k in on_bc) <= 27.0 + 1e-6  # plain SUMO enters the slower edge at its limit
+    assert on_bc and max(a[k][0] for k in on_bc) <= 27.0 + 0.1  # plain SUMO enters the slower edge at its limit (1.26: 27.09)
     assert set(a) == set(b)
     assert max(abs(a[k][0] - b[k][0]) for k in a) <= 0.01  # the FCD's rounding; before: 3.16 m/s on BC

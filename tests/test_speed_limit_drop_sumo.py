@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import pytest
 
-from fcd_samples import speed_and
+from fcd_samples import plain_and_commanded_truth
 from generated_nets import netconvert_net, write_sumocfg
-from sumo_attacks.run.runner import run_settings
 
 pytestmark = pytest.mark.sumo
 
@@ -25,11 +24,8 @@ def test_commanded_cars_brake_for_a_lower_speed_sign_at_decel(tmp_path):
     (tmp_path / "vss.add.xml").write_text('<additional><variableSpeedSign id="vss" lanes="BC_0"><step time="100" speed="8"/>'
                                           '</variableSpeedSign></additional>')
     cfg = write_sumocfg(tmp_path, "n.net.xml", "r.rou.xml", 250, additional="vss.add.xml", step_length_s=0.5)
-    common = {"sumocfg": str(cfg), "targets": "fraction:1", "window": "0:240", "seed": 1}
-    plain = run_settings({**common, "attack": "none"}, tmp_path / "plain")
-    truth = run_settings({**common, "attack": "truth", "command_truth": True}, tmp_path / "truth")
-    a = speed_and(plain.out_dir / "fcd.csv", "vehicle_acceleration", float)
-    b = speed_and(truth.out_dir / "fcd.csv", "vehicle_acceleration", float)
+    settings = {"sumocfg": str(cfg), "targets": "fraction:1", "window": "0:240", "seed": 1}
+    truth, a, b = plain_and_commanded_truth(settings, tmp_path, "vehicle_acceleration")
     assert len(truth.attacked) == 15 and truth.summary["commands"] > 3000
     assert min(acc for _, acc in a.values()) == pytest.approx(-4.5)  # plain SUMO's Krauss brakes for the sign at decel
     assert set(a) == set(b)

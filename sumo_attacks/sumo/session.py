@@ -192,10 +192,9 @@ class SumoSession:
         return listener_id
 
     def remove_listener(self, listener_id: int) -> None:
-        if self._api is None:
-            return
         try:
-            self._api.removeStepListener(listener_id)
+            if self._api is not None:
+                self._api.removeStepListener(listener_id)
         except Exception:  # a closed traci connection; nothing is left to remove
             pass
 
@@ -204,25 +203,23 @@ class SumoSession:
         """A session on a simulation someone else started: the `traci` module (its current
         connection), a `traci.Connection`, or the `libsumo` module."""
         name = getattr(connection, "__name__", "")
+        session = cls("libsumo" if name == "libsumo" else "traci")
         if name == "libsumo":
-            session = cls("libsumo")
             session._api = connection
         elif name == "traci":
-            session = cls("traci")
             try:  # the current connection (traci.switch, traci.start(label=...)), not the one labelled "default"
                 session._api = connection.getConnection(connection.getLabel())
             except Exception as exc:
                 raise SimulationError(f"traci has no open connection to attach to ({first_line(exc)}): call traci.start first") from exc
         elif hasattr(connection, "simulationStep") and hasattr(connection, "vehicle") and hasattr(connection, "addStepListener"):
-            session = cls("traci")
             session._api = connection
         else:
             raise ConfigError("attach", "conn", "expected the traci module, a traci.Connection or the libsumo module, "
                                                 f"got {connection!r:.60}")
         session._errors = error_types(connection if name else __import__("traci"))
         if not session.is_open:  # libsumo before start or after close, a closed traci.Connection
-            what = "libsumo has no simulation loaded" if name == "libsumo" else "the traci connection is closed"
-            raise SimulationError(f"nothing to attach to: {what}; start SUMO first ({name or 'traci'}.start)")
+            raise SimulationError("nothing to attach to: " + ("libsumo has no simulation loaded" if name == "libsumo" else
+                                  "the traci connection is closed") + f"; start SUMO first ({name or 'traci'}.start)")
         session.raw = raw_libsumo(session._api)
         session.adopted = True
         return session
