@@ -323,3 +323,22 @@ def test_our_log_with_a_trace_cut_short_or_files_of_another_run_is_one_line(tmp_
     assert main(["detect", str(log), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and words in err, err
+
+
+def test_our_log_with_a_lost_beacon_has_no_type_3_record_for_it(tmp_path):
+    """A beacon the attack made not arrive (DPDA, DoS) has its type 4 record, `"lost": true`, and no type 3
+    record: not a trace cut short (the detection study's DPDA logs hold such records)."""
+    log = tmp_path / "log"
+    _write(log)
+    (log / "receivers.json").write_text(json.dumps({"format": "veremi", "receivers": {
+        "7": {"file": "traceJSON-7-13-A0-0-0.json", "idm": IDM}}}))
+    trace = log / "traceJSON-7-13-A0-0-0.json"
+    trace.write_text("".join(line + "\n" for line in trace.read_text().splitlines() if '"messageID": 40,' not in line))
+    truth = log / "traceGroundTruthJSON-0.json"
+    records = [json.loads(line) for line in truth.read_text().splitlines()]
+    records[-1]["lost"] = True
+    truth.write_text("".join(json.dumps(r) + "\n" for r in records))
+    assert main(["detect", str(log), "--out", str(tmp_path / "out")]) == 0
+    records[-1].pop("lost")
+    truth.write_text("".join(json.dumps(r) + "\n" for r in records))
+    assert main(["detect", str(log), "--out", str(tmp_path / "out2")]) == 2

@@ -270,10 +270,12 @@ def _read_log(path: Path, prefix: str) -> list[LogMessage]:
                               idm.get(receiver, DEFAULT_IDM))
             out.append(LogMessage(stream, mid, gt.get("attackerType", GENUINE), obs, gt.get("forced", False),
                                   weights.get(mid, 1.0), crashes.get(mid, math.nan)))
-    if ours and len(seen) < len(truth):  # ours: one type 3 record per type 4 record (docs/messages.md)
-        missing = min(set(truth) - seen)
+    # ours: a type 3 record for each type 4 record, but of a beacon the attack made not arrive (lost)
+    unseen = sorted(mid for mid, r in truth.items() if mid not in seen and not r.get("lost")) if ours else ()
+    if unseen:
+        missing = unseen[0]
         raise ConfigError(str(truth_file[missing]), "messageID",
-                          f"{len(truth) - len(seen)} type 4 record(s) without their type 3 record in any trace file, e.g. "
+                          f"{len(unseen)} type 4 record(s) without their type 3 record in any trace file, e.g. "
                           f"{missing} (receiver {truth[missing].get('receiver', '?')}): a trace file is missing, emptied or "
                           "cut short")
     return out
