@@ -185,10 +185,7 @@ class Subscriptions:
             found = self.step_results
             if found is None:
                 found = self.all_results()
-            got = found.get(vehicle_id)
-            if got:
-                return got
-            return None
+            return found.get(vehicle_id) or None
         try:
             self.subscribe(vehicle_id, variables, lookahead_m)
         except self.session._errors:  # the vehicle is no longer in the simulation (removed, vanished)
