@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 from pathlib import Path
 from typing import Callable
@@ -9,6 +10,19 @@ from typing import Callable
 import pytest
 
 from sumo_attacks.core.resources import scenarios_dir
+
+
+def pytest_xdist_auto_num_workers(config) -> int:
+    """`-n auto` (pyproject's addopts): one worker per core, at most 4.
+
+    Each worker holds libsumo and its runs; beyond 4 the SUMO tests' own worker pools (sweeps,
+    the reduced reproduction) would compete with the workers for the cores.
+    """
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, 4))
 
 
 @pytest.fixture
