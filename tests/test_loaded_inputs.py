@@ -138,3 +138,19 @@ def test_a_gzipped_route_file_cut_past_its_prolog_is_left_to_the_readers_that_na
     check_sumo_inputs(cfg)  # the prolog is fine; sumo/sumocfg.py names the broken file (exit 2)
     with pytest.raises(ConfigError, match="not a readable gzip file"):
         read_sumocfg(cfg)
+
+
+def test_speed_sign_steps_as_sumo_reads_them(tmp_path):
+    (tmp_path / "signs.xml").write_text(
+        '<additional><variableSpeedSign id="a" lanes="e_0 e_1"><step time="100" speed="8"/><step time="1:40.5" speed="12.5"/>'
+        '<step time="300"/><step time="400" speed="-1"/><step time="soon" speed="3"/><param key="k" value="v"/></variableSpeedSign>'
+        '</additional>')
+    (tmp_path / "p.add.xml").write_text('<additional><include href="signs.xml"/>'
+                                        '<variableSpeedSign id="b" lanes="f_0"><step time="0" speed="20"/></variableSpeedSign></additional>')
+    (tmp_path / "r.rou.xml").write_text('<routes><variableSpeedSign id="ignored" lanes="g_0"><step time="5" speed="1"/>'
+                                        '</variableSpeedSign></routes>')
+    inputs = LoadedInputs(_session(str(tmp_path / "p.add.xml"), str(tmp_path / "r.rou.xml")))
+    # "1:40.5" is SUMO's M:S; a step without a speed (or -1) gives the lanes their own speed back, which the
+    # plug-in does not foresee; a time SUMO cannot read is left out; signs come from additional files only
+    expected = {100_000: 8.0, 100_500: 12.5}
+    assert inputs.speed_signs() == {"e_0": expected, "e_1": expected, "f_0": {0: 20.0}}

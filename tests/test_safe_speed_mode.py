@@ -118,12 +118,22 @@ def test_junction_limit_caps_the_command_unless_a_foe_turns_safe_speed_on():
 
 
 def test_the_command_is_dawdled_after_the_junction_limit_and_keeps_safe_speed_on():
-    # truth plans min(10 + 1.3, 8 + 2) = 10, a red light allows 6: dawdling starts from 6, as in SUMO (its plan
-    # v_max holds the junction's stop speed), and the dawdled 5.5 is sent, under safe speed (no faster than the truth's)
-    session = _drive("truth", limit=6.0, dawdle_mps=0.5)
-    assert session.planned == [pytest.approx(6.0)]
-    assert session.commanded == [pytest.approx(5.5)]
+    # truth plans min(10 + 1.3, 8 + 2) = 10, a red light allows 6.5: dawdling starts from 6.5, as in SUMO (its plan
+    # v_max holds the junction's stop speed), and the dawdled 6.0 is sent, under safe speed (no faster than the truth's)
+    session = _drive("truth", limit=6.5, dawdle_mps=0.5)
+    assert session.planned == [pytest.approx(6.5)]
+    assert session.commanded == [pytest.approx(6.0)]
     assert session.modes[-1] == BASE_MODE | 1
+
+
+def test_a_command_at_the_emergency_deceleration_runs_with_safe_speed_off():
+    # the same step, dawdled to 5.5 = 10 - 9 x 0.5: as hard as plain SUMO ever brakes, where SUMO's own safe speed,
+    # if lower still (a speed sign's step, a stop its model saw first), would brake the car harder than plain SUMO's
+    session = _drive("truth", limit=6.0, dawdle_mps=0.5)
+    assert session.commanded == [pytest.approx(5.5)]
+    assert session.modes[-1] == BASE_MODE
+    session = _drive("truth", limit=6.0, dawdle_mps=0.4)  # 5.6: safe speed stays on
+    assert session.commanded == [pytest.approx(5.6)] and session.modes[-1] == BASE_MODE | 1
 
 
 def test_an_attack_command_is_dawdled_too():

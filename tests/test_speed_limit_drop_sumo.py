@@ -1,9 +1,14 @@
 """A speed limit that drops below a car's speed on its own lane (a variable speed sign): SUMO's Krauss
-brakes toward it at its decel, and so does the commanded truth (sumo/own_model.py follow_speed).
+brakes toward it at its decel, its IDM as its own model brakes toward its desired speed, at most at
+its emergency deceleration; so does the commanded truth (sumo/own_model.py follow_speed, the sign's
+step foreseen; run/controller.py: safe speed off at the emergency deceleration).
 
-Before, the command took the new limit at once, floored only at the emergency deceleration: a car
-at 30 m/s on a lane whose sign switched to 8 m/s braked at 9 m/s2 where plain SUMO's brakes at 4.5,
-and on a two-lane road with mixed flows the cars behind it collided where plain SUMO's did not.
+Before, the command took the new limit at once, floored only at the emergency deceleration: a Krauss
+car at 30 m/s on a lane whose sign switched to 8 m/s braked at 9 m/s2 where plain SUMO's brakes at
+4.5, and on a two-lane road with mixed flows the cars behind it collided where plain SUMO's did not.
+An IDM car was commanded for the old limit in the step the sign switched (the plug-in runs before
+SUMO runs the sign's step), and SUMO's own safe speed for the new limit, which the command left on,
+stopped it from 29.91 to 0.65 m/s in one step (-58.5 m/s2; plain SUMO: 25.41, -9).
 """
 
 from __future__ import annotations
@@ -16,17 +21,42 @@ from generated_nets import netconvert_net, write_sumocfg
 pytestmark = pytest.mark.sumo
 
 
-def test_commanded_cars_brake_for_a_lower_speed_sign_at_decel(tmp_path):
+FCD_ROUNDING_MPS = 0.01 + 1e-9  # fcd.csv's speeds have two decimals
+
+
+def _road_with_a_sign(tmp_path, model: str, steps: str):
     netconvert_net(tmp_path, "n", '<node id="A" x="0" y="0"/><node id="B" x="1000" y="0"/><node id="C" x="2000" y="0"/>',
                    '<edge id="AB" from="A" to="B" numLanes="1" speed="30"/><edge id="BC" from="B" to="C" numLanes="1" speed="30"/>')
-    (tmp_path / "r.rou.xml").write_text('<routes><vType id="car" sigma="0" speedDev="0"/><route id="r" edges="AB BC"/>'
+    (tmp_path / "r.rou.xml").write_text(f'<routes><vType id="car" carFollowModel="{model}" sigma="0" speedDev="0"/>'
+                                        '<route id="r" edges="AB BC"/>'
                                         '<flow id="f" type="car" route="r" begin="0" end="150" period="10" departSpeed="max"/></routes>')
-    (tmp_path / "vss.add.xml").write_text('<additional><variableSpeedSign id="vss" lanes="BC_0"><step time="100" speed="8"/>'
+    (tmp_path / "vss.add.xml").write_text(f'<additional><variableSpeedSign id="vss" lanes="BC_0">{steps}'
                                           '</variableSpeedSign></additional>')
     cfg = write_sumocfg(tmp_path, "n.net.xml", "r.rou.xml", 250, additional="vss.add.xml", step_length_s=0.5)
     settings = {"sumocfg": str(cfg), "targets": "fraction:1", "window": "0:240", "seed": 1}
     truth, a, b = plain_and_commanded_truth(settings, tmp_path, "vehicle_acceleration")
-    assert len(truth.attacked) == 15 and truth.summary["commands"] > 3000
-    assert min(acc for _, acc in a.values()) == pytest.approx(-4.5)  # plain SUMO's Krauss brakes for the sign at decel
+    assert len(truth.attacked) == 15 and truth.summary["commands"] > 1900
     assert set(a) == set(b)
-    assert max(abs(a[k][0] - b[k][0]) for k in a) <= 1e-6  # before: 4.5 m/s apart, braking at 9 m/s2
+    return a, b
+
+
+@pytest.mark.parametrize("model, hardest_mps2", [("Krauss", -4.5), ("IDM", -9.0)])
+def test_commanded_cars_brake_for_a_lower_speed_sign_as_plain_sumo(tmp_path, model, hardest_mps2):
+    a, b = _road_with_a_sign(tmp_path, model, '<step time="100" speed="8"/>')
+    # plain SUMO's Krauss brakes for the sign at decel, its IDM at its emergency deceleration (its own model
+    # would brake harder: SUMO caps it there)
+    assert min(acc for _, acc in a.values()) == pytest.approx(hardest_mps2)
+    assert min(acc for _, acc in b.values()) >= hardest_mps2 - 1e-6  # before, IDM: -58.5 m/s2
+    assert max(abs(a[k][0] - b[k][0]) for k in a) <= FCD_ROUNDING_MPS  # before: 4.5 m/s apart (Krauss), 24.8 (IDM)
+
+
+def test_a_mild_drop_a_step_sumo_skips_and_a_rise_are_driven_as_plain_sumo(tmp_path):
+    """IDM. A drop from 30 to 28 m/s, which plain SUMO's IDM cars take in one step (-3.82 m/s2): without the
+    sign's step foreseen, SUMO's own model was asked for the old limit and the command stayed at 29.91. A
+    step at 50.25 s is no step's start: SUMO never runs it (measured, 1.28), so neither may the plug-in
+    set it. The rise back to 30 at 180 s."""
+    a, b = _road_with_a_sign(tmp_path, "IDM", '<step time="50.25" speed="8"/><step time="100" speed="28"/>'
+                                              '<step time="180" speed="30"/>')
+    slowest = min(acc for _, acc in a.values())
+    assert -4.5 < slowest < -0.5  # plain SUMO brakes for the drop to 28 and skips the step to 8
+    assert max(abs(a[k][0] - b[k][0]) for k in a) <= FCD_ROUNDING_MPS

@@ -176,6 +176,7 @@ class AttackController:
         chain = now.chain
         v_now = chain[0].speed_mps  # now.speed_mps, read once
         safe = None  # follow model "own": its speed for the true input (SUMO's own safe speed for the leader)
+        floor = 0.0  # follow model "own": the speed of its emergency deceleration, the lowest plain SUMO drives
         acting = True  # follow model "own": the step is one of the vehicle's action points (it plans anew)
         fallback = self.policy(vid, now, received) if self.policy is not None else None
         if fallback is not None:
@@ -286,7 +287,11 @@ class AttackController:
                 # leader: it then binds nothing, but SUMO registers a vehicle that ignores safe speed at the
                 # links ahead as one that will not slow down, and vehicles at minor links wait for it
                 mode |= 1
-            if emergency is not None:
+            if emergency is not None or (floor > 0.0 and acting and safe is not None and safe > -math.inf
+                                         and abs(speed - floor) <= SAFE_SPEED_TOLERANCE_MPS):
+                # at its emergency deceleration, as far as plain SUMO ever brakes (MSCFModel::finalizeSpeed):
+                # there SUMO's own safe speed, when lower still (a speed sign switched, a stop SUMO's model saw
+                # first), would brake the commanded vehicle harder than plain SUMO's: safe speed off
                 mode &= ~1
             if self._mode.get(vid, self.speed_mode) != mode:
                 session.take_over(vid, mode)

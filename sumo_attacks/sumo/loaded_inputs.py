@@ -1,10 +1,11 @@
 """What the input files SUMO loaded say and TraCI does not report: the `arrivalSpeed`/`arrivalPos`
-of vehicles, trips and flows (sumo/arrival_rule.py) and the lots of parking areas
-(sumo/parking_lots.py).
+of vehicles, trips and flows (sumo/arrival_rule.py), the lots of parking areas
+(sumo/parking_lots.py) and the steps of variable speed signs (sumo/own_model.py's next limit).
 
 Read once, when first asked, in one streamed pass over the route and additional files SUMO loaded
 (`--route-files`, `--additional-files`, as SUMO reports them, with the files they `<include>`); a
-file whose bytes name neither an arrivalSpeed, a parking area nor an include is not parsed at all.
+file whose bytes name neither an arrivalSpeed, a parking area, a variable speed sign nor an include
+is not parsed at all.
 Values are read as SUMO reads them; a value SUMO would refuse (it then does not run) or one the
 plug-in cannot know (an arrivalPos SUMO draws: "random") leaves that one entry out, and a file that
 cannot be read leaves that file out (its rule falls back to SUMO's area end / no arrival speed).
@@ -20,7 +21,7 @@ from typing import NamedTuple
 
 #: SUMO's spellings of a boolean (StringUtils::toBool)
 TRUE_WORDS = frozenset({"1", "yes", "true", "on", "x", "t"})
-_SCAN_WORDS = (b"arrivalSpeed", b"parkingArea", b"include")
+_SCAN_WORDS = (b"arrivalSpeed", b"parkingArea", b"variableSpeedSign", b"include")
 _SCAN_CHUNK = 1 << 20
 
 
@@ -79,6 +80,27 @@ def area_of(element) -> Area | None:
     return Area(int(capacity), spaces, on_road)
 
 
+def sign_steps(element) -> list[tuple[int, float]]:
+    """A variableSpeedSign's steps as (time in ms, speed m/s), as MSLaneSpeedTrigger reads them. A step
+    without a speed (or a negative one: the lanes' own speed again) or with a time the plug-in cannot
+    read is left out, so that no limit is foreseen there."""
+    from sumo_attacks.core.errors import ConfigError
+    from sumo_attacks.sumo.options import parse_time_s
+
+    steps = []
+    for child in element:
+        if child.tag != "step":
+            continue
+        speed = number(child.get("speed"))
+        try:
+            time_s = parse_time_s(child.get("time", ""), "", "time")
+        except ConfigError:
+            continue
+        if speed is not None and speed >= 0 and time_s >= 0:
+            steps.append((round(time_s * 1000.0), speed))
+    return steps
+
+
 def mentions(path: Path, words: tuple[bytes, ...] = _SCAN_WORDS) -> bool:
     """Whether the file's (decompressed) bytes hold any of `words`; True when that cannot be told
     from bytes (a file not in an ASCII-compatible encoding: UTF-16 or UTF-32)."""
@@ -110,6 +132,7 @@ class LoadedInputs:
         self._vehicles: dict[str, Arrival] = {}
         self._flows: dict[str, Arrival] = {}
         self._areas: dict[str, Area] = {}
+        self._signs: dict[str, dict[int, float]] = {}
 
     def arrivals(self) -> tuple[dict[str, Arrival], dict[str, Arrival]]:
         """(vehicle or trip id -> its arrival, flow id -> its vehicles' arrival)."""
@@ -119,6 +142,12 @@ class LoadedInputs:
     def parking_areas(self) -> dict[str, Area]:
         self._read()
         return self._areas
+
+    def speed_signs(self) -> dict[str, dict[int, float]]:
+        """lane id -> {time in ms: the speed a variable speed sign sets on it then} (a sign's `file` of
+        steps is not read: its lanes' limits are then not foreseen)."""
+        self._read()
+        return self._signs
 
     def _files(self) -> list[tuple[Path, bool]]:
         """(file, whether it is an additional file) in SUMO's loading order: additional files first."""
@@ -140,7 +169,7 @@ class LoadedInputs:
         from sumo_attacks.sumo.xmlsafe import iter_elements
 
         for path, additional in files:
-            tags = ("vehicle", "trip", "flow") + (("parkingArea",) if additional else ())
+            tags = ("vehicle", "trip", "flow") + (("parkingArea", "variableSpeedSign") if additional else ())
             try:
                 if not mentions(path):
                     continue
@@ -152,6 +181,11 @@ class LoadedInputs:
     def _take(self, element) -> None:
         ident = element.get("id")
         if not ident:
+            return
+        if element.tag == "variableSpeedSign":
+            steps = sign_steps(element)
+            for lane in (element.get("lanes") or "").split():
+                self._signs.setdefault(lane, {}).update(steps)
             return
         if element.tag == "parkingArea":
             area = area_of(element)

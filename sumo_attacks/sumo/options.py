@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
 import os
 import re
+
+from sumo_attacks.core.errors import ConfigError
 
 _ENVIRONMENT = re.compile(r"\$\{(.+?)\}")
 
@@ -84,3 +87,19 @@ def switched_on(file_options: dict, args: list[str] | tuple[str, ...], name: str
             continue
         return "args" if is_true(value) else None
     return "file" if is_true(file_options.get(name, "")) else None
+
+
+def parse_time_s(text: str, source: str, field_name: str) -> float:
+    """SUMO time values: seconds (`3600`, `12.5`) or `[[D:]H:]M:S`."""
+    parts = text.strip().split(":")
+    try:
+        numbers = [float(x) for x in parts]
+    except ValueError:
+        raise ConfigError(source, field_name, f"expected a time in seconds, got {text!r}") from None
+    if len(numbers) > 4:
+        raise ConfigError(source, field_name, f"expected a time in seconds, got {text!r}")
+    factors = (86400.0, 3600.0, 60.0, 1.0)[-len(numbers):]
+    value = sum(n * f for n, f in zip(numbers, factors))
+    if not math.isfinite(value):
+        raise ConfigError(source, field_name, f"expected a finite time, got {text!r}")
+    return value

@@ -17,9 +17,11 @@ from sumo_attacks.sumo.arrival_rule import ArrivalRule
 from sumo_attacks.sumo.lane_change import LaneChangeRequests
 from sumo_attacks.sumo.loaded_inputs import LoadedInputs
 from sumo_attacks.sumo.person_rules import PersonRules
+from sumo_attacks.sumo.speed_signs import SpeedSigns
 from sumo_attacks.sumo.stop_rules import StopRules
 from sumo_attacks.sumo.tls_rules import LightPhases
 from sumo_attacks.sumo.update_method import UpdateMethod
+from sumo_attacks.sumo.vtype_models import VTypeModels
 
 FREE_ROAD_GAP_M = 1e4  # [m] the gap getFollowSpeed is given for "no leader"
 TLS_STOP_MARGIN_M = 1.0  # [m] short of the stop line, where plain SUMO stops (measured: docs/porting.md)
@@ -28,7 +30,8 @@ GENERIC_FREE_ROAD_MODELS = frozenset({"ACC"})
 # car-following models whose follow speed keeps no state between calls: SUMO's own safe speed for
 # the vehicle is then what getFollowSpeed gives (for ACC and CACC it was not: tests/test_fidelity_sumo.py)
 STATELESS_MODELS = frozenset({"Krauss", "KraussOrig1", "KraussPS", "IDM"})
-DEFAULT_MODEL = "Krauss"  # SUMO's carFollowModel when a vType names none
+# models whose follow speed brakes toward a lane limit below the speed by itself (the limit is IDM's desired speed)
+LIMIT_DESIRED_MODELS = frozenset({"IDM"})
 UNREGULATED_MARGIN_M = 0.1  # [m] getJunctionFoes stops this far short of an unregulated junction
 GATE_PROBE_MARGIN_M = 0.01  # [m] taken off the gate's probe gap: a shorter gap never allows a higher stop speed
 
@@ -43,8 +46,10 @@ class OwnModel:
         self._follow_params: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (minGap, accel, decel)
         self._free_road_generic: dict[str, bool] = {}
         self._limit_decel: dict[str, bool] = {}  # vehicle id -> its model brakes for a lower limit at decel (Krauss's)
+        self._limit_desired: dict[str, bool] = {}  # vehicle id -> its model's desired speed is the limit (IDM's)
         self._stateless: dict[str, bool] = {}
-        self._loaded_vtypes: dict | None | bool = False  # attach: vType id -> VTypeInfo of the loaded files (False: not read yet)
+        types = VTypeModels(session)  # which carFollowModel a vehicle's vType has (sumo/vtype_models.py)
+        self._model, self._vtype = types.model, types.vtype
         self._dawdle: dict[str, tuple | None] = {}  # vehicle id -> (model, sigma, accel, decel, its random stream), None: none
         self._seed: str | None = None  # SUMO's --seed, which seeds the dawdling streams
         self._speed_factor: dict[str, float] = {}  # vehicle id -> its speedFactor
@@ -55,7 +60,8 @@ class OwnModel:
         self._to_junction: dict[str, str] = {}  # edge id -> the junction it ends at (static)
         self._lane_after: dict[str, str] = {}  # internal lane id -> the lane after it (static)
         self.update = UpdateMethod(session)  # Euler or ballistic, and SUMO's approach speed under it (sumo/update_method.py)
-        inputs = LoadedInputs(session)  # arrivals and parking areas of the loaded files, read in one pass when first asked
+        inputs = LoadedInputs(session)  # arrivals, parking areas, speed signs of the loaded files, read in one pass
+        self.signs = SpeedSigns(session, inputs, self.speed_factor)  # a sign's step, foreseen (sumo/speed_signs.py)
         self.stops = StopRules(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # its next stop's rule
         self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # arrivalSpeed
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
@@ -64,7 +70,7 @@ class OwnModel:
 
     def forget(self, vehicle_id: str) -> None:
         for kept in (self._accel_mps2, self._decel_mps2, self._follow_params, self._free_road_generic, self._limit_decel,
-                     self._stateless, self._dawdle, self._speed_factor):
+                     self._limit_desired, self._stateless, self._dawdle, self._speed_factor):
             kept.pop(vehicle_id, None)
         self._yielding.discard(vehicle_id)
         self.stops.lots.forget(vehicle_id)
@@ -98,11 +104,15 @@ class OwnModel:
         cap = read[3] if read is not None and read[0] == vehicle_id else session.speed_cap_mps(vehicle_id)
         if cap is None:
             cap = v.getAllowedSpeed(vehicle_id)  # already times the speedFactor (session.speed_cap_mps)
+        if self.signs.any():
+            cap = self.signs.cap(vehicle_id, read, cap)
         cap = self.update.toward_cap(vehicle_id, speed_mps, cap, dt_s)  # spread over its action step (finalizeSpeed)
-        if cap < speed_mps and self._model_in(vehicle_id, self._limit_decel, DAWDLING_MODELS):
-            # Krauss: a limit below its speed (a variable speed sign, a lane's limit set by TraCI) it brakes for at
-            # decel, not harder (finalizeSpeed's vMin): taken at once, the command braked at the emergency decel
-            cap = max(cap, speed_mps - decel * dt_s)
+        bound = cap
+        if cap < speed_mps:  # a limit below its speed (a sign, one set by TraCI): docs/porting.md
+            if self._model_in(vehicle_id, self._limit_decel, DAWDLING_MODELS):
+                cap = bound = max(cap, speed_mps - decel * dt_s)  # Krauss brakes toward it at decel (finalizeSpeed's vMin)
+            elif self._model_in(vehicle_id, self._limit_desired, LIMIT_DESIRED_MODELS):
+                bound = math.inf  # IDM's desired speed: its own follow speed brakes toward it, not capped there
         if math.isfinite(gap_m):
             leader_decel = (self._decel_mps2.get(leader_id) or self._decel(leader_id)) if leader_id else decel
             raw = session.raw  # libsumo's own call, without its wrapper (sumo/connection.py raw_libsumo)
@@ -112,7 +122,7 @@ class OwnModel:
             follow = cap
         else:  # no leader within the look-ahead: a far leader at the speed cap is SUMO's free road
             follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
-        return min(speed_mps + accel * dt_s, cap, follow)
+        return min(speed_mps + accel * dt_s, bound, follow)
 
     def _model_in(self, vehicle_id: str, known: dict[str, bool], models: frozenset) -> bool:
         """Whether the vehicle's vType's model is one of `models` (asked once per vehicle, kept in `known`)."""
@@ -176,40 +186,6 @@ class OwnModel:
         if accel is None:
             accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
         return model, sigma, accel, self._decel(vehicle_id), random.Random(f"dawdle:{self._seed}:{vehicle_id}")
-
-    def _model(self, vehicle_id: str) -> str | None:
-        """The carFollowModel of the vehicle's vType as its files name it (SUMO's default Krauss when
-        they name none); None when the files are not known (TraCI does not report it)."""
-        type_id = self._session._api.vehicle.getTypeID(vehicle_id)
-        if self._session.vtype_of is None and self._read_loaded_vtypes() is None:
-            return None
-        info = self._vtype(type_id)
-        return info.car_follow_model if info is not None else DEFAULT_MODEL
-
-    def _vtype(self, type_id: str):
-        """The VTypeInfo (sumo/sumocfg.py) of a vType of the input files, or None."""
-        if self._session.vtype_of is not None:
-            return self._session.vtype_of(type_id)
-        loaded = self._read_loaded_vtypes()
-        return loaded.get(type_id) if loaded is not None else None
-
-    def _read_loaded_vtypes(self) -> dict | None:
-        """attach: vType id -> VTypeInfo, from the route and additional files SUMO loaded (read once);
-        None when unreadable."""
-        if self._loaded_vtypes is not False:
-            return self._loaded_vtypes
-        self._loaded_vtypes = None
-        from pathlib import Path
-
-        from sumo_attacks.sumo.sumocfg import _read_demand
-
-        try:
-            files = [Path(f) for option in ("route-files", "additional-files")
-                     for f in self._session._api.simulation.getOption(option).split(",") if f.strip()]
-            self._loaded_vtypes = _read_demand(tuple(files))[0]
-        except Exception:  # noqa: BLE001 - an older SUMO, a file gone or unreadable: the model stays unknown
-            self._loaded_vtypes = None
-        return self._loaded_vtypes
 
     def lane_length(self, lane: str) -> float:
         """A lane's length (static: read once; the person and leader rules read it here too)."""

@@ -24,7 +24,7 @@ from pathlib import Path
 from sumo_attacks.core.errors import ConfigError
 from sumo_attacks.core.targets import KnownIds
 from sumo_attacks.sumo.input_files import check_sumo_inputs
-from sumo_attacks.sumo.options import is_true, options_from_args as _options_from_args, substitute_environment
+from sumo_attacks.sumo.options import is_true, options_from_args as _options_from_args, parse_time_s, substitute_environment
 from sumo_attacks.sumo.xmlsafe import iter_elements, parse
 
 #: SUMO's default for IDM's acceleration exponent (MSCFModel_IDM)
@@ -138,22 +138,6 @@ class SumoConfig:
         """Where the configuration itself writes an output (relative to the .sumocfg, as SUMO resolves it)."""
         value = self.options.get(option)
         return (self.path.parent / value).resolve() if value else None
-
-
-def parse_time_s(text: str, source: str, field_name: str) -> float:
-    """SUMO time values: seconds (`3600`, `12.5`) or `[[D:]H:]M:S`."""
-    parts = text.strip().split(":")
-    try:
-        numbers = [float(x) for x in parts]
-    except ValueError:
-        raise ConfigError(source, field_name, f"expected a time in seconds, got {text!r}") from None
-    if len(numbers) > 4:
-        raise ConfigError(source, field_name, f"expected a time in seconds, got {text!r}")
-    factors = (86400.0, 3600.0, 60.0, 1.0)[-len(numbers):]
-    value = sum(n * f for n, f in zip(numbers, factors))
-    if not math.isfinite(value):
-        raise ConfigError(source, field_name, f"expected a finite time, got {text!r}")
-    return value
 
 
 def fcd_thinning(cfg: SumoConfig, extra_args: list[str] | tuple[str, ...], own_explicit: bool = False) -> list[tuple[str, str]]:
