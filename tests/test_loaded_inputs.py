@@ -59,8 +59,8 @@ def test_arrival_spellings(attrs, expected):
     assert arrival_of(etree.fromstring(f"<vehicle id='v' {attrs}/>")) == expected
 
 
-def _session(additional: str, routes: str):
-    options = {"additional-files": additional, "route-files": routes}
+def _session(additional: str, routes: str, net: str | None = None):
+    options = {"additional-files": additional, "route-files": routes, **({"net-file": net} if net else {})}
     return SimpleNamespace(_api=SimpleNamespace(simulation=SimpleNamespace(getOption=options.__getitem__)))
 
 
@@ -142,15 +142,20 @@ def test_a_gzipped_route_file_cut_past_its_prolog_is_left_to_the_readers_that_na
 
 def test_speed_sign_steps_as_sumo_reads_them(tmp_path):
     (tmp_path / "signs.xml").write_text(
-        '<additional><variableSpeedSign id="a" lanes="e_0 e_1"><step time="100" speed="8"/><step time="1:40.5" speed="12.5"/>'
+        '<additional><variableSpeedSign id="a" lanes="e_0 e_1"><step time="100" speed="8"/><step time="0:01:40.5" speed="12.5"/>'
         '<step time="300"/><step time="400" speed="-1"/><step time="soon" speed="3"/><param key="k" value="v"/></variableSpeedSign>'
         '</additional>')
     (tmp_path / "p.add.xml").write_text('<additional><include href="signs.xml"/>'
                                         '<variableSpeedSign id="b" lanes="f_0"><step time="0" speed="20"/></variableSpeedSign></additional>')
     (tmp_path / "r.rou.xml").write_text('<routes><variableSpeedSign id="ignored" lanes="g_0"><step time="5" speed="1"/>'
                                         '</variableSpeedSign></routes>')
-    inputs = LoadedInputs(_session(str(tmp_path / "p.add.xml"), str(tmp_path / "r.rou.xml")))
-    # "1:40.5" is SUMO's M:S; a step without a speed (or -1) gives the lanes their own speed back, which the
-    # plug-in does not foresee; a time SUMO cannot read is left out; signs come from additional files only
-    expected = {100_000: 8.0, 100_500: 12.5}
-    assert inputs.speed_signs() == {"e_0": expected, "e_1": expected, "f_0": {0: 20.0}}
+    (tmp_path / "n.net.xml").write_text('<net><edge id="e"><lane id="e_0" speed="13.89"/><lane id="e_1" speed="11.11"/>'
+                                        '</edge><edge id="f"><lane id="f_0" speed="30"/></edge></net>')
+    inputs = LoadedInputs(_session(str(tmp_path / "p.add.xml"), str(tmp_path / "r.rou.xml"), str(tmp_path / "n.net.xml")))
+    # "0:01:40.5" is SUMO's H:M:S; a step without a speed (or -1) gives the lanes their own speed back (the net's);
+    # a time SUMO cannot read is left out; signs come from additional files only
+    assert inputs.speed_signs() == {"e_0": {100_000: 8.0, 100_500: 12.5, 300_000: 13.89, 400_000: 13.89},
+                                    "e_1": {100_000: 8.0, 100_500: 12.5, 300_000: 11.11, 400_000: 11.11}, "f_0": {0: 20.0}}
+    # without the net's speeds, those steps are not foreseen
+    unknown = LoadedInputs(_session(str(tmp_path / "p.add.xml"), str(tmp_path / "r.rou.xml")))
+    assert unknown.speed_signs() == {"e_0": {100_000: 8.0, 100_500: 12.5}, "e_1": {100_000: 8.0, 100_500: 12.5}, "f_0": {0: 20.0}}

@@ -111,8 +111,8 @@ def test_a_model_with_state_keeps_safe_speed_off():
 
 
 def test_junction_limit_caps_the_command_unless_a_foe_turns_safe_speed_on():
-    assert _drive("truth", limit=4.0).commanded == [pytest.approx(4.0)]
-    foe = _drive("truth", limit=4.0, foe=True)
+    assert _drive("truth", limit=6.0).commanded == [pytest.approx(6.0)]
+    foe = _drive("truth", limit=6.0, foe=True)
     assert foe.commanded == [pytest.approx(10.0)]  # SUMO's own approach (safe speed) caps it instead
     assert foe.modes[-1] == BASE_MODE | 1
 
@@ -134,6 +134,8 @@ def test_a_command_at_the_emergency_deceleration_runs_with_safe_speed_off():
     assert session.modes[-1] == BASE_MODE
     session = _drive("truth", limit=6.0, dawdle_mps=0.4)  # 5.6: safe speed stays on
     assert session.commanded == [pytest.approx(5.6)] and session.modes[-1] == BASE_MODE | 1
+    session = _drive("truth", limit=4.0)  # a stop asking for more than that: plain SUMO brakes no harder
+    assert session.commanded == [pytest.approx(5.5)] and session.modes[-1] == BASE_MODE
 
 
 def test_an_attack_command_is_dawdled_too():

@@ -24,11 +24,15 @@ pytestmark = pytest.mark.sumo
 FCD_ROUNDING_MPS = 0.01 + 1e-9  # fcd.csv's speeds have two decimals
 
 
-def _road_with_a_sign(tmp_path, model: str, steps: str):
+def _road_with_a_sign(tmp_path, model: str, steps: str, vclass: str = "passenger"):
+    """Two 1 km edges at 30 m/s (a truck's limit on them 20: an edge type's restriction), a car (or truck)
+    every 10 s, a sign on the second edge; plain SUMO's and the commanded truth's (speed, acceleration) samples."""
+    (tmp_path / "n.typ.xml").write_text('<types><type id="t" numLanes="1" speed="30" priority="1">'
+                                        '<restriction vClass="truck" speed="20"/></type></types>')
     netconvert_net(tmp_path, "n", '<node id="A" x="0" y="0"/><node id="B" x="1000" y="0"/><node id="C" x="2000" y="0"/>',
-                   '<edge id="AB" from="A" to="B" numLanes="1" speed="30"/><edge id="BC" from="B" to="C" numLanes="1" speed="30"/>')
-    (tmp_path / "r.rou.xml").write_text(f'<routes><vType id="car" carFollowModel="{model}" sigma="0" speedDev="0"/>'
-                                        '<route id="r" edges="AB BC"/>'
+                   '<edge id="AB" from="A" to="B" type="t"/><edge id="BC" from="B" to="C" type="t"/>', "-t", "n.typ.xml")
+    (tmp_path / "r.rou.xml").write_text(f'<routes><vType id="car" carFollowModel="{model}" vClass="{vclass}" sigma="0" '
+                                        'speedDev="0"/><route id="r" edges="AB BC"/>'
                                         '<flow id="f" type="car" route="r" begin="0" end="150" period="10" departSpeed="max"/></routes>')
     (tmp_path / "vss.add.xml").write_text(f'<additional><variableSpeedSign id="vss" lanes="BC_0">{steps}'
                                           '</variableSpeedSign></additional>')
@@ -59,4 +63,52 @@ def test_a_mild_drop_a_step_sumo_skips_and_a_rise_are_driven_as_plain_sumo(tmp_p
                                               '<step time="180" speed="30"/>')
     slowest = min(acc for _, acc in a.values())
     assert -4.5 < slowest < -0.5  # plain SUMO brakes for the drop to 28 and skips the step to 8
+    assert max(abs(a[k][0] - b[k][0]) for k in a) <= FCD_ROUNDING_MPS
+
+
+def test_a_trucks_own_lower_limit_holds_under_the_sign(tmp_path):
+    """A truck's limit on the lanes is 20 m/s (its vClass's speed there), under the lanes' 30. A sign down to 25
+    leaves it 20, then down to 8 and up to 40: 8, then 20 again (SUMO's allowed speed for the truck under the
+    new limit, which the plug-in asks of SUMO once it has set the limit)."""
+    a, b = _road_with_a_sign(tmp_path, "Krauss", '<step time="100" speed="25"/><step time="130" speed="8"/>'
+                                                 '<step time="160" speed="40"/>', vclass="truck")
+    assert max(speed for speed, _ in a.values()) == pytest.approx(20.0)
+    assert min(acc for _, acc in a.values()) == pytest.approx(-4.0)  # a truck's decel (SUMO's vClass default)
+    assert max(abs(a[k][0] - b[k][0]) for k in a) <= FCD_ROUNDING_MPS
+
+
+def test_a_sign_over_a_queue_at_a_red_light_brakes_no_harder_than_plain_sumo(tmp_path):
+    """IDM and Krauss cars queue at a light; a sign drops the lane to 5 m/s while they are at 12 to 15 m/s behind
+    slowing leaders. Plain SUMO's IDM cars brake at their emergency deceleration (9 m/s2). The light's stop rule
+    asked the commanded ones for less than that, under safe speed: 20 to 28 m/s2 (SUMO's own safe speed, not
+    clamped). Now a command below the emergency deceleration's speed is that speed, with safe speed off."""
+    netconvert_net(tmp_path, "n", '<node id="A" x="0" y="0"/><node id="B" x="1000" y="0"/>'
+                   '<node id="C" x="2000" y="0" type="traffic_light"/><node id="D" x="3000" y="0"/>'
+                   '<node id="E" x="2000" y="500"/><node id="F" x="2000" y="-500"/>',
+                   '<edge id="a" from="A" to="B" numLanes="1" speed="30"/><edge id="b" from="B" to="C" numLanes="1" speed="30"/>'
+                   '<edge id="c" from="C" to="D" numLanes="1" speed="30"/><edge id="ec" from="E" to="C" numLanes="1" speed="15"/>'
+                   '<edge id="cf" from="C" to="F" numLanes="1" speed="15"/>')
+    (tmp_path / "r.rou.xml").write_text(
+        '<routes><vType id="idm" carFollowModel="IDM" sigma="0" speedDev="0"/><vType id="krauss" sigma="0" speedDev="0"/>'
+        '<route id="r" edges="a b c"/><route id="rx" edges="ec cf"/>'
+        '<flow id="f0" type="idm" route="r" begin="0" end="250" period="3" departSpeed="max"/>'
+        '<flow id="f1" type="krauss" route="r" begin="1" end="250" period="3" departSpeed="max"/>'
+        '<flow id="x" type="krauss" route="rx" begin="0" end="250" period="6" departSpeed="max"/></routes>')
+    (tmp_path / "vss.add.xml").write_text('<additional><variableSpeedSign id="s" lanes="b_0"><step time="200" speed="5"/>'
+                                          '<step time="210" speed="3"/><step time="240" speed="30"/></variableSpeedSign></additional>')
+    cfg = write_sumocfg(tmp_path, "n.net.xml", "r.rou.xml", 350, additional="vss.add.xml", step_length_s=0.5)
+    settings = {"sumocfg": str(cfg), "targets": "fraction:0.3", "window": "0:350", "seed": 1}
+    truth, a, b = plain_and_commanded_truth(settings, tmp_path, "vehicle_acceleration")
+    assert truth.summary["commands"] > 5000 and set(a) == set(b)
+    assert min(acc for _, acc in a.values()) == pytest.approx(-9.0)
+    assert min(acc for _, acc in b.values()) >= -9.0 - 1e-6  # before: -28.01
+    assert max(abs(a[k][0] - b[k][0]) for k in a) <= FCD_ROUNDING_MPS  # before: 9.5 m/s apart
+
+
+@pytest.mark.parametrize("model", ["Krauss", "IDM"])
+def test_a_step_without_a_speed_gives_the_lane_its_own_speed_back_as_foreseen(tmp_path, model):
+    """A sign's step without a speed sets the lane's own speed (the net's) again: foreseen as any other step
+    (before, the commanded cars took it one step late: 3.55 m/s apart, Krauss)."""
+    a, b = _road_with_a_sign(tmp_path, model, '<step time="80" speed="10"/><step time="140"/><step time="200" speed="15"/>')
+    assert max(speed for speed, _ in a.values()) == pytest.approx(30.0, abs=0.1)  # the lane's own 30 m/s again after 140 s
     assert max(abs(a[k][0] - b[k][0]) for k in a) <= FCD_ROUNDING_MPS

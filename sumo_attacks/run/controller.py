@@ -287,8 +287,12 @@ class AttackController:
                 # leader: it then binds nothing, but SUMO registers a vehicle that ignores safe speed at the
                 # links ahead as one that will not slow down, and vehicles at minor links wait for it
                 mode |= 1
-            if emergency is not None or (floor > 0.0 and acting and safe is not None and safe > -math.inf
-                                         and abs(speed - floor) <= SAFE_SPEED_TOLERANCE_MPS):
+            at_floor = (floor > 0.0 and acting and safe is not None and safe > -math.inf
+                        and speed <= floor + SAFE_SPEED_TOLERANCE_MPS)
+            if at_floor and speed < floor:  # a junction rule's stop below it, say: plain SUMO brakes no harder
+                speed = floor
+                accel = (speed - v_now) / dt
+            if emergency is not None or at_floor:
                 # at its emergency deceleration, as far as plain SUMO ever brakes (MSCFModel::finalizeSpeed):
                 # there SUMO's own safe speed, when lower still (a speed sign switched, a stop SUMO's model saw
                 # first), would brake the commanded vehicle harder than plain SUMO's: safe speed off

@@ -80,10 +80,10 @@ def area_of(element) -> Area | None:
     return Area(int(capacity), spaces, on_road)
 
 
-def sign_steps(element) -> list[tuple[int, float]]:
-    """A variableSpeedSign's steps as (time in ms, speed m/s), as MSLaneSpeedTrigger reads them. A step
-    without a speed (or a negative one: the lanes' own speed again) or with a time the plug-in cannot
-    read is left out, so that no limit is foreseen there."""
+def sign_steps(element) -> list[tuple[int, float | None]]:
+    """A variableSpeedSign's steps as (time in ms, speed m/s), as MSLaneSpeedTrigger reads them; speed None
+    for a step without a speed (or a negative one): the lanes' own speed again. A step with a time or a
+    speed the plug-in cannot read is left out, so that no limit is foreseen there."""
     from sumo_attacks.core.errors import ConfigError
     from sumo_attacks.sumo.options import parse_time_s
 
@@ -91,13 +91,16 @@ def sign_steps(element) -> list[tuple[int, float]]:
     for child in element:
         if child.tag != "step":
             continue
-        speed = number(child.get("speed"))
+        text = child.get("speed")
+        speed = number(text)
         try:
             time_s = parse_time_s(child.get("time", ""), "", "time")
         except ConfigError:
             continue
-        if speed is not None and speed >= 0 and time_s >= 0:
-            steps.append((round(time_s * 1000.0), speed))
+        if text is not None and speed is None:
+            continue  # a speed the plug-in cannot read
+        if time_s >= 0:
+            steps.append((round(time_s * 1000.0), speed if speed is not None and speed >= 0 else None))
     return steps
 
 
@@ -144,10 +147,36 @@ class LoadedInputs:
         return self._areas
 
     def speed_signs(self) -> dict[str, dict[int, float]]:
-        """lane id -> {time in ms: the speed a variable speed sign sets on it then} (a sign's `file` of
-        steps is not read: its lanes' limits are then not foreseen)."""
+        """lane id -> {time in ms: the speed a variable speed sign sets on it then}: a step without a speed
+        sets the lane's own speed (the net's). A sign's `file` of steps is not read: its lanes' limits are
+        then not foreseen."""
         self._read()
+        restored = [lane for lane, steps in self._signs.items() if None in steps.values()]
+        if restored:
+            own = self._net_speeds(set(restored))
+            for lane in restored:
+                steps = self._signs[lane]
+                for time_ms in [k for k, speed in steps.items() if speed is None]:
+                    if lane in own:
+                        steps[time_ms] = own[lane]
+                    else:
+                        del steps[time_ms]  # the net's speed of the lane not known: not foreseen
         return self._signs
+
+    def _net_speeds(self, lanes: set[str]) -> dict[str, float]:
+        """The net file's speed of these lanes (one streamed pass); {} when it cannot be read."""
+        from sumo_attacks.core.errors import ConfigError
+        from sumo_attacks.sumo.xmlsafe import iter_elements
+
+        out = {}
+        try:
+            net = Path(str(self._session._api.simulation.getOption("net-file")).strip())
+            for element in iter_elements(net, ("lane",)):
+                if element.get("id") in lanes and (speed := number(element.get("speed"))) is not None:
+                    out[element.get("id")] = speed
+        except (ConfigError, OSError, EOFError, zlib.error, KeyError, AttributeError):  # a net gone, an older SUMO
+            return {}
+        return out
 
     def _files(self) -> list[tuple[Path, bool]]:
         """(file, whether it is an additional file) in SUMO's loading order: additional files first."""

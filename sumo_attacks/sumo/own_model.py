@@ -15,6 +15,7 @@ import random
 from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
 from sumo_attacks.sumo.arrival_rule import ArrivalRule
 from sumo_attacks.sumo.lane_change import LaneChangeRequests
+from sumo_attacks.sumo.look_ahead import LookAhead
 from sumo_attacks.sumo.loaded_inputs import LoadedInputs
 from sumo_attacks.sumo.person_rules import PersonRules
 from sumo_attacks.sumo.speed_signs import SpeedSigns
@@ -61,7 +62,8 @@ class OwnModel:
         self._lane_after: dict[str, str] = {}  # internal lane id -> the lane after it (static)
         self.update = UpdateMethod(session)  # Euler or ballistic, and SUMO's approach speed under it (sumo/update_method.py)
         inputs = LoadedInputs(session)  # arrivals, parking areas, speed signs of the loaded files, read in one pass
-        self.signs = SpeedSigns(session, inputs, self.speed_factor)  # a sign's step, foreseen (sumo/speed_signs.py)
+        self.signs = SpeedSigns(session, inputs)  # a sign's step, foreseen (sumo/speed_signs.py)
+        self.look_ahead = LookAhead(session, self.lane_length)  # how far SUMO's own model looks (sumo/look_ahead.py)
         self.stops = StopRules(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # its next stop's rule
         self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # arrivalSpeed
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
@@ -76,6 +78,7 @@ class OwnModel:
         self.stops.lots.forget(vehicle_id)
         self.arrival.forget(vehicle_id)
         self.lane_change.forget(vehicle_id)
+        self.look_ahead.forget(vehicle_id)
         self.update.forget(vehicle_id)
 
     def _decel(self, vehicle_id: str) -> float:
@@ -113,6 +116,9 @@ class OwnModel:
                 cap = bound = max(cap, speed_mps - decel * dt_s)  # Krauss brakes toward it at decel (finalizeSpeed's vMin)
             elif self._model_in(vehicle_id, self._limit_desired, LIMIT_DESIRED_MODELS):
                 bound = math.inf  # IDM's desired speed: its own follow speed brakes toward it, not capped there
+        if (math.isfinite(gap_m)
+                and self.look_ahead.beyond(vehicle_id, gap_m, speed_mps, accel, decel, dt_s, self.update.ballistic())):
+            gap_m = math.inf  # beyond SUMO's own look-ahead (sumo/look_ahead.py): not followed
         if math.isfinite(gap_m):
             leader_decel = (self._decel_mps2.get(leader_id) or self._decel(leader_id)) if leader_id else decel
             raw = session.raw  # libsumo's own call, without its wrapper (sumo/connection.py raw_libsumo)

@@ -91,13 +91,13 @@ class PathLeaders:
             if not self._merged_from_foe_lane(vehicle_id, lane, found[0], leader_lane):
                 return self._unless_waiting_inside(vehicle_id, lane, found, leader_lane)
             self._mark_foe(vehicle_id)
-            return self._nearest_on(vehicle_id, lane, self._way(vehicle_id, lane), lookahead_m, skip=found[0])
+            return self._nearest_on(vehicle_id, lane, self.way(vehicle_id, lane), lookahead_m, skip=found[0])
         if leader_lane == lane:
             return found
         if (any(link[4] == leader_lane for link in self._links(lane))
                 and self._session._api.vehicle.getLanePosition(found[0]) < self._session._static(found[0])[1]):
             return found  # it entered the junction from this lane and its back is still on it: SUMO's own model follows it
-        way = self._way(vehicle_id, lane)
+        way = self.way(vehicle_id, lane)
         if leader_lane in way:
             return self._unless_waiting_inside(vehicle_id, lane, found, leader_lane, way)
         self._mark_foe(vehicle_id)
@@ -160,7 +160,7 @@ class PathLeaders:
             if seen > JUNCTION_FOE_DISTANCE_M:
                 return found
         if way is None:
-            way = self._way(vehicle_id, lane)
+            way = self.way(vehicle_id, lane)
         before = lane
         for here in way:
             if before.startswith(":") and here.startswith(":"):  # the internal junction at the end of `before`
@@ -206,7 +206,7 @@ class PathLeaders:
             edge = key[0]
             vias = self._vias[key] = frozenset(link[4] for i in range(self._api.edge.getLaneNumber(edge))
                                                for link in self._links(f"{edge}_{i}") if link[0] == leader_lane and link[4])
-        return bool(vias) and lane not in vias and not vias.intersection(self._way(vehicle_id, lane))
+        return bool(vias) and lane not in vias and not vias.intersection(self.way(vehicle_id, lane))
 
     def _light_lanes(self) -> frozenset:
         """The lanes that end at a traffic light (static: read once)."""
@@ -267,7 +267,7 @@ class PathLeaders:
             return None
         return next((x for x in self._api.lane.getLinks(lane) if x[0].rpartition("_")[0] == route[k + 1]), None)
 
-    def _way(self, vehicle_id: str, lane: str) -> list[str]:
+    def way(self, vehicle_id: str, lane: str) -> list[str]:
         """The lanes after the vehicle's current one that it will drive, in order: the rest of the junction
         it is in, then, junction by junction along its route (up to WAY_JUNCTIONS), the junction lanes of
         its lane's link to the next edge and the lane it leads to. Read from the lanes' links, not

@@ -1,0 +1,85 @@
+"""How far ahead SUMO's own model looks for leaders (part of sumo/own_model.py's follow speed).
+
+MSVehicle::planMoveInternal adapts the vehicle's speed to its leader on its own lane, then to the
+last vehicle on each lane of its way ahead, lane by lane, and stops looking after the link into a
+lane once (a link into a normal lane passed) the lanes seen reach beyond
+dist = maxV dt + brakeGap(maxV) (maxV: the speed its acceleration reaches in the step; brakeGap at
+its decel with its headway tau) and the normal lanes seen after its own are longer than
+max(5 x its length, its length + the junction lanes seen) (checkRewindLinkLanes' room). A vehicle
+beyond that is not followed at all. TraCI's getLeader names it (within the distance it is asked
+for) and getFollowSpeed follows it, which for an IDM car, whose follow speed reacts to a leader
+far ahead, is slower than plain SUMO drives: at a roundabout's through lane, a commanded car
+accelerated at 1.57 m/s2 where plain SUMO's, with the same leader 48 m ahead beyond its look-ahead,
+drove its free speed (1.64), and the differences grew in the entry queues
+(tests/test_look_ahead_sumo.py). A Krauss car's follow speed for a leader that far is no lower
+than its free speed: the rule changes nothing there.
+"""
+
+from __future__ import annotations
+
+import math
+
+CRLL_LOOK_AHEAD = 5  # SUMO's MSVehicle.cpp: the normal lanes seen must be longer than this many vehicle lengths
+
+
+class LookAhead:
+    """The look-ahead questions of one session's OwnModel (composition: it owns one)."""
+
+    def __init__(self, session, lane_length):
+        self._session = session
+        self._lane_length = lane_length  # lane id -> its length (OwnModel's, static)
+        self._tau_s: dict[str, float] = {}  # vehicle id -> its vType's headway tau (read once)
+        self._max_speed: dict[str, float] = {}  # vehicle id -> its maxSpeed (read once)
+
+    def forget(self, vehicle_id: str) -> None:
+        self._tau_s.pop(vehicle_id, None)
+        self._max_speed.pop(vehicle_id, None)
+
+    def beyond(self, vehicle_id: str, gap_m: float, speed_mps: float, accel_mps2: float, decel_mps2: float,
+               dt_s: float, ballistic: bool) -> bool:
+        """Whether a leader whose back is gap_m ahead lies beyond the lanes SUMO's own model of the
+        vehicle looks at in this step (it is then not followed: the free road)."""
+        session = self._session
+        lane, pos_m = session.lane_and_position(vehicle_id)
+        if not lane:
+            return False
+        seen = self._lane_length(lane) - pos_m
+        if gap_m <= seen:
+            return False  # on its own lane: always followed
+        v = session._api.vehicle
+        if (top := self._max_speed.get(vehicle_id)) is None:
+            top = self._max_speed[vehicle_id] = v.getMaxSpeed(vehicle_id)
+        if (tau := self._tau_s.get(vehicle_id)) is None:
+            tau = self._tau_s[vehicle_id] = v.getTau(vehicle_id)
+        max_v = min(speed_mps + accel_mps2 * dt_s, top)
+        dist = max_v * dt_s + _brake_gap_m(max_v, decel_mps2, tau, dt_s, ballistic)
+        if gap_m <= dist:
+            return False  # the look-ahead reaches at least this far
+        length = session._static(vehicle_id)[1]
+        seen_internal = seen if lane.startswith(":") else 0.0
+        seen_normal = 0.0
+        had_normal = False
+        for ahead in session.path_leaders.way(vehicle_id, lane):
+            if gap_m <= seen:
+                return False  # on the lane before `ahead`, which SUMO looked at
+            had_normal = had_normal or not ahead.startswith(":")  # a link into a normal lane
+            if had_normal and seen > dist and seen_normal > max(length * CRLL_LOOK_AHEAD, length + seen_internal):
+                return True  # SUMO stopped looking at the link into `ahead`
+            ahead_m = self._lane_length(ahead)
+            if ahead.startswith(":"):
+                seen_internal += ahead_m
+            else:
+                seen_normal += ahead_m
+            seen += ahead_m
+        return False  # beyond the way read: not decided here, followed as before
+
+
+def _brake_gap_m(speed_mps: float, decel_mps2: float, tau_s: float, dt_s: float, ballistic: bool) -> float:
+    """MSCFModel::brakeGap(speed, decel, headway): Euler's step-wise sum, or the ballistic formula."""
+    if decel_mps2 <= 0.0:
+        return math.inf
+    if ballistic:
+        return speed_mps * (tau_s + 0.5 * speed_mps / decel_mps2)
+    reduction = decel_mps2 * dt_s
+    steps = int(speed_mps / reduction)
+    return dt_s * (steps * speed_mps - reduction * steps * (steps + 1) / 2) + speed_mps * tau_s
