@@ -30,10 +30,14 @@ class LookAhead:
         self._lane_length = lane_length  # lane id -> its length (OwnModel's, static)
         self._tau_s: dict[str, float] = {}  # vehicle id -> its vType's headway tau (read once)
         self._max_speed: dict[str, float] = {}  # vehicle id -> its maxSpeed (read once)
+        # vehicle id -> (its lane, its route id, the lanes of its way after it as (is internal, length)): read once
+        # per lane and route (a new route, set by a rerouter or TraCI, has a new id)
+        self._ways: dict[str, tuple[str, str, tuple[tuple[bool, float], ...]]] = {}
 
     def forget(self, vehicle_id: str) -> None:
         self._tau_s.pop(vehicle_id, None)
         self._max_speed.pop(vehicle_id, None)
+        self._ways.pop(vehicle_id, None)
 
     def beyond(self, vehicle_id: str, gap_m: float, speed_mps: float, accel_mps2: float, decel_mps2: float,
                dt_s: float, ballistic: bool) -> bool:
@@ -59,19 +63,26 @@ class LookAhead:
         seen_internal = seen if lane.startswith(":") else 0.0
         seen_normal = 0.0
         had_normal = False
-        for ahead in session.path_leaders.way(vehicle_id, lane):
+        for internal, ahead_m in self._way(vehicle_id, lane):
             if gap_m <= seen:
-                return False  # on the lane before `ahead`, which SUMO looked at
-            had_normal = had_normal or not ahead.startswith(":")  # a link into a normal lane
+                return False  # on the lane before this one, which SUMO looked at
+            had_normal = had_normal or not internal  # a link into a normal lane
             if had_normal and seen > dist and seen_normal > max(length * CRLL_LOOK_AHEAD, length + seen_internal):
-                return True  # SUMO stopped looking at the link into `ahead`
-            ahead_m = self._lane_length(ahead)
-            if ahead.startswith(":"):
+                return True  # SUMO stopped looking at the link into this lane
+            if internal:
                 seen_internal += ahead_m
             else:
                 seen_normal += ahead_m
             seen += ahead_m
         return False  # beyond the way read: not decided here, followed as before
+
+    def _way(self, vehicle_id: str, lane: str) -> tuple[tuple[bool, float], ...]:
+        route_id = self._session._api.vehicle.getRouteID(vehicle_id)
+        got = self._ways.get(vehicle_id)
+        if got is None or got[0] != lane or got[1] != route_id:
+            lanes = self._session.path_leaders.way(vehicle_id, lane)
+            got = self._ways[vehicle_id] = (lane, route_id, tuple((a.startswith(":"), self._lane_length(a)) for a in lanes))
+        return got[2]
 
 
 def _brake_gap_m(speed_mps: float, decel_mps2: float, tau_s: float, dt_s: float, ballistic: bool) -> float:
