@@ -25,9 +25,10 @@ CRLL_LOOK_AHEAD = 5  # SUMO's MSVehicle.cpp: the normal lanes seen must be longe
 class LookAhead:
     """The look-ahead questions of one session's OwnModel (composition: it owns one)."""
 
-    def __init__(self, session, lane_length):
+    def __init__(self, session, lane_length, ballistic):
         self._session = session
         self._lane_length = lane_length  # lane id -> its length (OwnModel's, static)
+        self._ballistic = ballistic  # () -> whether SUMO's ballistic update is on (OwnModel's update method)
         self._tau_s: dict[str, float] = {}  # vehicle id -> its vType's headway tau (read once)
         self._max_speed: dict[str, float] = {}  # vehicle id -> its maxSpeed (read once)
         # vehicle id -> (its lane, its route id, the lanes of its way after it as (is internal, length)): read once
@@ -40,7 +41,7 @@ class LookAhead:
         self._ways.pop(vehicle_id, None)
 
     def beyond(self, vehicle_id: str, gap_m: float, speed_mps: float, accel_mps2: float, decel_mps2: float,
-               dt_s: float, ballistic: bool) -> bool:
+               dt_s: float) -> bool:
         """Whether a leader whose back is gap_m ahead lies beyond the lanes SUMO's own model of the
         vehicle looks at in this step (it is then not followed: the free road)."""
         session = self._session
@@ -56,7 +57,7 @@ class LookAhead:
         if (tau := self._tau_s.get(vehicle_id)) is None:
             tau = self._tau_s[vehicle_id] = v.getTau(vehicle_id)
         max_v = min(speed_mps + accel_mps2 * dt_s, top)
-        dist = max_v * dt_s + _brake_gap_m(max_v, decel_mps2, tau, dt_s, ballistic)
+        dist = max_v * dt_s + _brake_gap_m(max_v, decel_mps2, tau, dt_s, self._ballistic())
         if gap_m <= dist:
             return False  # the look-ahead reaches at least this far
         length = session._static(vehicle_id)[1]

@@ -63,7 +63,7 @@ class OwnModel:
         self.update = UpdateMethod(session)  # Euler or ballistic, and SUMO's approach speed under it (sumo/update_method.py)
         inputs = LoadedInputs(session)  # arrivals, parking areas, speed signs of the loaded files, read in one pass
         self.signs = SpeedSigns(session, inputs)  # a sign's step, foreseen (sumo/speed_signs.py)
-        self.look_ahead = LookAhead(session, self.lane_length)  # how far SUMO's own model looks (sumo/look_ahead.py)
+        self.look_ahead = LookAhead(session, self.lane_length, self.update.ballistic)  # how far SUMO's model looks
         self.stops = StopRules(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # its next stop's rule
         self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # arrivalSpeed
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
@@ -116,8 +116,7 @@ class OwnModel:
                 cap = bound = max(cap, speed_mps - decel * dt_s)  # Krauss brakes toward it at decel (finalizeSpeed's vMin)
             elif self._model_in(vehicle_id, self._limit_desired, LIMIT_DESIRED_MODELS):
                 bound = math.inf  # IDM's desired speed: its own follow speed brakes toward it, not capped there
-        if (math.isfinite(gap_m)
-                and self.look_ahead.beyond(vehicle_id, gap_m, speed_mps, accel, decel, dt_s, self.update.ballistic())):
+        if math.isfinite(gap_m) and self.look_ahead.beyond(vehicle_id, gap_m, speed_mps, accel, decel, dt_s):
             gap_m = math.inf  # beyond SUMO's own look-ahead (sumo/look_ahead.py): not followed
         if math.isfinite(gap_m):
             leader_decel = (self._decel_mps2.get(leader_id) or self._decel(leader_id)) if leader_id else decel
