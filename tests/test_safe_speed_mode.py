@@ -52,6 +52,9 @@ class _OwnModelSession(OneCarSession):
         self.planned.append(planned)
         return max(0.0, planned - self.dawdle_mps)
 
+    def planning_speed(self, vid, speed, chain, dt):
+        return min(speed + 2.6 * dt, 30.0)  # the leader is past the link: the free road (sumo/link_planning.py)
+
     def lane_change_cap(self, vid, speed, planned, command, dt):
         return None  # no lane changer here
 
@@ -113,8 +116,18 @@ def test_a_model_with_state_keeps_safe_speed_off():
 def test_junction_limit_caps_the_command_unless_a_foe_turns_safe_speed_on():
     assert _drive("truth", limit=6.0).commanded == [pytest.approx(6.0)]
     foe = _drive("truth", limit=6.0, foe=True)
-    assert foe.commanded == [pytest.approx(10.0)]  # SUMO's own approach (safe speed) caps it instead
+    # SUMO's own approach (safe speed) caps it instead, from the speed it plans the link from: the free road
+    # here (the leader past the link), as plain SUMO's car plans it (sumo/link_planning.py)
+    assert foe.commanded == [pytest.approx(11.3)]
     assert foe.modes[-1] == BASE_MODE | 1
+
+
+def test_in_a_foe_step_only_a_command_at_the_truths_speed_or_above_is_raised_to_the_planning_speed():
+    assert _drive("ba", foe=True).commanded == [pytest.approx(11.3)]  # faster than the truth (10): raised too
+    slower = _drive("offset", {"gap_offset_m": -10.0, "speed_offset_mps": 0.0}, foe=True)  # the leader seems closer
+    assert slower.commanded[0] < 10.0 - 1e-6  # the corruption's own braking, not raised
+    dawdled = _drive("truth", foe=True, dawdle_mps=0.5)  # a dawdling car keeps its dawdled command (below the truth's)
+    assert dawdled.commanded == [pytest.approx(9.5)]
 
 
 def test_the_command_is_dawdled_after_the_junction_limit_and_keeps_safe_speed_on():

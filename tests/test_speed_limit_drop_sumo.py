@@ -24,9 +24,11 @@ pytestmark = pytest.mark.sumo
 FCD_ROUNDING_MPS = 0.01 + 1e-9  # fcd.csv's speeds have two decimals
 
 
-def _road_with_a_sign(tmp_path, model: str, steps: str, vclass: str = "passenger"):
+def _road_with_a_sign(tmp_path, model: str, steps: str, vclass: str = "passenger", steps_file: str = "",
+                      inline: str = ""):
     """Two 1 km edges at 30 m/s (a truck's limit on them 20: an edge type's restriction), a car (or truck)
-    every 10 s, a sign on the second edge; plain SUMO's and the commanded truth's (speed, acceleration) samples."""
+    every 10 s, a sign on the second edge (its steps in a file of their own, steps_file, relative to the
+    additional file, when given, and `inline` steps in the sign itself); plain SUMO's and the commanded truth's (speed, acceleration) samples."""
     (tmp_path / "n.typ.xml").write_text('<types><type id="t" numLanes="1" speed="30" priority="1">'
                                         '<restriction vClass="truck" speed="20"/></type></types>')
     netconvert_net(tmp_path, "n", '<node id="A" x="0" y="0"/><node id="B" x="1000" y="0"/><node id="C" x="2000" y="0"/>',
@@ -34,9 +36,15 @@ def _road_with_a_sign(tmp_path, model: str, steps: str, vclass: str = "passenger
     (tmp_path / "r.rou.xml").write_text(f'<routes><vType id="car" carFollowModel="{model}" vClass="{vclass}" sigma="0" '
                                         'speedDev="0"/><route id="r" edges="AB BC"/>'
                                         '<flow id="f" type="car" route="r" begin="0" end="150" period="10" departSpeed="max"/></routes>')
-    (tmp_path / "vss.add.xml").write_text(f'<additional><variableSpeedSign id="vss" lanes="BC_0">{steps}'
-                                          '</variableSpeedSign></additional>')
-    cfg = write_sumocfg(tmp_path, "n.net.xml", "r.rou.xml", 250, additional="vss.add.xml", step_length_s=0.5)
+    if steps_file:
+        (tmp_path / "add" / steps_file).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / "add" / steps_file).write_text(f"<vss>{steps}</vss>")
+        sign = f'<variableSpeedSign id="vss" lanes="BC_0" file="{steps_file}">{inline}</variableSpeedSign>'
+    else:
+        sign = f'<variableSpeedSign id="vss" lanes="BC_0">{steps}</variableSpeedSign>'
+    (tmp_path / "add").mkdir(exist_ok=True)
+    (tmp_path / "add" / "vss.add.xml").write_text(f"<additional>{sign}</additional>")
+    cfg = write_sumocfg(tmp_path, "n.net.xml", "r.rou.xml", 250, additional="add/vss.add.xml", step_length_s=0.5)
     settings = {"sumocfg": str(cfg), "targets": "fraction:1", "window": "0:240", "seed": 1}
     truth, a, b = plain_and_commanded_truth(settings, tmp_path, "vehicle_acceleration")
     assert len(truth.attacked) == 15 and truth.summary["commands"] > 1900
@@ -103,6 +111,19 @@ def test_a_sign_over_a_queue_at_a_red_light_brakes_no_harder_than_plain_sumo(tmp
     assert min(acc for _, acc in a.values()) == pytest.approx(-9.0)
     assert min(acc for _, acc in b.values()) >= -9.0 - 1e-6  # before: -28.01
     assert max(abs(a[k][0] - b[k][0]) for k in a) <= FCD_ROUNDING_MPS  # before: 9.5 m/s apart
+
+
+def test_a_signs_steps_in_a_file_of_their_own_are_foreseen(tmp_path):
+    """A sign whose steps are in a `file` (relative to the additional file, as SUMO reads it): foreseen as
+    inline steps are (before, not read: the IDM cars were stopped by SUMO's own safe speed for the new limit
+    in one step, as in the first test before its fix). The sign also has a step of its own, a drop to 25 m/s
+    at 60 s, which SUMO ignores when the sign has a file (measured, 1.26 and 1.28): the plug-in, had it set
+    that limit early, would have held the lane at 25 until the file's step."""
+    a, b = _road_with_a_sign(tmp_path, "IDM", '<step time="100" speed="8"/>', steps_file="steps/vss.xml",
+                             inline='<step time="60" speed="25"/>')
+    assert min(acc for _, acc in a.values()) == pytest.approx(-9.0)
+    assert max(speed for (_, t), (speed, _) in a.items() if 70.0 < float(t) < 100.0) == pytest.approx(30.0, abs=0.1)
+    assert max(abs(a[k][0] - b[k][0]) for k in a) <= FCD_ROUNDING_MPS
 
 
 @pytest.mark.parametrize("model", ["Krauss", "IDM"])

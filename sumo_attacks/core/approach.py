@@ -40,3 +40,33 @@ def free_speed_ballistic_mps(speed_mps: float, decel_mps2: float, dist_m: float,
         p = 0.5 * decel_mps2 * action_s
         v_n = -p + math.sqrt(p * p - q)
     return v0 + dt_s * (v_n - v0) / action_s
+
+
+def idm_free_speed_mps(speed_mps: float, seen_m: float, target_mps: float, desired_mps: float, accel_mps2: float,
+                       decel_mps2: float, tau_s: float, delta: float, iterations: int, dt_s: float) -> float | None:
+    """SUMO's IDM approach to a lane ahead whose limit is target_mps, seen_m ahead (MSCFModel_IDM::freeSpeed):
+    slower than the limit, it drives its own free speed (None: no limit from this lane) unless closer than the
+    secure gap for the limit (target_mps tau + target_mps^2 / (2 sqrt(accel decel))), where it is capped at the
+    limit; faster, it brakes as for a standing obstacle at max(seen, secure gap), toward its desired speed on
+    its own lane (desired_mps), and is capped at the limit inside the secure gap."""
+    two_sqrt_ab = 2.0 * math.sqrt(accel_mps2 * decel_mps2)
+    secure_gap_m = max(0.0, target_mps * tau_s + target_mps * target_mps / two_sqrt_ab)
+    if speed_mps <= target_mps:
+        return target_mps if seen_m < secure_gap_m else None
+    v = idm_speed_mps(speed_mps, max(seen_m, secure_gap_m), 0.0, desired_mps, accel_mps2, two_sqrt_ab, tau_s, delta,
+                      iterations, dt_s)
+    return min(v, target_mps) if seen_m < secure_gap_m else v
+
+
+def idm_speed_mps(speed_mps: float, gap_m: float, leader_mps: float, desired_mps: float, accel_mps2: float,
+                  two_sqrt_ab: float, tau_s: float, delta: float, iterations: int, dt_s: float) -> float:
+    """SUMO's IDM speed after one step (MSCFModel_IDM::_v without the minGap): the step in `iterations` parts,
+    the leader at a constant speed, the gap shrinking by what the vehicle gains on it in each part."""
+    v, gap = speed_mps, gap_m
+    for _ in range(iterations):
+        s_star = max(0.0, v * tau_s + v * (v - leader_mps) / two_sqrt_ab)
+        gap = max(NUMERICAL_EPS_M, gap)
+        acc = accel_mps2 * (1.0 - (v / max(NUMERICAL_EPS_M, desired_mps)) ** delta - (s_star * s_star) / (gap * gap))
+        v = max(0.0, v + acc * dt_s / iterations)
+        gap -= max(0.0, (v - leader_mps) * dt_s / iterations)
+    return max(0.0, v)

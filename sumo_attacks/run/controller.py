@@ -315,6 +315,12 @@ class AttackController:
             cap = session.speed_cap_mps(vid)
             if cap is not None and cap > 0.0:
                 speed = cap
+        if (self.junction_rules and foe and own and acting and safe > -math.inf and 0.0 < speed
+                and speed >= safe - SAFE_SPEED_TOLERANCE_MPS and self._mode.get(vid, self.speed_mode) & 1):
+            # SUMO's safe speed decides the step: the command is the speed SUMO plans the link from, as for
+            # plain SUMO's car (sumo/link_planning.py); a command below the truth's (the corruption's braking,
+            # dawdling) is kept
+            speed = max(speed, session.planning_speed(vid, v_now, chain, dt))
         session.command_speed(vid, speed)
         self.commands += 1
         self._notify(vid, now, received, accel)

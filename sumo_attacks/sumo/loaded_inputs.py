@@ -1,6 +1,7 @@
 """What the input files SUMO loaded say and TraCI does not report: the `arrivalSpeed`/`arrivalPos`
 of vehicles, trips and flows (sumo/arrival_rule.py), the lots of parking areas
-(sumo/parking_lots.py) and the steps of variable speed signs (sumo/own_model.py's next limit).
+(sumo/parking_lots.py) and the steps of variable speed signs (sumo/own_model.py's next limit), also
+those in a sign's own `file`.
 
 Read once, when first asked, in one streamed pass over the route and additional files SUMO loaded
 (`--route-files`, `--additional-files`, as SUMO reports them, with the files they `<include>`); a
@@ -84,24 +85,31 @@ def sign_steps(element) -> list[tuple[int, float | None]]:
     """A variableSpeedSign's steps as (time in ms, speed m/s), as MSLaneSpeedTrigger reads them; speed None
     for a step without a speed (or a negative one): the lanes' own speed again. A step with a time or a
     speed the plug-in cannot read is left out, so that no limit is foreseen there."""
+    return [step for child in element if child.tag == "step" and (step := _sign_step(child)) is not None]
+
+
+def sign_file_steps(path: Path) -> list[tuple[int, float | None]]:
+    """The steps of a sign's `file` (its `<step>` elements, whatever the root), as sign_steps reads them."""
+    from sumo_attacks.sumo.xmlsafe import iter_elements
+
+    return [step for child in iter_elements(path, ("step",)) if (step := _sign_step(child)) is not None]
+
+
+def _sign_step(child) -> tuple[int, float | None] | None:
     from sumo_attacks.core.errors import ConfigError
     from sumo_attacks.sumo.options import parse_time_s
 
-    steps = []
-    for child in element:
-        if child.tag != "step":
-            continue
-        text = child.get("speed")
-        speed = number(text)
-        try:
-            time_s = parse_time_s(child.get("time", ""), "", "time")
-        except ConfigError:
-            continue
-        if text is not None and speed is None:
-            continue  # a speed the plug-in cannot read
-        if time_s >= 0:
-            steps.append((round(time_s * 1000.0), speed if speed is not None and speed >= 0 else None))
-    return steps
+    text = child.get("speed")
+    speed = number(text)
+    try:
+        time_s = parse_time_s(child.get("time", ""), "", "time")
+    except ConfigError:
+        return None
+    if text is not None and speed is None:
+        return None  # a speed the plug-in cannot read
+    if time_s < 0:
+        return None
+    return round(time_s * 1000.0), speed if speed is not None and speed >= 0 else None
 
 
 def mentions(path: Path, words: tuple[bytes, ...] = _SCAN_WORDS) -> bool:
@@ -148,8 +156,8 @@ class LoadedInputs:
 
     def speed_signs(self) -> dict[str, dict[int, float]]:
         """lane id -> {time in ms: the speed a variable speed sign sets on it then}: a step without a speed
-        sets the lane's own speed (the net's). A sign's `file` of steps is not read: its lanes' limits are
-        then not foreseen."""
+        sets the lane's own speed (the net's). A sign with a `file` of steps has those steps only (SUMO
+        then ignores the sign's own)."""
         self._read()
         restored = [lane for lane, steps in self._signs.items() if None in steps.values()]
         if restored:
@@ -212,7 +220,17 @@ class LoadedInputs:
         if not ident:
             return
         if element.tag == "variableSpeedSign":
-            steps = sign_steps(element)
+            if file := (element.get("file") or "").strip():
+                # relative to the file that names it; SUMO then reads the file's steps only, not the sign's own
+                # (measured, 1.26 and 1.28)
+                from sumo_attacks.core.errors import ConfigError
+
+                try:
+                    steps = sign_file_steps(Path(str(element.base or ".")).parent / file)
+                except (ConfigError, OSError, EOFError, zlib.error):  # SUMO's own error, or not foreseen
+                    return
+            else:
+                steps = sign_steps(element)
             for lane in (element.get("lanes") or "").split():
                 self._signs.setdefault(lane, {}).update(steps)
             return

@@ -31,9 +31,10 @@ class LookAhead:
         self._ballistic = ballistic  # () -> whether SUMO's ballistic update is on (OwnModel's update method)
         self._tau_s: dict[str, float] = {}  # vehicle id -> its vType's headway tau (read once)
         self._max_speed: dict[str, float] = {}  # vehicle id -> its maxSpeed (read once)
-        # vehicle id -> (its lane, its route id, the lanes of its way after it as (is internal, length)): read once
+        # vehicle id -> (its lane, its route id, the lanes of its way after it as (id, is internal, length)): read once
         # per lane and route (a new route, set by a rerouter or TraCI, has a new id)
-        self._ways: dict[str, tuple[str, str, tuple[tuple[bool, float], ...]]] = {}
+        self._ways: dict[str, tuple[str, str, tuple[tuple[str, bool, float], ...]]] = {}
+        self._stopped_at: float | None = None  # _looked_at's last walk: where SUMO stopped looking
 
     def forget(self, vehicle_id: str) -> None:
         self._tau_s.pop(vehicle_id, None)
@@ -51,38 +52,64 @@ class LookAhead:
         seen = self._lane_length(lane) - pos_m
         if gap_m <= seen:
             return False  # on its own lane: always followed
-        v = session._api.vehicle
-        if (top := self._max_speed.get(vehicle_id)) is None:
-            top = self._max_speed[vehicle_id] = v.getMaxSpeed(vehicle_id)
-        if (tau := self._tau_s.get(vehicle_id)) is None:
-            tau = self._tau_s[vehicle_id] = v.getTau(vehicle_id)
-        max_v = min(speed_mps + accel_mps2 * dt_s, top)
-        dist = max_v * dt_s + _brake_gap_m(max_v, decel_mps2, tau, dt_s, self._ballistic())
+        dist = self.distance_m(vehicle_id, speed_mps, accel_mps2, decel_mps2, dt_s)
         if gap_m <= dist:
             return False  # the look-ahead reaches at least this far
-        length = session._static(vehicle_id)[1]
+        for _, start_m in self._looked_at(vehicle_id, lane, seen, dist):
+            if gap_m <= start_m:
+                return False  # on the lane before this one, which SUMO looked at
+        return self._stopped_at is not None and gap_m > self._stopped_at  # beyond the way read: followed as before
+
+    def lanes_looked_at(self, vehicle_id: str, speed_mps: float, accel_mps2: float, decel_mps2: float,
+                        dt_s: float) -> list[tuple[str, float]]:
+        """(lane id, how far ahead it begins) of each lane after the vehicle's own that SUMO's own model
+        looks at in this step (its leaders followed, its limit planned for), in order."""
+        lane, pos_m = self._session.lane_and_position(vehicle_id)
+        if not lane:
+            return []
+        dist = self.distance_m(vehicle_id, speed_mps, accel_mps2, decel_mps2, dt_s)
+        return list(self._looked_at(vehicle_id, lane, self._lane_length(lane) - pos_m, dist))
+
+    def _looked_at(self, vehicle_id: str, lane: str, seen: float, dist: float):
+        """The lanes of the way SUMO looks at, as (lane id, where it begins); _stopped_at is then where SUMO
+        stopped looking (the beginning of the first lane it did not look at), None when the way ran out."""
+        length = self._session._static(vehicle_id)[1]
         seen_internal = seen if lane.startswith(":") else 0.0
         seen_normal = 0.0
         had_normal = False
-        for internal, ahead_m in self._way(vehicle_id, lane):
-            if gap_m <= seen:
-                return False  # on the lane before this one, which SUMO looked at
+        self._stopped_at = None
+        for ahead, internal, ahead_m in self._way(vehicle_id, lane):
             had_normal = had_normal or not internal  # a link into a normal lane
             if had_normal and seen > dist and seen_normal > max(length * CRLL_LOOK_AHEAD, length + seen_internal):
-                return True  # SUMO stopped looking at the link into this lane
+                self._stopped_at = seen  # SUMO stopped looking at the link into this lane
+                return
+            yield ahead, seen
             if internal:
                 seen_internal += ahead_m
             else:
                 seen_normal += ahead_m
             seen += ahead_m
-        return False  # beyond the way read: not decided here, followed as before
 
-    def _way(self, vehicle_id: str, lane: str) -> tuple[tuple[bool, float], ...]:
+    def distance_m(self, vehicle_id: str, speed_mps: float, accel_mps2: float, decel_mps2: float, dt_s: float) -> float:
+        """maxV dt + brakeGap(maxV): the distance ahead SUMO's own model always looks in this step."""
+        v = self._session._api.vehicle
+        if (top := self._max_speed.get(vehicle_id)) is None:
+            top = self._max_speed[vehicle_id] = v.getMaxSpeed(vehicle_id)
+        max_v = min(speed_mps + accel_mps2 * dt_s, top)
+        return max_v * dt_s + _brake_gap_m(max_v, decel_mps2, self.tau_s(vehicle_id), dt_s, self._ballistic())
+
+    def tau_s(self, vehicle_id: str) -> float:
+        """The vehicle's vType headway tau (read once)."""
+        if (tau := self._tau_s.get(vehicle_id)) is None:
+            tau = self._tau_s[vehicle_id] = self._session._api.vehicle.getTau(vehicle_id)
+        return tau
+
+    def _way(self, vehicle_id: str, lane: str) -> tuple[tuple[str, bool, float], ...]:
         route_id = self._session._api.vehicle.getRouteID(vehicle_id)
         got = self._ways.get(vehicle_id)
         if got is None or got[0] != lane or got[1] != route_id:
             lanes = self._session.path_leaders.way(vehicle_id, lane)
-            got = self._ways[vehicle_id] = (lane, route_id, tuple((a.startswith(":"), self._lane_length(a)) for a in lanes))
+            got = self._ways[vehicle_id] = (lane, route_id, tuple((a, a.startswith(":"), self._lane_length(a)) for a in lanes))
         return got[2]
 
 

@@ -10,10 +10,12 @@ measured behind each rule.
 from __future__ import annotations
 
 import math
-import random
 
-from sumo_attacks.core.dawdle import DAWDLING_MODELS, dawdled_speed_mps
+from sumo_attacks.core.dawdle import DAWDLING_MODELS
 from sumo_attacks.sumo.arrival_rule import ArrivalRule
+from sumo_attacks.sumo.dawdling import Dawdling
+from sumo_attacks.sumo.idm_approach import IdmApproach
+from sumo_attacks.sumo.link_planning import planning_speed_mps
 from sumo_attacks.sumo.lane_change import LaneChangeRequests
 from sumo_attacks.sumo.look_ahead import LookAhead
 from sumo_attacks.sumo.loaded_inputs import LoadedInputs
@@ -51,8 +53,9 @@ class OwnModel:
         self._stateless: dict[str, bool] = {}
         types = VTypeModels(session)  # which carFollowModel a vehicle's vType has (sumo/vtype_models.py)
         self._model, self._vtype = types.model, types.vtype
-        self._dawdle: dict[str, tuple | None] = {}  # vehicle id -> (model, sigma, accel, decel, its random stream), None: none
-        self._seed: str | None = None  # SUMO's --seed, which seeds the dawdling streams
+        # its dawdling, which SUMO skips for a commanded vehicle (sumo/dawdling.py)
+        self.dawdling = Dawdling(session, self._model, self._vtype, self._accel, self._decel)
+        self.dawdle = self.dawdling.dawdle
         self._speed_factor: dict[str, float] = {}  # vehicle id -> its speedFactor
         self._lights = LightPhases(session)  # a light's state in the next step (sumo/tls_rules.py)
         self._yielding: set[str] = set()  # commanded vehicles that approached or are in a junction through a minor link
@@ -64,6 +67,8 @@ class OwnModel:
         inputs = LoadedInputs(session)  # arrivals, parking areas, speed signs of the loaded files, read in one pass
         self.signs = SpeedSigns(session, inputs)  # a sign's step, foreseen (sumo/speed_signs.py)
         self.look_ahead = LookAhead(session, self.lane_length, self.update.ballistic)  # how far SUMO's model looks
+        self.idm_approach = IdmApproach(session, self._model, self._vtype, self._accel, self._decel, self.speed_factor,
+                                        self.look_ahead)
         self.stops = StopRules(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # its next stop's rule
         self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # arrivalSpeed
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
@@ -72,14 +77,22 @@ class OwnModel:
 
     def forget(self, vehicle_id: str) -> None:
         for kept in (self._accel_mps2, self._decel_mps2, self._follow_params, self._free_road_generic, self._limit_decel,
-                     self._limit_desired, self._stateless, self._dawdle, self._speed_factor):
+                     self._limit_desired, self._stateless, self._speed_factor):
             kept.pop(vehicle_id, None)
         self._yielding.discard(vehicle_id)
         self.stops.lots.forget(vehicle_id)
         self.arrival.forget(vehicle_id)
         self.lane_change.forget(vehicle_id)
         self.look_ahead.forget(vehicle_id)
+        self.idm_approach.forget(vehicle_id)
+        self.dawdling.forget(vehicle_id)
         self.update.forget(vehicle_id)
+
+    def _accel(self, vehicle_id: str) -> float:
+        got = self._accel_mps2.get(vehicle_id)
+        if got is None:
+            got = self._accel_mps2[vehicle_id] = self._session._api.vehicle.getAccel(vehicle_id)
+        return got
 
     def _decel(self, vehicle_id: str) -> float:
         got = self._decel_mps2.get(vehicle_id)
@@ -98,10 +111,7 @@ class OwnModel:
         v = session._api.vehicle
         own = self._follow_params.get(vehicle_id)
         if own is None:
-            accel = self._accel_mps2.get(vehicle_id)
-            if accel is None:
-                accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
-            own = self._follow_params[vehicle_id] = (session._static(vehicle_id)[0], accel, self._decel(vehicle_id))
+            own = self._follow_params[vehicle_id] = (session._static(vehicle_id)[0], self._accel(vehicle_id), self._decel(vehicle_id))
         min_gap, accel, decel = own
         read = session._read_now  # session.speed_cap_mps, without its call when perceive just read the vehicle
         cap = read[3] if read is not None and read[0] == vehicle_id else session.speed_cap_mps(vehicle_id)
@@ -129,6 +139,10 @@ class OwnModel:
             follow = v.getFollowSpeed(vehicle_id, speed_mps, FREE_ROAD_GAP_M, cap, decel, "")
         return min(speed_mps + accel * dt_s, bound, follow)
 
+    def planning_speed(self, vehicle_id: str, speed_mps: float, chain, dt_s: float) -> float:
+        """The speed SUMO plans the vehicle's approach to its next link from (sumo/link_planning.py)."""
+        return planning_speed_mps(self._session, vehicle_id, speed_mps, chain, dt_s, self._accel(vehicle_id))
+
     def _model_in(self, vehicle_id: str, known: dict[str, bool], models: frozenset) -> bool:
         """Whether the vehicle's vType's model is one of `models` (asked once per vehicle, kept in `known`)."""
         if (got := known.get(vehicle_id)) is None:
@@ -139,19 +153,6 @@ class OwnModel:
         """Whether SUMO's own safe speed for this vehicle's leader is what follow_speed gives: its
         vType's model is known (from the input files) and keeps no state (STATELESS_MODELS)."""
         return self._model_in(vehicle_id, self._stateless, STATELESS_MODELS)
-
-    def dawdle(self, vehicle_id: str, speed_mps: float, planned_mps: float, dt_s: float, u: float | None = None) -> float:
-        """The command of a vehicle whose own model dawdles (Krauss, sigma > 0: core/dawdle.py),
-        dawdled as SUMO would dawdle it, from a random stream of its own seeded by SUMO's --seed and
-        its id (or for the draw u, 1.0: the lowest speed dawdling gives; the stream is then not drawn);
-        planned_mps unchanged for every other vehicle. SUMO does not dawdle a vehicle it is given a speed to."""
-        got = self._dawdle.get(vehicle_id, False)
-        if got is False:
-            got = self._dawdle[vehicle_id] = self._dawdler(vehicle_id, dt_s)
-        if got is None:
-            return planned_mps
-        model, sigma, accel, decel, stream = got
-        return dawdled_speed_mps(model, speed_mps, planned_mps, sigma, accel, decel, dt_s, stream.random() if u is None else u)
 
     def held_speed(self, vehicle_id: str, time_s: float, speed_mps: float, dt_s: float) -> float | None:
         """None when the step from time_s is one of the vehicle's action points (every step, unless its
@@ -174,23 +175,6 @@ class OwnModel:
         if got is None:
             got = self._speed_factor[vehicle_id] = self._session._api.vehicle.getSpeedFactor(vehicle_id)
         return got
-
-    def _dawdler(self, vehicle_id: str, dt_s: float) -> tuple | None:
-        model = self._model(vehicle_id)
-        if model not in DAWDLING_MODELS:
-            return None
-        v = self._session._api.vehicle
-        sigma = v.getImperfection(vehicle_id)
-        info = self._vtype(v.getTypeID(vehicle_id))
-        sigma_step = (info.attributes.get("sigmaStep") if info is not None else None) or None
-        if sigma <= 0.0 or (sigma_step is not None and abs(float(sigma_step) - dt_s) > 1e-9):
-            return None  # no dawdling, or a sigmaStep other than the step (not modelled)
-        if self._seed is None:
-            self._seed = self._session._api.simulation.getOption("seed")
-        accel = self._accel_mps2.get(vehicle_id)
-        if accel is None:
-            accel = self._accel_mps2[vehicle_id] = v.getAccel(vehicle_id)
-        return model, sigma, accel, self._decel(vehicle_id), random.Random(f"dawdle:{self._seed}:{vehicle_id}")
 
     def lane_length(self, lane: str) -> float:
         """A lane's length (static: read once; the person and leader rules read it here too)."""
@@ -238,7 +222,9 @@ class OwnModel:
         if not beyond_allowed:
             limit = self._stop_limit(vehicle_id, speed_mps, dt_s, lane, pos_m)
         decel = self._decel_mps2.get(vehicle_id) or self._decel(vehicle_id)  # the cached one, else asked (and cached)
-        if to_end_m is not None and to_end_m > speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s:
+        if self.idm_approach.applies(vehicle_id, dt_s):  # IDM's own approach to the lanes ahead (sumo/idm_approach.py)
+            slower, links = self.idm_approach.limit_ahead(vehicle_id, speed_mps, dt_s), None
+        elif to_end_m is not None and to_end_m > speed_mps * speed_mps / (2.0 * decel) + 2.0 * speed_mps * dt_s:
             slower, links = None, None  # _slower_lanes_limit's first test: the next lane is beyond braking distance
         else:
             slower, links = self._slower_lanes_limit(vehicle_id, speed_mps, dt_s, lane, to_end_m, pos_m)

@@ -52,6 +52,7 @@ class SumoSession:
         own = self.own_model
         self.follow_speed = own.follow_speed  # (vid, v, gap, leader v, leader id, dt) -> its next speed
         self.dawdle = own.dawdle  # (vid, v, planned v, dt) -> the command dawdled as SUMO would
+        self.planning_speed = own.planning_speed  # (vid, v, chain, dt) -> the speed SUMO plans its next link from
         self.held_speed = own.held_speed  # (vid, t, v, dt) -> the speed between action points, or None
         self.own_safe_speed_matches = own.safe_speed_matches  # (vid) -> SUMO's safe speed is follow_speed's
         self.junction_limit = own.junction_limit  # (vid, v, dt, commanded_mps=None) -> (limit or None, foe)
@@ -59,9 +60,8 @@ class SumoSession:
         self.lane_change_cap = own.lane_change.cap  # (vid, v, planned v, command, dt) -> the lane changer's cap, or None
         self.on_opposite = OppositeDriving(self).on_opposite  # (vid) -> overtaking on the opposite lane (sumo/opposite_lanes.py)
         self._now_s: float | None = None
-        # (vehicle id, lane, lane position, allowed speed) of the watched vehicle perceive() read last in this
-        # step, from its subscription results (None where they lack one): the controller's next questions
-        self._read_now: tuple | None = None
+        # (vehicle id, lane, lane position, allowed speed) of the watched vehicle perceive() read last in this step,
+        self._read_now: tuple | None = None  # from its subscriptions (None where they lack one): the controller's next questions
         self._departed = self._arrived = None  # this step's lists, read once
         self._step_length_s: float | None = None
         self._subs = Subscriptions(self)
