@@ -29,10 +29,16 @@ def _hangs(send) -> None:
 
 
 def _start(target, *args):
+    """The child forked with SIGINT already ignored: set only in the target, a SIGINT that came while a
+    loaded machine was still starting the child interrupted its start (exit code 1, not the kill)."""
     ctx = multiprocessing.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
     child = ctx.Process(target=target, args=(send, *args))
-    child.start()
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        child.start()
+    finally:
+        signal.signal(signal.SIGINT, before)
     send.close()
     return child, receive
 

@@ -68,9 +68,11 @@ class _OwnModelSession(OneCarSession):
         return None
 
 
-def _drive(attack: str, params: dict | None = None, **session_args) -> _OwnModelSession:
+def _drive(attack: str, params: dict | None = None, leader_gap_m: float = 20.0, leader_mps: float = 8.0,
+           **session_args) -> _OwnModelSession:
     # a car at 10 m/s, its leader 20 m ahead at 8 m/s, the next one 60 m further on
-    chain = (VehicleState("0", 10.0, 20.0, 5.0), VehicleState("1", 8.0, 60.0, 5.0), VehicleState("2", 12.0, 1e9, 5.0))
+    chain = (VehicleState("0", 10.0, leader_gap_m, 5.0), VehicleState("1", leader_mps, 60.0, 5.0),
+             VehicleState("2", 12.0, 1e9, 5.0))
     session = _OwnModelSession(Perception(10.0, chain), **session_args)
     if params is None:
         params = {"hidden": 1, "max_gap_m": 500.0} if attack == "ba" else {}
@@ -197,3 +199,13 @@ def test_a_creeping_command_is_a_halt_under_the_euler_update_only(ballistic):
                                   follow_model="own", hand_back_truth=False, junction_rules=False)
     controller.after_step(session)
     assert session.commanded == [pytest.approx(1e-5) if ballistic else 0.0]
+
+
+def test_in_a_foe_step_safe_speed_below_the_emergency_deceleration_is_capped_there_with_safe_speed_off():
+    # the true leader 2 m ahead at 2 m/s: SUMO's safe speed for it, 2.2, is below 10 - 9 x 0.5 = 5.5, the
+    # hardest plain SUMO brakes; BA hides it (the next car, 62 m on): the command would be 11.3 under safe speed,
+    # which SUMO would take down to 2.2 unclamped (-15.6 m/s2; PA on a Krauss grid: -11.86)
+    session = _drive("ba", leader_gap_m=2.0, leader_mps=2.0, foe=True)
+    assert session.commanded == [pytest.approx(5.5)]
+    assert session.modes[-1] == BASE_MODE
+    assert _drive("ba", leader_gap_m=2.0, leader_mps=2.0).commanded[0] > 11.0  # without a foe: the attack's speed

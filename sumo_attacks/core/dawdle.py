@@ -11,7 +11,7 @@ with u uniform in [0, 1) (SUMO compares the speed in m/s with accel in m/s^2 as 
 floored at 0 and at v_min = min(max(0, v - decel dt), v_max), where v is
 the current speed. A vehicle commanded through setSpeed is not dawdled by SUMO (measured:
 docs/porting.md), so the controller applies this to the command of a vehicle whose own model
-dawdles (sumo_attacks/sumo/own_model.py: dawdle). Only sigmaStep = the step length (SUMO's
+dawdles (sumo_attacks/sumo/dawdling.py). Only sigmaStep = the step length (SUMO's
 default) is modelled.
 """
 

@@ -176,6 +176,7 @@ class AttackController:
         chain = now.chain
         v_now = chain[0].speed_mps  # now.speed_mps, read once
         safe = None  # follow model "own": its speed for the true input (SUMO's own safe speed for the leader)
+        truth_follow = math.inf  # follow model "own": that speed before the emergency floor below
         floor = 0.0  # follow model "own": the speed of its emergency deceleration, the lowest plain SUMO drives
         acting = True  # follow model "own": the step is one of the vehicle's action points (it plans anew)
         fallback = self.policy(vid, now, received) if self.policy is not None else None
@@ -204,7 +205,7 @@ class AttackController:
             if xi is None:
                 xi = self._xi(vid)
             v, gap, dv = perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps
-            speed = session.follow_speed(vid, v, gap, v + dv, leader, dt)
+            speed = truth_follow = session.follow_speed(vid, v, gap, v + dv, leader, dt)
             own_v, own_gap, leader_v = v_now, chain[0].gap_m, chain[1 if len(chain) > 1 else 0].speed_mps  # now.leader_speed_mps
             floor = max(0.0, own_v - xi * dt)  # no harder than the emergency deceleration
             speed = max(floor, speed)
@@ -214,7 +215,8 @@ class AttackController:
             elif _is_truth(perceived, now):
                 safe = speed
             else:  # SUMO's own follow speed for the true leader
-                safe = max(floor, session.follow_speed(vid, own_v, own_gap, leader_v, leader, dt))
+                truth_follow = session.follow_speed(vid, own_v, own_gap, leader_v, leader, dt)
+                safe = max(floor, truth_follow)
                 if self.hand_back_truth and speed == safe:
                     # the corrupted input leaves the model's speed as the truth's (e.g. a hidden leader
                     # too far to bind): SUMO drives the step, as in plain SUMO
@@ -289,6 +291,11 @@ class AttackController:
                 mode |= 1
             at_floor = (floor > 0.0 and acting and safe is not None and safe > -math.inf
                         and speed <= floor + SAFE_SPEED_TOLERANCE_MPS)
+            if foe and own and acting and safe > -math.inf and truth_follow < floor - SAFE_SPEED_TOLERANCE_MPS < speed:
+                # SUMO's safe speed, which caps the command in a foe step, lies below the hardest plain SUMO brakes
+                # (an attack drove the car too close): the cap is that floor, as in plain SUMO's finalizeSpeed
+                speed, at_floor = floor, True
+                accel = (speed - v_now) / dt
             if at_floor and speed < floor:  # a junction rule's stop below it, say: plain SUMO brakes no harder
                 speed = floor
                 accel = (speed - v_now) / dt

@@ -48,7 +48,7 @@ class LaneChangeRequests:
     def __init__(self, session, decel, dawdle, model):
         self._session = session
         self._decel = decel  # (vehicle id) -> its vType's decel
-        self._dawdle = dawdle  # OwnModel.dawdle
+        self._dawdle = dawdle  # OwnModel.dawdle (sumo/dawdling.py)
         self._model = model  # (vehicle id) -> its vType's carFollowModel, None when unknown
         self._read_back: dict[str, str] = {}  # vehicle id -> its model if it is read back (READ_BACK_MODELS), else ""; read once
         self._last: dict[str, tuple[float, float, float]] = {}  # vehicle id -> (time, speed, speed planned and commanded)
