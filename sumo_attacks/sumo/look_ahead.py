@@ -34,7 +34,6 @@ class LookAhead:
         # vehicle id -> (its lane, its route id, the lanes of its way after it as (id, is internal, length)): read once
         # per lane and route (a new route, set by a rerouter or TraCI, has a new id)
         self._ways: dict[str, tuple[str, str, tuple[tuple[str, bool, float], ...]]] = {}
-        self._stopped_at: float | None = None  # _looked_at's last walk: where SUMO stopped looking
 
     def forget(self, vehicle_id: str) -> None:
         self._tau_s.pop(vehicle_id, None)
@@ -55,10 +54,10 @@ class LookAhead:
         dist = self.distance_m(vehicle_id, speed_mps, accel_mps2, decel_mps2, dt_s)
         if gap_m <= dist:
             return False  # the look-ahead reaches at least this far
-        for _, start_m in self._looked_at(vehicle_id, lane, seen, dist):
-            if gap_m <= start_m:
-                return False  # on the lane before this one, which SUMO looked at
-        return self._stopped_at is not None and gap_m > self._stopped_at  # beyond the way read: followed as before
+        lanes, stopped_at_m = self._looked_at(vehicle_id, lane, seen, dist)
+        if any(gap_m <= start_m for _, start_m in lanes):
+            return False  # on a lane before one that SUMO looked at
+        return stopped_at_m is not None and gap_m > stopped_at_m  # beyond the way read: followed as before
 
     def lanes_looked_at(self, vehicle_id: str, speed_mps: float, accel_mps2: float, decel_mps2: float,
                         dt_s: float) -> list[tuple[str, float]]:
@@ -68,27 +67,27 @@ class LookAhead:
         if not lane:
             return []
         dist = self.distance_m(vehicle_id, speed_mps, accel_mps2, decel_mps2, dt_s)
-        return list(self._looked_at(vehicle_id, lane, self._lane_length(lane) - pos_m, dist))
+        return self._looked_at(vehicle_id, lane, self._lane_length(lane) - pos_m, dist)[0]
 
-    def _looked_at(self, vehicle_id: str, lane: str, seen: float, dist: float):
-        """The lanes of the way SUMO looks at, as (lane id, where it begins); _stopped_at is then where SUMO
-        stopped looking (the beginning of the first lane it did not look at), None when the way ran out."""
+    def _looked_at(self, vehicle_id: str, lane: str, seen: float, dist: float) -> tuple[list[tuple[str, float]], float | None]:
+        """(the lanes of the way SUMO looks at, as (lane id, where it begins); where SUMO stopped looking, the
+        beginning of the first lane it did not look at, or None when the way ran out first)."""
         length = self._session._static(vehicle_id)[1]
         seen_internal = seen if lane.startswith(":") else 0.0
         seen_normal = 0.0
         had_normal = False
-        self._stopped_at = None
+        lanes = []
         for ahead, internal, ahead_m in self._way(vehicle_id, lane):
             had_normal = had_normal or not internal  # a link into a normal lane
             if had_normal and seen > dist and seen_normal > max(length * CRLL_LOOK_AHEAD, length + seen_internal):
-                self._stopped_at = seen  # SUMO stopped looking at the link into this lane
-                return
-            yield ahead, seen
+                return lanes, seen  # SUMO stopped looking at the link into this lane
+            lanes.append((ahead, seen))
             if internal:
                 seen_internal += ahead_m
             else:
                 seen_normal += ahead_m
             seen += ahead_m
+        return lanes, None
 
     def distance_m(self, vehicle_id: str, speed_mps: float, accel_mps2: float, decel_mps2: float, dt_s: float) -> float:
         """maxV dt + brakeGap(maxV): the distance ahead SUMO's own model always looks in this step."""
