@@ -205,15 +205,15 @@ class AttackController:
             if xi is None:
                 xi = self._xi(vid)
             v, gap, dv = perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps
-            speed = truth_follow = session.follow_speed(vid, v, gap, v + dv, leader, dt)
+            followed = session.follow_speed(vid, v, gap, v + dv, leader, dt)
             own_v, own_gap, leader_v = v_now, chain[0].gap_m, chain[1 if len(chain) > 1 else 0].speed_mps  # now.leader_speed_mps
             floor = max(0.0, own_v - xi * dt)  # no harder than the emergency deceleration
-            speed = max(floor, speed)
+            speed = max(floor, followed)
             accel = (speed - own_v) / dt
             if not session.own_safe_speed_matches(vid):  # its model keeps state: SUMO's safe speed is not getFollowSpeed's
                 safe = -math.inf
             elif _is_truth(perceived, now):
-                safe = speed
+                safe, truth_follow = speed, followed
             else:  # SUMO's own follow speed for the true leader
                 truth_follow = session.follow_speed(vid, own_v, own_gap, leader_v, leader, dt)
                 safe = max(floor, truth_follow)
