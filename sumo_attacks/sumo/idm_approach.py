@@ -6,8 +6,8 @@ binds only where the car is faster than the limit, and brakes to reach it where 
 has its own (MSCFModel_IDM::freeSpeed: core/approach.py's idm_free_speed_mps): it brakes as for a car
 standing where the lane begins, from as far as SUMO looks (the first junction's lanes at any distance:
 sumo/look_ahead.py), and within the secure gap for the limit it caps even a slower car at the limit. A
-lone IDM car at 14 m/s slows 495 m before a 3.90 m/s turn; the generic approach left it 1.0 m/s faster
-than plain SUMO's 41 m before it (tests/test_idm_approach_sumo.py). It binds a command that runs with
+lone IDM car at 14 m/s slows 492 m before a 3.90 m/s turn; the generic approach left it 1.0 m/s faster
+than plain SUMO's 38 m before it (tests/test_idm_approach_sumo.py). It binds a command that runs with
 safe speed off (an attack that makes the car faster); under safe speed SUMO's own approach held already.
 """
 
