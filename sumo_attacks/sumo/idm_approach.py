@@ -13,9 +13,8 @@ safe speed off (an attack that makes the car faster); under safe speed SUMO's ow
 
 from __future__ import annotations
 
-import math
-
 from sumo_attacks.core.approach import idm_free_speed_mps
+from sumo_attacks.sumo.loaded_inputs import number
 
 IDM_MODELS = frozenset({"IDM"})  # IDMM adapts its headway (state): not modelled here
 DEFAULT_DELTA = 4.0  # SUMO's IDM defaults (MSCFModel_IDM): the acceleration exponent,
@@ -25,13 +24,14 @@ DEFAULT_STEPPING_S = 0.25  # and the length of its sub-steps
 class IdmApproach:
     """The IDM approach questions of one session's OwnModel (composition: it owns one)."""
 
-    def __init__(self, session, model, vtype, accel, decel, speed_factor, look_ahead):
+    def __init__(self, session, model, vtype, accel, decel, speed_factor, allowed_speed, look_ahead):
         self._session = session
         self._model = model  # vehicle id -> its carFollowModel (sumo/vtype_models.py)
         self._vtype = vtype  # vType id -> its VTypeInfo, or None
         self._accel = accel  # vehicle id -> its accel (OwnModel's, cached)
         self._decel = decel  # vehicle id -> its decel (OwnModel's, cached)
         self._speed_factor = speed_factor  # vehicle id -> its speedFactor (OwnModel's, cached)
+        self._allowed_speed = allowed_speed  # vehicle id -> its allowed speed on its lane (OwnModel's)
         self._look_ahead = look_ahead  # how far SUMO's model looks (sumo/look_ahead.py)
         # vehicle id -> (accel, decel, tau, delta, iterations) for an IDM car, None for any other
         self._params: dict[str, tuple[float, float, float, float, int] | None] = {}
@@ -48,15 +48,12 @@ class IdmApproach:
         junction's lanes and the lane after it at any distance: sumo/look_ahead.py), never below what its
         decel allows; None when none binds."""
         accel, decel, tau, delta, iterations = self._of(vehicle_id, dt_s)
-        session = self._session
-        lanes = self._look_ahead.lanes_looked_at(vehicle_id, speed_mps, accel, decel, dt_s)
+        look_ahead = self._look_ahead
+        lanes = look_ahead.lanes_looked_at(vehicle_id, speed_mps, accel, decel, dt_s)
         if not lanes:
             return None
-        desired = session.speed_cap_mps(vehicle_id)
-        v, lane_api = session._api.vehicle, session._api.lane
-        if desired is None:
-            desired = v.getAllowedSpeed(vehicle_id)
-        factor, top = self._speed_factor(vehicle_id), v.getMaxSpeed(vehicle_id)
+        desired, lane_api = self._allowed_speed(vehicle_id), self._session._api.lane
+        factor, top = self._speed_factor(vehicle_id), look_ahead.max_speed_mps(vehicle_id)
         floor = max(0.0, speed_mps - decel * dt_s)
         limit = None
         for lane, start_m in lanes:
@@ -75,17 +72,13 @@ class IdmApproach:
             v = self._session._api.vehicle
             info = self._vtype(v.getTypeID(vehicle_id))
             attributes = info.attributes if info is not None else {}
-            delta = _number(attributes.get("delta"), DEFAULT_DELTA)
-            stepping = _number(attributes.get("stepping"), DEFAULT_STEPPING_S)
+            delta = _or(number(attributes.get("delta")), DEFAULT_DELTA)
+            stepping = _or(number(attributes.get("stepping")), DEFAULT_STEPPING_S)
             iterations = max(1, int(dt_s / stepping + 0.5)) if stepping > 0 else 1
             got = (self._accel(vehicle_id), self._decel(vehicle_id), self._look_ahead.tau_s(vehicle_id), delta, iterations)
         self._params[vehicle_id] = got
         return got
 
 
-def _number(text, default: float) -> float:
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        return default
-    return value if math.isfinite(value) else default
+def _or(value: float | None, default: float) -> float:
+    return default if value is None else value

@@ -21,17 +21,16 @@ from __future__ import annotations
 import math
 
 
-def planning_speed_mps(session, vehicle_id: str, speed_mps: float, chain, dt_s: float, accel_mps2: float) -> float:
+def planning_speed_mps(session, vehicle_id: str, speed_mps: float, chain, dt_s: float, accel_mps2: float,
+                       allowed_mps: float) -> float:
     """The speed SUMO plans the vehicle's next link from: its own model's speed for its true leader when
     that one is on its own lane, else its next speed's upper bound, v + accel dt at most its allowed
-    speed (chain: its true leader chain, chain[0] itself). Not IDM's free-road speed on that lane: at a
-    generated roundabout's entry on SUMO 1.26 a command of that (7.77 m/s) was refused the link where
-    v + accel dt (7.83) and plain SUMO went on (tests/test_link_planning_sumo.py runs on 1.26 and 1.28)."""
+    speed allowed_mps (chain: its true leader chain, chain[0] itself). Not IDM's free-road speed on that
+    lane: at a generated roundabout's entry on SUMO 1.26 a command of that (7.77 m/s) was refused the
+    link where v + accel dt (7.83) and plain SUMO went on (tests/test_link_planning_sumo.py runs on 1.26
+    and 1.28)."""
     lane = session.lane_and_position(vehicle_id)[0]
     if len(chain) > 1 and math.isfinite(chain[0].gap_m) and session.lane_and_position(chain[1].vehicle_id)[0] == lane:
         leader = chain[1]
         return session.follow_speed(vehicle_id, speed_mps, chain[0].gap_m, leader.speed_mps, leader.vehicle_id, dt_s)
-    cap = session.speed_cap_mps(vehicle_id)
-    if cap is None:
-        cap = session._api.vehicle.getAllowedSpeed(vehicle_id)
-    return min(speed_mps + accel_mps2 * dt_s, cap)
+    return min(speed_mps + accel_mps2 * dt_s, allowed_mps)

@@ -91,11 +91,14 @@ class LookAhead:
 
     def distance_m(self, vehicle_id: str, speed_mps: float, accel_mps2: float, decel_mps2: float, dt_s: float) -> float:
         """maxV dt + brakeGap(maxV): the distance ahead SUMO's own model always looks in this step."""
-        v = self._session._api.vehicle
-        if (top := self._max_speed.get(vehicle_id)) is None:
-            top = self._max_speed[vehicle_id] = v.getMaxSpeed(vehicle_id)
-        max_v = min(speed_mps + accel_mps2 * dt_s, top)
+        max_v = min(speed_mps + accel_mps2 * dt_s, self.max_speed_mps(vehicle_id))
         return max_v * dt_s + _brake_gap_m(max_v, decel_mps2, self.tau_s(vehicle_id), dt_s, self._ballistic())
+
+    def max_speed_mps(self, vehicle_id: str) -> float:
+        """The vehicle's vType maxSpeed (read once)."""
+        if (top := self._max_speed.get(vehicle_id)) is None:
+            top = self._max_speed[vehicle_id] = self._session._api.vehicle.getMaxSpeed(vehicle_id)
+        return top
 
     def tau_s(self, vehicle_id: str) -> float:
         """The vehicle's vType headway tau (read once)."""

@@ -68,7 +68,7 @@ class OwnModel:
         self.signs = SpeedSigns(session, inputs)  # a sign's step, foreseen (sumo/speed_signs.py)
         self.look_ahead = LookAhead(session, self.lane_length, self.update.ballistic)  # how far SUMO's model looks
         self.idm_approach = IdmApproach(session, self._model, self._vtype, self._accel, self._decel, self.speed_factor,
-                                        self.look_ahead)
+                                        self._allowed_speed, self.look_ahead)
         self.stops = StopRules(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # its next stop's rule
         self.arrival = ArrivalRule(session, self._decel, self.lane_length, inputs, self.update.free_speed)  # arrivalSpeed
         self.persons = PersonRules(session, self.lane_length, self.lane_after)  # persons on the way (sumo/person_rules.py)
@@ -141,7 +141,13 @@ class OwnModel:
 
     def planning_speed(self, vehicle_id: str, speed_mps: float, chain, dt_s: float) -> float:
         """The speed SUMO plans the vehicle's approach to its next link from (sumo/link_planning.py)."""
-        return planning_speed_mps(self._session, vehicle_id, speed_mps, chain, dt_s, self._accel(vehicle_id))
+        return planning_speed_mps(self._session, vehicle_id, speed_mps, chain, dt_s, self._accel(vehicle_id),
+                                  self._allowed_speed(vehicle_id))
+
+    def _allowed_speed(self, vehicle_id: str) -> float:
+        """The vehicle's allowed speed on its lane (its subscription's in this step, else asked)."""
+        got = self._session.speed_cap_mps(vehicle_id)
+        return got if got is not None else self._session._api.vehicle.getAllowedSpeed(vehicle_id)
 
     def _model_in(self, vehicle_id: str, known: dict[str, bool], models: frozenset) -> bool:
         """Whether the vehicle's vType's model is one of `models` (asked once per vehicle, kept in `known`)."""
