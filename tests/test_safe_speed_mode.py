@@ -209,3 +209,64 @@ def test_in_a_foe_step_safe_speed_below_the_emergency_deceleration_is_capped_the
     assert session.commanded == [pytest.approx(5.5)]
     assert session.modes[-1] == BASE_MODE
     assert _drive("ba", leader_gap_m=2.0, leader_mps=2.0).commanded[0] > 11.0  # without a foe: the attack's speed
+
+
+class _HandingBackSession(_OwnModelSession):
+    """_OwnModelSession that also answers the calls of a step handed to SUMO."""
+
+    def __init__(self, perception: Perception, **kwargs):
+        super().__init__(perception, **kwargs)
+        self.released: list[str] = []
+        self.tracked: list[str] = []
+
+    def release(self, vid):
+        self.released.append(vid)
+
+    def track_approach(self, vid):
+        self.tracked.append(vid)
+
+
+def _handing_back(attack: str, params: dict, foes: list[bool], leader_gap_m: float = 20.0,
+                  leader_mps: float = 8.0) -> tuple[_HandingBackSession, AttackController]:
+    """The car of _drive, run as `run` runs an attack (hand_back_truth on), one step per entry of foes."""
+    chain = (VehicleState("0", 10.0, leader_gap_m, 5.0), VehicleState("1", leader_mps, 60.0, 5.0),
+             VehicleState("2", 12.0, 1e9, 5.0))
+    session = _HandingBackSession(Perception(10.0, chain))
+    controller = AttackController(attack=build_attack(attack, params), targets=("0",), schedule=Schedule.single(0.0, 1e9),
+                                  idm_for=lambda vid: pytest.fail("the IDM law is not used here"), speed_mode=BASE_MODE,
+                                  follow_model="own", junction_rules=True)
+    for k, foe in enumerate(foes):
+        session.foe = foe
+        session.time_s = session.perception.time_s + k * DT_S
+        session.perception = Perception(session.time_s, chain)
+        controller.after_step(session)
+    return session, controller
+
+
+def test_in_a_foe_step_a_command_at_the_truths_speed_or_above_is_handed_to_sumo():
+    # BA hides the leader: 11.3 m/s against the truth's 10. With a foe, safe speed is on and SUMO's own safe
+    # speed (at most the truth's) caps it: the command changes nothing SUMO would drive, so SUMO drives the step,
+    # with its own dawdling, link planning and emergency floor (docs/porting.md)
+    session, controller = _handing_back("ba", {"hidden": 1, "max_gap_m": 500.0}, [True])
+    assert session.commanded == [] and session.modes == []
+    assert controller.unaffected_steps == 1 and controller.commands == 0
+    assert session.tracked == ["0"]
+    # without a foe the faster command is the attack's own, with safe speed off
+    session, controller = _handing_back("ba", {"hidden": 1, "max_gap_m": 500.0}, [False])
+    assert session.commanded == [pytest.approx(11.3)] and session.modes == [BASE_MODE]
+    assert controller.unaffected_steps == 0
+
+
+def test_in_a_foe_step_a_command_below_the_truths_speed_stays_commanded():
+    # the leader seems 10 m closer: the corruption's own braking, which SUMO's safe speed does not reach
+    session, controller = _handing_back("offset", {"gap_offset_m": -10.0, "speed_offset_mps": 0.0}, [True])
+    assert len(session.commanded) == 1 and session.commanded[0] < 10.0 - 1e-6
+    assert controller.unaffected_steps == 0 and session.released == []
+
+
+def test_a_commanded_car_is_released_in_the_foe_step_that_hands_it_to_sumo():
+    session, controller = _handing_back("ba", {"hidden": 1, "max_gap_m": 500.0}, [False, True, False])
+    assert session.commanded == [pytest.approx(11.3)] * 2  # the steps without a foe
+    assert session.released == ["0"]  # the foe step: setSpeed(-1) and SUMO's speed mode before SUMO moves it
+    assert session.modes == [BASE_MODE, BASE_MODE]  # taken over again after it
+    assert controller.unaffected_steps == 1 and controller.commands == 2

@@ -17,8 +17,10 @@ commanded at all with the own model: SUMO drives the vehicle as in plain SUMO, a
 commanded before is handed back (`hand_back_truth`; off with --command-truth). So is a corrupted
 step whose input the model drives as the truth (its follow speed for the received input equals the
 one for the true input, e.g. BA's phantom too far ahead to bind): the corruption changes nothing
-the model would drive, so SUMO drives it (`unaffected_steps`). So a taken-over vehicle differs from
-plain SUMO only in the steps the attack's corruption changes.
+the model would drive, so SUMO drives it (`unaffected_steps`). So is a corrupted step with a junction
+foe or a yielding link ahead whose command is at or above the truth's: safe speed is on in such a step, and
+SUMO's own safe speed would cap the command at its own. So a taken-over vehicle differs from plain SUMO
+only in the steps the attack's corruption changes.
 
 Latency: the controller runs after SUMO's step to time t and commands the speed SUMO applies
 over the step t -> t + dt. SUMO's own IDM works the same way (the speed of the next step is
@@ -110,7 +112,8 @@ class AttackController:
     _xi_mps2: dict[str, float] = field(default_factory=dict, init=False)  # vehicle id -> its xi
     _commanded: set[str] = field(default_factory=set, init=False)  # under setSpeed since its last truthful step
     truthful_steps: int = field(default=0, init=False)  # steps handed to SUMO: the attack passed the truth
-    # steps handed to SUMO: the corrupted input gave the own model's speed for the truth (follow model "own")
+    # steps handed to SUMO: the corrupted input gave the own model's speed for the truth, or SUMO's safe speed
+    # would cap it at the truth's (a junction foe ahead; follow model "own")
     unaffected_steps: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
@@ -238,12 +241,21 @@ class AttackController:
             raw = idm_acceleration_mps2(params, perceived.speed_mps, perceived.gap_m, perceived.relative_speed_mps)
             accel = clamp(raw, -xi, params.accel_mps2)
             speed = max(0.0, v_now + accel * dt)
+        if self.junction_rules:
+            limit, foe = session.junction_limit(vid, v_now, dt, commanded_mps=speed)
+            own = safe is not None
+            if (foe and own and acting and self.hand_back_truth and safe > -math.inf
+                    and speed >= safe - SAFE_SPEED_TOLERANCE_MPS):
+                # a foe or a yielding link ahead: safe speed would be on, and SUMO's own safe speed, no faster
+                # than the truth's, would cap this command. It changes nothing SUMO would drive but what SUMO
+                # adds itself (dawdling, the lane changer's requests, the emergency floor, the speed it plans
+                # the link from), so SUMO drives the step (docs/porting.md; with --command-truth: commanded)
+                self._truthful_step(vid, now, received, session, unaffected=True)
+                return
         if vid not in self._commanded:
             session.take_over(vid, self.speed_mode)
             self._commanded.add(vid)
         if self.junction_rules:
-            limit, foe = session.junction_limit(vid, v_now, dt, commanded_mps=speed)
-            own = safe is not None
             # with safe speed on (a foe or a yielding link ahead) SUMO's own junction approach caps the
             # command of its own car-following model; a lower command would change how SUMO plans the
             # vehicle's approach to the link (docs/porting.md: the spider)
@@ -340,8 +352,8 @@ class AttackController:
             self.on_command(vid, now, received, accel)
 
     def _truthful_step(self, vid: str, now: Perception, received: Perceived, session, unaffected: bool = False) -> None:
-        """The attack passed the truth, or (unaffected) an input SUMO's model drives as the truth: SUMO
-        drives the vehicle in this step, as in plain SUMO."""
+        """The attack passed the truth, or (unaffected) an input SUMO's model drives as the truth or SUMO's
+        safe speed caps at the truth's: SUMO drives the vehicle in this step, as in plain SUMO."""
         self._hand_back(vid, session)
         if self.junction_rules:
             session.track_approach(vid)  # how it enters a junction, for a corrupted step inside it

@@ -228,7 +228,8 @@ class AttackEngine(StepListener):
     # results ------------------------------------------------------------------------------------
     def step_counts(self) -> dict[str, int]:
         """run.json's counts of the windows' steps: commanded, and driven by SUMO because the attack passed
-        the truth (`truthful_steps`) or an input the own model drives as the truth (`unaffected_steps`)."""
+        the truth (`truthful_steps`) or an input the own model drives as the truth, or one SUMO's safe speed
+        would cap at the truth's in a step with a junction foe (`unaffected_steps`)."""
         c = self.controller
         return {key: getattr(c, key) if c is not None else 0 for key in ("commands", "truthful_steps", "unaffected_steps")}
 

@@ -13,7 +13,9 @@ a command of 7.0 under safe speed gave plain SUMO's 6.53, one of 6.6 gave 4.86).
 So where SUMO's own safe speed decides the step (a junction foe or a yielding link ahead, safe speed
 on, a model whose safe speed getFollowSpeed gives), a command that the corruption leaves at the
 truth's speed or above is raised to this planning speed: SUMO's safe speed then brings the vehicle down
-to its own final speed, from the same link decisions as in plain SUMO (run/controller.py).
+to its own final speed, from the same link decisions as in plain SUMO (run/controller.py). That is the
+commanded truth's path (--command-truth); in an attack run such a step is not commanded at all, SUMO
+drives it (docs/porting.md).
 """
 
 from __future__ import annotations
