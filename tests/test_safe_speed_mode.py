@@ -68,12 +68,15 @@ class _OwnModelSession(OneCarSession):
         return None
 
 
+def _chain(leader_gap_m: float, leader_mps: float) -> tuple[VehicleState, ...]:
+    """A car at 10 m/s, its leader leader_gap_m ahead at leader_mps, the next one 60 m further on."""
+    return (VehicleState("0", 10.0, leader_gap_m, 5.0), VehicleState("1", leader_mps, 60.0, 5.0),
+            VehicleState("2", 12.0, 1e9, 5.0))
+
+
 def _drive(attack: str, params: dict | None = None, leader_gap_m: float = 20.0, leader_mps: float = 8.0,
            **session_args) -> _OwnModelSession:
-    # a car at 10 m/s, its leader 20 m ahead at 8 m/s, the next one 60 m further on
-    chain = (VehicleState("0", 10.0, leader_gap_m, 5.0), VehicleState("1", leader_mps, 60.0, 5.0),
-             VehicleState("2", 12.0, 1e9, 5.0))
-    session = _OwnModelSession(Perception(10.0, chain), **session_args)
+    session = _OwnModelSession(Perception(10.0, _chain(leader_gap_m, leader_mps)), **session_args)
     if params is None:
         params = {"hidden": 1, "max_gap_m": 500.0} if attack == "ba" else {}
     controller = AttackController(attack=build_attack(attack, params), targets=("0",), schedule=Schedule.single(0.0, 1e9),
@@ -226,11 +229,9 @@ class _HandingBackSession(_OwnModelSession):
         self.tracked.append(vid)
 
 
-def _handing_back(attack: str, params: dict, foes: list[bool], leader_gap_m: float = 20.0,
-                  leader_mps: float = 8.0) -> tuple[_HandingBackSession, AttackController]:
+def _handing_back(attack: str, params: dict, foes: list[bool]) -> tuple[_HandingBackSession, AttackController]:
     """The car of _drive, run as `run` runs an attack (hand_back_truth on), one step per entry of foes."""
-    chain = (VehicleState("0", 10.0, leader_gap_m, 5.0), VehicleState("1", leader_mps, 60.0, 5.0),
-             VehicleState("2", 12.0, 1e9, 5.0))
+    chain = _chain(20.0, 8.0)
     session = _HandingBackSession(Perception(10.0, chain))
     controller = AttackController(attack=build_attack(attack, params), targets=("0",), schedule=Schedule.single(0.0, 1e9),
                                   idm_for=lambda vid: pytest.fail("the IDM law is not used here"), speed_mode=BASE_MODE,
